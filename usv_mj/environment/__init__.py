@@ -1,0 +1,1 @@
+"""Disturbances acting on the hulls: the paper's analytic ones, current, wind and waves."""
