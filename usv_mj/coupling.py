@@ -1,0 +1,320 @@
+"""Exact coupling of the CyberShip II model to MuJoCo's rigid body, as a compiled mjcb_passive.
+
+MuJoCo integrates the rigid body, M_RB nu' + C_RB(nu) nu = tau + f, exactly (the planar joints
+x, y, yaw at the body origin with the CG at x_g give Fossen's M_RB and C_RB). The full model is
+
+    (M_RB + M_A) nu' + C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + M_A S(r) nu_c = tau + delta
+
+(Fossen 2021, eq. 10.138, with an irrotational current nu_c = R^T V_c). Its acceleration nu'* is
+solved here, and the passive force f = M_RB nu'* + C_RB nu - tau is applied, which makes MuJoCo's
+rigid body follow nu'* exactly; no acceleration is lagged. The force is recomputed inside
+mjcb_passive, i.e. at every Runge-Kutta stage, so RK4 stays fourth order (forces written to
+qfrc_applied once per step would be held across stages: first order).
+
+The callback is process-global: it dispatches on the model's address (a registry of slots) and
+does nothing for any other model, so other models (dm_control's, the user's) are unaffected. The
+mjData buffers are reached through field offsets found once per process, so every mjData of a
+registered model (copies included) gets the hydrodynamics. Contact forces act on the rigid-body
+inertia only (no added mass during an impact).
+"""
+from __future__ import annotations
+
+import ctypes
+import threading
+import weakref
+
+import mujoco
+import numba
+import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from usv_mj import hydrodynamics as hd
+
+# --- packed layouts ------------------------------------------------------------------------
+# Hull row: M (9), M^-1 (9), m, x_g, I_z, X_udot, Y_vdot, Y_rdot, N_vdot, N_rdot, damping (15).
+_DAMPING = ("X_u", "X_uu", "X_uuu", "Y_v", "Y_vv", "Y_rv", "Y_r", "Y_vr", "Y_rr",
+            "N_v", "N_vv", "N_rv", "N_r", "N_vr", "N_rr")
+HULL_WIDTH = 18 + 8 + len(_DAMPING)
+# Registry row (int64): model address, n vessels, n actuators per vessel, n harmonics, then the
+# addresses of the arrays dof (n,), actuator ids (n, ka), B (n, 3, ka), hull (n, HULL_WIDTH),
+# disturbance (n, 6 + 9K), external force (n, 3), current (n, 2).
+_F_MODEL, _F_N, _F_KA, _F_K, _F_DOF, _F_ACT, _F_B, _F_HULL, _F_DIST, _F_EXT, _F_CUR = range(11)
+_REGISTRY_WIDTH = 11
+_MAX_SLOTS = 256
+_REGISTRY = np.zeros((_MAX_SLOTS, _REGISTRY_WIDTH), dtype=np.int64)
+_REGISTRY_ADDR = _REGISTRY.ctypes.data
+_LOCK = threading.Lock()
+
+
+def pack_hull(params: hd.HullParams) -> np.ndarray:
+    mass = hd.mass_matrix(params)
+    head = [params.m, params.x_g, params.I_z, params.X_udot, params.Y_vdot,
+            0.5 * (params.Y_rdot + params.N_vdot), params.N_vdot, params.N_rdot]
+    return np.concatenate([mass.ravel(), np.linalg.inv(mass).ravel(), head,
+                           [getattr(params, n) for n in _DAMPING]])
+
+
+def _candidates(struct_addr: int, value: bytes, limit: int) -> set[int]:
+    raw = ctypes.string_at(struct_addr, limit)
+    return {i for i in range(0, limit - 7, 8) if raw[i:i + 8] == value}
+
+
+_PROBES = (
+    "<mujoco><worldbody><body><joint name='j' type='slide'/><geom size='.1'/></body></worldbody>"
+    "<actuator><motor joint='j'/></actuator></mujoco>",
+    "<mujoco><worldbody><body><freejoint/><geom size='.1'/></body><body pos='1 0 0'><joint name='h'/>"
+    "<geom size='.1'/></body></worldbody><actuator><motor joint='h'/><general joint='h' dyntype='integrator'/>"
+    "</actuator></mujoco>",
+)
+
+
+def _discover_offsets() -> dict[str, int]:
+    """Offsets of qpos, qvel, qfrc_passive, ctrl (pointers) and time (double) in mjData.
+
+    Measured on the installed MuJoCo build, not assumed: each field's pointer value is searched
+    for in the raw struct of probe models of different sizes (a zero-length array can share a
+    neighbour's address, so candidates are intersected across probes until one remains). The
+    window grows by 8 KiB at a time, so the scan reads little past the fields it needs (mjData's
+    statistics arrays put qpos ~160 KiB in).
+    """
+    names = ("qpos", "qvel", "qfrc_passive", "ctrl", "time")
+    for limit in range(8192, 1 << 22, 8192):
+        found = {name: None for name in names}
+        for xml in _PROBES:
+            model = mujoco.MjModel.from_xml_string(xml)
+            for sentinel in (1234.5678125, -8765.4321875):
+                data = mujoco.MjData(model)
+                data.time = sentinel
+                for name in names:
+                    value = (np.array(sentinel) if name == "time"
+                             else np.array(getattr(data, name).ctypes.data, np.int64)).tobytes()
+                    hits = _candidates(data._address, value, limit)
+                    found[name] = hits if found[name] is None else found[name] & hits
+        if all(found.values()):
+            break
+    else:
+        raise RuntimeError(f"cannot locate the mjData fields usv_mj needs: {found}")
+    # Zero-length arrays allocated just before a field share its address; the field itself is
+    # the last of them. check_layout() re-verifies the choice on every model that is registered.
+    return {name: max(h) for name, h in found.items()}
+
+
+def check_layout(model: mujoco.MjModel) -> None:
+    """Verify the discovered offsets on a fresh mjData of ``model`` (refuse to run if wrong)."""
+    data = mujoco.MjData(model)
+    data.time = 4321.0625
+    raw = ctypes.string_at(data._address, max(_OFFSETS.values()) + 8)
+    for name, off in _OFFSETS.items():
+        got = raw[off:off + 8]
+        want = (np.array(data.time) if name == "time"
+                else np.array(getattr(data, name).ctypes.data, np.int64)).tobytes()
+        if got != want:
+            raise RuntimeError(f"mjData layout check failed for {name!r} on this MuJoCo build")
+
+
+_OFFSETS = _discover_offsets()
+_OFF_QPOS, _OFF_QVEL, _OFF_QFRC, _OFF_CTRL, _OFF_TIME = (
+    _OFFSETS[k] for k in ("qpos", "qvel", "qfrc_passive", "ctrl", "time"))
+
+
+@intrinsic
+def _as_pointer(typingctx, address):
+    sig = types.voidptr(address)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+    return sig, codegen
+
+
+@numba.njit(inline="always")
+def _f64(address, length):
+    return numba.carray(_as_pointer(address), (length,), dtype=np.float64)
+
+
+@numba.njit(inline="always")
+def _i64(address, length):
+    return numba.carray(_as_pointer(address), (length,), dtype=np.int64)
+
+
+@numba.njit(cache=True, fastmath=False)
+def hull_forces(t, qpos, qvel, qfrc, ctrl, n, ka, k, dof, act, bmat, hull, dist, ext, cur):
+    """Add the hydrodynamic passive force of n hulls to qfrc (the kernel of the callback)."""
+    hw = HULL_WIDTH
+    dw = 6 + 9 * k
+    for i in range(n):
+        j = dof[i]
+        h = hull[i * hw:(i + 1) * hw]
+        psi = qpos[j + 2]
+        c, s = np.cos(psi), np.sin(psi)
+        xd, yd, r = qvel[j], qvel[j + 1], qvel[j + 2]
+        u, v = c * xd + s * yd, -s * xd + c * yd
+        uc, vc = c * cur[2 * i] + s * cur[2 * i + 1], -s * cur[2 * i] + c * cur[2 * i + 1]
+        ur, vr = u - uc, v - vc
+        # tau = B ctrl (the actuators' body-frame wrench at the origin)
+        t0 = t1 = t2 = 0.0
+        for a in range(ka):
+            f = ctrl[act[i * ka + a]]
+            t0 += bmat[(i * 3 + 0) * ka + a] * f
+            t1 += bmat[(i * 3 + 1) * ka + a] * f
+            t2 += bmat[(i * 3 + 2) * ka + a] * f
+        # delta = M R^T d(t): the analytic world-frame disturbance acceleration d(t)
+        dd = dist[i * dw:(i + 1) * dw]
+        d0, d1, d2 = dd[0] + dd[3] * t, dd[1] + dd[4] * t, dd[2] + dd[5] * t
+        for q in range(k):
+            d0 += dd[6 + q] * np.cos(dd[6 + 3 * k + q] * t + dd[6 + 6 * k + q])
+            d1 += dd[6 + k + q] * np.cos(dd[6 + 4 * k + q] * t + dd[6 + 7 * k + q])
+            d2 += dd[6 + 2 * k + q] * np.cos(dd[6 + 5 * k + q] * t + dd[6 + 8 * k + q])
+        b0, b1, b2 = c * d0 + s * d1, -s * d0 + c * d1, d2
+        e0 = h[0] * b0 + h[1] * b1 + h[2] * b2 + ext[3 * i]
+        e1 = h[3] * b0 + h[4] * b1 + h[5] * b2 + ext[3 * i + 1]
+        e2 = h[6] * b0 + h[7] * b1 + h[8] * b2 + ext[3 * i + 2]
+        m, x_g, I_z, X_ud, Y_vd, Y_rd, N_vd, N_rd = h[18], h[19], h[20], h[21], h[22], h[23], h[24], h[25]
+        X_u, X_uu, X_uuu, Y_v, Y_vv, Y_rv, Y_r, Y_vr, Y_rr, N_v, N_vv, N_rv, N_r, N_vr, N_rr = h[26:41]
+        # C_RB(nu) nu
+        cr0, cr1, cr2 = -m * (v + x_g * r) * r, m * u * r, m * x_g * u * r
+        # C_A(nu_r) nu_r + M_A S(r) nu_c
+        a13, a23 = Y_vd * vr + Y_rd * r, -X_ud * ur
+        ca0 = a13 * r - X_ud * r * vc
+        ca1 = a23 * r + Y_vd * r * uc
+        ca2 = -a13 * ur - a23 * vr + N_vd * r * uc
+        # D(nu_r) nu_r
+        aur, avr, ar = abs(ur), abs(vr), abs(r)
+        dn0 = (-X_u - X_uu * aur - X_uuu * ur * ur) * ur
+        dn1 = (-Y_v - Y_vv * avr - Y_rv * ar) * vr + (-Y_r - Y_vr * avr - Y_rr * ar) * r
+        dn2 = (-N_v - N_vv * avr - N_rv * ar) * vr + (-N_r - N_vr * avr - N_rr * ar) * r
+        g0 = t0 + e0 - cr0 - ca0 - dn0
+        g1 = t1 + e1 - cr1 - ca1 - dn1
+        g2 = t2 + e2 - cr2 - ca2 - dn2
+        a0 = h[9] * g0 + h[10] * g1 + h[11] * g2
+        a1 = h[12] * g0 + h[13] * g1 + h[14] * g2
+        a2 = h[15] * g0 + h[16] * g1 + h[17] * g2
+        # f = M_RB nu'* + C_RB nu - tau, rotated to the joint coordinates
+        f0 = m * a0 + cr0 - t0
+        f1 = m * a1 + m * x_g * a2 + cr1 - t1
+        f2 = m * x_g * a1 + I_z * a2 + cr2 - t2
+        qfrc[j] += c * f0 - s * f1
+        qfrc[j + 1] += s * f0 + c * f1
+        qfrc[j + 2] += f2
+
+
+# Not cached: the registry address and mjData offsets are compile-time constants of this process.
+@numba.cfunc(types.void(types.intp, types.intp))
+def _passive_callback(model_addr, data_addr):
+    registry = _i64(_REGISTRY_ADDR, _MAX_SLOTS * _REGISTRY_WIDTH)
+    for slot in range(_MAX_SLOTS):
+        row = registry[slot * _REGISTRY_WIDTH:(slot + 1) * _REGISTRY_WIDTH]
+        if row[_F_MODEL] != model_addr:
+            continue
+        n, ka, k = row[_F_N], row[_F_KA], row[_F_K]
+        # Views without bounds: the lengths only satisfy carray; indices come from the model.
+        ptrs = _i64(data_addr, 1 << 20)
+        big = 1 << 30
+        time = _f64(data_addr + _OFF_TIME, 1)[0]
+        hull_forces(time, _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big),
+                    _f64(ptrs[_OFF_QFRC // 8], big), _f64(ptrs[_OFF_CTRL // 8], big), n, ka, k, _i64(row[_F_DOF], n), _i64(row[_F_ACT], max(n * ka, 1)),
+                    _f64(row[_F_B], max(n * 3 * ka, 1)), _f64(row[_F_HULL], n * HULL_WIDTH),
+                    _f64(row[_F_DIST], n * (6 + 9 * k)), _f64(row[_F_EXT], 3 * n), _f64(row[_F_CUR], 2 * n))
+        return
+
+
+_installed = False
+
+
+def _install() -> None:
+    """Install the callback once per process (after the first model is compiled)."""
+    global _installed
+    current = mujoco.get_mjcb_passive()
+    if _installed and current is not None:
+        return
+    if current is not None:
+        raise RuntimeError("another mjcb_passive callback is installed; usv_mj needs that slot")
+    mujoco.set_mjcb_passive(_passive_callback.ctypes)
+    _installed = True
+
+
+class HydroCoupling:
+    """The hydrodynamics of n hulls in one compiled model, registered with the callback.
+
+    Owns the packed arrays the kernel reads; writable views let the simulation set the
+    disturbance, the external body-frame force (held over a step: wind, waves) and the current.
+    Deregisters itself when garbage-collected or :meth:`close`-d.
+    """
+
+    def __init__(self, model: mujoco.MjModel, vessels: list[str], params: list[hd.HullParams],
+                 actuators: list[list[str]]):
+        n = len(vessels)
+        self.model, self.vessels, self.n = model, list(vessels), n
+        self.dof = np.array([model.jnt_dofadr[model.joint(f"{v}_x").id] for v in vessels], dtype=np.int64)
+        for v, j in zip(vessels, self.dof):
+            names = [model.joint(model.dof_jntid[j + a]).name for a in range(3)]
+            qadr = [model.jnt_qposadr[model.dof_jntid[j + a]] for a in range(3)]
+            if names != [f"{v}_x", f"{v}_y", f"{v}_yaw"] or qadr != [j, j + 1, j + 2]:
+                raise ValueError(f"vessel {v!r}: expected joints {v}_x, {v}_y, {v}_yaw in order, got {names}")
+        ka = len(actuators[0]) if actuators else 0
+        self.ka = ka
+        self.actuator_ids = np.array([[model.actuator(a).id for a in acts] for acts in actuators],
+                                     dtype=np.int64).reshape(n, ka)
+        self.bmat = configuration_matrices(model, self.dof, self.actuator_ids)
+        self.hull = np.stack([pack_hull(p) for p in params])
+        self.external_force = np.zeros((n, 3))
+        self.current = np.zeros((n, 2))
+        check_layout(model)
+        self.set_disturbance(None)
+        _install()
+
+    def set_disturbance(self, disturbances) -> None:
+        """Set each hull's analytic disturbance (a list of HarmonicDisturbance or None)."""
+        from usv_mj.environment.analytic import NONE
+        items = [d if d is not None else NONE for d in (disturbances or [None] * self.n)]
+        k = max(d.n_harmonics for d in items)
+        rows = []
+        for d in items:
+            pad = lambda a: np.pad(a, ((0, 0), (0, k - a.shape[1])))  # noqa: E731
+            rows.append(np.concatenate([d.offset, d.ramp, pad(d.amplitude).ravel(),
+                                        pad(d.omega).ravel(), pad(d.phase).ravel()]))
+        self.k = k
+        self.disturbance = np.ascontiguousarray(np.stack(rows))
+        self._register()
+
+    def _register(self) -> None:
+        row = np.array([self.model._address, self.n, self.ka, self.k,
+                        self.dof.ctypes.data, self.actuator_ids.ctypes.data, self.bmat.ctypes.data,
+                        self.hull.ctypes.data, self.disturbance.ctypes.data,
+                        self.external_force.ctypes.data, self.current.ctypes.data], dtype=np.int64)
+        with _LOCK:
+            slots = np.flatnonzero(_REGISTRY[:, _F_MODEL] == self.model._address)
+            if slots.size == 0:
+                slots = np.flatnonzero(_REGISTRY[:, _F_MODEL] == 0)
+                if slots.size == 0:
+                    raise RuntimeError(f"more than {_MAX_SLOTS} simulated models alive at once")
+            _REGISTRY[slots[0]] = row
+        if not hasattr(self, "_finalizer"):
+            self._finalizer = weakref.finalize(self, _deregister, self.model._address)
+
+    def close(self) -> None:
+        self._finalizer()
+
+
+def _deregister(model_addr: int) -> None:
+    with _LOCK:
+        _REGISTRY[_REGISTRY[:, _F_MODEL] == model_addr] = 0
+
+
+def configuration_matrices(model, dof, actuator_ids) -> np.ndarray:
+    """B (n, 3, ka): the body-frame wrench [X, Y, N] at the origin per unit of each actuator's ctrl.
+
+    Measured from MuJoCo's own transmission at psi = 0 (body and world frames coincide there),
+    so it holds for any site, gear or actuator type with unit gain.
+    """
+    n, ka = actuator_ids.shape
+    data = mujoco.MjData(model)
+    out = np.zeros((n, 3, ka))
+    for a in range(ka):
+        data.ctrl[:] = 0
+        data.ctrl[actuator_ids[:, a]] = 1.0
+        mujoco.mj_forward(model, data)
+        for i in range(n):
+            out[i, :, a] = data.qfrc_actuator[dof[i]:dof[i] + 3]
+    return np.ascontiguousarray(out)
