@@ -54,3 +54,58 @@ class HarmonicDisturbance:
 
 
 NONE = HarmonicDisturbance()
+
+
+# The paper's disturbances (Li et al. 2023, sec. 4). Text extraction lost the minus signs, the
+# fraction bars and the vector layout; the reading below is argued in docs/paper.md (d_leader,
+# d_follower), with the alternatives. cos(x - pi/2) = sin(x) keeps every term a cosine.
+_PI = np.pi
+
+
+def paper_leader() -> HarmonicDisturbance:
+    """d_leader(t) = [4 cos(pi t/10 - pi/4) - sin(pi t/5 + pi/4),
+                      6 cos(pi t/5 + pi/6) + 0.2 t,
+                      0.05 t]   [m/s^2, m/s^2, rad/s^2] (reading of sec. 4, docs/paper.md)."""
+    return HarmonicDisturbance(
+        ramp=[0.0, 0.2, 0.05],
+        amplitude=[[4.0, -1.0], [6.0, 0.0], [0.0, 0.0]],
+        omega=[[_PI / 10, _PI / 5], [_PI / 5, 0.0], [0.0, 0.0]],
+        phase=[[-_PI / 4, _PI / 4 - _PI / 2], [_PI / 6, 0.0], [0.0, 0.0]],
+    )
+
+
+def paper_follower() -> HarmonicDisturbance:
+    """d_follower(t) = [4 cos(3 pi t/20 + pi/6) - 2, 6 sin(pi t/4 + pi/6), 0.2]
+    [m/s^2, m/s^2, rad/s^2] (reading of sec. 4, docs/paper.md)."""
+    return HarmonicDisturbance(
+        offset=[-2.0, 0.0, 0.2],
+        amplitude=[[4.0], [6.0], [0.0]],
+        omega=[[3 * _PI / 20], [_PI / 4], [0.0]],
+        phase=[[_PI / 6], [_PI / 6 - _PI / 2], [0.0]],
+    )
+
+
+def constant(vec) -> HarmonicDisturbance:
+    """d(t) = vec [m/s^2, m/s^2, rad/s^2], world frame."""
+    vec = np.asarray(vec, dtype=float)
+    if vec.shape != (3,) or not np.all(np.isfinite(vec)):
+        raise ValueError(f"disturbance.value = {vec.tolist()!r}: expected 3 finite numbers [m/s^2, m/s^2, rad/s^2]")
+    return HarmonicDisturbance(offset=vec)
+
+
+def sinusoids(amplitude, omega, phase=None, *, offset=(0.0, 0.0, 0.0), ramp=(0.0, 0.0, 0.0)) -> HarmonicDisturbance:
+    """d_j(t) = offset_j + ramp_j t + sum_k amplitude_jk cos(omega_jk t + phase_jk).
+
+    ``amplitude`` [m/s^2 or rad/s^2], ``omega`` [rad/s], ``phase`` [rad]: shape (3,) (one
+    harmonic per axis) or (3, K); ``phase`` defaults to zero.
+    """
+    amplitude = np.asarray(amplitude, dtype=float)
+    amplitude = amplitude.reshape(3, -1) if amplitude.ndim == 1 else amplitude
+    omega = np.broadcast_to(np.asarray(omega, dtype=float).reshape(amplitude.shape[0], -1)
+                            if np.ndim(omega) else omega, amplitude.shape)
+    phase = np.zeros_like(amplitude) if phase is None else np.broadcast_to(
+        np.asarray(phase, dtype=float).reshape(amplitude.shape[0], -1) if np.ndim(phase) else phase, amplitude.shape)
+    for name, value in (("amplitude", amplitude), ("omega", omega), ("phase", phase)):
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"disturbance.{name} = {np.asarray(value).tolist()!r}: expected finite numbers")
+    return HarmonicDisturbance(offset=offset, ramp=ramp, amplitude=amplitude, omega=np.array(omega), phase=np.array(phase))

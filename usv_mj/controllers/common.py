@@ -1,0 +1,139 @@
+"""Shared pieces of the tracking laws: sig(), the tracking errors and the input map.
+
+Every law here is written for the paper's second-order form (Li et al. 2023, eq. 15)
+
+    x1' = x2,   x2' = R(psi) M^-1 tau + Delta,        x1 = eta, x2 = eta' = R(psi) nu,
+
+so a law that wants eta'' = v asks for tau = M R(psi)^T (v - Delta_hat): the inverse of the
+input map ``M~^-1 R = R M^-1`` (the paper prints ``tau = M~ R (...)``, which is not that inverse;
+see docs/paper.md, eq. 30).
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import fields
+
+import numpy as np
+
+from usv_mj.hydrodynamics import mass_matrix, rotation
+
+__all__ = ["sig", "wrap_angle", "tracking_errors", "InputMap", "check_positive", "check_range",
+           "check_odd_pair", "Controller", "saturate"]
+
+
+def sig(x, p):
+    """sig^p(x) = |x|^p sign(x), elementwise (what the paper writes ``sign(x)^p``)."""
+    x = np.asarray(x, dtype=float)
+    return np.sign(x) * np.abs(x) ** p
+
+
+def wrap_angle(a):
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def tracking_errors(eta, nu, ref, *, wrap_heading=True):
+    """x_e1 = eta - eta_d, x_e2 = R(psi) nu - eta_d' (paper eq. 26), each ``(n, 3)``.
+
+    ``ref`` is ``(n, 3, 3)``: rows eta_d, eta_d', eta_d''. With ``wrap_heading`` the yaw error
+    is wrapped to [-pi, pi) so an unwrapped heading ramp (T_D1: psi_d = 0.2 t + 2) is tracked
+    modulo 2 pi.
+    """
+    eta = np.asarray(eta, dtype=float)
+    rot = rotation(eta[:, 2])
+    x2 = np.einsum("nij,nj->ni", rot, nu)
+    e1 = eta - ref[:, 0]
+    if wrap_heading:
+        e1[:, 2] = wrap_angle(e1[:, 2])
+    return e1, x2 - ref[:, 1], rot
+
+
+class InputMap:
+    """tau = M R(psi)^T a: the body force that makes the input part of eta'' equal a (n, 3)."""
+
+    def __init__(self, params):
+        self.mass = np.broadcast_to(mass_matrix(params), (len(params), 3, 3)).copy()
+        self.mass_inv = np.linalg.inv(self.mass)
+
+    def force(self, rot, a):
+        body = np.einsum("nji,nj->ni", rot, a)          # R^T a
+        return np.einsum("nij,nj->ni", self.mass, body)  # M R^T a
+
+    def acceleration(self, rot, tau):
+        """R M^-1 tau, the input part of eta'' (the paper's M~^-1 R tau)."""
+        return np.einsum("nij,nj->ni", rot, np.einsum("nij,nj->ni", self.mass_inv, tau))
+
+
+def saturate(tau, tau_max):
+    """Clip each axis to +-tau_max (``None``: ideal actuators)."""
+    if tau_max is None:
+        return tau
+    return np.clip(tau, -tau_max, tau_max, out=tau)
+
+
+def check_positive(obj, *names, allow_zero=False):
+    for name in names:
+        value = getattr(obj, name)
+        ok = value >= 0 if allow_zero else value > 0
+        if not (np.isfinite(value) and ok):
+            raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: expected a "
+                             f"{'non-negative' if allow_zero else 'positive'} finite number")
+
+
+def check_range(obj, name, lo, hi):
+    value = getattr(obj, name)
+    if not (lo < value < hi):
+        raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: expected {lo} < {name} < {hi}")
+
+
+def check_odd_pair(obj, p_name, q_name, *, p_less=True):
+    p, q = getattr(obj, p_name), getattr(obj, q_name)
+    for name, v in ((p_name, p), (q_name, q)):
+        if not (isinstance(v, int) and v > 0 and v % 2 == 1):
+            raise ValueError(f"{type(obj).__name__}.{name} = {v!r}: expected a positive odd integer")
+    if p_less and not p < q:
+        raise ValueError(f"{type(obj).__name__}: {p_name} = {p} must be < {q_name} = {q}")
+
+
+def gains_from_spec(base, spec: dict, *, allowed=(), where="controller"):
+    """``base`` (a gains dataclass) with the fields named in ``spec`` overridden.
+
+    Keys that are neither gain fields nor in ``allowed`` are refused, naming the key.
+    """
+    names = [f.name for f in fields(base)]
+    unknown = sorted(set(spec) - set(names) - set(allowed) - {"kind"})
+    if unknown:
+        raise ValueError(f"{where}.{unknown[0]}: unknown key; expected one of "
+                         f"{', '.join(sorted(set(names) | set(allowed)))}")
+    over = {k: spec[k] for k in spec if k in names}
+    return dataclasses.replace(base, **over) if over else base
+
+
+class Controller:
+    """Base of the tracking laws: ``reset`` then ``compute`` once per control period ``dt``.
+
+    ``compute(t, eta, nu, ref, delta_hat)`` takes the measured state ``(n, 3)``, the stacked
+    reference samples ``(n, 3, 3)`` and the observer's estimate of Delta ``(n, 3)`` [units of
+    eta''] and returns the body force tau ``(n, 3)`` [N, N, N m], saturated per axis at
+    ``tau_max`` when given. Laws with memory (integrals) advance it by ``dt`` in ``compute``.
+    """
+
+    name = "controller"
+
+    def __init__(self, *, dt: float, params, n: int, tau_max=None):
+        if not dt > 0:
+            raise ValueError(f"controller dt = {dt!r}: expected a positive period [s]")
+        if len(params) != n:
+            raise ValueError(f"controller: params describe {len(params)} vessels, n = {n}")
+        self.dt, self.n = float(dt), int(n)
+        self.input_map = InputMap(params)
+        self.tau_max = None if tau_max is None else np.broadcast_to(np.asarray(tau_max, float), (3,)).copy()
+        if self.tau_max is not None and not np.all(self.tau_max > 0):
+            raise ValueError(f"controller tau_max = {tau_max!r}: expected positive limits [N, N, N m]")
+        self.internals: dict[str, np.ndarray] = {}
+
+    def reset(self, t, eta, nu, ref) -> None:
+        pass
+
+    def compute(self, t, eta, nu, ref, delta_hat) -> np.ndarray:
+        raise NotImplementedError

@@ -1,0 +1,116 @@
+"""FTFISM-TTC: the fixed-time fast integral sliding-mode tracking law (Li et al. 2023, eqs. 28-30).
+
+Sliding surface (eq. 28), per axis, with the integral as controller state I:
+
+    S = x_e2 + k_s I,    I' = mu(x_e1) + mu(x_e2)
+    mu(x_e1) = a1 sig^theta1(x_e1) + a2 x_e1 + a3 sig^theta2(x_e1)
+    mu(x_e2) = b1 sig^theta3(x_e2) + b2 x_e2 + b3 sig^theta4(x_e2)
+
+Control (eq. 30, signs and inverse reconstructed, docs/paper.md):
+
+    tau = M R^T ( eta_d'' - Delta_hat - k_s (mu(x_e1) + mu(x_e2))
+                  - l0 S - l1 sig^(2 - m/n)(S) - l2 sig^(m/n)(S) )
+
+which gives S' = -l0 S - l1 sig^(2-m/n)(S) - l2 sig^(m/n)(S) + (Delta - Delta_hat) (eq. 33).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from usv_mj.controllers.common import (Controller, check_odd_pair, check_positive, check_range,
+                                       saturate, sig, tracking_errors)
+
+__all__ = ["FTFISMGains", "FTFISM"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class FTFISMGains:
+    """Gains of eqs. 28-30 (Table 2). ``k_s`` [-]; ``a1..a3`` act on the position error
+    (units 1/s^2 on m^(1-theta)); ``b1..b3`` on the velocity error (1/s); ``theta1, theta3`` in
+    (0, 1), ``theta2, theta4`` in (1, 2); ``l0`` [1/s], ``l1``, ``l2`` reaching gains;
+    ``m < n`` positive odd integers (the reaching exponents m/n and 2 - m/n).
+
+    ``integral_init``: ``"zero"`` (I(0) = 0, the paper: S(0) = x_e2(0)) or ``"sliding"``
+    (I(0) = -x_e2(0)/k_s so S(0) = 0, the classical ISM choice, no reaching phase).
+    """
+
+    k_s: float = 1.0
+    a1: float = 4.0
+    a2: float = 4.0
+    a3: float = 4.0
+    b1: float = 4.0
+    b2: float = 4.0
+    b3: float = 4.0
+    theta1: float = 0.3
+    theta2: float = 1.3
+    theta3: float = 0.3
+    theta4: float = 1.3
+    l0: float = 0.1
+    l1: float = 0.7
+    l2: float = 0.5
+    m: int = 5
+    n: int = 7
+    integral_init: str = "zero"
+
+    def __post_init__(self):
+        check_positive(self, "k_s", "a1", "a2", "a3", "b1", "b2", "b3", "l1", "l2")
+        check_positive(self, "l0", allow_zero=True)
+        for name in ("theta1", "theta3"):
+            check_range(self, name, 0.0, 1.0)
+        for name in ("theta2", "theta4"):
+            check_range(self, name, 1.0, 2.0)
+        check_odd_pair(self, "m", "n")
+        if self.integral_init not in ("zero", "sliding"):
+            raise ValueError(f"FTFISMGains.integral_init = {self.integral_init!r}: expected 'zero' or 'sliding'")
+
+    @classmethod
+    def paper(cls) -> "FTFISMGains":
+        """Table 2 of Li et al. (2023): k_s = 1, a_i = b_i = 4, theta = 0.3/1.3/0.3/1.3,
+        l0 = 0.1, l1 = 0.7, l2 = 0.5, m = 5, n = 7 (the default)."""
+        return cls()
+
+
+def mu(e, c1, c2, c3, p_low, p_high):
+    """c1 sig^p_low(e) + c2 e + c3 sig^p_high(e) (eq. 28)."""
+    a = np.abs(e)
+    return np.sign(e) * (c1 * a ** p_low + c2 * a + c3 * a ** p_high)
+
+
+class FTFISM(Controller):
+    """The FTFISM-TTC law for a fleet; state: the surface integral I ``(n, 3)``.
+
+    ``internals``: ``s`` (S), ``integral`` (I). ``compute`` uses I at t and then advances it
+    by forward Euler over the control period (zero-order hold).
+    """
+
+    name = "ftfism"
+
+    def __init__(self, gains: FTFISMGains = FTFISMGains(), *, dt, params, n, tau_max=None,
+                 wrap_heading=True):
+        super().__init__(dt=dt, params=params, n=n, tau_max=tau_max)
+        self.gains = gains
+        self.wrap_heading = wrap_heading
+        self.integral = np.zeros((n, 3))
+        self.s = np.zeros((n, 3))
+        self.internals = {"s": self.s, "integral": self.integral}
+
+    def reset(self, t, eta, nu, ref):
+        self.integral[:] = 0.0
+        if self.gains.integral_init == "sliding":
+            _, e2, _ = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
+            self.integral[:] = -e2 / self.gains.k_s
+        self.s[:] = 0.0
+
+    def compute(self, t, eta, nu, ref, delta_hat):
+        g = self.gains
+        e1, e2, rot = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
+        mu_sum = mu(e1, g.a1, g.a2, g.a3, g.theta1, g.theta2) + mu(e2, g.b1, g.b2, g.b3, g.theta3, g.theta4)
+        self.s[:] = e2 + g.k_s * self.integral
+        r = g.m / g.n
+        abs_s = np.abs(self.s)
+        reach = np.sign(self.s) * (g.l0 * abs_s + g.l1 * abs_s ** (2.0 - r) + g.l2 * abs_s ** r)
+        accel = ref[:, 2] - delta_hat - g.k_s * mu_sum - reach
+        self.integral += self.dt * mu_sum
+        return saturate(self.input_map.force(rot, accel), self.tau_max)

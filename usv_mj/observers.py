@@ -1,0 +1,303 @@
+"""Disturbance observers: estimates of the lumped disturbance Delta [units of eta''].
+
+The paper's plant (Li et al. 2023, eq. 15): x1' = x2, x2' = R M^-1 tau + Delta with
+
+    Delta = d(t) + R M^-1 (-C(nu) nu - D(nu) nu) + R S(r) nu           (:func:`lumped_disturbance`)
+
+(d(t) the world-frame acceleration of the external disturbance delta = M R^T d, eq. 6; the last
+term is R' nu, which eq. 14 folds into C~). All observers share the auxiliary variable of eq. 16
+
+    Phi' = R M^-1 tau + lambda Phi_e,      Phi_e = x2 - Phi,   so   Phi_e' = Delta - lambda Phi_e.
+
+Kinds (see docs/paper.md, "FT-DO"):
+
+* ``ftdo`` -- buildable fixed-time observer (measured eta, nu and the applied tau only). The
+  unknown Phi_e' in eqs. 17-18 is replaced by its estimate -lambda Phi_e + z_hat, and z_hat is
+  driven by the same fixed-time injection one exponent step down (the uniform robust exact
+  differentiator structure of Cruz-Zavala, Moreno & Fridman 2011, IEEE TAC 56(11)):
+
+      e = Phi_e - Phi_e_hat
+      Phi_e_hat' = -lambda Phi_e + z_hat + a1 sig^b1(e) + a2 sig^b2(e) + a3 e
+      z_hat'     = g1 sig^(2 b1 - 1)(e) + g2 sig^(2 b2 - 1)(e) + g3 e
+      Delta_hat  = lambda Phi_e + Phi_e_hat' = z_hat + a1 sig^b1(e) + a2 sig^b2(e) + a3 e
+
+  so e' = Delta - Delta_hat: the estimation error is the derivative of the observer error.
+  With g = 0 (``ftdo_paper``, the paper's gains only) it is a first-order output-injection
+  observer, e' = Delta - iota(e), which lags (numbers in docs/paper.md).
+* ``ftdo_oracle`` -- eqs. 16-18 as printed: Phi_e_hat' = Phi_e' + iota(e), Delta_hat =
+  lambda Phi_e_hat + Phi_e', using the TRUE Phi_e' = Delta - lambda Phi_e. Not buildable; for
+  reproduction only. The simulator must call ``set_truth(delta_true)`` (Delta at the time of
+  the coming ``update``, shape (n, 3)) before every ``update``.
+* ``eso`` -- linear extended state observer on the measured velocity x2 (Gao 2003, "Scaling and
+  bandwidth-parameterization based controller tuning", ACC; Han 2009, IEEE TIE 56(3)):
+  x2_hat' = R M^-1 tau + z_hat + 2 w0 (x2 - x2_hat), z_hat' = w0^2 (x2 - x2_hat).
+* ``none`` -- Delta_hat = 0.
+
+Discretisation: ``update`` is called every ``dt`` after the state is measured, with the tau held
+over the last period; Phi is advanced with the trapezoidal mean of R, the observer by forward
+Euler on the innovation computed against the model prediction.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from usv_mj.controllers.common import check_positive, check_range, gains_from_spec
+from usv_mj.hydrodynamics import coriolis, damping, mass_matrix, rotation
+
+__all__ = ["FTDOGains", "ESOGains", "Observer", "FTDO", "FTDOOracle", "ESO", "NoObserver",
+           "make_observer", "OBSERVER_KINDS", "lumped_disturbance", "injection"]
+
+
+def lumped_disturbance(params, eta, nu, d) -> np.ndarray:
+    """Delta = eta'' - R M^-1 tau = d + R M^-1 (-C nu - D nu) + R S(r) nu, shape (n, 3).
+
+    ``d`` is the world-frame disturbance acceleration (n, 3) or (3,) [m/s^2, m/s^2, rad/s^2].
+    """
+    eta, nu = np.asarray(eta, float), np.asarray(nu, float)
+    rot = rotation(eta[..., 2])
+    cd = coriolis(params, nu) + damping(params, nu)
+    body = -np.linalg.solve(mass_matrix(params), np.einsum("...ij,...j->...i", cd, nu)[..., None])[..., 0]
+    r = nu[..., 2]
+    s_nu = np.stack([-r * nu[..., 1], r * nu[..., 0], np.zeros_like(r)], -1)  # S(r) nu
+    return np.asarray(d, float) + np.einsum("...ij,...j->...i", rot, body + s_nu)
+
+
+@dataclass(frozen=True, kw_only=True)
+class FTDOGains:
+    """Gains of the FT-DO (eqs. 16-18). ``lam`` [1/s] (lambda); injection ``alpha1..3``
+    [1/s on (m/s)^(1-beta)], exponents ``0 < beta1 < 1 < beta2``; the buildable observer's
+    integral gains ``gamma1..3`` [1/s^2 ...] (exponents 2 beta1 - 1 and 2 beta2 - 1). The paper
+    has no gamma (its observer is not buildable); ``gamma = 0`` is the first-order form.
+    ``phi_tilde0`` [m/s]: initial observer error Phi_e(0) - Phi_e_hat(0) (Phi_e(0) = 0)."""
+
+    lam: float = 1.0
+    alpha1: float = 10.0
+    alpha2: float = 10.0
+    alpha3: float = 40.0
+    beta1: float = 0.85
+    beta2: float = 1.15
+    gamma1: float = 50.0
+    gamma2: float = 50.0
+    gamma3: float = 400.0
+    phi_tilde0: float = 0.0
+
+    def __post_init__(self):
+        check_positive(self, "lam", "alpha1", "alpha2", "alpha3")
+        check_positive(self, "gamma1", "gamma2", "gamma3", allow_zero=True)
+        check_range(self, "beta1", 0.5, 1.0)
+        check_range(self, "beta2", 1.0, np.inf)
+        if not np.isfinite(self.phi_tilde0):
+            raise ValueError(f"FTDOGains.phi_tilde0 = {self.phi_tilde0!r}: expected a finite number [m/s]")
+
+    @classmethod
+    def paper(cls) -> "FTDOGains":
+        """Table 2: lambda = 1, alpha_i = 0.15, beta1 = 0.85, beta2 = 1.15; gamma = 0."""
+        return cls(lam=1.0, alpha1=0.15, alpha2=0.15, alpha3=0.15, beta1=0.85, beta2=1.15,
+                   gamma1=0.0, gamma2=0.0, gamma3=0.0)
+
+    @classmethod
+    def default(cls) -> "FTDOGains":
+        """The buildable default (same exponents as Table 2): the linear part has the error
+        polynomial s^2 + alpha3 s + gamma3 = (s + 20)^2 (bandwidth 20 rad/s, 30x the fastest
+        d_leader harmonic pi/5 rad/s); the fractional terms add the fixed-time behaviour at
+        large errors (beta2 terms) and near zero (beta1 terms)."""
+        return cls()
+
+
+@dataclass(frozen=True, kw_only=True)
+class ESOGains:
+    """Linear ESO bandwidth ``omega0`` [rad/s] (Gao 2003): gains 2 omega0 and omega0^2."""
+
+    omega0: float = 20.0
+
+    def __post_init__(self):
+        check_positive(self, "omega0")
+
+
+def injection(e, c1, c2, c3, p1, p2):
+    """c1 sig^p1(e) + c2 sig^p2(e) + c3 e (eq. 18's correction term)."""
+    a = np.abs(e)
+    return np.sign(e) * (c1 * a ** p1 + c2 * a ** p2 + c3 * a)
+
+
+class Observer:
+    """Base: ``reset(t, eta, nu)``, then ``update(t, eta, nu, tau) -> Delta_hat (n, 3)`` once per
+    period ``dt``; ``internals`` holds (n, k) arrays to log."""
+
+    name = "observer"
+
+    def __init__(self, *, dt, params, n):
+        if not dt > 0:
+            raise ValueError(f"observer dt = {dt!r}: expected a positive period [s]")
+        if len(params) != n:
+            raise ValueError(f"observer: params describe {len(params)} vessels, n = {n}")
+        self.dt, self.n = float(dt), int(n)
+        self.mass_inv = np.linalg.inv(np.broadcast_to(mass_matrix(params), (n, 3, 3)))
+        self.delta_hat = np.zeros((n, 3))
+        self.internals: dict[str, np.ndarray] = {}
+
+    def reset(self, t, eta, nu) -> None:
+        self.delta_hat[:] = 0.0
+
+    def update(self, t, eta, nu, tau) -> np.ndarray:
+        return self.delta_hat
+
+    def _x2(self, eta, nu):
+        rot = rotation(np.asarray(eta, float)[:, 2])
+        return rot, np.einsum("nij,nj->ni", rot, nu)
+
+
+class NoObserver(Observer):
+    name = "none"
+
+
+class _PhiObserver(Observer):
+    """Shared auxiliary variable Phi (eq. 16) and the measured Phi_e = x2 - Phi."""
+
+    def __init__(self, gains: FTDOGains, *, dt, params, n):
+        super().__init__(dt=dt, params=params, n=n)
+        self.gains = gains
+        self.phi = np.zeros((n, 3))
+        self.phi_e = np.zeros((n, 3))
+        self.phi_e_hat = np.zeros((n, 3))
+        self.rot = np.zeros((n, 3, 3))
+        self.internals = {"phi_e": self.phi_e, "phi_e_hat": self.phi_e_hat}
+
+    def reset(self, t, eta, nu):
+        self.rot[:], x2 = self._x2(eta, nu)
+        self.phi[:] = x2
+        self.phi_e[:] = 0.0
+        self.phi_e_hat[:] = -self.gains.phi_tilde0
+        self.delta_hat[:] = 0.0
+
+    def _advance_phi(self, eta, nu, tau):
+        """Phi(t) from Phi(t - dt) (eq. 16, trapezoidal R); returns Phi_e(t - dt)."""
+        rot, x2 = self._x2(eta, nu)
+        accel_body = np.einsum("nij,nj->ni", self.mass_inv, tau)
+        accel = 0.5 * np.einsum("nij,nj->ni", self.rot + rot, accel_body)
+        phi_e_prev = self.phi_e.copy()
+        self.phi += self.dt * (accel + self.gains.lam * phi_e_prev)
+        self.rot[:] = rot
+        self.phi_e[:] = x2 - self.phi
+        return phi_e_prev
+
+
+class FTDO(_PhiObserver):
+    """Buildable FT-DO (module docstring); state Phi, Phi_e_hat, z_hat ``(n, 3)``."""
+
+    name = "ftdo"
+
+    def __init__(self, gains: FTDOGains = FTDOGains.default(), *, dt, params, n):
+        super().__init__(gains, dt=dt, params=params, n=n)
+        self.z_hat = np.zeros((n, 3))
+        self.internals["z_hat"] = self.z_hat
+
+    def reset(self, t, eta, nu):
+        super().reset(t, eta, nu)
+        self.z_hat[:] = 0.0
+
+    def update(self, t, eta, nu, tau):
+        g = self.gains
+        phi_e_prev = self._advance_phi(eta, nu, tau)
+        self.phi_e_hat += self.dt * (self.z_hat - g.lam * phi_e_prev)   # model prediction
+        e = self.phi_e - self.phi_e_hat                                   # innovation
+        iota = injection(e, g.alpha1, g.alpha2, g.alpha3, g.beta1, g.beta2)
+        self.phi_e_hat += self.dt * iota
+        self.delta_hat[:] = self.z_hat + iota
+        if g.gamma1 or g.gamma2 or g.gamma3:
+            self.z_hat += self.dt * injection(e, g.gamma1, g.gamma2, g.gamma3, 2 * g.beta1 - 1, 2 * g.beta2 - 1)
+        return self.delta_hat
+
+
+class FTDOOracle(_PhiObserver):
+    """Eqs. 16-18 as printed, fed the TRUE Delta through :meth:`set_truth` (reproduction only).
+
+    Error dynamics: Phi_e_tilde' = -iota(Phi_e_tilde) exactly (eq. 21), Delta_tilde =
+    lambda Phi_e_tilde (eq. 25)."""
+
+    name = "ftdo_oracle"
+
+    def __init__(self, gains: FTDOGains = FTDOGains.paper(), *, dt, params, n):
+        super().__init__(gains, dt=dt, params=params, n=n)
+        self.delta_true = np.zeros((n, 3))
+        self._phi_e_dot = np.zeros((n, 3))
+        self._have_truth = False
+
+    def set_truth(self, delta_true) -> None:
+        """Delta (n, 3) [eta'' units] at the time of the next ``update`` (the oracle's input)."""
+        self.delta_true[:] = delta_true
+        self._have_truth = True
+
+    def reset(self, t, eta, nu):
+        super().reset(t, eta, nu)
+        self._phi_e_dot[:] = 0.0
+        self._have_truth = False
+
+    def update(self, t, eta, nu, tau):
+        if not self._have_truth:
+            raise RuntimeError("ftdo_oracle.update: set_truth(delta_true) must be called before every update")
+        g = self.gains
+        e_prev = self.phi_e - self.phi_e_hat
+        self._advance_phi(eta, nu, tau)
+        # Euler step of eq. 18 over the last period, with Phi_e' taken at its start
+        self.phi_e_hat += self.dt * (self._phi_e_dot + injection(e_prev, g.alpha1, g.alpha2, g.alpha3, g.beta1, g.beta2))
+        self._phi_e_dot[:] = self.delta_true - g.lam * self.phi_e       # true Phi_e'(t)
+        self.delta_hat[:] = g.lam * self.phi_e_hat + self._phi_e_dot     # eq. 17
+        self._have_truth = False
+        return self.delta_hat
+
+
+class ESO(Observer):
+    """Linear ESO on x2 = eta'; state x2_hat, z_hat ``(n, 3)``."""
+
+    name = "eso"
+
+    def __init__(self, gains: ESOGains = ESOGains(), *, dt, params, n):
+        super().__init__(dt=dt, params=params, n=n)
+        self.gains = gains
+        self.x2_hat = np.zeros((n, 3))
+        self.rot = np.zeros((n, 3, 3))
+        self.internals = {"x2_hat": self.x2_hat}
+
+    def reset(self, t, eta, nu):
+        self.rot[:], self.x2_hat[:] = self._x2(eta, nu)
+        self.delta_hat[:] = 0.0
+
+    def update(self, t, eta, nu, tau):
+        w = self.gains.omega0
+        rot, x2 = self._x2(eta, nu)
+        accel = 0.5 * np.einsum("nij,nj->ni", self.rot + rot, np.einsum("nij,nj->ni", self.mass_inv, tau))
+        self.rot[:] = rot
+        self.x2_hat += self.dt * (accel + self.delta_hat)               # prediction
+        e = x2 - self.x2_hat
+        self.x2_hat += self.dt * 2 * w * e
+        self.delta_hat += self.dt * w * w * e
+        return self.delta_hat
+
+
+OBSERVER_KINDS = ("ftdo", "ftdo_paper", "ftdo_oracle", "eso", "none")
+
+
+def make_observer(spec: dict, *, dt: float, params, n: int) -> Observer:
+    """An observer from ``{"kind": ..., <gain>: value}``: ``ftdo`` (default gains),
+    ``ftdo_paper`` (Table 2 gains, gamma = 0), ``ftdo_oracle`` (Table 2 gains, true Delta),
+    ``eso`` (``omega0``), ``none``. Gain keys override the preset."""
+    kind = spec.get("kind")
+    if kind not in OBSERVER_KINDS:
+        raise ValueError(f"observer.kind: {kind!r}, expected one of {', '.join(OBSERVER_KINDS)}")
+    if kind == "none":
+        unknown = sorted(set(spec) - {"kind"})
+        if unknown:
+            raise ValueError(f"observer.{unknown[0]}: unknown key; kind 'none' takes no gains")
+        return NoObserver(dt=dt, params=params, n=n)
+    if kind == "eso":
+        return ESO(gains_from_spec(ESOGains(), spec, where="observer"), dt=dt, params=params, n=n)
+    base = FTDOGains.default() if kind == "ftdo" else FTDOGains.paper()
+    gains = gains_from_spec(base, spec, where="observer")
+    cls = FTDOOracle if kind == "ftdo_oracle" else FTDO
+    obs = cls(gains, dt=dt, params=params, n=n)
+    obs.name = kind
+    return obs
