@@ -85,9 +85,11 @@ def _attach_vessel(spec: mujoco.MjSpec, vessel: VesselSpec) -> None:
     # MuJoCo's inertia is about the CG; Fossen's I_z is about the origin.
     body.ipos = [p.x_g, 0.0, 0.0]
     body.mass = p.m
+    # Roll and pitch inertias do not act on the planar joints; scale them with yaw so the
+    # triangle inequality MuJoCo checks still holds.
     inertia = np.array(body.inertia, dtype=float)
-    inertia[2] = p.I_z - p.m * p.x_g ** 2
-    body.inertia = inertia
+    izz = p.I_z - p.m * p.x_g ** 2
+    body.inertia = inertia * (izz / inertia[2])
 
 
 def _add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle) -> None:
