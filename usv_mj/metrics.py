@@ -1,0 +1,62 @@
+"""metrics.json of a run: per-vessel tracking metrics and fleet-level separation and contacts."""
+from __future__ import annotations
+
+import numpy as np
+
+from usv_mj.analysis import tracking_metrics
+
+
+def _clean(value):
+    """JSON-safe: arrays to lists, non-finite numbers (e.g. never settled) to None."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return float(arr) if np.isfinite(arr) else None
+    return [_clean(x) for x in arr]
+
+
+def min_separation(eta: np.ndarray) -> tuple[float, float]:
+    """(smallest distance between any two vessel origins [m], when [index]) over a run (T, n, 3)."""
+    n = eta.shape[1]
+    if n < 2:
+        return float("inf"), 0
+    xy = eta[:, :, :2]
+    iu = np.triu_indices(n, 1)
+    best, when = np.inf, 0
+    for k in range(0, len(xy), max(1, len(xy) // 2000)):
+        d = np.linalg.norm(xy[k, :, None] - xy[k, None], axis=-1)[iu].min()
+        if d < best:
+            best, when = d, k
+    return float(best), when
+
+
+def run_metrics(result, *, settle_after: float) -> dict:
+    arrays, sim = result.arrays, result.simulation
+    t = arrays["t"]
+    closed = {i for ref, index in sim.references for i in index}
+    m = tracking_metrics(t, arrays["eta"], arrays["eta_d"], arrays["tau"], t0=settle_after)
+    vessels = {}
+    for i, name in enumerate(sim.names):
+        entry = {"peak_tau": _clean(m["peak_tau"][i]), "control_energy": _clean(m["control_energy"][i]),
+                 "chattering": _clean(m["chattering"][i])}
+        if i in closed:
+            entry.update({"rms_position_error": _clean(m["rms_after_t0"][i]),
+                          "settling_time": _clean(m["settling_time"][i]),
+                          "iae": _clean(m["iae"][i]), "ise": _clean(m["ise"][i]), "itae": _clean(m["itae"][i]),
+                          "final_position_error": _clean(np.linalg.norm(arrays["eta"][-1, i, :2] - arrays["eta_d"][-1, i, :2]))})
+        if "delta_hat" in arrays and i in closed:
+            err = arrays["delta_hat"][:, i] - arrays["delta"][:, i]
+            late = t >= settle_after
+            entry["observer_rms_error"] = _clean(np.sqrt(np.mean(np.sum(err[late] ** 2, -1))))
+            entry["disturbance_rms"] = _clean(np.sqrt(np.mean(np.sum(arrays["delta"][late, i] ** 2, -1))))
+        vessels[name] = entry
+    separation, k = min_separation(arrays["eta"])
+    return {
+        "scenario": sim.scenario.name, "seed": sim.seed, "status": result.status,
+        "diverged_at": result.diverged.time if result.diverged else None,
+        "duration": float(t[-1]) if len(t) else 0.0, "settle_after": settle_after,
+        "vessels": vessels,
+        "fleet": {"min_separation": _clean(separation), "min_separation_time": float(t[k]) if len(t) else None,
+                  "collisions": len(sim.contacts.events), "contact_events": sim.contacts.events},
+    }

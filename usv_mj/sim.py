@@ -1,0 +1,308 @@
+"""The one simulation loop: owns MjModel/MjData and the integrator.
+
+Per control period (zero-order hold, default = the physics step): measure the state, sample the
+references, update the observers, compute the controllers, write the actuators, step MuJoCo
+(RK4 by default; the hydrodynamics run inside MuJoCo's passive callback at every stage, see
+usv_mj/coupling.py). Vessels that share an observer and controller spec are one group, so each law
+is called once per group with arrays over its vessels, whatever the fleet size.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from usv_mj import hydrodynamics as hd
+from usv_mj.coupling import HydroCoupling
+from usv_mj.scenario import Scenario
+from usv_mj.scene import Obstacle, VesselSpec, build_scene, vessel_actuators
+
+
+class SimulationDiverged(RuntimeError):
+    """The state became non-finite or ran away; ``time`` says when."""
+
+    def __init__(self, time: float, reason: str):
+        super().__init__(f"simulation diverged at t = {time:.3f} s: {reason}")
+        self.time = time
+
+
+_RUNAWAY_SPEED = 50.0  # m/s; CyberShip II's top speed is ~1 m/s, so this is a numerical blow-up
+
+
+@dataclass
+class _Group:
+    """Vessels (indices into the fleet) that share one observer and one controller object."""
+
+    index: np.ndarray
+    observer: object
+    controller: object
+
+
+@dataclass
+class History:
+    """Everything logged, at the log rate: ``t`` (T,), fields (T, n, k)."""
+
+    t: list = field(default_factory=list)
+    fields: dict = field(default_factory=dict)
+
+    def append(self, t: float, state: dict[str, np.ndarray]) -> None:
+        self.t.append(t)
+        for key, value in state.items():
+            self.fields.setdefault(key, []).append(np.array(value, dtype=float))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {"t": np.asarray(self.t)}
+        out.update({k: np.stack(v) for k, v in self.fields.items()})
+        return out
+
+
+class Simulation:
+    """A scenario built into one MuJoCo model with its controllers, observers and disturbances."""
+
+    def __init__(self, scenario: Scenario, *, seed: int | None = None):
+        self.scenario = scenario
+        sim = scenario.simulation
+        self.seed = sim["seed"] if seed is None else seed
+        self.rng = np.random.default_rng(self.seed)
+        self.names = scenario.vessel_names
+        self.n = len(self.names)
+        self.hulls = [scenario.hull_params(v) for v in scenario.vessels]
+        self.fleet = hd.FleetParams(tuple(self.hulls))
+        self.mass = hd.mass_matrix(self.fleet)
+        self.mass_inv = np.linalg.inv(self.mass)
+        self.timestep = sim["timestep"]
+        self.control_dt = 1.0 / sim["control_rate"]
+        self.substeps = int(round(self.control_dt / self.timestep))
+        self.log_every = max(1, int(round(sim["control_rate"] / sim["log_rate"])))
+        self.model = build_scene(
+            [VesselSpec(name=v["name"], model=v["model"], params=p, actuators=v["actuators"]["kind"])
+             for v, p in zip(scenario.vessels, self.hulls)],
+            [_obstacle(o) for o in scenario.obstacles], timestep=self.timestep, integrator=sim["integrator"])
+        self.data = mujoco.MjData(self.model)
+        self.actuators = [vessel_actuators(self.model, name) for name in self.names]
+        self.coupling = HydroCoupling(self.model, self.names, self.hulls, self.actuators)
+        self.actuator_ids = self.coupling.actuator_ids
+        self.bmat = self.coupling.bmat
+        self.qidx = self.coupling.dof[:, None] + np.arange(3)
+        self._build_components()
+        self.reset()
+
+    # --- construction ---------------------------------------------------------------------
+    def _build_components(self) -> None:
+        from usv_mj import environment, guidance
+        from usv_mj.controllers import make_controller
+        from usv_mj.observers import make_observer
+        from usv_mj.formation import build_references
+        vessels = self.scenario.vessels
+        self.references = build_references(self.scenario, guidance.make_reference)
+        self.environment = environment.build(vessels, self.fleet, self.rng)
+        self.coupling.set_disturbance(self.environment.harmonic)
+        self.groups: list[_Group] = []
+        keys: dict[str, list[int]] = {}
+        for i, v in enumerate(vessels):
+            key = json.dumps([v["observer"], v["controller"], v["preset"], v["params"]], sort_keys=True)
+            keys.setdefault(key, []).append(i)
+        for members in keys.values():
+            v = vessels[members[0]]
+            params = hd.FleetParams(tuple(self.hulls[i] for i in members))
+            kw = dict(dt=self.control_dt, params=params, n=len(members))
+            self.groups.append(_Group(np.array(members), make_observer(v["observer"], **kw),
+                                      make_controller(v["controller"], **kw)))
+        self._needs_truth = any(hasattr(g.observer, "set_truth") for g in self.groups)
+        kinds = np.array([v["actuators"]["kind"] for v in vessels])
+        self.generalized = np.flatnonzero(kinds == "generalized")
+        if not np.allclose(self.bmat[self.generalized], np.eye(3)):
+            raise RuntimeError("generalized-force actuators do not map to [X, Y, N] one to one")
+        self.thrusters = [(i, _thruster_drive(vessels[i]["actuators"], self.bmat[i]))
+                          for i in np.flatnonzero(kinds == "thrusters")]
+        self.sensors = [None] * self.n
+        if any(v["sensors"] for v in vessels):
+            from usv_mj.sensors import make_sensors
+            self.sensors = [make_sensors(v["sensors"], 1, self.rng) if v["sensors"] else None for v in vessels]
+
+    def reset(self) -> None:
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        for i, v in enumerate(self.scenario.vessels):
+            eta0, nu0 = np.array(v["eta0"]), np.array(v["nu0"])
+            d.qpos[self.qidx[i]] = eta0
+            d.qvel[self.qidx[i]] = hd.rotation(eta0[2]) @ nu0
+        mujoco.mj_forward(self.model, d)
+        self.tau = np.zeros((self.n, 3))
+        self.delta_hat = np.zeros((self.n, 3))
+        eta, nu = self.state()
+        ref = self.sample_references(0.0)
+        for g in self.groups:
+            g.observer.reset(0.0, eta[g.index], nu[g.index])
+            g.controller.reset(0.0, eta[g.index], nu[g.index], ref[g.index])
+        self.contacts = ContactMonitor(self.model)
+
+    # --- per step -------------------------------------------------------------------------
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(eta, nu), each (n, 3): eta from qpos, nu = R(psi)^T qvel."""
+        eta = self.data.qpos[self.qidx]
+        qvel = self.data.qvel[self.qidx]
+        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
+        nu = np.empty_like(qvel)
+        nu[:, 0] = c * qvel[:, 0] + s * qvel[:, 1]
+        nu[:, 1] = -s * qvel[:, 0] + c * qvel[:, 1]
+        nu[:, 2] = qvel[:, 2]
+        return eta, nu
+
+    def sample_references(self, t: float) -> np.ndarray:
+        ref = np.zeros((self.n, 3, 3))
+        for reference, index in self.references:
+            ref[index] = reference.sample(t)
+        return ref
+
+    def applied_tau(self) -> np.ndarray:
+        """The body-frame generalized force the actuators apply now, tau = B ctrl, (n, 3)."""
+        return np.einsum("nij,nj->ni", self.bmat, self.data.ctrl[self.actuator_ids])
+
+    def lumped_disturbance(self) -> np.ndarray:
+        """The true Delta = eta'' - R M^-1 tau (units of eta''), from MuJoCo's exact qacc."""
+        mujoco.mj_forward(self.model, self.data)
+        qacc = self.data.qacc[self.qidx]
+        psi = self.data.qpos[self.qidx[:, 2]]
+        accel_tau = np.einsum("nij,nj->ni", self.mass_inv, self.applied_tau())
+        return qacc - np.einsum("nij,nj->ni", hd.rotation(psi), accel_tau)
+
+    def step_control(self, t: float) -> dict[str, np.ndarray]:
+        """One control period: measure, estimate, control, actuate, integrate."""
+        eta_true, nu_true = self.state()
+        eta, nu = self.measure(t, eta_true, nu_true)
+        ref = self.sample_references(t)
+        truth = self.lumped_disturbance() if self._needs_truth else None
+        tau_applied = self.applied_tau()
+        for g in self.groups:
+            i = g.index
+            if truth is not None and hasattr(g.observer, "set_truth"):
+                g.observer.set_truth(truth[i])
+            self.delta_hat[i] = g.observer.update(t, eta[i], nu[i], tau_applied[i])
+            self.tau[i] = g.controller.compute(t, eta[i], nu[i], ref[i], self.delta_hat[i])
+        self.data.ctrl[self.actuator_ids[self.generalized]] = self.tau[self.generalized]
+        for k, drive in self.thrusters:
+            self.data.ctrl[self.actuator_ids[k]] = drive(self.tau[k], self.control_dt)
+        self.environment.update(t, self.control_dt, eta_true, nu_true, self.coupling)
+        return {"eta": eta_true, "nu": nu_true, "eta_meas": eta, "nu_meas": nu, "ref": ref}
+
+    def measure(self, t, eta, nu):
+        if not any(self.sensors):
+            return eta, nu
+        eta, nu = eta.copy(), nu.copy()
+        for i, sensor in enumerate(self.sensors):
+            if sensor is not None:
+                e, v = sensor.measure(t, eta[i:i + 1], nu[i:i + 1])
+                eta[i], nu[i] = e[0], v[0]
+        return eta, nu
+
+    def log_record(self, t: float, snapshot: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        record = {"eta": snapshot["eta"], "nu": snapshot["nu"], "tau": self.applied_tau(),
+                  "tau_cmd": self.tau.copy(), "eta_d": snapshot["ref"][:, 0], "eta_d_dot": snapshot["ref"][:, 1],
+                  "delta": self.lumped_disturbance(), "delta_hat": self.delta_hat.copy(),
+                  "ctrl": self.data.ctrl[self.actuator_ids].copy()}
+        if any(self.sensors):
+            record["eta_meas"], record["nu_meas"] = snapshot["eta_meas"], snapshot["nu_meas"]
+        for g in self.groups:
+            for owner in (g.controller, g.observer):
+                for key, value in getattr(owner, "internals", {}).items():
+                    value = np.asarray(value, dtype=float).reshape(len(g.index), -1)
+                    record.setdefault(key, np.full((self.n, value.shape[1]), np.nan))[g.index] = value
+        return record
+
+    def run(self, duration: float | None = None, *, recorder=None, progress=None) -> "RunResult":
+        """Run to ``duration`` (default: the scenario's); log to ``recorder`` as it goes."""
+        duration = self.scenario.simulation["duration"] if duration is None else duration
+        n_control = int(round(duration / self.control_dt))
+        history = History()
+        m, d, substeps = self.model, self.data, self.substeps
+        diverged = None
+        try:
+            for k in range(n_control + 1):
+                t = d.time
+                snapshot = self.step_control(t)
+                if k % self.log_every == 0:
+                    self._check_finite(t, snapshot)
+                    record = self.log_record(t, snapshot)
+                    history.append(t, record)
+                    if recorder is not None:
+                        recorder.write_state(t, record)
+                    if progress is not None:
+                        progress(t, duration)
+                if k == n_control:
+                    break
+                mujoco.mj_step(m, d, nstep=substeps)
+                if d.ncon:
+                    self.contacts.update(d, recorder)
+        except SimulationDiverged as exc:
+            diverged = exc
+        return RunResult(self, history.arrays(), diverged)
+
+    def _check_finite(self, t, snapshot) -> None:
+        bad = [w for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                           mujoco.mjtWarning.mjWARN_BADQACC) if self.data.warning[w].number]
+        if bad or not np.all(np.isfinite(snapshot["nu"])):
+            raise SimulationDiverged(t, f"MuJoCo reported {', '.join(b.name for b in bad) or 'non-finite state'}")
+        speed = np.abs(snapshot["nu"][:, :2]).max()
+        if speed > _RUNAWAY_SPEED:
+            raise SimulationDiverged(t, f"speed {speed:.3g} m/s > {_RUNAWAY_SPEED} m/s (runaway)")
+
+
+class ContactMonitor:
+    """Counts contact events: a pair of bodies that starts touching (time, bodies, impact speed)."""
+
+    def __init__(self, model: mujoco.MjModel):
+        self.model = model
+        self.events: list[dict] = []
+        self._touching: set[tuple[int, int]] = set()
+
+    def update(self, data: mujoco.MjData, recorder=None) -> None:
+        now = set()
+        for c in data.contact[:data.ncon] if data.ncon else []:
+            pair = tuple(sorted((int(self.model.geom_bodyid[c.geom1]), int(self.model.geom_bodyid[c.geom2]))))
+            if pair in now:
+                continue
+            now.add(pair)
+            if pair not in self._touching:
+                self._record(data, pair, np.asarray(c.frame[:3]), recorder)
+        self._touching = now
+
+    def _record(self, data, pair, normal, recorder) -> None:
+        vel = np.zeros((2, 6))
+        for k, body in enumerate(pair):
+            mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_BODY, body, vel[k], 0)
+        speed = float(abs(np.dot(vel[0, 3:] - vel[1, 3:], normal)))
+        event = {"t": float(data.time), "body1": self.model.body(pair[0]).name,
+                 "body2": self.model.body(pair[1]).name, "impact_speed": speed}
+        self.events.append(event)
+        if recorder is not None:
+            recorder.write_event(data.time, "/events/contact", event)
+
+
+@dataclass
+class RunResult:
+    simulation: Simulation
+    arrays: dict[str, np.ndarray]
+    diverged: SimulationDiverged | None = None
+
+    @property
+    def status(self) -> str:
+        return "diverged" if self.diverged else "ok"
+
+    def vessel(self, name: str) -> dict[str, np.ndarray]:
+        i = self.simulation.names.index(name)
+        return {k: (v if k == "t" else v[:, i]) for k, v in self.arrays.items()}
+
+
+def _thruster_drive(spec: dict, bmat: np.ndarray):
+    """tau -> thrust commands [N] through thrust allocation and propeller dynamics (actuation.py)."""
+    from usv_mj.actuation import make_actuation
+    actuation = make_actuation(spec)
+    return actuation.drive(bmat)
+
+
+def _obstacle(o: dict) -> Obstacle:
+    return Obstacle(name=o["name"], kind=o["kind"], pos=tuple(o["pos"]), radius=o["radius"],
+                    size=tuple(o["size"]), height=o["height"], yaw=np.deg2rad(o["yaw_deg"]))
