@@ -1,0 +1,324 @@
+"""Actuation: thruster layout, thrust allocation under saturation, propeller dynamics.
+
+    tau = B f,  B = configuration_matrix(layout) in R^{3 x k},  column i = [d_x, d_y, x d_y - y d_x]
+
+(Fossen 2021, Ch. 11, control allocation with fixed thrusters; body frame, z up, y to port, so a thruster
+at (x, y) pushing along (d_x, d_y) yields the yaw moment x d_y - y d_x.)
+
+Thrust from shaft speed n [rev/s] (Skjetne, Smogeli & Fossen 2004, thruster model without the advance-speed
+term): T = T+ |n| n for n >= 0 and T = T- |n| n for n < 0, |n| <= n_max.
+
+Allocation solves, for every vessel at once, the box-constrained least-squares problem
+
+    f* = argmin ||W (B f - tau)||^2   s.t.  f_min <= f <= f_max
+
+exactly, by enumerating the 3^k active sets (each thruster free, at its lower or at its upper
+bound; 27 for k = 3) with the free-variable least-squares gains precomputed: the minimum-cost
+feasible candidate is the optimum because the problem is strictly convex (B has full column rank;
+a ridge 1e-9 ||WB||^2 |f|^2 is added otherwise). When tau is feasible the all-free candidate is
+f = B^+ tau with zero residual. Cost: a few 27 x n x 3 array operations per call (no Python loop
+over vessels, no scipy call).
+
+Propeller dynamics (assumed, not identified): first-order shaft-speed lag
+n' = (n_c - n) / T_n, T_n = 0.1 s (a small DC motor with a model-scale propeller), discretized
+exactly, n_c = n(f_cmd) from the inverse thrust law, then the change limited to |n'| <= 200 rev/s^2
+and |n| <= n_max.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["ThrusterLayout", "cybership2_layout", "cybership2_underactuated_layout",
+           "configuration_matrix", "ThrustAllocator", "PropellerDynamics", "GeneralizedActuation",
+           "ThrusterActuation", "make_actuation", "LAYOUTS"]
+
+_TIME_CONSTANT = 0.1   # [s] assumed shaft-speed time constant
+_RATE_LIMIT = 200.0    # [rev/s^2] assumed shaft acceleration limit
+_N_MAX = 33.0          # [rev/s] Skjetne et al. 2004 (max propeller speed of CyberShip II)
+
+
+def _vector(value, k, name):
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (k,)).copy()
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"thruster {name} = {np.asarray(value).tolist()!r}: expected finite numbers > 0")
+    return arr
+
+
+@dataclass(frozen=True, kw_only=True)
+class ThrusterLayout:
+    """k fixed thrusters (body frame).
+
+    ``names`` (k,) suffixes for MJCF sites ``<vessel>_thruster_<name>``; ``positions`` (k, 2) [m];
+    ``directions`` (k, 2) unit thrust directions (the site's x axis); ``k_forward`` T+ and
+    ``k_reverse`` T- (k,) [N/(rev/s)^2]; ``n_max`` (k,) [rev/s]; ``time_constant`` (k,) [s];
+    ``rate_limit`` (k,) [rev/s^2]. ``f_max = T+ n_max^2``, ``f_min = -T- n_max^2`` [N].
+    """
+
+    names: tuple[str, ...]
+    positions: np.ndarray
+    directions: np.ndarray
+    k_forward: np.ndarray
+    k_reverse: np.ndarray
+    n_max: np.ndarray = _N_MAX
+    time_constant: np.ndarray = _TIME_CONSTANT
+    rate_limit: np.ndarray = _RATE_LIMIT
+    source: str = ""
+    f_min: np.ndarray = field(init=False, repr=False)
+    f_max: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self):
+        k = len(self.names)
+        pos = np.asarray(self.positions, dtype=float)
+        dirs = np.asarray(self.directions, dtype=float)
+        if pos.shape != (k, 2) or dirs.shape != (k, 2):
+            raise ValueError(f"thruster positions {pos.shape} and directions {dirs.shape}: expected ({k}, 2)")
+        norm = np.linalg.norm(dirs, axis=1)
+        if not np.allclose(norm, 1.0, atol=1e-9):
+            raise ValueError(f"thruster directions have norms {norm.tolist()}: expected unit vectors")
+        object.__setattr__(self, "names", tuple(self.names))
+        object.__setattr__(self, "positions", pos)
+        object.__setattr__(self, "directions", dirs)
+        for name in ("k_forward", "k_reverse", "n_max", "time_constant", "rate_limit"):
+            object.__setattr__(self, name, _vector(getattr(self, name), k, name))
+        object.__setattr__(self, "f_max", self.k_forward * self.n_max ** 2)
+        object.__setattr__(self, "f_min", -self.k_reverse * self.n_max ** 2)
+
+    @property
+    def k(self) -> int:
+        return len(self.names)
+
+    @property
+    def yaw(self) -> np.ndarray:
+        """Site yaw angles [rad] (k,), the rotation about body z that takes body x to ``directions``."""
+        return np.arctan2(self.directions[:, 1], self.directions[:, 0])
+
+    def thrust(self, n) -> np.ndarray:
+        """T(n) [N] from shaft speed n [rev/s], shape ``(..., k)``."""
+        n = np.asarray(n, dtype=float)
+        return np.where(n >= 0, self.k_forward, self.k_reverse) * np.abs(n) * n
+
+    def speed(self, f) -> np.ndarray:
+        """n(T) [rev/s], the inverse of :meth:`thrust` (no saturation)."""
+        f = np.asarray(f, dtype=float)
+        return np.sign(f) * np.sqrt(np.abs(f) / np.where(f >= 0, self.k_forward, self.k_reverse))
+
+    def replace(self, **overrides) -> "ThrusterLayout":
+        values = {name: getattr(self, name) for name in ("names", "positions", "directions", "k_forward",
+                                                          "k_reverse", "n_max", "time_constant",
+                                                          "rate_limit", "source")}
+        values.update(overrides)
+        return ThrusterLayout(**values)
+
+
+# CyberShip II (Skjetne, Smogeli & Fossen 2004, as quoted in the issue and
+# matching an independent public re-implementation of that paper's thruster model):
+_MAIN_X, _MAIN_Y, _BOW_X = -0.499, 0.078, 0.466       # [m] body frame, y to port
+_T_PLUS, _T_MINUS = 3.65034e-3, 5.10256e-3            # [N/(rev/s)^2] main propellers T+|n|n, T-|n|n
+_T_BOW = 1.56822e-4                                   # [N/(rev/s)^2] bow tunnel thruster, symmetric
+
+
+def cybership2_layout(**overrides) -> ThrusterLayout:
+    """Two aft main propellers and a bow tunnel thruster (the fully actuated CyberShip II).
+
+    port (-0.499, +0.078) m along +x, stbd (-0.499, -0.078) m along +x, bow (+0.466, 0) m along +y
+    (thrust to port positive). Limits at n_max = 33 rev/s: mains +3.98 / -5.56 N, bow +-0.171 N.
+    The bow coefficient is the value of public re-implementations of Skjetne et al. (2004); the bow
+    thruster of CyberShip II is weak, so sway authority is small.
+    """
+    layout = ThrusterLayout(
+        names=("port", "stbd", "bow"),
+        positions=[[_MAIN_X, _MAIN_Y], [_MAIN_X, -_MAIN_Y], [_BOW_X, 0.0]],
+        directions=[[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]],
+        k_forward=[_T_PLUS, _T_PLUS, _T_BOW], k_reverse=[_T_MINUS, _T_MINUS, _T_BOW],
+        source="Skjetne, Smogeli & Fossen 2004 (positions, T|n|n, n_max); T_n, rate limit assumed")
+    return layout.replace(**overrides) if overrides else layout
+
+
+def cybership2_underactuated_layout(**overrides) -> ThrusterLayout:
+    """The two main propellers alone: surge by common mode, yaw by differential thrust, no sway."""
+    full = cybership2_layout()
+    layout = ThrusterLayout(names=full.names[:2], positions=full.positions[:2], directions=full.directions[:2],
+                            k_forward=full.k_forward[:2], k_reverse=full.k_reverse[:2],
+                            source=full.source + "; bow thruster removed (underactuated)")
+    return layout.replace(**overrides) if overrides else layout
+
+
+LAYOUTS = {"cybership2": cybership2_layout, "cybership2_underactuated": cybership2_underactuated_layout}
+
+
+def configuration_matrix(layout: ThrusterLayout) -> np.ndarray:
+    """B (3, k) with tau = B f: rows X = d_x f, Y = d_y f, N = (x d_y - y d_x) f."""
+    p, d = layout.positions, layout.directions
+    return np.stack([d[:, 0], d[:, 1], p[:, 0] * d[:, 1] - p[:, 1] * d[:, 0]])
+
+
+class ThrustAllocator:
+    """Box-constrained weighted least-squares allocation, exact for k <= 8 (3^k active sets).
+
+    ``weights`` (3,) are W's diagonal [1/N, 1/N, 1/(N m)]: the residual X, Y, N trade-off under
+    saturation (default 1, 1, 1).
+    """
+
+    def __init__(self, layout: ThrusterLayout, weights=(1.0, 1.0, 1.0)):
+        k = layout.k
+        if k > 8:
+            raise ValueError(f"thruster layout has k = {k} thrusters: the active-set enumeration supports k <= 8")
+        self.layout = layout
+        self.weights = np.asarray(weights, dtype=float).reshape(3)
+        if np.any(self.weights <= 0):
+            raise ValueError(f"allocation weights = {self.weights.tolist()}: expected three numbers > 0")
+        self.B = configuration_matrix(layout)
+        A = self.weights[:, None] * self.B
+        ridge = 0.0 if np.linalg.matrix_rank(A) == k else 1e-9 * np.linalg.norm(A) ** 2
+        bounds = np.stack([layout.f_min, layout.f_max])              # (2, k)
+        gains, offsets = [], []
+        for pattern in itertools.product((0, 1, 2), repeat=k):       # 0 free, 1 lower, 2 upper
+            pattern = np.array(pattern)
+            free = pattern == 0
+            fixed = np.where(pattern == 1, bounds[0], np.where(pattern == 2, bounds[1], 0.0))
+            gain = np.zeros((k, 3))
+            if free.any():
+                af = A[:, free]
+                pinv = np.linalg.solve(af.T @ af + ridge * np.eye(free.sum()), af.T)
+                gain[free] = pinv
+                fixed = fixed.copy()
+                fixed[free] = -pinv @ (A @ fixed)
+            gains.append(gain)
+            offsets.append(fixed)
+        self._gain = np.array(gains)           # (P, k, 3): f = gain @ (W tau) + offset
+        self._offset = np.array(offsets)       # (P, k)
+        self._gain_flat = self._gain.reshape(-1, 3).T.copy()   # (3, P k)
+        self._A = A
+        self._tol = 1e-9 * np.maximum(1.0, np.abs(bounds).max())
+
+    def allocate(self, tau) -> np.ndarray:
+        """f (n, k) [N] for tau (n, 3) [N, N, N m]; exact when feasible, else the constrained optimum."""
+        tau = np.atleast_2d(np.asarray(tau, dtype=float))
+        wt = tau * self.weights
+        n, (p, k) = tau.shape[0], self._offset.shape
+        cand = (wt @ self._gain_flat).reshape(n, p, k) + self._offset                # (n, P, k)
+        lo, hi = self.layout.f_min - self._tol, self.layout.f_max + self._tol
+        feasible = np.all((cand >= lo) & (cand <= hi), axis=-1)                      # (n, P)
+        resid = cand @ self._A.T - wt[:, None, :]
+        cost = np.where(feasible, np.sum(resid * resid, axis=-1), np.inf)
+        f = cand[np.arange(n), np.argmin(cost, axis=1)]
+        return np.clip(f, self.layout.f_min, self.layout.f_max)
+
+
+class PropellerDynamics:
+    """Shaft-speed lag, rate limit and saturation for n vessels x k thrusters (module docstring)."""
+
+    def __init__(self, layout: ThrusterLayout, n: int = 1):
+        self.layout = layout
+        self.reset(n)
+
+    def reset(self, n: int | None = None) -> None:
+        """Stop every propeller (n = 0 rev/s); ``n`` vessels if given."""
+        n = self.shaft_speed.shape[0] if n is None else int(n)
+        self.shaft_speed = np.zeros((n, self.layout.k))
+
+    @property
+    def thrust(self) -> np.ndarray:
+        """The actual thrust T(n) [N], (n, k)."""
+        return self.layout.thrust(self.shaft_speed)
+
+    def step(self, f_cmd, dt: float) -> np.ndarray:
+        """Advance by ``dt`` [s] towards the commanded thrust ``f_cmd`` (n, k) [N]; return T (n, k)."""
+        lay = self.layout
+        n_cmd = lay.speed(np.clip(f_cmd, lay.f_min, lay.f_max))
+        target = n_cmd + (self.shaft_speed - n_cmd) * np.exp(-dt / lay.time_constant)
+        step = np.clip(target - self.shaft_speed, -lay.rate_limit * dt, lay.rate_limit * dt)
+        self.shaft_speed = np.clip(self.shaft_speed + step, -lay.n_max, lay.n_max)
+        return self.thrust
+
+
+class GeneralizedActuation:
+    """Ideal actuation: tau_actual = tau_cmd, optionally clipped to ``limits`` (3,) [N, N, N m]."""
+
+    kind = "generalized"
+
+    def __init__(self, n: int = 1, limits=None):
+        self.limits = None if limits is None else np.asarray(limits, dtype=float).reshape(3)
+        self.reset(n)
+
+    def reset(self, n: int | None = None) -> None:
+        self.n = getattr(self, "n", 1) if n is None else int(n)
+        self.tau = np.zeros((self.n, 3))
+
+    def step(self, tau_cmd, dt: float) -> np.ndarray:
+        tau = np.array(np.broadcast_to(tau_cmd, (self.n, 3)), dtype=float)
+        self.tau = tau if self.limits is None else np.clip(tau, -self.limits, self.limits)
+        return self.tau
+
+
+class ThrusterActuation:
+    """Allocation + propeller dynamics; ``thrust`` (n, k) [N] is the MuJoCo motor ctrl per site."""
+
+    kind = "thrusters"
+
+    def __init__(self, layout: ThrusterLayout, n: int = 1, weights=(1.0, 1.0, 1.0), dynamics: bool = True):
+        self.layout = layout
+        self.allocator = ThrustAllocator(layout, weights)
+        self.B = self.allocator.B
+        self.dynamics = PropellerDynamics(layout, n) if dynamics else None
+        self.reset(n)
+
+    def reset(self, n: int | None = None) -> None:
+        self.n = getattr(self, "n", 1) if n is None else int(n)
+        self.thrust = np.zeros((self.n, self.layout.k))
+        self.thrust_cmd = np.zeros((self.n, self.layout.k))
+        if self.dynamics is not None:
+            self.dynamics.reset(self.n)
+
+    def step(self, tau_cmd, dt: float) -> np.ndarray:
+        """Allocate ``tau_cmd`` (n, 3), advance the propellers by ``dt``; return tau = B f (n, 3)."""
+        self.thrust_cmd = self.allocator.allocate(np.broadcast_to(tau_cmd, (self.n, 3)))
+        self.thrust = self.thrust_cmd if self.dynamics is None else self.dynamics.step(self.thrust_cmd, dt)
+        return self.thrust @ self.B.T
+
+
+_KEYS = {"generalized": {"kind", "limits"},
+         "thrusters": {"kind", "layout", "time_constant", "rate_limit", "n_max", "weights", "dynamics"}}
+
+
+def _positive(spec, key, default):
+    value = spec.get(key, default)
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+    if not ok:
+        raise ValueError(f"actuation.{key} = {value!r}: expected a finite number > 0")
+    return float(value)
+
+
+def make_actuation(spec: dict, n: int = 1):
+    """``{"kind": "generalized"}`` (ideal tau, optional ``limits`` [X, Y, N]) or ``{"kind":
+    "thrusters", "layout": "cybership2" | "cybership2_underactuated", "time_constant": s,
+    "rate_limit": rev/s^2, "n_max": rev/s, "weights": [wX, wY, wN], "dynamics": bool}``."""
+    kind = spec.get("kind")
+    if kind not in _KEYS:
+        raise ValueError(f"actuation.kind = {kind!r}: expected one of {', '.join(_KEYS)}")
+    unknown = sorted(set(spec) - _KEYS[kind])
+    if unknown:
+        raise ValueError(f"actuation.{unknown[0]} = {spec[unknown[0]]!r}: unknown key for kind = {kind!r}, "
+                         f"expected one of {', '.join(sorted(_KEYS[kind]))}")
+    if kind == "generalized":
+        limits = spec.get("limits")
+        if limits is not None and (np.shape(limits) != (3,) or not np.all(np.asarray(limits, dtype=float) > 0)):
+            raise ValueError(f"actuation.limits = {limits!r}: expected [X, Y, N] > 0 [N, N, N m]")
+        return GeneralizedActuation(n, limits)
+    name = spec.get("layout", "cybership2")
+    if name not in LAYOUTS:
+        raise ValueError(f"actuation.layout = {name!r}: expected one of {', '.join(LAYOUTS)}")
+    layout = LAYOUTS[name](time_constant=_positive(spec, "time_constant", _TIME_CONSTANT),
+                           rate_limit=_positive(spec, "rate_limit", _RATE_LIMIT),
+                           n_max=_positive(spec, "n_max", _N_MAX))
+    weights = spec.get("weights", (1.0, 1.0, 1.0))
+    if np.shape(weights) != (3,) or not np.all(np.asarray(weights, dtype=float) > 0):
+        raise ValueError(f"actuation.weights = {weights!r}: expected [wX, wY, wN] > 0")
+    dynamics = spec.get("dynamics", True)
+    if not isinstance(dynamics, bool):
+        raise ValueError(f"actuation.dynamics = {dynamics!r}: expected true or false")
+    return ThrusterActuation(layout, n, weights, dynamics)
