@@ -29,9 +29,11 @@ def _arrays(params: FleetParams):
 
 
 def simulate(controller, observer, references, *, params, eta0, nu0=None, disturbances=None,
-             t_end=10.0, dt=0.01, record_every=1):
+             t_end=10.0, dt=0.01, record_every=1, use_estimate=True):
     """Run the loop; returns arrays t (T,), eta, nu, eta_d, eta_d_dot, tau, delta (true
-    Delta), delta_hat (T, n, 3) and ``s`` (the controller's surface, if it has one)."""
+    Delta), delta_hat (T, n, 3) and ``s`` (the controller's surface, if it has one).
+    ``use_estimate=False`` runs the observer alongside but feeds the controller zeros, so the
+    plant's path does not depend on the observer (for tests of the observer alone)."""
     eta0 = np.atleast_2d(np.asarray(eta0, float))
     n = eta0.shape[0]
     nu0 = np.zeros((n, 3)) if nu0 is None else np.atleast_2d(np.asarray(nu0, float))
@@ -65,7 +67,7 @@ def simulate(controller, observer, references, *, params, eta0, nu0=None, distur
         if hasattr(observer, "set_truth"):
             observer.set_truth(delta_true)
         delta_hat = observer.update(t, eta, nu, tau_prev) if k else observer.delta_hat
-        tau = np.array(controller.compute(t, eta, nu, ref, delta_hat), dtype=float)
+        tau = np.array(controller.compute(t, eta, nu, ref, delta_hat if use_estimate else 0 * delta_hat), dtype=float)
         if k % record_every == 0:
             for key, value in (("t", t), ("eta", eta), ("nu", nu), ("eta_d", ref[:, 0]), ("eta_d_dot", ref[:, 1]),
                                ("tau", tau), ("delta", delta_true), ("delta_hat", delta_hat),

@@ -71,7 +71,8 @@ class FTDOGains:
     [1/s on (m/s)^(1-beta)], exponents ``0 < beta1 < 1 < beta2``; the buildable observer's
     integral gains ``gamma1..3`` [1/s^2 ...] (exponents 2 beta1 - 1 and 2 beta2 - 1). The paper
     has no gamma (its observer is not buildable); ``gamma = 0`` is the first-order form.
-    ``phi_tilde0`` [m/s]: initial observer error Phi_e(0) - Phi_e_hat(0) (Phi_e(0) = 0)."""
+    ``phi_tilde0`` [m/s]: initial observer error Phi_e(0) - Phi_e_hat(0) (Phi_e(0) = 0): a
+    number, a tuple of n (one per vessel, all axes) or an (n, 3) nested tuple."""
 
     lam: float = 1.0
     alpha1: float = 10.0
@@ -82,14 +83,14 @@ class FTDOGains:
     gamma1: float = 50.0
     gamma2: float = 50.0
     gamma3: float = 400.0
-    phi_tilde0: float = 0.0
+    phi_tilde0: float | tuple = 0.0
 
     def __post_init__(self):
         check_positive(self, "lam", "alpha1", "alpha2", "alpha3")
         check_positive(self, "gamma1", "gamma2", "gamma3", allow_zero=True)
         check_range(self, "beta1", 0.5, 1.0)
         check_range(self, "beta2", 1.0, np.inf)
-        if not np.isfinite(self.phi_tilde0):
+        if not np.all(np.isfinite(np.asarray(self.phi_tilde0, dtype=float))):
             raise ValueError(f"FTDOGains.phi_tilde0 = {self.phi_tilde0!r}: expected a finite number [m/s]")
 
     @classmethod
@@ -170,7 +171,8 @@ class _PhiObserver(Observer):
         self.rot[:], x2 = self._x2(eta, nu)
         self.phi[:] = x2
         self.phi_e[:] = 0.0
-        self.phi_e_hat[:] = -self.gains.phi_tilde0
+        e0 = np.asarray(self.gains.phi_tilde0, dtype=float)
+        self.phi_e_hat[:] = -(e0[:, None] if e0.ndim == 1 else e0)
         self.delta_hat[:] = 0.0
 
     def _advance_phi(self, eta, nu, tau):
@@ -223,7 +225,7 @@ class FTDOOracle(_PhiObserver):
     def __init__(self, gains: FTDOGains = FTDOGains.paper(), *, dt, params, n):
         super().__init__(gains, dt=dt, params=params, n=n)
         self.delta_true = np.zeros((n, 3))
-        self._phi_e_dot = np.zeros((n, 3))
+        self._delta_prev = np.zeros((n, 3))
         self._have_truth = False
 
     def set_truth(self, delta_true) -> None:
@@ -233,7 +235,7 @@ class FTDOOracle(_PhiObserver):
 
     def reset(self, t, eta, nu):
         super().reset(t, eta, nu)
-        self._phi_e_dot[:] = 0.0
+        self._delta_prev[:] = np.nan  # first update: rectangle rule with the first truth
         self._have_truth = False
 
     def update(self, t, eta, nu, tau):
@@ -241,11 +243,16 @@ class FTDOOracle(_PhiObserver):
             raise RuntimeError("ftdo_oracle.update: set_truth(delta_true) must be called before every update")
         g = self.gains
         e_prev = self.phi_e - self.phi_e_hat
-        self._advance_phi(eta, nu, tau)
-        # Euler step of eq. 18 over the last period, with Phi_e' taken at its start
-        self.phi_e_hat += self.dt * (self._phi_e_dot + injection(e_prev, g.alpha1, g.alpha2, g.alpha3, g.beta1, g.beta2))
-        self._phi_e_dot[:] = self.delta_true - g.lam * self.phi_e       # true Phi_e'(t)
-        self.delta_hat[:] = g.lam * self.phi_e_hat + self._phi_e_dot     # eq. 17
+        phi_e_prev = self._advance_phi(eta, nu, tau)
+        # eq. 18 over the last period: the increment of Phi_e is int Delta dt minus the
+        # lambda Phi_e(t - dt) dt that _advance_phi used; int Delta dt by the trapezoidal rule
+        if np.isnan(self._delta_prev[0, 0]):
+            self._delta_prev[:] = self.delta_true
+        rate = 0.5 * (self._delta_prev + self.delta_true) - g.lam * phi_e_prev
+        self.phi_e_hat += self.dt * (rate + injection(e_prev, g.alpha1, g.alpha2, g.alpha3, g.beta1, g.beta2))
+        self._delta_prev[:] = self.delta_true
+        phi_e_dot = self.delta_true - g.lam * self.phi_e                  # true Phi_e'(t)
+        self.delta_hat[:] = g.lam * self.phi_e_hat + phi_e_dot             # eq. 17
         self._have_truth = False
         return self.delta_hat
 

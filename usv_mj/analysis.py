@@ -1,0 +1,227 @@
+"""Metrics of tracking runs, the paper's theoretical time bounds, and its figures.
+
+Metrics take logged arrays (``t`` (T,), ``eta``/``eta_d``/``tau`` (T, n, 3)) and return per-vessel
+arrays. Bounds take the gain dataclasses of :mod:`usv_mj.observers` and
+:mod:`usv_mj.controllers` and return seconds; docs/paper.md derives each one.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import quad
+
+__all__ = ["position_error", "tracking_metrics", "settling_time", "ftdo_bound_printed",
+           "ftdo_bound_correct", "ftdo_settling_time", "reaching_bound", "reaching_time",
+           "theoretical_bounds", "paper_figures", "SETTLING_BAND"]
+
+SETTLING_BAND = 0.05  # [m] position-error band for the settling time (issue 3)
+
+
+def _trapz(y, t, axis=0):
+    return np.trapezoid(y, t, axis=axis)
+
+
+def position_error(eta, eta_d) -> np.ndarray:
+    """|p - p_d| [m], shape (T, n) (horizontal position only)."""
+    d = np.asarray(eta)[..., :2] - np.asarray(eta_d)[..., :2]
+    return np.linalg.norm(d, axis=-1)
+
+
+def settling_time(t, err, band=SETTLING_BAND) -> np.ndarray:
+    """First time after which ``err`` (T, n) stays below ``band``; ``inf`` if it never does
+    (or is still outside at the last sample), ``t[0]`` if it always is."""
+    t, err = np.asarray(t), np.asarray(err)
+    out = np.full(err.shape[1:], np.inf)
+    outside = err >= band
+    for idx in np.ndindex(err.shape[1:]):
+        col = outside[(slice(None),) + idx]
+        if not col.any():
+            out[idx] = t[0]
+        elif not col[-1]:
+            out[idx] = t[np.flatnonzero(col)[-1] + 1]
+    return out
+
+
+def tracking_metrics(t, eta, eta_d, tau, *, t0=0.0, band=SETTLING_BAND) -> dict[str, np.ndarray]:
+    """IAE, ISE, ITAE of the position error e = |p - p_d| [m s, m^2 s, m s^2], its RMS after
+    ``t0`` [m], the settling time to ``band`` [s], the peak |tau| per axis (n, 3), the control
+    energy int tau^T tau dt [N^2 s, mixed units: sum over axes] and the chattering index,
+    the total variation sum_k |tau_k+1 - tau_k| per axis (n, 3)."""
+    t, tau = np.asarray(t, float), np.asarray(tau, float)
+    e = position_error(eta, eta_d)
+    late = t >= t0
+    return {
+        "iae": _trapz(e, t),
+        "ise": _trapz(e * e, t),
+        "itae": _trapz(t[:, None] * e, t),
+        "rms_after_t0": np.sqrt(np.mean(e[late] ** 2, axis=0)),
+        "settling_time": settling_time(t, e, band),
+        "peak_tau": np.abs(tau).max(axis=0),
+        "control_energy": _trapz((tau * tau).sum(-1), t),
+        "chattering": np.abs(np.diff(tau, axis=0)).sum(axis=0),
+    }
+
+
+# --- theoretical bounds ---------------------------------------------------------------------
+
+def ftdo_bound_printed(g) -> float:
+    """Theorem 1, eq. 20 as printed: 1/(2^((1+b1)/2) a1 (1-b1)) + 1/(2^((1+b2)/2) a2 (b2-1)).
+
+    It drops the factor 2 that Lemma 3 gives for V' <= -c1 V^((1+b1)/2) - c2 V^((1+b2)/2)
+    (1 - (1+b1)/2 = (1-b1)/2), so it is half the Lyapunov bound and is exceeded by the true
+    settling time for the paper's gains (docs/paper.md).
+    """
+    return (1.0 / (2 ** ((1 + g.beta1) / 2) * g.alpha1 * (1 - g.beta1))
+            + 1.0 / (2 ** ((1 + g.beta2) / 2) * g.alpha2 * (g.beta2 - 1)))
+
+
+def ftdo_bound_correct(g) -> float:
+    """A valid bound for the oracle FT-DO error, per axis: |e|' <= -a1 |e|^b1 - a2 |e|^b2, so
+    (Lemma 3 on y = |e|, dropping a3) T <= 1/(a1 (1 - b1)) + 1/(a2 (b2 - 1))."""
+    return 1.0 / (g.alpha1 * (1 - g.beta1)) + 1.0 / (g.alpha2 * (g.beta2 - 1))
+
+
+def ftdo_settling_time(g, e0=np.inf, eps=0.0) -> float:
+    """Exact time for |e|' = -(a1 |e|^b1 + a2 |e|^b2 + a3 |e|) to go from e0 to eps (the oracle
+    FT-DO's per-axis error, eq. 21); ``e0 = inf`` gives the supremum over initial errors."""
+    f = lambda e: 1.0 / (g.alpha1 * e ** g.beta1 + g.alpha2 * e ** g.beta2 + g.alpha3 * e)  # noqa: E731
+    return _integral(f, eps, e0)
+
+
+def _integral(f, lo, hi):
+    """int_lo^hi f(e) de for a rate-reciprocal f; finite pieces in log e (smooth over decades)."""
+    total = 0.0
+    mid = min(max(lo, 1.0), hi)
+    if mid > lo:
+        total += (quad(lambda u: f(np.exp(u)) * np.exp(u), np.log(lo), np.log(mid), limit=200)[0]
+                  if lo > 0 else quad(f, lo, mid, limit=200)[0])
+    if hi > mid:
+        total += (quad(f, mid, hi, limit=200)[0] if np.isinf(hi)
+                  else quad(lambda u: f(np.exp(u)) * np.exp(u), np.log(mid), np.log(hi), limit=200)[0])
+    return total
+
+
+def reaching_bound(g) -> float:
+    """Eq. 36 / Lemma 2: T_S = B2 pi / (2 sqrt(A1 A2) (B2 - B1)), A1 = 2^((3n-m)/2n) l1,
+    A2 = 2^((n+m)/2n) l2, B1 = n + m, B2 = 2n (drops l0). Per axis this equals
+    n pi / (2 sqrt(l1 l2) (n - m)) and is valid: with Delta_hat = Delta each axis of S obeys
+    S' = -l0 S - l1 sig^(2-m/n)(S) - l2 sig^(m/n)(S)."""
+    m, n = g.m, g.n
+    a1 = 2 ** ((3 * n - m) / (2 * n)) * g.l1
+    a2 = 2 ** ((n + m) / (2 * n)) * g.l2
+    b1, b2 = n + m, 2 * n
+    return b2 * np.pi / (2 * np.sqrt(a1 * a2) * (b2 - b1))
+
+
+def reaching_time(g, s0=np.inf, eps=0.0) -> float:
+    """Exact per-axis time for |S| to fall from s0 to eps under the ideal reaching law (with l0)."""
+    r = g.m / g.n
+    f = lambda s: 1.0 / (g.l0 * s + g.l1 * s ** (2 - r) + g.l2 * s ** r)  # noqa: E731
+    return _integral(f, eps, s0)
+
+
+def theoretical_bounds(observer_gains=None, controller_gains=None) -> dict[str, float]:
+    """Every bound for the configured gains [s] (paper defaults when None)."""
+    from usv_mj.controllers.ftfism import FTFISMGains
+    from usv_mj.observers import FTDOGains
+    og = observer_gains or FTDOGains.paper()
+    cg = controller_gains or FTFISMGains.paper()
+    return {
+        "ftdo_eq20_printed": ftdo_bound_printed(og),
+        "ftdo_correct": ftdo_bound_correct(og),
+        "ftdo_exact_sup": ftdo_settling_time(og),
+        "reaching_eq36": reaching_bound(cg),
+        "reaching_exact_sup": reaching_time(cg),
+    }
+
+
+# --- figures ---------------------------------------------------------------------------------
+
+_AXES = ("x [m]", "y [m]", "psi [rad]")
+_VEL = ("x' [m/s]", "y' [m/s]", "psi' [rad/s]")
+_DIST = ("Delta_x [m/s^2]", "Delta_y [m/s^2]", "Delta_psi [rad/s^2]")
+
+
+def paper_figures(results: dict, out_dir) -> list[Path]:
+    """PNG figures in the layout of the paper's Figs. 3-15 from logged arrays.
+
+    ``results``: run name -> dict with ``t`` (T,), ``eta``, ``nu``, ``eta_d``, ``eta_d_dot``,
+    ``tau``, ``delta``, ``delta_hat`` (T, n, 3). Draws, for every vessel j: the x-y track
+    against the reference (Figs. 7, 10, 13), position and velocity per axis against the
+    reference (Figs. 8-9, 11-12, 14-15; velocity in the world frame, eta' = R nu), the observer
+    estimate against the true lumped disturbance (Figs. 3, 5) and the norms of the tracking and
+    estimation errors (Figs. 4, 6). Returns the paths written.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from usv_mj.hydrodynamics import rotation
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = {name: {k: np.asarray(v) for k, v in r.items()} for name, r in results.items()}
+    n = max(r["eta"].shape[1] for r in runs.values())
+    paths = []
+
+    def save(fig, name):
+        path = out / f"{name}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+
+    for j in range(n):
+        tag = f"usv{j}"
+        fig, ax = plt.subplots(figsize=(6, 5))
+        first = next(iter(runs.values()))
+        ax.plot(first["eta_d"][:, j, 0], first["eta_d"][:, j, 1], "k--", label="reference")
+        for name, r in runs.items():
+            ax.plot(r["eta"][:, j, 0], r["eta"][:, j, 1], label=name)
+        ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{tag}: trajectory", aspect="equal")
+        ax.legend()
+        save(fig, f"{tag}_track")
+
+        for kind, labels in (("position", _AXES), ("velocity", _VEL)):
+            fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+            for i, a in enumerate(axes):
+                if kind == "position":
+                    ref = first["eta_d"][:, j, i]
+                else:
+                    ref = first["eta_d_dot"][:, j, i]
+                a.plot(first["t"], ref, "k--", label="reference")
+                for name, r in runs.items():
+                    if kind == "position":
+                        y = r["eta"][:, j, i]
+                    else:
+                        y = np.einsum("tij,tj->ti", rotation(r["eta"][:, j, 2]), r["nu"][:, j])[:, i]
+                    a.plot(r["t"], y, label=name)
+                a.set_ylabel(labels[i])
+            axes[0].legend()
+            axes[-1].set_xlabel("t [s]")
+            axes[0].set_title(f"{tag}: {kind} tracking")
+            save(fig, f"{tag}_{kind}")
+
+        fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+        for i, a in enumerate(axes):
+            a.plot(first["t"], first["delta"][:, j, i], "k", label="Delta (true)")
+            for name, r in runs.items():
+                a.plot(r["t"], r["delta_hat"][:, j, i], label=f"{name}: Delta_hat")
+            a.set_ylabel(_DIST[i])
+        axes[0].legend()
+        axes[-1].set_xlabel("t [s]")
+        axes[0].set_title(f"{tag}: observer estimate")
+        save(fig, f"{tag}_observer")
+
+        fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+        for name, r in runs.items():
+            axes[0].semilogy(r["t"], np.linalg.norm(r["eta"][:, j] - r["eta_d"][:, j], axis=-1) + 1e-12, label=name)
+            axes[1].semilogy(r["t"], np.linalg.norm(r["delta"][:, j] - r["delta_hat"][:, j], axis=-1) + 1e-12, label=name)
+        axes[0].set_ylabel("|eta - eta_d|")
+        axes[1].set_ylabel("|Delta - Delta_hat|")
+        axes[1].set_xlabel("t [s]")
+        axes[0].legend()
+        axes[0].set_title(f"{tag}: error norms")
+        save(fig, f"{tag}_errors")
+    return paths
