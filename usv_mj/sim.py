@@ -12,6 +12,7 @@ import json
 from dataclasses import dataclass, field
 
 import mujoco
+import numba
 import numpy as np
 
 from usv_mj import hydrodynamics as hd
@@ -111,6 +112,8 @@ class Simulation:
             self.groups.append(_Group(np.array(members), make_observer(v["observer"], **kw),
                                       make_controller(v["controller"], **kw)))
         self._needs_truth = any(hasattr(g.observer, "set_truth") for g in self.groups)
+        from usv_mj.controllers import OpenLoop
+        from usv_mj.observers import NoObserver
         kinds = np.array([v["actuators"]["kind"] for v in vessels])
         self.generalized = np.flatnonzero(kinds == "generalized")
         if not np.allclose(self.bmat[self.generalized], np.eye(3)):
@@ -121,8 +124,13 @@ class Simulation:
         if any(v["sensors"] for v in vessels):
             from usv_mj.sensors import make_sensors
             self.sensors = [make_sensors(v["sensors"], 1, self.rng) if v["sensors"] else None for v in vessels]
+        # Nothing changes the actuators between logs: step a whole log period per Python call.
+        self.static = (all(isinstance(g.controller, OpenLoop) and isinstance(g.observer, NoObserver)
+                           for g in self.groups) and not self.thrusters and not any(self.sensors)
+                       and not self.environment.currents and not self.environment.forces)
 
     def reset(self) -> None:
+        self._ref_table, self._ref_k0 = None, 0
         d = self.data
         mujoco.mj_resetData(self.model, d)
         for i, v in enumerate(self.scenario.vessels):
@@ -142,24 +150,35 @@ class Simulation:
     # --- per step -------------------------------------------------------------------------
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """(eta, nu), each (n, 3): eta from qpos, nu = R(psi)^T qvel."""
-        eta = self.data.qpos[self.qidx]
-        qvel = self.data.qvel[self.qidx]
-        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-        nu = np.empty_like(qvel)
-        nu[:, 0] = c * qvel[:, 0] + s * qvel[:, 1]
-        nu[:, 1] = -s * qvel[:, 0] + c * qvel[:, 1]
-        nu[:, 2] = qvel[:, 2]
+        eta, nu = np.empty((self.n, 3)), np.empty((self.n, 3))
+        _read_state(self.data.qpos, self.data.qvel, self.coupling.dof, eta, nu)
         return eta, nu
 
     def sample_references(self, t: float) -> np.ndarray:
+        """References of every vessel at ``t``, (n, 3, 3); from the block table when it covers t."""
+        table = self._ref_table
+        if table is not None:
+            k = int(round(t / self.control_dt)) - self._ref_k0
+            if 0 <= k < len(table) and abs((k + self._ref_k0) * self.control_dt - t) < 1e-9:
+                return table[k]
         ref = np.zeros((self.n, 3, 3))
         for reference, index in self.references:
             ref[index] = reference.sample(t)
         return ref
 
+    def _fill_reference_table(self, k0: int, count: int) -> None:
+        """Sample every precomputable reference at the next ``count`` control instants at once."""
+        t = (k0 + np.arange(count)) * self.control_dt
+        table = np.zeros((count, self.n, 3, 3))
+        for reference, index in self.references:
+            table[:, index] = np.asarray(reference.sample(t)).reshape(count, -1, 3, 3)
+        self._ref_table, self._ref_k0 = table, k0
+
     def applied_tau(self) -> np.ndarray:
         """The body-frame generalized force the actuators apply now, tau = B ctrl, (n, 3)."""
-        return np.einsum("nij,nj->ni", self.bmat, self.data.ctrl[self.actuator_ids])
+        out = np.empty((self.n, 3))
+        _applied_tau(self.bmat, self.data.ctrl, self.actuator_ids, out)
+        return out
 
     def lumped_disturbance(self) -> np.ndarray:
         """The true Delta = eta'' - R M^-1 tau (units of eta''), from MuJoCo's exact qacc."""
@@ -218,10 +237,17 @@ class Simulation:
         n_control = int(round(duration / self.control_dt))
         history = History()
         m, d, substeps = self.model, self.data, self.substeps
+        stride = self.log_every if self.static else 1
+        substeps *= stride
         diverged = None
+        block = 2000
+        precompute = all(getattr(r, "precomputable", True) for r, _ in self.references)
+        k_done = int(round(d.time / self.control_dt))
         try:
-            for k in range(n_control + 1):
+            for k in range(0, n_control + 1, stride):
                 t = d.time
+                if precompute and k % block == 0:
+                    self._fill_reference_table(k_done + k, min(block, n_control + 1 - k))
                 snapshot = self.step_control(t)
                 if k % self.log_every == 0:
                     self._check_finite(t, snapshot)
@@ -231,7 +257,7 @@ class Simulation:
                         recorder.write_state(t, record)
                     if progress is not None:
                         progress(t, duration)
-                if k == n_control:
+                if k + stride > n_control:
                     break
                 mujoco.mj_step(m, d, nstep=substeps)
                 if d.ncon:
@@ -248,6 +274,27 @@ class Simulation:
         speed = np.abs(snapshot["nu"][:, :2]).max()
         if speed > _RUNAWAY_SPEED:
             raise SimulationDiverged(t, f"speed {speed:.3g} m/s > {_RUNAWAY_SPEED} m/s (runaway)")
+
+
+@numba.njit(cache=True)
+def _read_state(qpos, qvel, dof, eta, nu):
+    for i in range(dof.shape[0]):
+        j = dof[i]
+        c, s = np.cos(qpos[j + 2]), np.sin(qpos[j + 2])
+        eta[i, 0], eta[i, 1], eta[i, 2] = qpos[j], qpos[j + 1], qpos[j + 2]
+        nu[i, 0] = c * qvel[j] + s * qvel[j + 1]
+        nu[i, 1] = -s * qvel[j] + c * qvel[j + 1]
+        nu[i, 2] = qvel[j + 2]
+
+
+@numba.njit(cache=True)
+def _applied_tau(bmat, ctrl, actuator_ids, out):
+    for i in range(bmat.shape[0]):
+        for r in range(3):
+            acc = 0.0
+            for a in range(bmat.shape[2]):
+                acc += bmat[i, r, a] * ctrl[actuator_ids[i, a]]
+            out[i, r] = acc
 
 
 class ContactMonitor:
