@@ -122,3 +122,15 @@ def test_factory_generalized_and_thrusters():
 def test_factory_errors_name_key_value_and_expectation(spec, match):
     with pytest.raises(ValueError, match=match):
         make_actuation(spec)
+
+
+def test_simulator_drive_uses_the_model_configuration_matrix():
+    act = make_actuation({"kind": "thrusters", "dynamics": False})
+    bmat = configuration_matrix(LAYOUT).copy()
+    bmat[2, 2] = 0.45                                             # bow site placed 16 mm further aft
+    drive = act.drive(bmat)
+    tau = np.array([1.0, 0.1, 0.2])
+    thrust = drive(tau, 0.01)
+    assert thrust.shape == (3,)
+    np.testing.assert_allclose(bmat @ thrust, tau, rtol=0, atol=_ATOL_TAU)
+    np.testing.assert_array_equal(make_actuation({"kind": "generalized"}).drive()(tau, 0.01), tau)

@@ -10,7 +10,7 @@ from usv_mj.environment.current import Current, CurrentParams, make_disturbance
 
 _ATOL_VEL = 1e-12          # closed-form velocities, float round-off only
 _RTOL_VAR = 0.10           # GM variance from 20 000 samples spaced 0.25 T_c apart (~7 % 3-sigma)
-_ATOL_DRIFT = 2e-3         # [m/s] hull vs current after 300 s; slowest decay is yaw, tau ~ 1 s
+_ATOL_DRIFT = 1e-4         # [m/s] after 300 s; surge decays with (m - X_udot)/-X_u = 36 s: 0.15 e^(-300/36) = 4e-5
 
 
 def test_constant_current_points_where_the_water_goes():
@@ -71,10 +71,15 @@ def test_same_seed_same_current():
     spec = {"speed": 0.1, "direction_deg": 30, "time_constant": 30.0, "speed_sigma": 0.01,
             "direction_sigma_deg": 5.0}
     runs = []
-    for _ in range(2):
-        cur = make_disturbance(spec, 1, np.random.default_rng(42))
-        runs.append([cur.velocity(0.0, np.zeros((1, 2))) for _ in range(50) if cur.step(0.1) is None])
-    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+    for seed in (42, 42, 43):
+        cur = make_disturbance(spec, 1, np.random.default_rng(seed))
+        record = []
+        for _ in range(50):
+            cur.step(0.1)
+            record.append(cur.velocity(0.0, np.zeros((1, 2))))
+        runs.append(np.array(record))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
 
 
 @pytest.mark.parametrize("spec, match", [

@@ -163,7 +163,7 @@ class ThrustAllocator:
     saturation (default 1, 1, 1).
     """
 
-    def __init__(self, layout: ThrusterLayout, weights=(1.0, 1.0, 1.0)):
+    def __init__(self, layout: ThrusterLayout, weights=(1.0, 1.0, 1.0), B=None):
         k = layout.k
         if k > 8:
             raise ValueError(f"thruster layout has k = {k} thrusters: the active-set enumeration supports k <= 8")
@@ -171,7 +171,9 @@ class ThrustAllocator:
         self.weights = np.asarray(weights, dtype=float).reshape(3)
         if np.any(self.weights <= 0):
             raise ValueError(f"allocation weights = {self.weights.tolist()}: expected three numbers > 0")
-        self.B = configuration_matrix(layout)
+        self.B = configuration_matrix(layout) if B is None else np.asarray(B, dtype=float)
+        if self.B.shape != (3, k):
+            raise ValueError(f"configuration matrix of shape {self.B.shape}: expected (3, {k}) for this layout")
         A = self.weights[:, None] * self.B
         ridge = 0.0 if np.linalg.matrix_rank(A) == k else 1e-9 * np.linalg.norm(A) ** 2
         bounds = np.stack([layout.f_min, layout.f_max])              # (2, k)
@@ -254,15 +256,22 @@ class GeneralizedActuation:
         self.tau = tau if self.limits is None else np.clip(tau, -self.limits, self.limits)
         return self.tau
 
+    def drive(self, bmat=None):
+        """A one-vessel closure ``drive(tau (3,), dt) -> tau (3,)`` (``bmat`` must be the identity)."""
+        limits = self.limits
+        return lambda tau, dt: np.asarray(tau, dtype=float) if limits is None else np.clip(tau, -limits, limits)
+
 
 class ThrusterActuation:
     """Allocation + propeller dynamics; ``thrust`` (n, k) [N] is the MuJoCo motor ctrl per site."""
 
     kind = "thrusters"
 
-    def __init__(self, layout: ThrusterLayout, n: int = 1, weights=(1.0, 1.0, 1.0), dynamics: bool = True):
+    def __init__(self, layout: ThrusterLayout, n: int = 1, weights=(1.0, 1.0, 1.0), dynamics: bool = True,
+                 B=None):
         self.layout = layout
-        self.allocator = ThrustAllocator(layout, weights)
+        self.weights = weights
+        self.allocator = ThrustAllocator(layout, weights, B)
         self.B = self.allocator.B
         self.dynamics = PropellerDynamics(layout, n) if dynamics else None
         self.reset(n)
@@ -279,6 +288,20 @@ class ThrusterActuation:
         self.thrust_cmd = self.allocator.allocate(np.broadcast_to(tau_cmd, (self.n, 3)))
         self.thrust = self.thrust_cmd if self.dynamics is None else self.dynamics.step(self.thrust_cmd, dt)
         return self.thrust @ self.B.T
+
+    def drive(self, bmat=None):
+        """A one-vessel closure ``drive(tau (3,), dt) -> thrust (k,)`` [N] for the simulator.
+
+        ``bmat`` (3, k) is the simulator's own ctrl -> tau map (read from the MJCF sites); when given
+        it replaces B in the allocation, so tau_cmd is reproduced on the model as placed.
+        """
+        one = ThrusterActuation(self.layout, 1, self.weights, self.dynamics is not None,
+                                self.B if bmat is None else bmat)
+
+        def drive(tau, dt):
+            one.step(np.asarray(tau, dtype=float).reshape(1, 3), dt)
+            return one.thrust[0]
+        return drive
 
 
 _KEYS = {"generalized": {"kind", "limits"},

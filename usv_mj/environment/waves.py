@@ -42,8 +42,8 @@ Loads on a rectangular box hull (length L, beam B, draught T, centred at the bod
   A_22 = 10 kg, A_66 = 1 kg m^2, rho V = 23.8 kg, rho V (L^2+B^2)/12 = 3.29 kg m^2) c = (1.08,
   1.42, 1.30). In short waves this overestimates the exciting force (no shadowing).
 * second-order mean drift, Faltinsen's wall-sided short-wave formula (Faltinsen 1990, Sea Loads on
-  Ships and Offshore Structures, Ch. 5, mean wave drift of wall-sided bodies; F = rho g a^2/2 int_illuminated sin^2(angle of incidence) n dl), per side of
-  the rectangular waterline, times a drift coefficient C_d(kT) = 1 - exp(-2 k T): the reflected
+  Ships and Offshore Structures, Ch. 5: F = rho g a^2/2 int_illuminated sin^2(incidence) n dl) per
+  side of the rectangular waterline, times a drift coefficient C_d(kT) = 1 - exp(-2 k T): the reflected
   energy fraction of a vertical barrier of draught T (Wiegel's power-transmission theory), so
   C_d -> 1 in short waves (full reflection) and -> 0 in long waves:
 
@@ -165,11 +165,15 @@ def _spreading_cdf(spreading, s):
     return grid, cdf / cdf[-1]
 
 
-def _j(u):
-    """(sin u - u cos u) / u^2, with its series near 0."""
-    small = np.abs(u) < 1e-3
+def _sinc_j(u):
+    """sin(u)/u and j(u) = (sin u - u cos u)/u^2, with their series for |u| < 1e-2."""
+    sin, cos = np.sin(u), np.cos(u)
+    small = np.abs(u) < 1e-2
     us = np.where(small, 1.0, u)
-    return np.where(small, u / 3.0 - u ** 3 / 30.0, (np.sin(us) - us * np.cos(us)) / (us * us))
+    u2 = u * u
+    sinc = np.where(small, 1.0 - u2 * (1.0 / 6.0 - u2 / 120.0), sin / us)
+    j = np.where(small, u * (1.0 / 3.0 - u2 * (1.0 / 30.0 - u2 / 840.0)), (sin - us * cos) / (us * us))
+    return sinc, j
 
 
 class Waves:
@@ -218,7 +222,8 @@ class Waves:
 
     def set_components(self, omega, theta, phase, amplitude) -> None:
         """Use the given components (K,) [rad/s, rad, rad, m] instead of a sampled sea (e.g. a regular wave)."""
-        omega, theta, phase, amplitude = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (omega, theta, phase, amplitude))
+        omega, theta, phase, amplitude = (np.atleast_1d(np.asarray(v, dtype=float))
+                                          for v in (omega, theta, phase, amplitude))
         h = self.hull
         self.omega, self.theta, self.phase, self.amplitude = omega, theta, phase, amplitude
         self.k = omega ** 2 / h.g
@@ -286,12 +291,12 @@ class Waves:
             - np.multiply.outer(eta[:, 1], self._ky) + self.phase
         sin_c, cos_c = np.sin(phase), np.cos(phase)
         u_l, u_b = self.k * cb * (0.5 * h.L), self.k * sb * (0.5 * h.B)
-        s_l, s_b = np.sinc(u_l / np.pi), np.sinc(u_b / np.pi)
-        area = h.L * h.B * s_l * s_b * sin_c
+        (s_l, j_l), (s_b, j_b) = _sinc_j(u_l), _sinc_j(u_b)
+        area = (h.L * h.B) * s_l * s_b * sin_c
         out = np.empty((eta.shape[0], 3))
         out[:, 0] = -(cb * area) @ self._fk[0]
         out[:, 1] = -(sb * area) @ self._fk[1]
-        arm = sb * (h.B * s_b * 0.5 * h.L ** 2) * _j(u_l) - cb * (h.L * s_l * 0.5 * h.B ** 2) * _j(u_b)
+        arm = (0.5 * h.B * h.L ** 2) * sb * s_b * j_l - (0.5 * h.L * h.B ** 2) * cb * s_l * j_b
         out[:, 2] = (cos_c * arm) @ self._fk[2]
         return out
 

@@ -8,7 +8,9 @@ Gusts, one of
   * ``"harris"`` / ``"norsok"``: the spectrum S(f) [m^2/s^2/Hz] sampled into K harmonics,
         v_g(t) = sum_k a_k cos(2 pi f_k t + phi_k),   a_k = sqrt(2 int_{bin k} S(f) df),
     with log-spaced bins over [f_min, f_max], f_k drawn uniformly inside its bin (no common period)
-    and phi_k ~ U(0, 2 pi). This is the default because v_g is then a pure function of t: the
+    and phi_k ~ U(0, 2 pi). The default band [1e-3, 2] Hz keeps 87 % (Harris, 5 m/s) of the gust
+    variance; slower fluctuations (periods > 17 min) act as part of the mean over a run. This is the
+    default gust representation because v_g is then a pure function of t: the
     simulator may evaluate it at every Runge-Kutta stage with no sample-and-hold error (like
     :mod:`usv_mj.environment.analytic`), runs are bit-reproducible, and the spectrum is exact by
     construction (variance = int S over the band).
