@@ -1,0 +1,179 @@
+"""Tracking laws: the closed-loop identities their proofs rest on, tracking, saturation, specs."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from closed_loop import fleet, simulate
+from usv_mj.controllers import (CONTROLLER_KINDS, FTFISMGains, make_controller, sig)
+from usv_mj.controllers.ftfism import mu
+from usv_mj.environment.analytic import paper_leader
+from usv_mj.guidance import PaperTD1, PaperTD2
+from usv_mj.hydrodynamics import acceleration, mass_matrix, rotation
+from usv_mj.observers import lumped_disturbance, make_observer
+
+_ATOL_IDENTITY = 1e-9  # closed-form identities, float64 with |terms| < ~1e3
+
+_vals = st.lists(st.floats(-1.5, 1.5), min_size=18, max_size=18)
+
+
+def _state(v):
+    eta = np.array([[v[0], v[1], 2 * v[2]]])
+    nu = np.array([v[3:6]])
+    ref = np.array([[v[6:9], v[9:12], v[12:15]]])
+    ref[0, 0, 2] = eta[0, 2] + 0.5 * v[8]  # heading error within (-pi, pi)
+    return eta, nu, ref, np.array(v[15:18])
+
+
+def _eta_ddot(p, eta, nu, tau, d):
+    """The plant's eta'' = R S(r) nu + R nu' (hydrodynamics.acceleration with delta = M R^T d)."""
+    rot = rotation(eta[:, 2])
+    nu_dot = acceleration(p, nu, tau, np.einsum("nij,nkj,k->ni", mass_matrix(p), rot, d))
+    r = nu[:, 2]
+    return np.einsum("nij,nj->ni", rot, np.stack([-r * nu[:, 1], r * nu[:, 0], 0 * r], -1) + nu_dot)
+
+
+@settings(max_examples=30, deadline=None)
+@given(_vals)
+def test_ftfism_gives_the_reaching_law_eq33(v):
+    """With Delta_hat = Delta, S' = -l0 S - l1 sig^(2-m/n)(S) - l2 sig^(m/n)(S) exactly (eq. 33),
+    using the true plant; the printed inverse tau = M~ R (...) does not."""
+    p, g = fleet(1), FTFISMGains.paper()
+    eta, nu, ref, d = _state(v)
+    ctrl = make_controller({"kind": "ftfism"}, dt=0.01, params=p, n=1)
+    ctrl.reset(0.0, eta, nu, ref)
+    ctrl.integral[:] = np.array(v[:3]) * 0.3  # a non-trivial surface integral
+    delta = lumped_disturbance(p, eta, nu, d)
+    integral = ctrl.integral.copy()
+    tau = ctrl.compute(0.0, eta, nu, ref, delta)
+    s = ctrl.internals["s"]
+    rot = rotation(eta[:, 2])
+    e1 = eta - ref[:, 0]
+    e2 = np.einsum("nij,nj->ni", rot, nu) - ref[:, 1]
+    np.testing.assert_allclose(s, e2 + g.k_s * integral, atol=_ATOL_IDENTITY)
+    mus = mu(e1, g.a1, g.a2, g.a3, g.theta1, g.theta2) + mu(e2, g.b1, g.b2, g.b3, g.theta3, g.theta4)
+    s_dot = _eta_ddot(p, eta, nu, tau, d) - ref[:, 2] + g.k_s * mus
+    r = g.m / g.n
+    law = -g.l0 * s - g.l1 * sig(s, 2 - r) - g.l2 * sig(s, r)
+    np.testing.assert_allclose(s_dot, law, atol=_ATOL_IDENTITY * max(1, np.abs(tau).max()))
+    # the printed map tau = M~ R a = R M R^T R a (eq. 30 as printed) is not the inverse
+    m_tilde = rot @ mass_matrix(p) @ np.swapaxes(rot, -1, -2)
+    a = np.einsum("nji,nj->ni", rot, np.linalg.solve(mass_matrix(p), tau[..., None])[..., 0])
+    printed = np.einsum("nij,njk,nk->ni", m_tilde, rot, np.einsum("nij,nj->ni", rot, a))
+    if abs(eta[0, 2]) > 0.1 and np.abs(tau).max() > 1.0:
+        assert not np.allclose(printed, tau, rtol=1e-3)
+
+
+@settings(max_examples=30, deadline=None)
+@given(_vals)
+def test_backstepping_lyapunov_derivative(v):
+    """V = (|z1|^2 + |z2|^2)/2 has V' = -k1 |z1|^2 - k2 |z2|^2 with exact Delta_hat."""
+    p = fleet(1)
+    eta, nu, ref, d = _state(v)
+    ctrl = make_controller({"kind": "backstepping"}, dt=0.01, params=p, n=1)
+    g = ctrl.gains
+    tau = ctrl.compute(0.0, eta, nu, ref, lumped_disturbance(p, eta, nu, d))
+    z1 = eta - ref[:, 0]
+    e2 = np.einsum("nij,nj->ni", rotation(eta[:, 2]), nu) - ref[:, 1]
+    z2 = e2 + g.k1 * z1
+    e2_dot = _eta_ddot(p, eta, nu, tau, d) - ref[:, 2]
+    v_dot = (z1 * e2).sum() + (z2 * (e2_dot + g.k1 * e2)).sum()
+    assert v_dot == pytest.approx(-g.k1 * (z1 ** 2).sum() - g.k2 * (z2 ** 2).sum(), abs=1e-8)
+
+
+@settings(max_examples=30, deadline=None)
+@given(_vals)
+def test_tsm_surface_is_attractive(v):
+    """Feng et al.'s NTSM: with exact Delta_hat, s s' <= 0 on every axis (s' = (p/(q beta))
+    |x_e2|^(p/q - 1) (-k_lin s - k_sw sat(s/phi)))."""
+    p = fleet(1)
+    eta, nu, ref, d = _state(v)
+    ctrl = make_controller({"kind": "tsm"}, dt=0.01, params=p, n=1)
+    g = ctrl.gains
+    tau = ctrl.compute(0.0, eta, nu, ref, lumped_disturbance(p, eta, nu, d))
+    e2 = np.einsum("nij,nj->ni", rotation(eta[:, 2]), nu) - ref[:, 1]
+    e2_dot = _eta_ddot(p, eta, nu, tau, d) - ref[:, 2]
+    s = ctrl.internals["s"]
+    s_dot = e2 + (g.p / (g.q * g.beta)) * np.abs(e2) ** (g.p / g.q - 1) * e2_dot
+    assert np.all(s * s_dot <= 1e-9)
+
+
+_TRACK_FINAL_TOL = {"ftfism": 1e-3, "backstepping": 0.05, "tsm": 0.05, "pid": 0.05}  # [m] at 25 s
+
+
+@pytest.mark.parametrize("kind", ["ftfism", "backstepping", "tsm", "pid"])
+def test_each_law_tracks_td2_under_d_leader_with_the_default_ftdo(kind):
+    """Real plant, d_leader, T_D2 from Table 5's USV start [0, 2, 0] (dt = 20 ms, 25 s)."""
+    p, dt = fleet(1), 0.02
+    ctrl = make_controller({"kind": kind}, dt=dt, params=p, n=1)
+    obs = make_observer({"kind": "ftdo"}, dt=dt, params=p, n=1)
+    run = simulate(ctrl, obs, [PaperTD2()], params=p, eta0=[[0.0, 2.0, 0.0]], disturbances=[paper_leader()],
+                   t_end=25.0, dt=dt)
+    final = np.linalg.norm(run["eta"][-1, 0, :2] - run["eta_d"][-1, 0, :2])
+    print(f"{kind}: |p - p_d| at 25 s = {final:.2e} m, peak |tau| = {np.abs(run['tau']).max(0)[0].round(1)}")
+    assert final < _TRACK_FINAL_TOL[kind]
+
+
+def test_saturation_bounds_every_axis():
+    p, dt = fleet(1), 0.02
+    limit = np.array([5.0, 3.0, 1.0])
+    ctrl = make_controller({"kind": "ftfism", "tau_max": limit.tolist()}, dt=dt, params=p, n=1)
+    run = simulate(ctrl, make_observer({"kind": "none"}, dt=dt, params=p, n=1), [PaperTD1()], params=p,
+                   eta0=[[0.0, 10.0, 0.0]], t_end=4.0, dt=dt)
+    assert np.all(np.abs(run["tau"]) <= limit + 1e-12)
+    assert np.any(np.isclose(np.abs(run["tau"][:, 0]), limit))  # the limit is actually hit
+
+
+@pytest.mark.parametrize("kind", ["ftfism", "backstepping", "tsm", "pid"])
+def test_fleet_equals_single_vessels_and_reset_restarts(kind):
+    rng = np.random.default_rng(2)
+    n = 3
+    eta, nu = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    ref = rng.normal(size=(n, 3, 3))
+    dh = rng.normal(size=(n, 3))
+    big = make_controller({"kind": kind}, dt=0.01, params=fleet(n), n=n)
+    big.reset(0.0, eta, nu, ref)
+    first = [big.compute(0.01 * k, eta, nu, ref, dh).copy() for k in range(3)]
+    big.reset(0.0, eta, nu, ref)
+    again = [big.compute(0.01 * k, eta, nu, ref, dh).copy() for k in range(3)]
+    np.testing.assert_array_equal(first, again)
+    for i in range(n):
+        one = make_controller({"kind": kind}, dt=0.01, params=fleet(1), n=1)
+        sl = slice(i, i + 1)
+        one.reset(0.0, eta[sl], nu[sl], ref[sl])
+        for k in range(3):
+            np.testing.assert_allclose(one.compute(0.01 * k, eta[sl], nu[sl], ref[sl], dh[sl])[0], first[k][i],
+                                       rtol=1e-13, atol=1e-12)
+
+
+def test_sliding_initialisation_starts_on_the_surface():
+    p = fleet(1)
+    eta, nu = np.array([[3.0, -1.0, 0.2]]), np.array([[0.5, 0.1, 0.05]])
+    ref = PaperTD1().sample(0.0)[None]
+    ctrl = make_controller({"kind": "ftfism", "integral_init": "sliding"}, dt=0.01, params=p, n=1)
+    ctrl.reset(0.0, eta, nu, ref)
+    ctrl.compute(0.0, eta, nu, ref, np.zeros((1, 3)))
+    np.testing.assert_allclose(ctrl.internals["s"], 0.0, atol=1e-15)
+
+
+def test_open_loop_and_table2_preset():
+    p = fleet(2)
+    ctrl = make_controller({"kind": "open_loop", "tau": [1.0, 0.0, -0.5]}, dt=0.01, params=p, n=2)
+    np.testing.assert_array_equal(ctrl.compute(0, None, None, None, None), [[1.0, 0.0, -0.5]] * 2)
+    g = FTFISMGains.paper()
+    assert (g.k_s, g.a1, g.b3, g.theta1, g.theta2, g.l0, g.l1, g.l2, g.m, g.n) == (1, 4, 4, 0.3, 1.3, 0.1, 0.7, 0.5, 5, 7)
+
+
+@pytest.mark.parametrize("spec, match", [
+    ({"kind": "lqr"}, r"controller.kind: 'lqr', expected one of " + ", ".join(CONTROLLER_KINDS)),
+    ({"kind": "ftfism", "m": 4}, r"FTFISMGains.m = 4: expected a positive odd integer"),
+    ({"kind": "ftfism", "m": 9}, r"m = 9 must be < n = 7"),
+    ({"kind": "ftfism", "theta2": 0.9}, r"FTFISMGains.theta2 = 0.9"),
+    ({"kind": "ftfism", "gain": 1.0}, r"controller.gain: unknown key"),
+    ({"kind": "tsm", "p": 7}, r"p/q = 7/3"),
+    ({"kind": "backstepping", "k1": 0.0}, r"BacksteppingGains.k1 = 0.0"),
+    ({"kind": "pid", "tau_max": [1.0, -1.0, 1.0]}, r"tau_max"),
+    ({"kind": "open_loop"}, r"controller.tau: missing"),
+])
+def test_bad_specs_quote_the_value(spec, match):
+    with pytest.raises(ValueError, match=match):
+        make_controller(spec, dt=0.01, params=fleet(1), n=1)

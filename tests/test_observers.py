@@ -1,0 +1,150 @@
+"""Disturbance observers: the lumped disturbance, convergence, the paper's vs default gains."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from closed_loop import fleet, simulate
+from usv_mj.controllers import make_controller
+from usv_mj.environment.analytic import constant, paper_leader
+from usv_mj.guidance import Line, PaperTD1
+from usv_mj.hydrodynamics import acceleration, mass_matrix, rotation
+from usv_mj.observers import OBSERVER_KINDS, FTDOGains, lumped_disturbance, make_observer
+
+_REL_RMS_DEFAULT = 0.10  # issue 3: default ftdo tracks d_leader to < 10 % of RMS |Delta|
+_REL_RMS_PAPER_MIN = 0.20  # the paper's gains lag: an independent build saw 20-40 %
+_T_TRANSIENT = 5.0  # [s] excluded from the RMS (default ftdo settles in < 1 s)
+
+_finite = st.floats(-2.0, 2.0)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(_finite, min_size=12, max_size=12))
+def test_lumped_disturbance_is_eta_ddot_minus_the_input_part(v):
+    """Delta = eta'' - R M^-1 tau, with eta'' = R S(r) nu + R nu' from the plant (eq. 15)."""
+    p = fleet(1)
+    eta = np.array([[v[0], v[1], 3 * v[2]]])
+    nu, tau, d = np.array([v[3:6]]), 20 * np.array([v[6:9]]), np.array(v[9:12])
+    rot = rotation(eta[:, 2])
+    delta_body = np.einsum("nij,nkj,k->ni", mass_matrix(p), rot, d)  # M R^T d (eq. 6)
+    nu_dot = acceleration(p, nu, tau, delta_body)
+    r = nu[:, 2]
+    s_nu = np.stack([-r * nu[:, 1], r * nu[:, 0], 0 * r], -1)
+    eta_ddot = np.einsum("nij,nj->ni", rot, s_nu + nu_dot)
+    input_part = np.einsum("nij,nj->ni", rot, np.linalg.solve(mass_matrix(p), tau[..., None])[..., 0])
+    np.testing.assert_allclose(lumped_disturbance(p, eta, nu, d), eta_ddot - input_part, atol=1e-10)
+
+
+def _open_loop_run(kind, t_end=15.0, dt=0.01):
+    p = fleet(1)
+    ctrl = make_controller({"kind": "open_loop", "tau": [3.0, 0.5, 0.2]}, dt=dt, params=p, n=1)
+    obs = make_observer({"kind": kind}, dt=dt, params=p, n=1)
+    return simulate(ctrl, obs, [Line()], params=p, eta0=[[0, 0, 0]],
+                    disturbances=[constant([0.1, -0.05, 0.02])], t_end=t_end, dt=dt)
+
+
+@pytest.mark.parametrize("kind, tol", [("ftdo", 2e-3), ("eso", 2e-2), ("ftdo_oracle", 5e-3)])
+def test_observers_converge_on_a_manoeuvring_hull(kind, tol):
+    """Open-loop turn under a constant world-frame disturbance: Delta varies (Coriolis,
+    damping, rotation); after 5 s the estimate is within ``tol`` [m/s^2] (dt = 10 ms). The
+    linear ESO (omega0 = 20 rad/s) lags a varying Delta by ~2 Delta'/omega0, hence its looser tol."""
+    run = _open_loop_run(kind)
+    late = run["t"] > 5.0
+    err = np.abs(run["delta"] - run["delta_hat"])[late].max()
+    assert err < tol, f"{kind}: max |Delta - Delta_hat| after 5 s = {err:.2e}"
+
+
+def test_none_returns_zero():
+    run = _open_loop_run("none", t_end=1.0)
+    np.testing.assert_array_equal(run["delta_hat"], 0.0)
+
+
+def _leader_run(kind, t_end=30.0, dt=0.01):
+    p = fleet(1)
+    ctrl = make_controller({"kind": "ftfism"}, dt=dt, params=p, n=1)
+    obs = make_observer({"kind": kind}, dt=dt, params=p, n=1)
+    run = simulate(ctrl, obs, [PaperTD1()], params=p, eta0=[[0, 0, 0]], disturbances=[paper_leader()],
+                   t_end=t_end, dt=dt)
+    late = run["t"] > _T_TRANSIENT
+    err = run["delta"] - run["delta_hat"]
+    rel = np.sqrt((err[late] ** 2).sum(-1).mean()) / np.sqrt((run["delta"][late] ** 2).sum(-1).mean())
+    return rel, run
+
+
+def test_default_ftdo_tracks_d_leader_and_the_paper_gains_lag():
+    rel_default, run = _leader_run("ftdo")
+    rel_paper, _ = _leader_run("ftdo_paper")
+    print(f"RMS |Delta - Delta_hat| / RMS |Delta| after {_T_TRANSIENT} s, FTFISM on T_D1 with "
+          f"d_leader: default {rel_default:.4f}, paper gains {rel_paper:.4f}")
+    assert rel_default < _REL_RMS_DEFAULT
+    assert rel_paper > _REL_RMS_PAPER_MIN
+    assert np.linalg.norm(run["eta"][-1, 0, :2] - run["eta_d"][-1, 0, :2]) < 1e-3
+
+
+def test_update_is_deterministic_and_reset_restarts():
+    p = fleet(2)
+    obs = make_observer({"kind": "ftdo"}, dt=0.01, params=p, n=2)
+    rng = np.random.default_rng(0)
+    data = [(rng.normal(size=(2, 3)), rng.normal(size=(2, 3)), rng.normal(size=(2, 3))) for _ in range(50)]
+
+    def run():
+        obs.reset(0.0, data[0][0], data[0][1])
+        return np.array([obs.update(0.01 * (k + 1), *d).copy() for k, d in enumerate(data)])
+
+    np.testing.assert_array_equal(run(), run())
+
+
+def test_fleet_update_equals_per_vessel_updates():
+    rng = np.random.default_rng(1)
+    n = 3
+    data = [(rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), 10 * rng.normal(size=(n, 3))) for _ in range(30)]
+    big = make_observer({"kind": "ftdo"}, dt=0.01, params=fleet(n), n=n)
+    big.reset(0.0, data[0][0], data[0][1])
+    out = np.array([big.update(0.0, *d).copy() for d in data])
+    for i in range(n):
+        one = make_observer({"kind": "ftdo"}, dt=0.01, params=fleet(1), n=1)
+        one.reset(0.0, data[0][0][i:i + 1], data[0][1][i:i + 1])
+        single = np.array([one.update(0.0, *(a[i:i + 1] for a in d)).copy() for d in data])
+        np.testing.assert_allclose(out[:, i], single[:, 0], rtol=1e-13, atol=1e-13)
+
+
+def test_paper_preset_quotes_table2():
+    g = FTDOGains.paper()
+    assert (g.lam, g.alpha1, g.alpha2, g.alpha3, g.beta1, g.beta2) == (1.0, 0.15, 0.15, 0.15, 0.85, 1.15)
+    assert g.gamma1 == g.gamma2 == g.gamma3 == 0.0
+
+
+def test_oracle_refuses_to_run_without_the_truth():
+    obs = make_observer({"kind": "ftdo_oracle"}, dt=0.01, params=fleet(1), n=1)
+    z = np.zeros((1, 3))
+    obs.reset(0.0, z, z)
+    with pytest.raises(RuntimeError, match="set_truth"):
+        obs.update(0.01, z, z, z)
+
+
+@pytest.mark.parametrize("spec, match", [
+    ({"kind": "kalman"}, r"observer.kind: 'kalman', expected one of " + ", ".join(OBSERVER_KINDS)),
+    ({"kind": "ftdo", "alpha": 1.0}, r"observer.alpha: unknown key"),
+    ({"kind": "ftdo", "beta1": 1.2}, r"FTDOGains.beta1 = 1.2"),
+    ({"kind": "ftdo_paper", "alpha1": -0.1}, r"FTDOGains.alpha1 = -0.1"),
+    ({"kind": "eso", "omega0": 0.0}, r"ESOGains.omega0 = 0.0"),
+    ({"kind": "none", "lam": 1.0}, r"observer.lam: unknown key"),
+])
+def test_bad_specs_quote_the_value(spec, match):
+    with pytest.raises(ValueError, match=match):
+        make_observer(spec, dt=0.01, params=fleet(1), n=1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind, converges", [("none", True), ("ftdo", True), ("ftdo_paper", False)])
+def test_far_start(kind, converges):
+    """Start ~100 m from T_D1 (eta0 = [70, -70, 0]), ideal actuators, d_leader, dt = 1 ms.
+    Measured at 10 s: none 0.064 m, default ftdo 0.002 m; paper gains 74 m (the lagging
+    estimate, off by up to 8e3 m/s^2 while the hull does ~90 m/s, pushes the loop away)."""
+    p, dt = fleet(1), 1e-3
+    ctrl = make_controller({"kind": "ftfism"}, dt=dt, params=p, n=1)
+    obs = make_observer({"kind": kind}, dt=dt, params=p, n=1)
+    run = simulate(ctrl, obs, [PaperTD1()], params=p, eta0=[[70.0, -70.0, 0.0]], disturbances=[paper_leader()],
+                   t_end=10.0, dt=dt, record_every=100)
+    final = np.linalg.norm(run["eta"][-1, 0, :2] - run["eta_d"][-1, 0, :2])
+    print(f"far start, {kind}: |p - p_d| at 10 s = {final:.4g} m")
+    assert (final < 0.1) == converges
