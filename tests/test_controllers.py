@@ -97,19 +97,19 @@ def test_tsm_surface_is_attractive(v):
     assert np.all(s * s_dot <= 1e-9)
 
 
-_TRACK_FINAL_TOL = {"ftfism": 1e-3, "backstepping": 0.05, "tsm": 0.05, "pid": 0.05}  # [m] at 25 s
+_TRACK_FINAL_TOL = {"ftfism": 1e-3, "backstepping": 0.05, "tsm": 0.05, "pid": 0.05}  # [m] at 20 s
 
 
 @pytest.mark.parametrize("kind", ["ftfism", "backstepping", "tsm", "pid"])
 def test_each_law_tracks_td2_under_d_leader_with_the_default_ftdo(kind):
-    """Real plant, d_leader, T_D2 from Table 5's USV start [0, 2, 0] (dt = 20 ms, 25 s)."""
+    """Real plant, d_leader, T_D2 from Table 5's USV start [0, 2, 0] (dt = 20 ms, 20 s)."""
     p, dt = fleet(1), 0.02
     ctrl = make_controller({"kind": kind}, dt=dt, params=p, n=1)
     obs = make_observer({"kind": "ftdo"}, dt=dt, params=p, n=1)
     run = simulate(ctrl, obs, [PaperTD2()], params=p, eta0=[[0.0, 2.0, 0.0]], disturbances=[paper_leader()],
-                   t_end=25.0, dt=dt)
+                   t_end=20.0, dt=dt)
     final = np.linalg.norm(run["eta"][-1, 0, :2] - run["eta_d"][-1, 0, :2])
-    print(f"{kind}: |p - p_d| at 25 s = {final:.2e} m, peak |tau| = {np.abs(run['tau']).max(0)[0].round(1)}")
+    print(f"{kind}: |p - p_d| at 20 s = {final:.2e} m, peak |tau| = {np.abs(run['tau']).max(0)[0].round(1)}")
     assert final < _TRACK_FINAL_TOL[kind]
 
 
