@@ -16,8 +16,9 @@ exactly, by enumerating the 3^k active sets (each thruster free, at its lower or
 bound; 27 for k = 3) with the free-variable least-squares gains precomputed: the minimum-cost
 feasible candidate is the optimum because the problem is strictly convex (B has full column rank;
 a ridge 1e-9 ||WB||^2 |f|^2 is added otherwise). When tau is feasible the all-free candidate is
-f = B^+ tau with zero residual. Cost: a few 27 x n x 3 array operations per call (no Python loop
-over vessels, no scipy call).
+f = B^+ tau with zero residual and is returned without the enumeration (fast path). Cost: one
+(n, 3) x (3, k) product when feasible, a few (n, 27, 3) array operations for the saturated rows; no
+Python loop over vessels and no scipy call (scipy's ``lsq_linear`` takes ~180 us per vessel here).
 
 Propeller dynamics (assumed, not identified): first-order shaft-speed lag
 n' = (n_c - n) / T_n, T_n = 0.1 s (a small DC motor with a model-scale propeller), discretized
@@ -201,14 +202,21 @@ class ThrustAllocator:
         """f (n, k) [N] for tau (n, 3) [N, N, N m]; exact when feasible, else the constrained optimum."""
         tau = np.atleast_2d(np.asarray(tau, dtype=float))
         wt = tau * self.weights
-        n, (p, k) = tau.shape[0], self._offset.shape
-        cand = (wt @ self._gain_flat).reshape(n, p, k) + self._offset                # (n, P, k)
         lo, hi = self.layout.f_min - self._tol, self.layout.f_max + self._tol
+        # Fast path: the unconstrained optimum (pattern 0, all free) is the answer wherever feasible.
+        f = wt @ self._gain[0].T + self._offset[0]
+        inside = np.all((f >= lo) & (f <= hi), axis=-1)
+        if not inside.all():
+            f[~inside] = self._enumerate(wt[~inside], lo, hi)
+        return np.clip(f, self.layout.f_min, self.layout.f_max)
+
+    def _enumerate(self, wt, lo, hi):
+        n, (p, k) = wt.shape[0], self._offset.shape
+        cand = (wt @ self._gain_flat).reshape(n, p, k) + self._offset                # (n, P, k)
         feasible = np.all((cand >= lo) & (cand <= hi), axis=-1)                      # (n, P)
         resid = cand @ self._A.T - wt[:, None, :]
         cost = np.where(feasible, np.sum(resid * resid, axis=-1), np.inf)
-        f = cand[np.arange(n), np.argmin(cost, axis=1)]
-        return np.clip(f, self.layout.f_min, self.layout.f_max)
+        return cand[np.arange(n), np.argmin(cost, axis=1)]
 
 
 class PropellerDynamics:
