@@ -59,7 +59,7 @@ def test_euler_is_first_order():
 
 
 def test_fleet_of_different_hulls_each_follows_its_own_model():
-    hulls = [hd.HullParams.cybership2(), hd.HullParams.skjetne2004(),
+    hulls = [hd.HullParams.cybership2(), hd.HullParams.cybership2().replace(Y_vv=-20.0, N_r=-1.0),
              hd.HullParams.cybership2().replace(m=30.0, I_z=2.2, X_udot=-3.0)]
     # 40 m apart, so the hulls never touch (contacts are real MuJoCo contacts).
     x0 = np.zeros((3, 6))

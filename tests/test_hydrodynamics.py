@@ -8,13 +8,13 @@ from scipy.optimize import brentq
 
 from usv_mj import hydrodynamics as hd
 
-PRESETS = [hd.HullParams.cybership2(), hd.HullParams.skjetne2004()]
+PRESETS = [hd.HullParams.cybership2(), hd.HullParams.cybership2().replace(m=30.0, I_z=2.4, Y_vv=-20.0)]
 speed = st.floats(-2.0, 2.0, allow_nan=False)
 rate = st.floats(-2.0, 2.0, allow_nan=False)
 nus = st.tuples(speed, speed, rate).map(np.array)
 
 
-@pytest.mark.parametrize("params", PRESETS, ids=["paper", "skjetne2004"])
+@pytest.mark.parametrize("params", PRESETS, ids=["paper", "heavier"])
 def test_mass_matrix_is_symmetric_positive_definite(params):
     mass = hd.mass_matrix(params)
     np.testing.assert_array_equal(mass, mass.T)
@@ -100,3 +100,20 @@ def test_unknown_and_non_numeric_parameters_are_refused():
         PRESETS[0].replace(X_vv=1.0)
     with pytest.raises(hd.ParameterError, match="m = 'heavy'"):
         PRESETS[0].replace(m="heavy")
+
+
+def test_published_skjetne2004_set_is_refused_as_not_passive():
+    """A finding, not a tuning: the full identified set dissipates negative power at low speed."""
+    with pytest.raises(hd.ParameterError, match="damping not passive"):
+        hd.HullParams.skjetne2004()
+    nu = np.array([0.0, -0.125, 0.25])
+    fields = {f: getattr(hd.HullParams.cybership2(), f) for f in hd.PARAM_NAMES}
+    fields.update(Y_v=-0.88965, Y_vv=-36.47287, Y_r=-7.250, N_v=0.03130, N_vv=3.95645)
+    # the raw matrices, bypassing validation:
+    power = nu @ hd.damping(_Raw(**fields), nu) @ nu
+    assert power < 0
+
+
+class _Raw:
+    def __init__(self, **fields):
+        self.__dict__.update(fields)

@@ -101,7 +101,13 @@ class HullParams:
 
     @classmethod
     def skjetne2004(cls) -> "HullParams":
-        """The full identified set of Skjetne, Smogeli & Fossen (2004), Tables 1, 2 and 4."""
+        """The full identified set of Skjetne, Smogeli & Fossen (2004), Tables 1, 2 and 4.
+
+        Refused by validation: its sway-yaw coupling (Y_r = -7.25 against N_v = 0.0313) makes
+        nu^T D nu negative at low speed (e.g. nu = [0, -0.125, 0.25]: -0.021 W), so the identified
+        polynomial is not dissipative there. The paper's Table 3 values (Y_r = 0.1079,
+        N_v = 0.1052) are, which is one more reason they are the default.
+        """
         return cls(
             m=23.800, I_z=1.760, x_g=0.046,
             X_udot=-2.0, Y_vdot=-10.0, Y_rdot=0.0, N_vdot=0.0, N_rdot=-1.0,
@@ -125,7 +131,7 @@ class HullParams:
 
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(HullParams) if f.name != "source")
 
-PRESETS = {"cybership2": HullParams.cybership2, "cybership2_skjetne2004": HullParams.skjetne2004}
+PRESETS = {"cybership2": HullParams.cybership2}
 
 
 @dataclass(frozen=True)
@@ -273,7 +279,9 @@ def validate(params: HullParams) -> None:
             f"mass matrix not positive definite (eigenvalues {np.round(eig, 4).tolist()}): with "
             f"x_g = {params.x_g} m, m23^2 = {mass[1, 2] ** 2:.4g} > m22 m33 = {mass[1, 1] * mass[2, 2]:.4g}; "
             f"expected a CG offset near 0.046 m (Table 3's 0.460 m is a misprint)")
-    grid = [np.linspace(-lim, lim, 21) for lim in PASSIVITY_ENVELOPE]
+    # Dense near zero (linear damping dominates there) and out to the envelope.
+    levels = np.array([0.0, 0.01, 0.03, 0.06, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0])
+    grid = [np.unique(np.concatenate([-levels, levels])) * lim / levels[-1] for lim in PASSIVITY_ENVELOPE]
     nu = np.stack(np.meshgrid(*grid, indexing="ij"), axis=-1).reshape(-1, 3)
     nu = nu[np.linalg.norm(nu, axis=-1) > 0]
     power = np.einsum("ni,nij,nj->n", nu, damping(params, nu), nu)
