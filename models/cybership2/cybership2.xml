@@ -20,8 +20,8 @@
               condim="3" friction="0.3 0.005 0.0001" solref="0.02 1"/>
       </default>
       <default class="thruster">
-        <!-- ctrl is thrust [N] along the site's x axis; range from T+|n|n, T-|n|n at 2000 rpm. -->
-        <motor ctrlrange="-5.7 4.1" gear="1 0 0 0 0 0"/>
+        <!-- ctrl is thrust [N] along the site x axis: T+|n|n n_max^2 forward, T-|n|n n_max^2 astern at n_max = 33 rev/s. -->
+        <motor ctrlrange="-5.56 3.98" gear="1 0 0 0 0 0"/>
       </default>
       <default class="generalized">
         <motor ctrlrange="-1000 1000"/>
@@ -64,6 +64,6 @@
     <!-- Thruster mode: thrust along each site's x axis (the bow tunnel thruster pushes to port). -->
     <motor name="thruster_port" class="thruster" site="thruster_port"/>
     <motor name="thruster_stbd" class="thruster" site="thruster_stbd"/>
-    <motor name="thruster_bow" class="thruster" site="thruster_bow" ctrlrange="-2.0 2.0"/>
+    <motor name="thruster_bow" class="thruster" site="thruster_bow" ctrlrange="-0.171 0.171"/>
   </actuator>
 </mujoco>
