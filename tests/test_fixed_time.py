@@ -132,12 +132,12 @@ def _ftfism_ideal(e_pos, e_vel, t_end, dt=2e-3, gains=FTFISMGains.paper()):
     x1[:, 0], x2[:, 0] = e_pos, 0.5 + np.asarray(e_vel)
     refs = np.broadcast_to(ref.sample(0.0), (n, 3, 3)).copy()
     ctrl.reset(0.0, x1, x2, refs)
-    eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+    level = (np.ones(n), np.zeros(n))  # (cos psi, sin psi) at psi = 0
     steps = int(round(t_end / dt))
     s, e = np.empty((steps, n)), np.empty((steps, n))
     for k in range(steps):
         refs[:] = ref.sample(k * dt)
-        accel = ctrl.input_map.acceleration(eye, ctrl.compute(k * dt, x1, x2, refs, np.zeros((n, 3))))
+        accel = ctrl.input_map.acceleration(level, ctrl.compute(k * dt, x1, x2, refs, np.zeros((n, 3))))
         s[k], e[k] = ctrl.s[:, 0], x1[:, 0] - refs[:, 0, 0]
         x1 = x1 + dt * x2 + 0.5 * dt * dt * accel
         x2 = x2 + dt * accel

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usv_mj.controllers.common import check_positive, check_range, gains_from_spec
+from usv_mj.controllers.common import check_positive, check_range, gains_from_spec, rotate
 from usv_mj.hydrodynamics import coriolis, damping, mass_matrix, rotation
 
 __all__ = ["FTDOGains", "ESOGains", "Observer", "FTDO", "FTDOOracle", "ESO", "NoObserver",
@@ -138,6 +138,8 @@ class Observer:
         self.dt, self.n = float(dt), int(n)
         self.mass_inv = np.linalg.inv(np.broadcast_to(mass_matrix(params), (n, 3, 3)))
         self.delta_hat = np.zeros((n, 3))
+        self._cs = np.zeros((2, n))
+        self._cs_prev = np.zeros((2, n))
         self.internals: dict[str, np.ndarray] = {}
 
     def reset(self, t, eta, nu) -> None:
@@ -147,8 +149,17 @@ class Observer:
         return self.delta_hat
 
     def _x2(self, eta, nu):
-        rot = rotation(np.asarray(eta, float)[:, 2])
-        return rot, np.einsum("nij,nj->ni", rot, nu)
+        """Store cos/sin psi of this sample and return x2 = R(psi) nu."""
+        psi = np.asarray(eta, float)[:, 2]
+        self._cs_prev[:] = self._cs
+        self._cs[0], self._cs[1] = np.cos(psi), np.sin(psi)
+        return rotate(self._cs[0], self._cs[1], np.asarray(nu, float))
+
+    def _input_acceleration(self, tau):
+        """R M^-1 tau over the last period, R the trapezoidal mean of both ends (linear in cos, sin)."""
+        body = np.matmul(self.mass_inv, np.asarray(tau, float)[:, :, None])[:, :, 0]
+        mean = 0.5 * (self._cs + self._cs_prev)
+        return rotate(mean[0], mean[1], body)
 
 
 class NoObserver(Observer):
@@ -164,12 +175,10 @@ class _PhiObserver(Observer):
         self.phi = np.zeros((n, 3))
         self.phi_e = np.zeros((n, 3))
         self.phi_e_hat = np.zeros((n, 3))
-        self.rot = np.zeros((n, 3, 3))
         self.internals = {"phi_e": self.phi_e, "phi_e_hat": self.phi_e_hat}
 
     def reset(self, t, eta, nu):
-        self.rot[:], x2 = self._x2(eta, nu)
-        self.phi[:] = x2
+        self.phi[:] = self._x2(eta, nu)
         self.phi_e[:] = 0.0
         e0 = np.asarray(self.gains.phi_tilde0, dtype=float)
         self.phi_e_hat[:] = -(e0[:, None] if e0.ndim == 1 else e0)
@@ -177,12 +186,10 @@ class _PhiObserver(Observer):
 
     def _advance_phi(self, eta, nu, tau):
         """Phi(t) from Phi(t - dt) (eq. 16, trapezoidal R); returns Phi_e(t - dt)."""
-        rot, x2 = self._x2(eta, nu)
-        accel_body = np.einsum("nij,nj->ni", self.mass_inv, tau)
-        accel = 0.5 * np.einsum("nij,nj->ni", self.rot + rot, accel_body)
+        x2 = self._x2(eta, nu)
+        accel = self._input_acceleration(tau)
         phi_e_prev = self.phi_e.copy()
         self.phi += self.dt * (accel + self.gains.lam * phi_e_prev)
-        self.rot[:] = rot
         self.phi_e[:] = x2 - self.phi
         return phi_e_prev
 
@@ -266,19 +273,16 @@ class ESO(Observer):
         super().__init__(dt=dt, params=params, n=n)
         self.gains = gains
         self.x2_hat = np.zeros((n, 3))
-        self.rot = np.zeros((n, 3, 3))
         self.internals = {"x2_hat": self.x2_hat}
 
     def reset(self, t, eta, nu):
-        self.rot[:], self.x2_hat[:] = self._x2(eta, nu)
+        self.x2_hat[:] = self._x2(eta, nu)
         self.delta_hat[:] = 0.0
 
     def update(self, t, eta, nu, tau):
         w = self.gains.omega0
-        rot, x2 = self._x2(eta, nu)
-        accel = 0.5 * np.einsum("nij,nj->ni", self.rot + rot, np.einsum("nij,nj->ni", self.mass_inv, tau))
-        self.rot[:] = rot
-        self.x2_hat += self.dt * (accel + self.delta_hat)               # prediction
+        x2 = self._x2(eta, nu)
+        self.x2_hat += self.dt * (self._input_acceleration(tau) + self.delta_hat)   # prediction
         e = x2 - self.x2_hat
         self.x2_hat += self.dt * 2 * w * e
         self.delta_hat += self.dt * w * w * e

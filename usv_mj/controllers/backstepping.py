@@ -51,7 +51,7 @@ class Backstepping(Controller):
 
     def compute(self, t, eta, nu, ref, delta_hat):
         g = self.gains
-        z1, e2, rot = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
+        z1, e2, cs = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
         self.z2[:] = e2 + g.k1 * z1
         accel = ref[:, 2] - g.k1 * e2 - z1 - g.k2 * self.z2 - delta_hat
-        return saturate(self.input_map.force(rot, accel), self.tau_max)
+        return saturate(self.input_map.force(cs, accel), self.tau_max)

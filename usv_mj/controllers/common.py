@@ -15,9 +15,9 @@ from dataclasses import fields
 
 import numpy as np
 
-from usv_mj.hydrodynamics import mass_matrix, rotation
+from usv_mj.hydrodynamics import mass_matrix
 
-__all__ = ["sig", "wrap_angle", "tracking_errors", "InputMap", "check_positive", "check_range",
+__all__ = ["sig", "wrap_angle", "rotate", "tracking_errors", "InputMap", "check_positive", "check_range",
            "check_odd_pair", "Controller", "saturate"]
 
 
@@ -32,20 +32,30 @@ def wrap_angle(a):
     return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def rotate(cos, sin, v, *, transpose=False):
+    """R(psi) v (or R^T v) for (n, 3) vectors, given cos psi and sin psi of shape (n,)."""
+    s = -sin if transpose else sin
+    out = np.empty_like(v)
+    out[:, 0] = cos * v[:, 0] - s * v[:, 1]
+    out[:, 1] = s * v[:, 0] + cos * v[:, 1]
+    out[:, 2] = v[:, 2]
+    return out
+
+
 def tracking_errors(eta, nu, ref, *, wrap_heading=True):
-    """x_e1 = eta - eta_d, x_e2 = R(psi) nu - eta_d' (paper eq. 26), each ``(n, 3)``.
+    """x_e1 = eta - eta_d, x_e2 = R(psi) nu - eta_d' (paper eq. 26), each ``(n, 3)``, and
+    (cos psi, sin psi).
 
     ``ref`` is ``(n, 3, 3)``: rows eta_d, eta_d', eta_d''. With ``wrap_heading`` the yaw error
     is wrapped to [-pi, pi) so an unwrapped heading ramp (T_D1: psi_d = 0.2 t + 2) is tracked
     modulo 2 pi.
     """
     eta = np.asarray(eta, dtype=float)
-    rot = rotation(eta[:, 2])
-    x2 = np.einsum("nij,nj->ni", rot, nu)
+    cs = (np.cos(eta[:, 2]), np.sin(eta[:, 2]))
     e1 = eta - ref[:, 0]
     if wrap_heading:
         e1[:, 2] = wrap_angle(e1[:, 2])
-    return e1, x2 - ref[:, 1], rot
+    return e1, rotate(*cs, np.asarray(nu, dtype=float)) - ref[:, 1], cs
 
 
 class InputMap:
@@ -55,13 +65,13 @@ class InputMap:
         self.mass = np.broadcast_to(mass_matrix(params), (len(params), 3, 3)).copy()
         self.mass_inv = np.linalg.inv(self.mass)
 
-    def force(self, rot, a):
-        body = np.einsum("nji,nj->ni", rot, a)          # R^T a
-        return np.einsum("nij,nj->ni", self.mass, body)  # M R^T a
+    def force(self, cs, a):
+        """M R^T a; ``cs`` = (cos psi, sin psi) from :func:`tracking_errors`."""
+        return np.matmul(self.mass, rotate(*cs, a, transpose=True)[:, :, None])[:, :, 0]
 
-    def acceleration(self, rot, tau):
+    def acceleration(self, cs, tau):
         """R M^-1 tau, the input part of eta'' (the paper's M~^-1 R tau)."""
-        return np.einsum("nij,nj->ni", rot, np.einsum("nij,nj->ni", self.mass_inv, tau))
+        return rotate(*cs, np.matmul(self.mass_inv, np.asarray(tau, float)[:, :, None])[:, :, 0])
 
 
 def saturate(tau, tau_max):

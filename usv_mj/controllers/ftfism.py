@@ -105,7 +105,7 @@ class FTFISM(Controller):
 
     def compute(self, t, eta, nu, ref, delta_hat):
         g = self.gains
-        e1, e2, rot = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
+        e1, e2, cs = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
         mu_sum = mu(e1, g.a1, g.a2, g.a3, g.theta1, g.theta2) + mu(e2, g.b1, g.b2, g.b3, g.theta3, g.theta4)
         self.s[:] = e2 + g.k_s * self.integral
         r = g.m / g.n
@@ -113,4 +113,4 @@ class FTFISM(Controller):
         reach = np.sign(self.s) * (g.l0 * abs_s + g.l1 * abs_s ** (2.0 - r) + g.l2 * abs_s ** r)
         accel = ref[:, 2] - delta_hat - g.k_s * mu_sum - reach
         self.integral += self.dt * mu_sum
-        return saturate(self.input_map.force(rot, accel), self.tau_max)
+        return saturate(self.input_map.force(cs, accel), self.tau_max)

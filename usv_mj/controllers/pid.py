@@ -47,10 +47,10 @@ class PID(Controller):
 
     def compute(self, t, eta, nu, ref, delta_hat):
         g = self.gains
-        e1, e2, rot = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
+        e1, e2, cs = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
         accel = (ref[:, 2] if g.feedforward else 0.0) - delta_hat - g.kp * e1 - g.ki * self.integral - g.kd * e2
         self.integral += self.dt * e1
-        return saturate(self.input_map.force(rot, accel), self.tau_max)
+        return saturate(self.input_map.force(cs, accel), self.tau_max)
 
 
 class OpenLoop(Controller):

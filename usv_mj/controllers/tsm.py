@@ -56,9 +56,9 @@ class TSM(Controller):
 
     def compute(self, t, eta, nu, ref, delta_hat):
         g = self.gains
-        e1, e2, rot = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
+        e1, e2, cs = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
         r = g.p / g.q
         self.s[:] = e1 + sig(e2, r) / g.beta
         accel = (ref[:, 2] - delta_hat - g.beta / r * sig(e2, 2.0 - r) - g.k_lin * self.s
                  - g.k_sw * np.clip(self.s / g.phi, -1.0, 1.0))
-        return saturate(self.input_map.force(rot, accel), self.tau_max)
+        return saturate(self.input_map.force(cs, accel), self.tau_max)
