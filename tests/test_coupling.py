@@ -135,3 +135,19 @@ def test_deregistered_model_loses_hydrodynamics():
     data.qvel[0] = 0.5
     mujoco.mj_step(model, data, nstep=100)
     assert data.qvel[0] == pytest.approx(0.5, abs=1e-12)
+
+
+def test_saturated_thrusters_are_clamped_like_mujoco():
+    """Beyond ctrlrange MuJoCo applies the clamped thrust; the added-mass correction must agree."""
+    from usv_mj.scene import VesselSpec, build_scene, vessel_actuators
+    from usv_mj.coupling import HydroCoupling
+    params = hd.HullParams.cybership2()
+    model = build_scene([VesselSpec(name="usv0", actuators="thrusters")])
+    data = mujoco.MjData(model)
+    coupling = HydroCoupling(model, ["usv0"], [params], [vessel_actuators(model, "usv0")])
+    data.ctrl[:] = [50.0, -50.0, 9.0]  # far beyond every range
+    mujoco.mj_step(model, data, nstep=20000)
+    lo, hi = model.actuator_ctrlrange.T
+    tau = coupling.bmat[0] @ np.clip(data.ctrl, lo, hi)
+    ref = reference_trajectory(params, X0, [(20.0, tau)])[-1]
+    np.testing.assert_allclose(data.qpos[:3], ref[:3], atol=1e-6)

@@ -40,8 +40,8 @@ HULL_WIDTH = 18 + 8 + len(_DAMPING)
 # Registry row (int64): model address, n vessels, n actuators per vessel, n harmonics, then the
 # addresses of the arrays dof (n,), actuator ids (n, ka), B (n, 3, ka), hull (n, HULL_WIDTH),
 # disturbance (n, 6 + 9K), external force (n, 3), current (n, 2).
-_F_MODEL, _F_N, _F_KA, _F_K, _F_DOF, _F_ACT, _F_B, _F_HULL, _F_DIST, _F_EXT, _F_CUR = range(11)
-_REGISTRY_WIDTH = 11
+_F_MODEL, _F_N, _F_KA, _F_K, _F_DOF, _F_ACT, _F_B, _F_HULL, _F_DIST, _F_EXT, _F_CUR, _F_RANGE = range(12)
+_REGISTRY_WIDTH = 12
 _MAX_SLOTS = 256
 _REGISTRY = np.zeros((_MAX_SLOTS, _REGISTRY_WIDTH), dtype=np.int64)
 _REGISTRY_ADDR = _REGISTRY.ctypes.data
@@ -139,7 +139,7 @@ def _i64(address, length):
 
 
 @numba.njit(cache=True, fastmath=False)
-def hull_forces(t, qpos, qvel, qfrc, ctrl, n, ka, k, dof, act, bmat, hull, dist, ext, cur):
+def hull_forces(t, qpos, qvel, qfrc, ctrl, n, ka, k, dof, act, bmat, hull, dist, ext, cur, ctrl_range):
     """Add the hydrodynamic passive force of n hulls to qfrc (the kernel of the callback)."""
     hw = HULL_WIDTH
     dw = 6 + 9 * k
@@ -155,7 +155,8 @@ def hull_forces(t, qpos, qvel, qfrc, ctrl, n, ka, k, dof, act, bmat, hull, dist,
         # tau = B ctrl (the actuators' body-frame wrench at the origin)
         t0 = t1 = t2 = 0.0
         for a in range(ka):
-            f = ctrl[act[i * ka + a]]
+            # MuJoCo clamps a limited actuator's ctrl to its range; so does the force model.
+            f = min(max(ctrl[act[i * ka + a]], ctrl_range[2 * (i * ka + a)]), ctrl_range[2 * (i * ka + a) + 1])
             t0 += bmat[(i * 3 + 0) * ka + a] * f
             t1 += bmat[(i * 3 + 1) * ka + a] * f
             t2 += bmat[(i * 3 + 2) * ka + a] * f
@@ -215,7 +216,8 @@ def _passive_callback(model_addr, data_addr):
         hull_forces(time, _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big),
                     _f64(ptrs[_OFF_QFRC // 8], big), _f64(ptrs[_OFF_CTRL // 8], big), n, ka, k, _i64(row[_F_DOF], n), _i64(row[_F_ACT], max(n * ka, 1)),
                     _f64(row[_F_B], max(n * 3 * ka, 1)), _f64(row[_F_HULL], n * HULL_WIDTH),
-                    _f64(row[_F_DIST], n * (6 + 9 * k)), _f64(row[_F_EXT], 3 * n), _f64(row[_F_CUR], 2 * n))
+                    _f64(row[_F_DIST], n * (6 + 9 * k)), _f64(row[_F_EXT], 3 * n), _f64(row[_F_CUR], 2 * n),
+                    _f64(row[_F_RANGE], max(2 * n * ka, 1)))
         return
 
 
@@ -257,6 +259,10 @@ class HydroCoupling:
         self.actuator_ids = np.array([[model.actuator(a).id for a in acts] for acts in actuators],
                                      dtype=np.int64).reshape(n, ka)
         self.bmat = configuration_matrices(model, self.dof, self.actuator_ids)
+        limited = model.actuator_ctrllimited[self.actuator_ids].astype(bool)
+        ranges = model.actuator_ctrlrange[self.actuator_ids]
+        ranges[~limited] = (-np.inf, np.inf)
+        self.ctrl_range = np.ascontiguousarray(ranges)
         self.hull = np.stack([pack_hull(p) for p in params])
         self.external_force = np.zeros((n, 3))
         self.current = np.zeros((n, 2))
@@ -282,7 +288,8 @@ class HydroCoupling:
         row = np.array([self.model._address, self.n, self.ka, self.k,
                         self.dof.ctypes.data, self.actuator_ids.ctypes.data, self.bmat.ctypes.data,
                         self.hull.ctypes.data, self.disturbance.ctypes.data,
-                        self.external_force.ctypes.data, self.current.ctypes.data], dtype=np.int64)
+                        self.external_force.ctypes.data, self.current.ctypes.data,
+                        self.ctrl_range.ctypes.data], dtype=np.int64)
         with _LOCK:
             slots = np.flatnonzero(_REGISTRY[:, _F_MODEL] == self.model._address)
             if slots.size == 0:
@@ -311,10 +318,15 @@ def configuration_matrices(model, dof, actuator_ids) -> np.ndarray:
     n, ka = actuator_ids.shape
     data = mujoco.MjData(model)
     out = np.zeros((n, 3, ka))
+    # A probe ctrl inside every range (a clamped probe would scale the column).
+    lo, hi = model.actuator_ctrlrange.T
+    probe = np.where(model.actuator_ctrllimited.astype(bool), 0.5 * np.minimum(np.abs(lo), np.abs(hi)), 1.0)
+    probe[probe == 0] = 1.0
     for a in range(ka):
         data.ctrl[:] = 0
-        data.ctrl[actuator_ids[:, a]] = 1.0
+        ids = actuator_ids[:, a]
+        data.ctrl[ids] = probe[ids]
         mujoco.mj_forward(model, data)
         for i in range(n):
-            out[i, :, a] = data.qfrc_actuator[dof[i]:dof[i] + 3]
+            out[i, :, a] = data.qfrc_actuator[dof[i]:dof[i] + 3] / probe[ids[i]]
     return np.ascontiguousarray(out)

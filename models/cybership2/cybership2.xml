@@ -24,7 +24,8 @@
         <motor ctrlrange="-5.56 3.98" gear="1 0 0 0 0 0"/>
       </default>
       <default class="generalized">
-        <motor ctrlrange="-1000 1000"/>
+        <!-- Unlimited, as in the paper; controllers saturate with their own tau_max. -->
+        <motor ctrllimited="false"/>
       </default>
     </default>
   </default>
