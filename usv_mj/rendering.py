@@ -25,7 +25,6 @@ from collections.abc import Callable
 from os import PathLike
 
 import imageio_ffmpeg
-import mujoco
 import numpy as np
 
 __all__ = ["select_backend", "render_video", "frame_times", "interpolate_qpos", "draw_label"]
@@ -85,7 +84,9 @@ def select_backend() -> str:
 
     A non-empty ``MUJOCO_GL`` in the environment is respected as is. Otherwise ``"egl"`` if a
     subprocess can create an EGL context and an ``MjrContext``, else ``"osmesa"``. The result is
-    cached for the process. Call it before any GL context exists (before ``import OpenGL``).
+    cached for the process. Call it before any GL context exists (before ``import OpenGL``);
+    importing this module calls it when ``MUJOCO_GL`` is unset and ``mujoco`` is not imported.
+    If ``mujoco`` was imported first, its ``GLContext`` is re-pointed at the chosen backend.
     """
     global _selected_backend
     user = os.environ.get("MUJOCO_GL", "").strip().lower()
@@ -96,7 +97,26 @@ def select_backend() -> str:
         os.environ["MUJOCO_GL"] = _selected_backend
     if _selected_backend in _BACKENDS and "OpenGL" not in sys.modules:
         os.environ.setdefault("PYOPENGL_PLATFORM", _selected_backend)
+    _install_gl_context(_selected_backend)
     return _selected_backend
+
+
+def _install_gl_context(backend: str) -> None:
+    """Point ``mujoco.GLContext`` (used by ``mujoco.Renderer``) at ``backend``'s context.
+
+    ``import mujoco`` picks its GL context class once, from ``MUJOCO_GL`` at import time; when
+    ``mujoco`` was imported before the backend was chosen, that class is GLFW's, which cannot
+    work headless. Nothing is changed if ``mujoco`` is not imported yet.
+    """
+    if "mujoco" not in sys.modules or backend not in _BACKENDS:
+        return
+    try:
+        cls = _gl_context_class(backend)
+        classic = importlib.import_module("mujoco.rendering.classic.gl_context")
+    except ImportError:
+        return
+    sys.modules["mujoco"].GLContext = cls
+    classic.GLContext = cls
 
 
 def _gl_context_class(backend: str):
@@ -104,6 +124,11 @@ def _gl_context_class(backend: str):
         raise RuntimeError(f"MUJOCO_GL={backend!r} cannot render offscreen here; "
                            f"use one of {_BACKENDS}")
     return importlib.import_module(f"mujoco.{backend}").GLContext
+
+
+if not os.environ.get("MUJOCO_GL") and "mujoco" not in sys.modules:
+    select_backend()  # so that mujoco's own GLContext (mujoco.Renderer) is headless too
+import mujoco  # noqa: E402  (after the backend is chosen)
 
 
 # -- time base and interpolation ------------------------------------------------------------------
@@ -410,9 +435,10 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
         wake_seconds: length of each vessel's drawn track [s] (0 disables it).
         vessel_bodies: body names of the vessels; default: bodies with a joint ``<name>_x``.
         progress: called as ``progress(frames_done, frames_total)`` after each frame.
-        quality: ``"fast"`` (default): no shadows and no multisampling, ~2x cheaper each in
-            software GL (``bench/bench_video.py`` prints both); ``"high"``: the model's own
-            shadow and ``vis.quality.offsamples`` settings.
+        quality: ``"fast"`` (default): no shadows, reflections or multisampling, each of which
+            costs about as much as the rest of a frame in software GL, and no skybox under the
+            top camera, which cannot see it (``bench/bench_video.py`` prints both modes);
+            ``"high"``: the model's own shadow, reflectance and ``vis.quality.offsamples``.
 
     Returns:
         ``{"frames", "backend", "seconds_per_frame", "render_seconds_per_frame",
@@ -438,6 +464,9 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
     fast = quality == "fast"
     if fast:
         scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        if isinstance(cam, _TopCamera):  # looking straight down at the water: no sky in view
+            scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
     overlays = _Overlays(scn, references, round(wake_seconds * fps))
     track = np.zeros((n_frames, len(bodies), 2))
     pixels = np.empty((height, width, 3), dtype=np.uint8)
