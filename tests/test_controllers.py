@@ -177,3 +177,19 @@ def test_open_loop_and_table2_preset():
 def test_bad_specs_quote_the_value(spec, match):
     with pytest.raises(ValueError, match=match):
         make_controller(spec, dt=0.01, params=fleet(1), n=1)
+
+
+def test_compiled_ftfism_matches_the_numpy_form():
+    rng = np.random.default_rng(3)
+    n = 4
+    a = make_controller({"kind": "ftfism"}, dt=0.01, params=fleet(n), n=n)
+    b = make_controller({"kind": "ftfism"}, dt=0.01, params=fleet(n), n=n)
+    eta, nu, ref = 3 * rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.normal(size=(n, 3, 3))
+    a.reset(0.0, eta, nu, ref)
+    b.reset(0.0, eta, nu, ref)
+    for k in range(20):
+        dh = rng.normal(size=(n, 3))
+        tau_a, tau_b = a.compute(0.0, eta, nu, ref, dh), b.compute_numpy(0.0, eta, nu, ref, dh)
+        np.testing.assert_allclose(tau_a, tau_b, rtol=1e-12, atol=1e-10)  # pow() rounding only
+        np.testing.assert_allclose(a.integral, b.integral, rtol=1e-12, atol=1e-14)
+        eta = eta + 0.05 * rng.normal(size=(n, 3))

@@ -84,13 +84,13 @@ def test_oracle_ftdo_in_closed_loop_matches_its_error_dynamics():
     obs = make_observer({"kind": "ftdo_oracle", "phi_tilde0": tuple(E0)}, dt=dt, params=p, n=n)
     ctrl = make_controller({"kind": "ftfism"}, dt=dt, params=p, n=n)
     run = simulate(ctrl, obs, [PaperTD1()] * n, params=p, eta0=[[0.0, 2.0, 2.0]] * n,
-                   disturbances=[paper_leader()], t_end=22.0, dt=dt, use_estimate=False)
+                   disturbances=[paper_leader()], t_end=20.0, dt=dt, use_estimate=False)
     err = np.abs(run["delta"] - run["delta_hat"]).max(-1)
     measured = _settle(run["t"], err, 0.1)
     exact = np.array([ftdo_settling_time(g, e, 0.1) for e in E0])
     # 10 ms Euler and the O(dt^3) residual of the trapezoidal Delta increment: within 3 steps + 3 %
-    np.testing.assert_allclose(measured[1:], exact[1:], rtol=0.03, atol=0.03)
-    assert measured[0] <= 0.03  # e0 = 0.1 is inside the band after at most 3 steps
+    np.testing.assert_allclose(measured[1:], exact[1:], rtol=0.03, atol=3 * dt)
+    assert measured[0] <= 3 * dt  # e0 = 0.1 is inside the band after at most 3 steps
     print("closed-loop oracle settling to 0.1 [s]:", measured.round(2), "exact:", exact.round(2))
 
 

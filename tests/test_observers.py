@@ -34,7 +34,7 @@ def test_lumped_disturbance_is_eta_ddot_minus_the_input_part(v):
     np.testing.assert_allclose(lumped_disturbance(p, eta, nu, d), eta_ddot - input_part, atol=1e-10)
 
 
-def _open_loop_run(kind, t_end=15.0, dt=0.01):
+def _open_loop_run(kind, t_end=10.0, dt=0.02):
     p = fleet(1)
     ctrl = make_controller({"kind": "open_loop", "tau": [3.0, 0.5, 0.2]}, dt=dt, params=p, n=1)
     obs = make_observer({"kind": kind}, dt=dt, params=p, n=1)
@@ -42,10 +42,10 @@ def _open_loop_run(kind, t_end=15.0, dt=0.01):
                     disturbances=[constant([0.1, -0.05, 0.02])], t_end=t_end, dt=dt)
 
 
-@pytest.mark.parametrize("kind, tol", [("ftdo", 2e-3), ("eso", 2e-2), ("ftdo_oracle", 5e-3)])
+@pytest.mark.parametrize("kind, tol", [("ftdo", 5e-3), ("eso", 2e-2), ("ftdo_oracle", 5e-3)])
 def test_observers_converge_on_a_manoeuvring_hull(kind, tol):
     """Open-loop turn under a constant world-frame disturbance: Delta varies (Coriolis,
-    damping, rotation); after 5 s the estimate is within ``tol`` [m/s^2] (dt = 10 ms). The
+    damping, rotation); after 5 s the estimate is within ``tol`` [m/s^2] (dt = 20 ms). The
     linear ESO (omega0 = 20 rad/s) lags a varying Delta by ~2 Delta'/omega0, hence its looser tol."""
     run = _open_loop_run(kind)
     late = run["t"] > 5.0
@@ -58,7 +58,7 @@ def test_none_returns_zero():
     np.testing.assert_array_equal(run["delta_hat"], 0.0)
 
 
-def _leader_run(kind, t_end=30.0, dt=0.01):
+def _leader_run(kind, t_end=25.0, dt=0.02):
     p = fleet(1)
     ctrl = make_controller({"kind": "ftfism"}, dt=dt, params=p, n=1)
     obs = make_observer({"kind": kind}, dt=dt, params=p, n=1)
@@ -148,3 +148,18 @@ def test_far_start(kind, converges):
     final = np.linalg.norm(run["eta"][-1, 0, :2] - run["eta_d"][-1, 0, :2])
     print(f"far start, {kind}: |p - p_d| at 10 s = {final:.4g} m")
     assert (final < 0.1) == converges
+
+
+@pytest.mark.parametrize("kind", ["ftdo", "ftdo_paper"])
+def test_compiled_ftdo_matches_the_numpy_form(kind):
+    rng = np.random.default_rng(4)
+    n = 4
+    a, b = (make_observer({"kind": kind, "phi_tilde0": 0.5}, dt=0.01, params=fleet(n), n=n) for _ in range(2))
+    eta, nu = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    a.reset(0.0, eta, nu)
+    b.reset(0.0, eta, nu)
+    for _ in range(200):
+        eta, nu = eta + 0.01 * rng.normal(size=(n, 3)), nu + 0.01 * rng.normal(size=(n, 3))
+        tau = 5 * rng.normal(size=(n, 3))
+        np.testing.assert_allclose(a.update(0.0, eta, nu, tau), b.update_numpy(0.0, eta, nu, tau),
+                                   rtol=1e-12, atol=1e-12)

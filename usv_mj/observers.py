@@ -42,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from usv_mj.controllers.common import check_positive, check_range, gains_from_spec, rotate
@@ -203,12 +204,22 @@ class FTDO(_PhiObserver):
         super().__init__(gains, dt=dt, params=params, n=n)
         self.z_hat = np.zeros((n, 3))
         self.internals["z_hat"] = self.z_hat
+        g = gains
+        self._gain_vector = np.array([g.lam, g.alpha1, g.alpha2, g.alpha3, g.beta1, g.beta2,
+                                      g.gamma1, g.gamma2, g.gamma3], dtype=float)
 
     def reset(self, t, eta, nu):
         super().reset(t, eta, nu)
         self.z_hat[:] = 0.0
 
     def update(self, t, eta, nu, tau):
+        _ftdo_kernel(np.asarray(eta, float), np.asarray(nu, float), np.asarray(tau, float), self.mass_inv,
+                     self._gain_vector, self.dt, self._cs, self._cs_prev, self.phi, self.phi_e,
+                     self.phi_e_hat, self.z_hat, self.delta_hat)
+        return self.delta_hat
+
+    def update_numpy(self, t, eta, nu, tau):
+        """The same update in plain numpy (the readable reference the compiled kernel must match)."""
         g = self.gains
         phi_e_prev = self._advance_phi(eta, nu, tau)
         self.phi_e_hat += self.dt * (self.z_hat - g.lam * phi_e_prev)   # model prediction
@@ -219,6 +230,48 @@ class FTDO(_PhiObserver):
         if g.gamma1 or g.gamma2 or g.gamma3:
             self.z_hat += self.dt * injection(e, g.gamma1, g.gamma2, g.gamma3, 2 * g.beta1 - 1, 2 * g.beta2 - 1)
         return self.delta_hat
+
+
+@numba.njit(cache=True)
+def _sig_terms(e, c1, c2, c3, p1, p2):
+    """c1 sig^p1(e) + c2 sig^p2(e) + c3 e for a scalar (as :func:`injection`)."""
+    a = abs(e)
+    if a == 0.0:
+        return 0.0
+    v = c1 * a ** p1 + c2 * a ** p2 + c3 * a
+    return v if e > 0 else -v
+
+
+@numba.njit(cache=True)
+def _ftdo_kernel(eta, nu, tau, mass_inv, g, dt, cs, cs_prev, phi, phi_e, phi_e_hat, z_hat, delta_hat):
+    """Compiled :meth:`FTDO.update_numpy`: per vessel and axis, no allocation."""
+    lam = g[0]
+    integral = g[6] != 0.0 or g[7] != 0.0 or g[8] != 0.0
+    for i in range(eta.shape[0]):
+        c, s = np.cos(eta[i, 2]), np.sin(eta[i, 2])
+        cm, sm = 0.5 * (c + cs[0, i]), 0.5 * (s + cs[1, i])
+        cs_prev[0, i], cs_prev[1, i] = cs[0, i], cs[1, i]
+        cs[0, i], cs[1, i] = c, s
+        b0 = mass_inv[i, 0, 0] * tau[i, 0] + mass_inv[i, 0, 1] * tau[i, 1] + mass_inv[i, 0, 2] * tau[i, 2]
+        b1 = mass_inv[i, 1, 0] * tau[i, 0] + mass_inv[i, 1, 1] * tau[i, 1] + mass_inv[i, 1, 2] * tau[i, 2]
+        b2 = mass_inv[i, 2, 0] * tau[i, 0] + mass_inv[i, 2, 1] * tau[i, 1] + mass_inv[i, 2, 2] * tau[i, 2]
+        for j in range(3):
+            if j == 0:
+                x2, acc = c * nu[i, 0] - s * nu[i, 1], cm * b0 - sm * b1
+            elif j == 1:
+                x2, acc = s * nu[i, 0] + c * nu[i, 1], sm * b0 + cm * b1
+            else:
+                x2, acc = nu[i, 2], b2
+            phi_e_prev = phi_e[i, j]
+            phi[i, j] += dt * (acc + lam * phi_e_prev)
+            phi_e[i, j] = x2 - phi[i, j]
+            phi_e_hat[i, j] += dt * (z_hat[i, j] - lam * phi_e_prev)
+            e = phi_e[i, j] - phi_e_hat[i, j]
+            iota = _sig_terms(e, g[1], g[2], g[3], g[4], g[5])
+            phi_e_hat[i, j] += dt * iota
+            delta_hat[i, j] = z_hat[i, j] + iota
+            if integral:
+                z_hat[i, j] += dt * _sig_terms(e, g[6], g[7], g[8], 2.0 * g[4] - 1.0, 2.0 * g[5] - 1.0)
 
 
 class FTDOOracle(_PhiObserver):

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from usv_mj.controllers.common import (Controller, check_odd_pair, check_positive, check_range,
-                                       saturate, sig, tracking_errors)
+                                       saturate, tracking_errors)
 
 __all__ = ["FTFISMGains", "FTFISM"]
 
@@ -95,6 +96,9 @@ class FTFISM(Controller):
         self.integral = np.zeros((n, 3))
         self.s = np.zeros((n, 3))
         self.internals = {"s": self.s, "integral": self.integral}
+        g = gains
+        self._gain_vector = np.array([g.k_s, g.a1, g.a2, g.a3, g.b1, g.b2, g.b3, g.theta1, g.theta2,
+                                      g.theta3, g.theta4, g.l0, g.l1, g.l2, g.m / g.n], dtype=float)
 
     def reset(self, t, eta, nu, ref):
         self.integral[:] = 0.0
@@ -104,6 +108,14 @@ class FTFISM(Controller):
         self.s[:] = 0.0
 
     def compute(self, t, eta, nu, ref, delta_hat):
+        tau = np.empty((self.n, 3))
+        _ftfism_kernel(np.asarray(eta, float), np.asarray(nu, float), np.asarray(ref, float),
+                       np.asarray(delta_hat, float), self.integral, self.s, self.input_map.mass,
+                       self._gain_vector, self.dt, self.wrap_heading, tau)
+        return saturate(tau, self.tau_max)
+
+    def compute_numpy(self, t, eta, nu, ref, delta_hat):
+        """The same law in plain numpy (the readable reference the compiled kernel must match)."""
         g = self.gains
         e1, e2, cs = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
         mu_sum = mu(e1, g.a1, g.a2, g.a3, g.theta1, g.theta2) + mu(e2, g.b1, g.b2, g.b3, g.theta3, g.theta4)
@@ -114,3 +126,45 @@ class FTFISM(Controller):
         accel = ref[:, 2] - delta_hat - g.k_s * mu_sum - reach
         self.integral += self.dt * mu_sum
         return saturate(self.input_map.force(cs, accel), self.tau_max)
+
+
+@numba.njit(cache=True)
+def _pow_terms(e, c1, c2, c3, p_low, p_high):
+    a = abs(e)
+    if a == 0.0:
+        return 0.0
+    v = c1 * a ** p_low + c2 * a + c3 * a ** p_high
+    return v if e > 0 else -v
+
+
+@numba.njit(cache=True)
+def _ftfism_kernel(eta, nu, ref, delta_hat, integral, s_out, mass, g, dt, wrap, tau):
+    """Compiled :meth:`FTFISM.compute_numpy`: per vessel and axis, no allocation."""
+    k_s, r = g[0], g[14]
+    for i in range(eta.shape[0]):
+        c, sn = np.cos(eta[i, 2]), np.sin(eta[i, 2])
+        x2_0 = c * nu[i, 0] - sn * nu[i, 1]
+        x2_1 = sn * nu[i, 0] + c * nu[i, 1]
+        a0 = a1 = a2 = 0.0
+        for j in range(3):
+            e1 = eta[i, j] - ref[i, 0, j]
+            if wrap and j == 2:
+                e1 = (e1 + np.pi) % (2.0 * np.pi) - np.pi
+            x2 = x2_0 if j == 0 else (x2_1 if j == 1 else nu[i, 2])
+            e2 = x2 - ref[i, 1, j]
+            mu_sum = _pow_terms(e1, g[1], g[2], g[3], g[7], g[8]) + _pow_terms(e2, g[4], g[5], g[6], g[9], g[10])
+            s = e2 + k_s * integral[i, j]
+            s_out[i, j] = s
+            reach = _pow_terms(s, g[12], g[11], g[13], 2.0 - r, r)
+            acc = ref[i, 2, j] - delta_hat[i, j] - k_s * mu_sum - reach
+            integral[i, j] += dt * mu_sum
+            if j == 0:
+                a0 = acc
+            elif j == 1:
+                a1 = acc
+            else:
+                a2 = acc
+        b0 = c * a0 + sn * a1       # R^T a
+        b1 = -sn * a0 + c * a1
+        for j in range(3):
+            tau[i, j] = mass[i, j, 0] * b0 + mass[i, j, 1] * b1 + mass[i, j, 2] * a2
