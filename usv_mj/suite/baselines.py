@@ -1,0 +1,89 @@
+"""Baseline policies for the suite: the simulator's tracking laws behind a thruster allocation.
+
+Each policy reads the task's agent vessels and references (privileged: the true state and the
+reference, not the observation), computes a body force tau (n, 3) with a law of
+:mod:`usv_mj.controllers` -- optionally fed the FT-DO estimate of :mod:`usv_mj.observers` --
+and maps it to normalized thrust by least squares on the thruster configuration matrix
+(``HydroCoupling.bmat``), clipped to the ctrlrange (:func:`usv_mj.suite.usv.normalized_thrust`).
+
+    env = suite.load("track", "circle", task_kwargs={"random": 0})
+    policy = baselines.make("ftfism_ftdo", env)
+    time_step = env.reset()
+    while not time_step.last():
+        time_step = env.step(policy(time_step))
+
+Policies: ``ftfism_ftdo`` (the paper's FTFISM-TTC with FT-DO, Table 2 gains; FT-DO with
+10 Hz gains, :data:`usv_mj.suite.station_keeping.FTDO_10HZ`), ``backstepping``, ``tsm`` (their
+default gains, no observer), ``random`` (uniform in [-1, 1]).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from usv_mj import hydrodynamics as hd
+from usv_mj.controllers import make_controller
+from usv_mj.observers import make_observer
+from usv_mj.suite import station_keeping, usv
+
+__all__ = ["LawPolicy", "RandomPolicy", "POLICIES", "make"]
+
+
+class LawPolicy:
+    """``controller`` (+ ``observer``) specs for ``make_controller`` / ``make_observer``."""
+
+    def __init__(self, env, controller: dict, observer: dict | None = None):
+        self.env = env
+        agents = env.task.agents
+        fleet = hd.FleetParams(tuple(hd.HullParams.cybership2() for _ in agents))
+        kw = dict(dt=env.control_timestep(), params=fleet, n=len(agents))
+        self.controller = make_controller(controller, **kw)
+        self.observer = make_observer(observer or {"kind": "none"}, **kw)
+
+    def __call__(self, time_step) -> np.ndarray:
+        physics, task = self.env.physics, self.env.task
+        t = physics.data.time
+        eta, nu = physics.fleet_state(task.agents)
+        ref = task.reference(t)[:, 0]
+        if time_step.first():
+            self.observer.reset(t, eta, nu)
+            self.controller.reset(t, eta, nu, ref)
+        applied = np.stack([physics.tau(v) for v in task.agents])
+        delta_hat = self.observer.update(t, eta, nu, applied)
+        tau = self.controller.compute(t, eta, nu, ref, delta_hat)
+        return np.concatenate([usv.normalized_thrust(physics, v, f) for v, f in zip(task.agents, tau)])
+
+
+class RandomPolicy:
+    """Uniform normalized thrust, seeded."""
+
+    def __init__(self, env, seed=None):
+        self.spec = env.action_spec()
+        self.random = np.random.RandomState(seed)
+
+    def __call__(self, time_step) -> np.ndarray:
+        return self.random.uniform(self.spec.minimum, self.spec.maximum, self.spec.shape)
+
+
+POLICIES = {
+    "ftfism_ftdo": lambda env, seed: LawPolicy(env, {"kind": "ftfism"}, station_keeping.FTDO_10HZ),
+    "backstepping": lambda env, seed: LawPolicy(env, {"kind": "backstepping"}),
+    "tsm": lambda env, seed: LawPolicy(env, {"kind": "tsm"}),
+    "random": lambda env, seed: RandomPolicy(env, seed),
+}
+
+
+def make(name: str, env, seed=None):
+    """The policy ``name`` (one of :data:`POLICIES`) for ``env``."""
+    if name not in POLICIES:
+        raise ValueError(f"policy {name!r}: expected one of {', '.join(POLICIES)}")
+    return POLICIES[name](env, seed)
+
+
+def episode_return(env, policy) -> float:
+    """Sum of rewards of one episode from ``env.reset()``."""
+    time_step = env.reset()
+    total = 0.0
+    while not time_step.last():
+        time_step = env.step(policy(time_step))
+        total += time_step.reward
+    return total

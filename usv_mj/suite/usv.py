@@ -1,0 +1,391 @@
+"""Shared pieces of the USV domains: the Physics, the thruster action map and the base Task.
+
+The physics is the simulator's: the scene is composed by :mod:`usv_mj.scene` from the same
+MJCF (plus a chase camera), and the CyberShip II hydrodynamics are applied by the same
+:class:`usv_mj.coupling.HydroCoupling`, registered on ``physics.model.ptr``. The coupling's
+mjcb_passive callback runs at every RK4 stage of every physics sub-step, so the hull model is
+exact inside dm_control's ``n_sub_steps``. Inputs that are held over a control step -- wind and
+wave forces, the current -- are written once per control step by :meth:`VesselTask.before_step`.
+
+Actions are normalized thrusts a in [-1, 1] per thruster, ctrl = a f_max for a >= 0 and
+a |f_min| for a < 0 (f_min, f_max the actuator's ctrlrange [N]): a = 0 is zero thrust.
+"""
+from __future__ import annotations
+
+import collections
+import types
+import weakref
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.mujoco import wrapper
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import rewards
+from dm_env import specs
+
+from usv_mj import guidance
+from usv_mj import hydrodynamics as hd
+from usv_mj import scene
+from usv_mj.actuation import ThrustAllocator
+from usv_mj.coupling import HydroCoupling
+
+_PHYSICS_TIMESTEP = 0.01   # s, RK4; the coupling is exact per stage, the hull's fastest pole ~2 rad/s
+_PREVIEW = (1.0, 2.0, 3.0)  # s ahead of the reference preview points
+_CHASE_PITCH = np.deg2rad(25.0)  # rad, chase camera looks down by this much
+
+
+
+def _drop_fields_missing_from_mujoco() -> None:
+    """dm_control 1.0.50's struct schema lists flex fields that MuJoCo 4 removed
+    (``flex_vertedge``, ``flexvert_J``, ...), so its named indexers fail on any model. Drop the
+    entries the installed MuJoCo lacks (a no-op for a matching pair)."""
+    from dm_control.mujoco.wrapper.mjbindings import sizes
+    probe = mujoco.MjModel.from_xml_string("<mujoco/>")
+    for struct_name, struct in (("mjmodel", probe), ("mjdata", mujoco.MjData(probe))):
+        table = sizes.array_sizes[struct_name]
+        for field_name in [f for f in table if not hasattr(struct, f)]:
+            del table[field_name]
+
+
+_drop_fields_missing_from_mujoco()
+
+# One coupling per compiled model (the callback dispatches on the model's address): Physics
+# objects that share a model share it; it deregisters when the last of them is collected.
+_COUPLINGS: "weakref.WeakValueDictionary[int, HydroCoupling]" = weakref.WeakValueDictionary()
+
+
+def make_model(n_vessels: int, *, timestep: float | None = None) -> mujoco.MjModel:
+    """The scene of ``usv0 .. usv{n-1}`` with thrusters, and a ``chase`` camera behind ``usv0``."""
+    vessels = [scene.VesselSpec(name=f"usv{i}", actuators="thrusters") for i in range(n_vessels)]
+    spec = _scene_spec(vessels, timestep or _PHYSICS_TIMESTEP)
+    c, s = np.cos(_CHASE_PITCH), np.sin(_CHASE_PITCH)
+    frame = np.array([[0.0, s, -c], [-1.0, 0.0, 0.0], [0.0, c, s]])  # columns: camera x, y, z
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, frame.ravel())
+    spec.body("usv0").add_camera(name="chase", pos=[-3.0, 0.0, 1.6], quat=quat, fovy=50.0)
+    return spec.compile()
+
+
+def _scene_spec(vessels, timestep) -> mujoco.MjSpec:
+    build_spec = getattr(scene, "build_spec", None)
+    if build_spec is not None:
+        return build_spec(vessels, timestep=timestep, integrator="RK4")
+    # scene.build_scene compiles its spec; until it returns it (requested), compose the same way.
+    spec = mujoco.MjSpec.from_file(str(scene.MODELS_DIR / vessels[0].model / "scene.xml"))
+    spec.delete(spec.body("vessel"))
+    for actuator in list(spec.actuators):
+        spec.delete(actuator)
+    for vessel in vessels:
+        scene._attach_vessel(spec, vessel)  # noqa: SLF001
+    spec.option.timestep = timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    return spec
+
+
+def vessel_names(model: mujoco.MjModel) -> list[str]:
+    """Bodies that carry the planar joints ``<name>_x``, in model order."""
+    return [model.body(b).name for b in range(model.nbody)
+            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{model.body(b).name}_x") >= 0]
+
+
+class Physics(dm_mujoco.Physics):
+    """dm_control Physics of a USV fleet with the hydrodynamic coupling attached.
+
+    Copies (``copy()``, pickling) keep the hydrodynamics: a copy that shares the model shares its
+    coupling (and so its held inputs); a copy with a new model gets a new coupling with the same
+    hulls, disturbances and held inputs.
+    """
+
+    _hulls = None  # tuple of HullParams per vessel; None: CyberShip II for each
+
+    @classmethod
+    def for_fleet(cls, n_vessels: int, *, hulls=None, timestep: float | None = None) -> "Physics":
+        physics = cls.__new__(cls)
+        physics._hulls = None if hulls is None else tuple(hulls)
+        physics.__init__(wrapper.MjData(wrapper.MjModel(make_model(n_vessels, timestep=timestep))))
+        return physics
+
+    def _reload_from_data(self, data):
+        super()._reload_from_data(data)
+        model = self.model.ptr
+        coupling = _COUPLINGS.get(model._address)
+        if coupling is None or coupling.model is not model:
+            names = vessel_names(model)
+            hulls = list(self._hulls or [hd.HullParams.cybership2()] * len(names))
+            coupling = HydroCoupling(model, names, hulls, [scene.vessel_actuators(model, v) for v in names])
+            coupling.harmonics = [None] * len(names)
+            _COUPLINGS[model._address] = coupling
+        self.coupling = coupling
+        # Addresses resolved once from the element names (named indexing costs ~20 us a call).
+        joint = lambda v, axis: model.joint(f"{v}_{axis}").id  # noqa: E731
+        self._qpos = {v: model.jnt_qposadr[[joint(v, a) for a in ("x", "y", "yaw")]] for v in coupling.vessels}
+        self._dof = {v: model.jnt_dofadr[[joint(v, a) for a in ("x", "y", "yaw")]] for v in coupling.vessels}
+        self._actuators = {v: coupling.actuator_ids[i] for i, v in enumerate(coupling.vessels)}
+        self._bmat = {v: coupling.bmat[i] for i, v in enumerate(coupling.vessels)}
+        self._ctrl_range = {v: model.actuator_ctrlrange[ids] for v, ids in self._actuators.items()}
+        self._allocators = {}
+
+    def copy(self, share_model=False):
+        cls = type(self)
+        new = cls.__new__(cls)
+        new._warnings_cause_exception = True
+        new._hulls = self._hulls
+        new._reload_from_data(self.data._make_copy(share_model=share_model))  # noqa: SLF001
+        new._take_inputs(self._held_inputs())
+        return new
+
+    def __getstate__(self):
+        return {"data": self.data, "hulls": self._hulls, "inputs": self._held_inputs()}
+
+    def __setstate__(self, state):
+        self._hulls = state["hulls"]
+        super().__setstate__(state["data"])
+        self._take_inputs(state["inputs"])
+
+    def _held_inputs(self):
+        c = self.coupling
+        return list(c.harmonics), c.external_force.copy(), c.current.copy()
+
+    def _take_inputs(self, inputs):
+        harmonics, external_force, current = inputs
+        self.set_disturbance(harmonics)
+        self.coupling.external_force[:] = external_force
+        self.coupling.current[:] = current
+
+    # --- named accessors (world frame eta = [x, y, psi], body frame nu = [u, v, r]) ----------
+    @property
+    def vessels(self) -> list[str]:
+        return self.coupling.vessels
+
+    def eta(self, vessel: str) -> np.ndarray:
+        """qpos of ``<vessel>_x``, ``_y``, ``_yaw``: [x, y, psi] (m, m, rad), a copy."""
+        return self.data.qpos[self._qpos[vessel]]
+
+    def eta_dot(self, vessel: str) -> np.ndarray:
+        return self.data.qvel[self._dof[vessel]]
+
+    def heading(self, vessel: str) -> float:
+        return self.named.data.qpos[f"{vessel}_yaw"][0]
+
+    def nu(self, vessel: str) -> np.ndarray:
+        eta, eta_dot = self.eta(vessel), self.eta_dot(vessel)
+        return hd.rotation(eta[2]).T @ eta_dot
+
+    def thrust(self, vessel: str) -> np.ndarray:
+        """ctrl of ``<vessel>_thruster_port``, ``_stbd``, ``_bow`` [N], a copy."""
+        return self.data.ctrl[self._actuators[vessel]]
+
+    def tau(self, vessel: str) -> np.ndarray:
+        """Body-frame generalized force of the thrusters now, B ctrl [N, N, N m]."""
+        return self._bmat[vessel] @ self.thrust(vessel)
+
+    def thruster_matrix(self, vessel: str) -> np.ndarray:
+        """B (3, k): body-frame wrench per newton of each thruster (HydroCoupling.bmat)."""
+        return self._bmat[vessel]
+
+    def ctrl_range(self, vessel: str) -> np.ndarray:
+        return self._ctrl_range[vessel]
+
+    def allocator(self, vessel: str) -> ThrustAllocator:
+        """Box-constrained least-squares allocation on B and the ctrlrange (built once)."""
+        if vessel not in self._allocators:
+            b, (lo, hi) = self._bmat[vessel], self._ctrl_range[vessel].T
+            capacity = np.abs(b) @ np.maximum(np.abs(lo), np.abs(hi))
+            bounds = types.SimpleNamespace(k=len(lo), f_min=lo, f_max=hi)  # the allocator reads k, f_min, f_max
+            self._allocators[vessel] = ThrustAllocator(bounds, weights=1.0 / capacity, B=b)
+        return self._allocators[vessel]
+
+    def fleet_state(self, vessels) -> tuple[np.ndarray, np.ndarray]:
+        """(eta, nu), each (len(vessels), 3)."""
+        eta = np.stack([self.eta(v) for v in vessels])
+        eta_dot = np.stack([self.eta_dot(v) for v in vessels])
+        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
+        nu = np.stack([c * eta_dot[:, 0] + s * eta_dot[:, 1], c * eta_dot[:, 1] - s * eta_dot[:, 0], eta_dot[:, 2]], -1)
+        return eta, nu
+
+    # --- writers ---------------------------------------------------------------------------
+    def set_pose(self, vessel: str, eta, nu) -> None:
+        self.data.qpos[self._qpos[vessel]] = eta
+        self.data.qvel[self._dof[vessel]] = hd.rotation(eta[2]) @ nu
+
+    def set_normalized_thrust(self, vessel: str, action) -> None:
+        lo, hi = self._ctrl_range[vessel].T
+        a = np.clip(action, -1.0, 1.0)
+        self.data.ctrl[self._actuators[vessel]] = np.where(a >= 0, a * hi, -a * lo)
+
+    def set_disturbance(self, harmonics) -> None:
+        """Analytic disturbances d(t) per vessel (HarmonicDisturbance or None), exact per stage."""
+        self.coupling.set_disturbance(list(harmonics))
+        self.coupling.harmonics = list(harmonics)
+
+    def set_held_inputs(self, external_force, current) -> None:
+        """Body-frame force (n, 3) [N, N, N m] and world current (n, 2) [m/s], held until reset."""
+        self.coupling.external_force[:] = external_force
+        self.coupling.current[:] = current
+
+
+def normalized_thrust(physics: Physics, vessel: str, tau) -> np.ndarray:
+    """The action that best gives the body force ``tau`` (3,) [N, N, N m].
+
+    f* = argmin ||W (B f - tau)|| subject to the ctrlrange, B = ``HydroCoupling.bmat`` (the
+    wrench per newton of each thruster), solved exactly by :class:`usv_mj.actuation.ThrustAllocator`
+    (least squares over the 27 active sets, then clipped); W = diag(1 / capacity) weighs each axis
+    by the largest |X|, |Y|, |N| the thrusters can give. Plain clipping of B^+ tau would turn the
+    wrench when the weak bow thruster saturates. Returned normalized as the action.
+    """
+    lo, hi = physics.ctrl_range(vessel).T
+    f = physics.allocator(vessel).allocate(np.asarray(tau, dtype=float)[None])[0]
+    return np.where(f >= 0, f / hi, -f / lo)
+
+
+def wrap(angle):
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+def body_errors(eta, samples) -> np.ndarray:
+    """[R^T (p_d - p), wrap(psi_d - psi)] for poses ``samples`` (..., 3) seen from ``eta``
+    (..., 3) (broadcast)."""
+    c, s = np.cos(eta[..., 2]), np.sin(eta[..., 2])
+    d = samples - eta
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], wrap(d[..., 2])], -1)
+
+
+class VesselTask(base.Task):
+    """Track per-vessel references with normalized thrust; subclasses choose the references.
+
+    ``agents``: the vessels the action drives (3 thrusters each); ``environment``: models with
+    ``reset(rng)``, ``step(dt)`` and ``force(t, eta, nu)`` (wind, waves) or ``velocity(t, xy)``
+    (current), sampled once per control step; ``estimator``: an observer (``make_observer``)
+    whose Delta_hat is observed as ``disturbance``.
+    """
+
+    def __init__(self, agents, *, control_timestep, environment=(), estimator=None, random=None):
+        super().__init__(random=random)
+        self.agents = list(agents)
+        self.control_timestep = control_timestep
+        self.environment = list(environment)
+        self.estimator = estimator
+        self.references = []  # one guidance.Reference per agent, set by initialize_episode
+        self._ahead = (0, *(round(p / control_timestep) for p in _PREVIEW))
+        self._scale = None
+        self._control_dt = None
+
+    @property
+    def references(self) -> list:
+        return self._references
+
+    @references.setter
+    def references(self, references) -> None:
+        self._references = list(references)
+        self._table = np.zeros((len(self._references), 0, 3, 3))
+
+    def action_spec(self, physics):
+        return specs.BoundedArray((3 * len(self.agents),), np.float64, -1.0, 1.0, name="thrust")
+
+    def reference(self, t, ahead=(0,)) -> np.ndarray:
+        """(n_agents, len(ahead), 3, 3): rows eta_d, eta_d', eta_d'' at t + ahead control steps.
+
+        Read from samples on the control grid t_k = k dt, taken vectorized and extended on
+        demand (a reference sample costs ~100 us; a step needs four); off the grid, sampled.
+        """
+        if not self._references:  # before the first episode (observation_spec): hold the origin
+            self.references = [guidance.Line(speed=0.0) for _ in self.agents]
+        k = t / self.control_timestep
+        step = round(k)
+        if abs(k - step) > 1e-6:
+            times = t + np.asarray(ahead) * self.control_timestep
+            return np.stack([r.sample(times) for r in self.references])
+        steps = [step + a for a in ahead]
+        if steps[-1] >= self._table.shape[1]:
+            grid = np.arange(max(2 * self._table.shape[1], steps[-1] + 1, 512)) * self.control_timestep
+            self._table = np.stack([r.sample(grid) for r in self.references])
+        return self._table[:, steps]
+
+    def initialize_episode(self, physics):
+        rng = np.random.default_rng(self.random.randint(2 ** 31))
+        for model in self.environment:
+            model.reset(rng)
+        self._control_dt = None
+        self._hold_environment(physics, 0.0)
+        if self.estimator is not None:
+            self.estimator.reset(0.0, *physics.fleet_state(self.agents))
+
+    def before_step(self, action, physics):
+        action = np.asarray(action, dtype=float).reshape(len(self.agents), 3)
+        for vessel, a in zip(self.agents, action):
+            physics.set_normalized_thrust(vessel, a)
+        self._hold_environment(physics, self._control_dt or 0.0)
+        self._applied_tau = np.stack([physics.tau(v) for v in self.agents])
+        self._t_before = physics.data.time
+
+    def after_step(self, physics):
+        self._control_dt = physics.data.time - self._t_before
+        if self.estimator is not None:
+            eta, nu = physics.fleet_state(self.agents)
+            self.estimator.update(physics.data.time, eta, nu, self._applied_tau)
+
+    def _hold_environment(self, physics, dt):
+        """Wind/wave forces and current at the start of a control step, held over it."""
+        if not self.environment:
+            return
+        t = physics.data.time
+        eta, nu = physics.fleet_state(physics.vessels)
+        force, current = np.zeros((len(eta), 3)), np.zeros((len(eta), 2))
+        for model in self.environment:
+            model.step(dt)
+            if hasattr(model, "force"):
+                force += model.force(t, eta, nu)
+            else:
+                current += model.velocity(t, eta[:, :2])
+        physics.set_held_inputs(force, current)
+
+    def get_observation(self, physics):
+        t = physics.data.time
+        eta, nu = physics.fleet_state(self.agents)
+        samples = self.reference(t, self._ahead)
+        ref, preview = samples[:, 0], samples[:, 1:, 0]
+        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
+        obs = collections.OrderedDict()
+        obs["error"] = body_errors(eta[:, None], ref[:, None, 0])[:, 0]
+        obs["velocity"] = nu
+        obs["heading"] = np.stack([s, c], -1)
+        v = ref[:, 1]
+        obs["reference_velocity"] = np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], -1)
+        obs["preview"] = body_errors(eta[:, None], preview)
+        if self.estimator is not None:
+            obs["disturbance"] = self.estimator.delta_hat.copy()
+        return obs
+
+    def get_reward(self, physics):
+        eta = np.stack([physics.eta(v) for v in self.agents])
+        d = eta - self.reference(physics.data.time)[:, 0, 0]
+        distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+        action = np.concatenate([physics.thrust(v) for v in self.agents]) / self._thrust_scale(physics)
+        return float(np.mean(tracking_reward(distance, np.abs(wrap(d[:, 2])), action)))
+
+    def _thrust_scale(self, physics):
+        if self._scale is None:
+            self._scale = np.concatenate([np.abs(physics.ctrl_range(v)).max(1) for v in self.agents])
+        return self._scale
+
+
+def tracking_reward(distance, heading_error, action):
+    """position * (3 + heading) / 4 * (4 + small_control) / 5, from ``rewards.tolerance``.
+
+    position (distance [m]): 1 within 0.1 m, 0.1 at 1.1 m (gaussian); heading (|error| [rad]):
+    1 within 0.05 rad, 0.1 at 0.55 rad (the same call on 2 |error|); small_control: mean over
+    thrusters of 1 - a^2 (quadratic), a the thrust over its largest magnitude. Shapes (n,), (n,),
+    (k,) -> (n,).
+    """
+    n = len(distance)
+    pose = rewards.tolerance(np.concatenate([distance, 2.0 * heading_error]), bounds=(0.0, 0.1), margin=1.0,
+                             value_at_margin=0.1)
+    small_control = rewards.tolerance(action, margin=1.0, value_at_margin=0.0, sigmoid="quadratic").mean()
+    return pose[:n] * (3.0 + pose[n:]) / 4.0 * (4.0 + small_control) / 5.0
+
+
+def environment(physics, task, *, time_limit, control_timestep, environment_kwargs=None):
+    return control.Environment(physics, task, time_limit=time_limit, control_timestep=control_timestep,
+                               **(environment_kwargs or {}))

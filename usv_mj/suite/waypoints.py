@@ -1,0 +1,64 @@
+"""Waypoints: reach time-stamped waypoints with one CyberShip II on thrusters.
+
+``course``: five waypoints 8 s apart, each 1.5-2.5 m from the last within +-60 deg of the
+previous leg's direction (random course through ``self.random``), starting at the origin. The
+reference is the clamped cubic spline through them (``guidance.Waypoints``: zero velocity at both
+ends, tangent heading), so the reward -- the tracking reward against the spline -- is highest
+when each waypoint is reached at its time. Extra observations: ``waypoint``, the next waypoint in
+the body frame [m], and ``time_to_waypoint`` [s].
+"""
+from __future__ import annotations
+
+import numpy as np
+from dm_control.utils import containers
+
+from usv_mj import guidance
+from usv_mj.suite import track, usv
+
+_DEFAULT_TIME_LIMIT = 40.0  # s: the last waypoint is due at 32 s, then hold it
+_CONTROL_TIMESTEP = 0.1     # s: 10 RK4 physics steps of 0.01 s
+_N_WAYPOINTS = 5
+_LEG_TIME = 8.0             # s between waypoints
+_LEG_LENGTH = (1.5, 2.5)    # m
+_LEG_TURN = np.pi / 3       # rad, largest change of leg direction
+
+SUITE = containers.TaggedTasks()
+
+
+@SUITE.add("benchmarking")
+def course(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None):
+    """Five random time-stamped waypoints."""
+    physics = usv.Physics.for_fleet(1)
+    task = Waypoints(random=random)
+    return usv.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
+                           environment_kwargs=environment_kwargs)
+
+
+class Waypoints(usv.VesselTask):
+    """Reach ``_N_WAYPOINTS`` waypoints at their times with ``usv0``."""
+
+    def __init__(self, *, random=None):
+        super().__init__(["usv0"], control_timestep=_CONTROL_TIMESTEP, random=random)
+        self.times, self.points = _LEG_TIME * np.arange(_N_WAYPOINTS + 1), np.zeros((_N_WAYPOINTS + 1, 2))
+
+    def initialize_episode(self, physics):
+        direction = self.random.uniform(-np.pi, np.pi)
+        points = [np.zeros(2)]
+        for _ in range(_N_WAYPOINTS):
+            direction += self.random.uniform(-_LEG_TURN, _LEG_TURN)
+            length = self.random.uniform(*_LEG_LENGTH)
+            points.append(points[-1] + length * np.array([np.cos(direction), np.sin(direction)]))
+        self.times, self.points = _LEG_TIME * np.arange(_N_WAYPOINTS + 1), np.array(points)
+        self.references = [guidance.Waypoints(self.times, self.points, bc="clamped")]
+        track.start_near_reference(physics, self, np.array([0.3, 0.3, 0.2]), np.zeros(3))
+        super().initialize_episode(physics)
+
+    def get_observation(self, physics):
+        obs = super().get_observation(physics)
+        t = physics.data.time
+        k = min(int(np.searchsorted(self.times, t, side="right")), len(self.times) - 1)
+        eta = physics.eta("usv0")
+        target = np.array([*self.points[k], eta[2]])
+        obs["waypoint"] = usv.body_errors(eta, target)[None, :2]
+        obs["time_to_waypoint"] = np.array([[max(self.times[k] - t, 0.0)]])
+        return obs
