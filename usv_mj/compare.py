@@ -51,10 +51,62 @@ def run_comparison(scenario, controllers, observers, out_dir: Path, *, quiet=Tru
                 rows.append({"run": label, "vessel": name, "status": report["status"],
                              **{k: np.asarray(m[k][i]).tolist() for k, _ in METRIC_COLUMNS}})
     paper_figures(results, out_dir)
+    table4 = table4_report(results)
+    if table4:
+        (Path(out_dir) / "table4.md").write_text(table4 + "\n")
+        table = table4 + "\n\n" + table
     (Path(out_dir) / "comparison.json").write_text(json.dumps(rows, indent=2, default=_json_float) + "\n")
     table = markdown_table(rows, t0)
     (Path(out_dir) / "comparison.md").write_text(table + "\n")
     return table
+
+
+# Li et al. (2023), Table 4, T = 10, 20, ..., 80 s: leader (Delta) and follower (Delta_i) rows,
+# without / with the FT-DO, the error and its derivative.
+PAPER_TABLE4 = {
+    "leader |e| without": [0.1157, 0.2548, 0.3180, 0.3547, 0.4444, 0.5966, 0.7173, 0.7962],
+    "leader |e| with FT-DO": [0.0043, 0.0260, 0.0049, 0.0240, 0.0035, 0.0211, 0.0067, 0.0244],
+    "leader |e'| without": [0.0360, 0.0274, 0.0194, 0.0264, 0.0279, 0.0275, 0.0195, 0.0200],
+    "leader |e'| with FT-DO": [0.0019, 0.0018, 0.0039, 0.0045, 0.0019, 0.0018, 0.0049, 0.0028],
+    "follower |e| without": [0.0689, 0.2221, 0.0770, 0.2174, 0.0714, 0.2192, 0.0713, 0.2370],
+    "follower |e| with FT-DO": [0.0053, 0.0158, 0.0036, 0.0128, 0.0035, 0.0100, 0.0058, 0.0126],
+    "follower |e'| without": [0.0392, 0.0363, 0.0400, 0.0381, 0.0372, 0.0446, 0.0392, 0.0486],
+    "follower |e'| with FT-DO": [0.0073, 0.0067, 0.0056, 0.0070, 0.0060, 0.0062, 0.0062, 0.0080],
+}
+TABLE4_TIMES = np.arange(10.0, 81.0, 10.0)
+
+
+def table4_report(results: dict) -> str | None:
+    """Table 4 beside ours: tracking-error norms at t = 10..80 s with and without an observer.
+
+    Needs a run named ``<controller>+none`` and one ``<controller>+ftdo*`` lasting 80 s; vessel 0
+    plays the leader (d_leader) and vessel 1, if any, the follower (d_follower). |e| is the
+    position error norm |eta - eta_d| (x, y, psi) and |e'| that of eta' - eta_d'.
+    """
+    without = next((k for k in results if k.endswith("+none")), None)
+    withs = [k for k in results if "+ftdo" in k]
+    if without is None or not withs or results[without]["t"][-1] < TABLE4_TIMES[-1] - 1e-9:
+        return None
+    from usv_mj.hydrodynamics import rotation
+    head = "| row | source | " + " | ".join(f"{t:g} s" for t in TABLE4_TIMES) + " |"
+    lines = ["## Table 4: tracking-error norms with and without the observer (paper vs usv-mj)", "",
+             head, "|" + "---|" * (2 + len(TABLE4_TIMES))]
+    for j, role in enumerate(("leader", "follower")):
+        for label in [without, *withs]:
+            a = results[label]
+            if a["eta"].shape[1] <= j:
+                continue
+            k = np.searchsorted(a["t"], TABLE4_TIMES - 1e-9)
+            e = np.linalg.norm(a["eta"][k, j] - a["eta_d"][k, j], axis=-1)
+            eta_dot = np.einsum("tij,tj->ti", rotation(a["eta"][k, j, 2]), a["nu"][k, j])
+            de = np.linalg.norm(eta_dot - a["eta_d_dot"][k, j], axis=-1)
+            tag = "without" if label == without else "with FT-DO"
+            for name, values in ((f"{role} |e| {tag}", e), (f"{role} |e'| {tag}", de)):
+                paper = PAPER_TABLE4.get(name) if label in (without, withs[0]) else None
+                if paper:
+                    lines.append(f"| {name} | paper | " + " | ".join(f"{v:.4f}" for v in paper) + " |")
+                lines.append(f"| {name} | {label} | " + " | ".join(f"{v:.3g}" for v in values) + " |")
+    return "\n".join(lines)
 
 
 def _json_float(x):
