@@ -199,8 +199,13 @@ def _summary(report: dict, out_dir: Path) -> str:
     lines = [f"wrote {out_dir / 'run.mcap'} and {out_dir / 'metrics.json'}"
              f" ({report['real_time_factor']:.1f}x real time, status {report['status']})"]
     for name, m in report["vessels"].items():
-        rms = m.get("rms_position_error")
-        lines.append(f"  {name}: rms position error {rms:.4g} m" if rms is not None else f"  {name}: open loop")
+        if "rms_position_error" not in m:
+            lines.append(f"  {name}: open loop")
+        elif m["rms_position_error"] is None:
+            lines.append(f"  {name}: run ends before settle_after = {report['settle_after']:g} s; "
+                         f"final position error {m['final_position_error']:.4g} m")
+        else:
+            lines.append(f"  {name}: rms position error {m['rms_position_error']:.4g} m after {report['settle_after']:g} s")
     return "\n".join(lines)
 
 
