@@ -124,6 +124,10 @@ class Simulation:
         if any(v["sensors"] for v in vessels):
             from usv_mj.sensors import make_sensors
             self.sensors = [make_sensors(v["sensors"], 1, self.rng) if v["sensors"] else None for v in vessels]
+        self._single_group = len(self.groups) == 1
+        self._generalized_ctrl = self.actuator_ids[self.generalized].ravel()
+        self._has_sensors = any(s is not None for s in self.sensors)
+        self._has_fields = bool(self.environment.currents or self.environment.forces)
         # Nothing changes the actuators between logs: step a whole log period per Python call.
         self.static = (all(isinstance(g.controller, OpenLoop) and isinstance(g.observer, NoObserver)
                            for g in self.groups) and not self.thrusters and not any(self.sensors)
@@ -195,20 +199,29 @@ class Simulation:
         ref = self.sample_references(t)
         truth = self.lumped_disturbance() if self._needs_truth else None
         tau_applied = self.applied_tau()
-        for g in self.groups:
-            i = g.index
+        if self._single_group:  # the whole fleet in one group: no gather/scatter copies
+            g = self.groups[0]
             if truth is not None and hasattr(g.observer, "set_truth"):
-                g.observer.set_truth(truth[i])
-            self.delta_hat[i] = g.observer.update(t, eta[i], nu[i], tau_applied[i])
-            self.tau[i] = g.controller.compute(t, eta[i], nu[i], ref[i], self.delta_hat[i])
-        self.data.ctrl[self.actuator_ids[self.generalized]] = self.tau[self.generalized]
+                g.observer.set_truth(truth)
+            self.delta_hat[:] = g.observer.update(t, eta, nu, tau_applied)
+            self.tau[:] = g.controller.compute(t, eta, nu, ref, self.delta_hat)
+        else:
+            for g in self.groups:
+                i = g.index
+                if truth is not None and hasattr(g.observer, "set_truth"):
+                    g.observer.set_truth(truth[i])
+                self.delta_hat[i] = g.observer.update(t, eta[i], nu[i], tau_applied[i])
+                self.tau[i] = g.controller.compute(t, eta[i], nu[i], ref[i], self.delta_hat[i])
+        ctrl = self.data.ctrl
+        ctrl[self._generalized_ctrl] = self.tau[self.generalized].ravel()
         for k, drive in self.thrusters:
-            self.data.ctrl[self.actuator_ids[k]] = drive(self.tau[k], self.control_dt)
-        self.environment.update(t, self.control_dt, eta_true, nu_true, self.coupling)
+            ctrl[self.actuator_ids[k]] = drive(self.tau[k], self.control_dt)
+        if self._has_fields:
+            self.environment.update(t, self.control_dt, eta_true, nu_true, self.coupling)
         return {"eta": eta_true, "nu": nu_true, "eta_meas": eta, "nu_meas": nu, "ref": ref}
 
     def measure(self, t, eta, nu):
-        if not any(self.sensors):
+        if not self._has_sensors:
             return eta, nu
         eta, nu = eta.copy(), nu.copy()
         for i, sensor in enumerate(self.sensors):
@@ -222,7 +235,7 @@ class Simulation:
                   "tau_cmd": self.tau.copy(), "eta_d": snapshot["ref"][:, 0], "eta_d_dot": snapshot["ref"][:, 1],
                   "delta": self.lumped_disturbance(), "delta_hat": self.delta_hat.copy(),
                   "ctrl": self.data.ctrl[self.actuator_ids].copy()}
-        if any(self.sensors):
+        if self._has_sensors:
             record["eta_meas"], record["nu_meas"] = snapshot["eta_meas"], snapshot["nu_meas"]
         for g in self.groups:
             for owner in (g.controller, g.observer):
