@@ -18,6 +18,7 @@ from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
 from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
 
 from usv_mj import recording
 from usv_mj.recording import Recorder
@@ -238,6 +239,35 @@ def test_close_is_idempotent_and_runs_on_exception(tmp_path):
     rec.close()
     with open(path, "rb") as f:
         assert make_reader(f).get_summary().statistics.message_count == 3
+
+
+def _write_sequence(writer) -> None:
+    """Every call the recorder makes, in an awkward order: out-of-order times, a schema and a
+    channel registered mid-chunk, metadata and an attachment between chunks, an explicit flush."""
+    writer.start(profile="", library="test")
+    writer.add_metadata("usv-mj", {"seed": "1"})
+    s1 = writer.register_schema("a", "jsonschema", b"{}")
+    c1 = writer.register_channel("/a", "json", s1)
+    for k in range(2500):
+        writer.add_message(c1, (k * 7919) % 3001, b'{"k":%d}' % k, k)
+        if k == 1000:
+            s2 = writer.register_schema("b", "protobuf", b"\x0a\x01b")
+            c2 = writer.register_channel("/b", "protobuf", s2, {"m": "1"})
+            writer.add_attachment(1, 2, "scenario.toml", "application/toml", b"[sim]")
+        if k > 1000:
+            writer.add_message(c2, k, bytes(k % 50), k + 1)
+        if k == 2000:
+            writer.flush()
+    writer.finish()
+
+
+def test_fast_writer_is_byte_identical_to_the_mcap_library(tmp_path):
+    import io
+    ours, theirs = io.BytesIO(), io.BytesIO()
+    _write_sequence(recording._FastWriter(ours, chunk_size=4096))
+    _write_sequence(Writer(theirs, chunk_size=4096, compression=CompressionType.ZSTD))
+    assert len(ours.getvalue()) > 20_000  # several chunks
+    assert ours.getvalue() == theirs.getvalue()
 
 
 # -- crash safety ---------------------------------------------------------------------------------

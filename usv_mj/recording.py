@@ -30,6 +30,7 @@ import struct
 import sys
 import time
 import weakref
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -43,9 +44,13 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap.exceptions import McapError
-from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd, Footer,
+                          Header, Message, Metadata, MetadataIndex, Schema, Statistics,
+                          SummaryOffset)
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
+from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
 __all__ = ["Recorder", "read", "info", "recover", "read_attachment", "read_metadata",
@@ -152,7 +157,198 @@ class _WriteThrough:
         self._file.close()
 
 
-def _finish(writer: Writer, stream: _WriteThrough) -> None:
+_OP_MESSAGE = int(Opcode.MESSAGE)
+_OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
+
+
+class _FastWriter:
+    """``mcap.writer.Writer`` (zstd chunks, all indexes, CRCs) with a cheap ``add_message``.
+
+    The library's ``add_message`` costs ~5 us in Python (a dataclass, eight small writes, index
+    bookkeeping); a run logs 2n + 1 messages per step, so this one appends one packed header
+    and the payload to the open chunk instead. Everything else is written with the library's
+    own record classes, in the library's order: the output is byte-identical to
+    ``mcap.Writer(stream, chunk_size=..., compression=ZSTD)`` given the same calls
+    (``tests/test_recording.py`` checks it), so readers see a file the library could have made.
+    """
+
+    _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
+
+    def __init__(self, stream, chunk_size: int):
+        self._stream = stream
+        self._chunk_size = chunk_size
+        self._rb = RecordBuilder()
+        self._chunk = bytearray()
+        self._chunk_index: dict[int, list[int]] = {}  # channel -> [log_time, offset, ...]
+        self._chunk_messages = 0
+        self._chunk_start = self._chunk_end = 0
+        self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._attachment_indexes: list[AttachmentIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._counts: dict[int, int] = {}
+        self._n_messages = self._n_chunks = self._n_metadata = self._n_attachments = 0
+        self._start_time = self._end_time = 0
+
+    def _flush_records(self) -> None:
+        self._stream.write(self._rb.end())
+
+    def _chunk_record(self, record) -> None:
+        rb = RecordBuilder()
+        record.write(rb)
+        self._chunk += rb.end()
+
+    def start(self, profile: str, library: str) -> None:
+        self._stream.write(MCAP0_MAGIC)
+        Header(profile, library).write(self._rb)
+        self._flush_records()
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
+        self._schemas[schema.id] = schema
+        self._chunk_record(schema)
+        self._maybe_finalize_chunk()
+        return schema.id
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int,
+                         metadata: dict[str, str] | None = None) -> int:
+        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
+                          schema_id=schema_id, metadata=dict(metadata or {}))
+        self._channels[channel.id] = channel
+        self._chunk_record(channel)
+        self._maybe_finalize_chunk()
+        return channel.id
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int) -> None:
+        chunk = self._chunk
+        index = self._chunk_index.get(channel_id)
+        if index is None:
+            index = self._chunk_index[channel_id] = []
+        index += (log_time, len(chunk))
+        chunk += self._MESSAGE.pack(_OP_MESSAGE, 22 + len(data), channel_id, 0, log_time,
+                                    publish_time)
+        chunk += data
+        if self._n_messages == 0:
+            self._start_time = self._end_time = log_time
+        elif log_time < self._start_time:
+            self._start_time = log_time
+        elif log_time > self._end_time:
+            self._end_time = log_time
+        self._n_messages += 1
+        self._counts[channel_id] = self._counts.get(channel_id, 0) + 1
+        if self._chunk_messages == 0:
+            self._chunk_start = self._chunk_end = log_time
+        elif log_time < self._chunk_start:
+            self._chunk_start = log_time
+        elif log_time > self._chunk_end:
+            self._chunk_end = log_time
+        self._chunk_messages += 1
+        if len(chunk) > self._chunk_size:
+            self._finalize_chunk()
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self._flush_records()
+        offset = self._stream.tell()
+        self._n_metadata += 1
+        Metadata(name=name, metadata=data).write(self._rb)
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=self._rb.count,
+                                                    name=name))
+        self._flush_records()
+
+    def add_attachment(self, create_time: int, log_time: int, name: str, media_type: str,
+                       data: bytes) -> None:
+        self._flush_records()
+        offset = self._stream.tell()
+        self._n_attachments += 1
+        Attachment(create_time=create_time, log_time=log_time, name=name, media_type=media_type,
+                   data=data).write(self._rb)
+        self._attachment_indexes.append(AttachmentIndex(
+            offset=offset, length=self._rb.count, create_time=create_time, log_time=log_time,
+            data_size=len(data), name=name, media_type=media_type))
+        self._flush_records()
+
+    def _maybe_finalize_chunk(self) -> None:
+        if len(self._chunk) > self._chunk_size:
+            self._finalize_chunk()
+
+    def _finalize_chunk(self) -> None:
+        if self._chunk_messages == 0:
+            return
+        self._n_chunks += 1
+        data = bytes(self._chunk)
+        compressed = zstandard.compress(data)
+        chunk = Chunk(compression="zstd", data=compressed, message_start_time=self._chunk_start,
+                      message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(data),
+                      uncompressed_size=len(data))
+        self._flush_records()
+        chunk_offset = self._stream.tell()
+        chunk.write(self._rb)
+        index = ChunkIndex(message_start_time=self._chunk_start, message_end_time=self._chunk_end,
+                           chunk_start_offset=chunk_offset, chunk_length=self._rb.count,
+                           message_index_offsets={}, message_index_length=0,
+                           compression="zstd", compressed_size=len(compressed),
+                           uncompressed_size=len(data))
+        self._flush_records()
+        index_start = self._stream.tell()
+        for channel_id, entries in self._chunk_index.items():
+            index.message_index_offsets[channel_id] = index_start + self._rb.count
+            n = len(entries)
+            self._rb.write(struct.pack(f"<BQHI{n}Q", _OP_MESSAGE_INDEX, 6 + 8 * n, channel_id,
+                                       8 * n, *entries))
+        index.message_index_length = self._rb.count
+        self._flush_records()
+        self._chunk_indexes.append(index)
+        self._chunk = bytearray()
+        self._chunk_index = {}
+        self._chunk_messages = 0
+        self._chunk_start = self._chunk_end = 0
+
+    def flush(self) -> None:
+        self._finalize_chunk()
+        self._flush_records()
+        self._stream.flush()
+
+    def finish(self) -> None:
+        """Data end, the summary (schemas, channels, statistics, indexes, offsets), footer."""
+        self._finalize_chunk()
+        DataEnd(0).write(self._rb)
+        self._flush_records()
+        summary_start = self._stream.tell()
+        summary = RecordBuilder()
+        offsets = []
+
+        def group(opcode, records) -> None:
+            start = summary.count
+            for record in records:
+                record.write(summary)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                                         group_length=summary.count - start))
+
+        stats = Statistics(attachment_count=self._n_attachments, channel_count=len(self._channels),
+                           channel_message_counts=self._counts, chunk_count=self._n_chunks,
+                           message_count=self._n_messages, metadata_count=self._n_metadata,
+                           message_start_time=self._start_time,
+                           message_end_time=self._end_time, schema_count=len(self._schemas))
+        group(Opcode.SCHEMA, self._schemas.values())
+        group(Opcode.CHANNEL, self._channels.values())
+        group(Opcode.STATISTICS, [stats])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.ATTACHMENT_INDEX, self._attachment_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        offset_start = summary_start + summary.count
+        for offset in offsets:
+            offset.write(summary)
+        data = summary.end()
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start if data else 0,
+                                     offset_start), zlib.crc32(data))
+        self._stream.write(data)
+        Footer(summary_start=summary_start if data else 0, summary_offset_start=offset_start,
+               summary_crc=crc).write(self._rb)
+        self._flush_records()
+        self._stream.write(MCAP0_MAGIC)
+
+def _finish(writer: _FastWriter, stream: _WriteThrough) -> None:
     try:
         writer.finish()
     finally:
@@ -206,8 +402,7 @@ class Recorder:
         self._n = len(self.vessels)
         self._float_fmt = f"%.{int(float_digits)}g"
         self._stream = _WriteThrough(path)
-        self._writer = Writer(self._stream, chunk_size=chunk_size,
-                              compression=CompressionType.ZSTD)
+        self._writer = _FastWriter(self._stream, chunk_size=chunk_size)
         self._finalizer = weakref.finalize(self, _finish, self._writer, self._stream)
         self._writer.start(profile="", library=f"usv-mj/{_version('usv-mj')}")
         meta = _default_metadata(self.vessels)
