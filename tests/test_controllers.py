@@ -193,3 +193,20 @@ def test_compiled_ftfism_matches_the_numpy_form():
         np.testing.assert_allclose(tau_a, tau_b, rtol=1e-12, atol=1e-10)  # pow() rounding only
         np.testing.assert_allclose(a.integral, b.integral, rtol=1e-12, atol=1e-14)
         eta = eta + 0.05 * rng.normal(size=(n, 3))
+
+
+def test_ftfism_chatters_in_discrete_time():
+    """The theta1 = theta3 = 0.3 terms (infinite slope at 0) make the sampled FTFISM-TTC chatter:
+    with no observer, T_D1, d_leader, dt = 10 ms, the total variation of tau between 4 and 8 s
+    is ~2e3 N/s against ~50 N/s for backstepping (and it barely falls with dt: ~2e3 N/s at
+    2 ms). Reported, not fixed: it is the paper's law."""
+    p, dt = fleet(1), 0.01
+    rate = {}
+    for kind in ("ftfism", "backstepping"):
+        ctrl = make_controller({"kind": kind}, dt=dt, params=p, n=1)
+        run = simulate(ctrl, make_observer({"kind": "none"}, dt=dt, params=p, n=1), [PaperTD1()], params=p,
+                       eta0=[[0.0, 2.0, 2.0]], disturbances=[paper_leader()], t_end=8.0, dt=dt)
+        late = run["t"] >= 4.0
+        rate[kind] = np.abs(np.diff(run["tau"][late, 0], axis=0)).sum(0) / 4.0
+    print("total variation rate of tau [N/s]:", {k: v.round(0).tolist() for k, v in rate.items()})
+    assert np.all(rate["ftfism"][:2] > 10 * rate["backstepping"][:2])
