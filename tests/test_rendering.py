@@ -97,6 +97,20 @@ def test_select_backend_sets_mujoco_gl():
     assert backend in ("egl", "osmesa", "glfw")
 
 
+def test_backend_falls_back_to_osmesa_and_respects_the_user(monkeypatch):
+    monkeypatch.setattr(rendering, "_selected_backend", None)
+    monkeypatch.setattr(rendering, "_install_gl_context", lambda backend: None)
+    monkeypatch.setattr(rendering, "_probe", lambda backend: backend == "osmesa")
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    assert rendering.select_backend() == "osmesa" == os.environ["MUJOCO_GL"]
+    monkeypatch.setattr(rendering, "_selected_backend", None)
+    monkeypatch.setattr(rendering, "_probe", lambda backend: True)
+    monkeypatch.delenv("MUJOCO_GL")
+    assert rendering.select_backend() == "egl"  # EGL first when it works
+    monkeypatch.setenv("MUJOCO_GL", "OSMesa ")
+    assert rendering.select_backend() == "osmesa"  # a user's choice wins, normalised
+
+
 def test_frame_times_are_at_the_video_rate():
     t = rendering.frame_times(np.array([1.0, 1.5, 3.0]), 30)
     assert len(t) == 61 and t[0] == 1.0 and t[-1] == pytest.approx(3.0)

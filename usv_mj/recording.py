@@ -2,15 +2,11 @@
 
 One file holds everything needed to look at, analyse and reproduce a run:
 
-========================  ==========================  =========================================
-channel                   encoding / schema           content
-========================  ==========================  =========================================
-``/<vessel>/state``       json / ``usv_mj.VesselState``  ``{"t": t, "eta": [x, y, psi], ...}``
-``/tf``                   protobuf / ``foxglove.FrameTransforms``  world -> each vessel frame
-``/<vessel>/pose``        protobuf / ``foxglove.PoseInFrame``      the vessel's pose in ``world``
-``/scene``                protobuf / ``foxglove.SceneUpdate``      hulls, references, obstacles
-``/events/...``           json                        whatever :meth:`Recorder.write_event` is given
-========================  ==========================  =========================================
+- ``/<vessel>/state``: JSON (schema ``usv_mj.VesselState``), ``{"t": t, "eta": [x, y, psi], ...}``
+- ``/tf``: ``foxglove.FrameTransforms`` (protobuf), ``world`` -> each vessel frame
+- ``/<vessel>/pose``: ``foxglove.PoseInFrame``, the vessel's pose in ``world``
+- ``/scene``: ``foxglove.SceneUpdate``, hulls, reference lines, obstacles
+- ``/events/...``: JSON, whatever :meth:`Recorder.write_event` is given
 
 plus a metadata record ``usv-mj`` (versions, seed, command line) and the scenario file as an
 attachment. ``log_time`` and ``publish_time`` are the simulation time in nanoseconds.
@@ -19,6 +15,10 @@ Crash safety: the ``mcap`` writer keeps the open chunk in memory, so chunks are 
 (``chunk_size``, 32 KiB) and are also cut every :data:`FLUSH_INTERVAL_S` of wall-clock time, and
 the file is written through with no user-space buffer. A run killed with SIGKILL therefore loses at
 most the last ~0.5 s; :func:`read` and :func:`recover` take every complete chunk of such a file.
+
+Cost: the per-step path (:meth:`Recorder.write_state`) formats the JSON from one template and
+packs the pose protobufs by hand; :class:`_FastWriter` writes the same bytes as ``mcap.Writer``
+at a fifth of its per-message cost (``bench/bench_logging.py``).
 """
 from __future__ import annotations
 
@@ -27,8 +27,10 @@ import math
 import platform
 import shlex
 import struct
+import subprocess
 import sys
 import time
+import tomllib
 import weakref
 import zlib
 from collections.abc import Iterator
@@ -36,6 +38,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from importlib import metadata as _pkg_metadata
 from os import PathLike
+from pathlib import Path
 
 import numpy as np
 import zstandard
@@ -107,17 +110,42 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
+_REPO = Path(__file__).resolve().parents[1]
+
+
 def _version(package: str) -> str:
     try:
         return _pkg_metadata.version(package)
     except _pkg_metadata.PackageNotFoundError:
-        return "unknown"
+        pass
+    if package == "usv-mj":  # running from a source tree that is not installed
+        try:
+            with open(_REPO / "pyproject.toml", "rb") as f:
+                return str(tomllib.load(f)["project"]["version"])
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            pass
+    return "unknown"
+
+
+def _git_commit() -> str:
+    """The source tree's commit (+ "-dirty" with local changes), or "" outside a checkout."""
+    if not (_REPO / ".git").exists():
+        return ""
+    try:
+        head = subprocess.run(["git", "-C", str(_REPO), "rev-parse", "HEAD"], capture_output=True,
+                              text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(_REPO), "diff", "--quiet", "HEAD", "--",
+                                "usv_mj"], capture_output=True, timeout=5).returncode != 0
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return head + ("-dirty" if dirty else "")
 
 
 def _default_metadata(vessels: list[str]) -> dict[str, str]:
     """Versions and provenance; MuJoCo's version is read without importing it."""
     return {
         "usv_mj_version": _version("usv-mj"),
+        "git_commit": _git_commit(),
         "mujoco_version": _version("mujoco"),
         "numpy_version": np.__version__,
         "python_version": platform.python_version(),
@@ -213,8 +241,9 @@ class _FastWriter:
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int,
                          metadata: dict[str, str] | None = None) -> int:
-        channel = Channel(id=len(self._channels) + 1, topic=topic, message_encoding=message_encoding,
-                          schema_id=schema_id, metadata=dict(metadata or {}))
+        channel = Channel(id=len(self._channels) + 1, topic=topic,
+                          message_encoding=message_encoding, schema_id=schema_id,
+                          metadata=dict(metadata or {}))
         self._channels[channel.id] = channel
         self._chunk_record(channel)
         self._maybe_finalize_chunk()

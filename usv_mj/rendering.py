@@ -65,7 +65,8 @@ _LABEL_MARGIN_PX = 8
 _EXTRA_GEOMS = 4000
 _QUALITIES = ("fast", "high")
 _IDENTITY_MAT = np.eye(3).ravel()
-_ENCODER_PARAMS = ["-preset", "veryfast", "-crf", "23", "-vf", "vflip"]  # vflip: GL rows are bottom-up
+# x264 at "veryfast" keeps up with software rendering; vflip because GL rows are bottom-up.
+_ENCODER_PARAMS = ["-preset", "veryfast", "-crf", "23", "-vf", "vflip"]
 
 
 def _probe(backend: str) -> bool:
