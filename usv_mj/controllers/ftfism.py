@@ -35,6 +35,10 @@ class FTFISMGains:
 
     ``integral_init``: ``"zero"`` (I(0) = 0, the paper: S(0) = x_e2(0)) or ``"sliding"``
     (I(0) = -x_e2(0)/k_s so S(0) = 0, the classical ISM choice, no reaching phase).
+    ``anti_windup``: ``"none"`` (the paper) or ``"conditional"``: with ``tau_max`` set, a
+    vessel whose commanded tau saturates on any axis keeps its integral for that period
+    (conditional integration, Astrom & Hagglund 2006 sec. 3.5); without it, saturated
+    actuators wind the integral up and S grows without bound.
     """
 
     k_s: float = 1.0
@@ -54,6 +58,7 @@ class FTFISMGains:
     m: int = 5
     n: int = 7
     integral_init: str = "zero"
+    anti_windup: str = "none"
 
     def __post_init__(self):
         check_positive(self, "k_s", "a1", "a2", "a3", "b1", "b2", "b3", "l1", "l2")
@@ -65,6 +70,8 @@ class FTFISMGains:
         check_odd_pair(self, "m", "n")
         if self.integral_init not in ("zero", "sliding"):
             raise ValueError(f"FTFISMGains.integral_init = {self.integral_init!r}: expected 'zero' or 'sliding'")
+        if self.anti_windup not in ("none", "conditional"):
+            raise ValueError(f"FTFISMGains.anti_windup = {self.anti_windup!r}: expected 'none' or 'conditional'")
 
     @classmethod
     def paper(cls) -> "FTFISMGains":
@@ -96,6 +103,7 @@ class FTFISM(Controller):
         self.integral = np.zeros((n, 3))
         self.s = np.zeros((n, 3))
         self.internals = {"s": self.s, "integral": self.integral}
+        self._integral_prev = np.zeros((n, 3))
         g = gains
         self._gain_vector = np.array([g.k_s, g.a1, g.a2, g.a3, g.b1, g.b2, g.b3, g.theta1, g.theta2,
                                       g.theta3, g.theta4, g.l0, g.l1, g.l2, g.m / g.n], dtype=float)
@@ -109,10 +117,19 @@ class FTFISM(Controller):
 
     def compute(self, t, eta, nu, ref, delta_hat):
         tau = np.empty((self.n, 3))
+        hold = self.tau_max is not None and self.gains.anti_windup == "conditional"
+        if hold:
+            self._integral_prev[:] = self.integral
         _ftfism_kernel(np.asarray(eta, float), np.asarray(nu, float), np.asarray(ref, float),
                        np.asarray(delta_hat, float), self.integral, self.s, self.input_map.mass,
                        self._gain_vector, self.dt, self.wrap_heading, tau)
+        if hold:
+            self._hold_saturated(tau)
         return saturate(tau, self.tau_max)
+
+    def _hold_saturated(self, tau):
+        saturated = np.any(np.abs(tau) > self.tau_max, axis=1)
+        self.integral[saturated] = self._integral_prev[saturated]
 
     def compute_numpy(self, t, eta, nu, ref, delta_hat):
         """The same law in plain numpy (the readable reference the compiled kernel must match)."""
@@ -124,8 +141,12 @@ class FTFISM(Controller):
         abs_s = np.abs(self.s)
         reach = np.sign(self.s) * (g.l0 * abs_s + g.l1 * abs_s ** (2.0 - r) + g.l2 * abs_s ** r)
         accel = ref[:, 2] - delta_hat - g.k_s * mu_sum - reach
+        self._integral_prev[:] = self.integral
         self.integral += self.dt * mu_sum
-        return saturate(self.input_map.force(cs, accel), self.tau_max)
+        tau = self.input_map.force(cs, accel)
+        if self.tau_max is not None and g.anti_windup == "conditional":
+            self._hold_saturated(tau)
+        return saturate(tau, self.tau_max)
 
 
 @numba.njit(cache=True)
