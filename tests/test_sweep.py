@@ -152,6 +152,42 @@ def test_resume_after_an_interrupted_sweep_gives_the_same_rows(tmp_path, referen
     assert rows_of(out) == rows
 
 
+_CHILD = """
+import argparse, sys
+from usv_mj import sweep
+parser = argparse.ArgumentParser()
+sweep.add_subcommands(parser.add_subparsers())
+args = parser.parse_args(sys.argv[1:])
+sys.exit(args.func(args))
+"""
+
+
+def test_resume_after_a_killed_sweep_gives_the_same_rows(tmp_path, reference_rows):
+    """SIGKILL the sweep process once two rows are on disk, then --resume."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    path, rows = reference_rows
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    argv = [sys.executable, "-c", _CHILD, "sweep", str(path), "--out", "OUT", "--workers", "0", "--quiet"]
+    child = subprocess.Popen(argv, cwd=tmp_path, env=env)
+    results = tmp_path / "OUT" / sweep.RESULTS_NAME
+    deadline = time.monotonic() + 60.0
+    while child.poll() is None and time.monotonic() < deadline:
+        if results.exists() and results.read_text().count("\n") >= 3:   # header + 2 rows
+            child.send_signal(signal.SIGKILL)
+            break
+        time.sleep(0.01)
+    child.wait()
+    shutil.move(tmp_path / "OUT", out)
+    summary = sweep.run_sweep(sweep.load_sweep(path), out, workers=0, resume=True, out_label="OUT")
+    assert child.returncode == -signal.SIGKILL and summary.skipped >= 2
+    assert rows_of(out) == rows
+
+
 def test_resume_refuses_another_sweep(tmp_path, reference_rows):
     path, _ = reference_rows
     out = tmp_path / "out"

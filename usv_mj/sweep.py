@@ -324,7 +324,7 @@ def varied_scenario(spec: SweepSpec, item: RunItem, values: dict[str, float]) ->
             v["observer"] = copy.deepcopy(o.spec)
     by_name = {v["name"]: v for v in scenario.vessels}
     for column, value in values.items():
-        name, _, target = column.partition(".") if column.split(".")[0] in by_name else ("", "", column)
+        name, target = split_column(column, by_name)
         if target in _STATE_TARGETS:
             by_name[name][target[:-3]][int(target[-2])] = value
         elif target in _RUN_TARGETS:
@@ -337,6 +337,12 @@ def varied_scenario(spec: SweepSpec, item: RunItem, values: dict[str, float]) ->
         if tweak:
             vessel["disturbance"] = [_reshaped(s, **tweak) for s in _disturbances(vessel)]
     return scenario
+
+
+def split_column(column: str, vessel_names) -> tuple[str | None, str]:
+    """``"usv0.eta0[1]"`` -> ``("usv0", "eta0[1]")``; a run-level ``"waves.hs"`` -> ``(None, "waves.hs")``."""
+    name, _, target = column.partition(".")
+    return (name, target) if name in vessel_names else (None, column)
 
 
 def _reshaped(spec: dict, **tweak) -> dict:
@@ -356,8 +362,9 @@ def _reshaped(spec: dict, **tweak) -> dict:
 def law_params_factors(spec: SweepSpec, values: dict[str, float]) -> dict[str, dict[str, float]]:
     """vessel -> {hull parameter: factor (1 + relative error)} for the controller/observer model."""
     out: dict[str, dict[str, float]] = {}
+    names = spec.scenario.vessel_names
     for column, value in values.items():
-        name, _, target = column.partition(".")
+        name, target = split_column(column, names)
         if not target.startswith("model."):
             continue
         group = target[len("model."):]
@@ -479,7 +486,26 @@ def run_batch(spec: SweepSpec, items: list[RunItem], log_dir: str | None, out_di
         if not marker.exists():
             marker.touch()
             os._exit(70)
+    _warm_up(spec)
     return [run_one(spec, item, log_dir, out_dir) for item in items]
+
+
+_WARM: set[str] = set()
+
+
+def _warm_up(spec: SweepSpec) -> None:
+    """Once per worker process: load the numba caches and MuJoCo with one control step of the base
+    scenario, so that the first row's ``wall_time`` is that of its run alone."""
+    key = spec.fingerprint()
+    if key in _WARM:
+        return
+    _WARM.add(key)
+    from usv_mj.sim import Simulation
+    try:
+        sim = Simulation(spec.scenario, seed=0)
+        sim.run(duration=sim.control_dt)
+    except Exception:  # noqa: BLE001 - a broken scenario shows up in the rows instead
+        pass
 
 
 def rerun_command(spec: SweepSpec, item: RunItem, out_dir: str) -> str:
@@ -616,7 +642,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, items: list[RunItem] | None = N
         tasks = batches(todo, workers, spec.runs_per_task)
         args = (log_dir, out_label or str(out_dir))
         if backend == "ray":
-            _run_ray(spec, tasks, args, on_rows, workers, address)
+            _run_ray(spec, todo, args, on_rows, workers, address)
         elif workers == 0:
             for task in tasks:
                 on_rows(run_batch(spec, task.items, *args))
@@ -663,13 +689,18 @@ def _error_rows(spec: SweepSpec, task: Task, message: str, out_label: str) -> li
 
 
 def _run_local(spec, tasks: list[Task], args, on_rows, workers: int) -> None:
-    """A spawn process pool; a batch whose worker died is resubmitted once (in a fresh pool)."""
+    """A spawn process pool; a batch whose worker died is resubmitted once (in a fresh pool).
+
+    ``spawn``, not ``fork``: the parent has MuJoCo and numba loaded (threads, GL state), which a
+    forked child must not inherit. On Ctrl-C the queued batches are cancelled, not waited for.
+    """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
     queue = tasks
     while queue:
         retry = []
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        try:
             futures = {pool.submit(run_batch, spec, t.items, *args): t for t in queue}
             for future in as_completed(futures):
                 task = futures[future]
@@ -681,10 +712,14 @@ def _run_local(spec, tasks: list[Task], args, on_rows, workers: int) -> None:
                         continue
                     rows = _error_rows(spec, task, f"worker failed twice: {type(exc).__name__}: {exc}", args[1])
                 on_rows(rows)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
         queue = retry
 
 
-def _run_ray(spec, tasks: list[Task], args, on_rows, workers: int, address: str | None) -> None:
+def _run_ray(spec, todo: list[RunItem], args, on_rows, workers: int, address: str | None) -> None:
     """Ray tasks (``max_retries`` covers dead workers); connects to ``address`` or starts a local
     instance bound to 127.0.0.1 (no dashboard) and shuts down only what it started."""
     try:
@@ -701,6 +736,8 @@ def _run_ray(spec, tasks: list[Task], args, on_rows, workers: int, address: str 
                      log_to_driver=False, configure_logging=False)
         started = True
     try:
+        cpus = int(ray.cluster_resources().get("CPU", workers)) if address else workers
+        tasks = batches(todo, cpus, spec.runs_per_task)
         remote = ray.remote(num_cpus=1, max_retries=RAY_MAX_RETRIES)(run_batch)
         spec_ref = ray.put(spec)
         pending = {remote.remote(spec_ref, t.items, *args): t for t in tasks}
