@@ -51,13 +51,13 @@ def run_comparison(scenario, controllers, observers, out_dir: Path, *, quiet=Tru
                 rows.append({"run": label, "vessel": name, "status": report["status"],
                              **{k: np.asarray(m[k][i]).tolist() for k, _ in METRIC_COLUMNS}})
     paper_figures(results, out_dir)
+    (Path(out_dir) / "comparison.json").write_text(json.dumps(rows, indent=2, default=_json_float) + "\n")
+    table = markdown_table(rows, t0)
+    (Path(out_dir) / "comparison.md").write_text(table + "\n")
     table4 = table4_report(results)
     if table4:
         (Path(out_dir) / "table4.md").write_text(table4 + "\n")
         table = table4 + "\n\n" + table
-    (Path(out_dir) / "comparison.json").write_text(json.dumps(rows, indent=2, default=_json_float) + "\n")
-    table = markdown_table(rows, t0)
-    (Path(out_dir) / "comparison.md").write_text(table + "\n")
     return table
 
 
@@ -79,12 +79,13 @@ TABLE4_TIMES = np.arange(10.0, 81.0, 10.0)
 def table4_report(results: dict) -> str | None:
     """Table 4 beside ours: tracking-error norms at t = 10..80 s with and without an observer.
 
-    Needs a run named ``<controller>+none`` and one ``<controller>+ftdo*`` lasting 80 s; vessel 0
+    Needs runs ``<controller>+none`` and ``<controller>+ftdo*`` of the first controller, 80 s; vessel 0
     plays the leader (d_leader) and vessel 1, if any, the follower (d_follower). |e| is the
     position error norm |eta - eta_d| (x, y, psi) and |e'| that of eta' - eta_d'.
     """
-    without = next((k for k in results if k.endswith("+none")), None)
-    withs = [k for k in results if "+ftdo" in k]
+    controller = next(iter(results)).split("+")[0]
+    without = f"{controller}+none" if f"{controller}+none" in results else None
+    withs = [k for k in results if k.startswith(f"{controller}+ftdo")]
     if without is None or not withs or results[without]["t"][-1] < TABLE4_TIMES[-1] - 1e-9:
         return None
     from usv_mj.hydrodynamics import rotation
