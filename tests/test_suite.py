@@ -25,6 +25,7 @@ from usv_mj.suite import baselines, usv  # noqa: E402
 
 _N_STEPS = 20          # control steps per invariant check (2 s of simulated time)
 _ATOL_MATCH = 1e-9     # m, rad: the same model stepped by the same mj_step: round-off only
+_ATOL_RK4 = 1e-6       # m, rad, m/s: RK4 at 0.01 s vs 0.001 s over 10 s (measured ~1e-9; h^4 scaling)
 _NAMED_TYPES = {"body": "nbody", "joint": "njnt", "geom": "ngeom", "site": "nsite", "camera": "ncam",
                 "light": "nlight", "actuator": "nu", "material": "nmat", "texture": "ntex"}
 
@@ -157,6 +158,18 @@ def test_suite_physics_matches_the_simulator():
     assert np.hypot(*data.qpos[:2]) > 0.5  # it moved: the comparison is not trivial
 
 
+def test_physics_timestep_is_converged():
+    """The suite's 0.01 s RK4 step against 0.001 s under the same random thrust sequence."""
+    states = []
+    for timestep in (0.01, 0.001):
+        physics = usv.Physics.for_fleet(1, timestep=timestep)
+        for action in np.random.RandomState(0).uniform(-1.0, 1.0, (100, 3)):
+            physics.set_normalized_thrust("usv0", action)
+            physics.step(int(round(0.1 / timestep)))
+        states.append(np.concatenate([physics.data.qpos, physics.data.qvel]))
+    np.testing.assert_allclose(states[0], states[1], rtol=0, atol=_ATOL_RK4)
+
+
 def _trajectory(physics, n=30):
     physics.data.ctrl[:] = [3.0, 1.0, 0.1]
     out = []
@@ -218,3 +231,14 @@ def test_gymnasium_registration_passes_check_env(domain_task):
     check_env(env.unwrapped, skip_render_check=True)
     observation, _ = env.reset(seed=4)
     assert env.observation_space.contains(observation)
+
+
+@pytest.mark.parametrize("domain_task", suite.ALL_TASKS, ids=lambda t: ".".join(t))
+def test_disturbance_estimate_is_a_task_option(domain_task):
+    env = suite.load(*domain_task, task_kwargs={"random": 0, "disturbance_estimate": True})
+    time_step = env.reset()
+    for action in _random_actions(env, seed=0, n=3):
+        time_step = env.step(action)
+    estimate = time_step.observation["disturbance"]
+    assert estimate.shape == (len(env.task.agents), 3) and np.all(np.isfinite(estimate))
+    assert np.any(estimate != 0.0)  # the observer has been updated after each step

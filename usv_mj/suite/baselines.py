@@ -13,7 +13,7 @@ and maps it to normalized thrust by least squares on the thruster configuration 
         time_step = env.step(policy(time_step))
 
 Policies: ``ftfism_ftdo`` (the paper's FTFISM-TTC with FT-DO, Table 2 gains; FT-DO with
-10 Hz gains, :data:`usv_mj.suite.station_keeping.FTDO_10HZ`), ``backstepping``, ``tsm`` (their
+10 Hz gains, :data:`usv_mj.suite.common.FTDO_10HZ`), ``backstepping``, ``tsm`` (their
 default gains, no observer), ``random`` (uniform in [-1, 1]).
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 from usv_mj import hydrodynamics as hd
 from usv_mj.controllers import make_controller
 from usv_mj.observers import make_observer
-from usv_mj.suite import station_keeping, usv
+from usv_mj.suite import common, usv
 
 __all__ = ["LawPolicy", "RandomPolicy", "POLICIES", "make"]
 
@@ -65,7 +65,7 @@ class RandomPolicy:
 
 
 POLICIES = {
-    "ftfism_ftdo": lambda env, seed: LawPolicy(env, {"kind": "ftfism"}, station_keeping.FTDO_10HZ),
+    "ftfism_ftdo": lambda env, seed: LawPolicy(env, {"kind": "ftfism"}, common.FTDO_10HZ),
     "backstepping": lambda env, seed: LawPolicy(env, {"kind": "backstepping"}),
     "tsm": lambda env, seed: LawPolicy(env, {"kind": "tsm"}),
     "random": lambda env, seed: RandomPolicy(env, seed),

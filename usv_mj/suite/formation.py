@@ -7,7 +7,8 @@ The action drives the followers ``usv1``, ``usv2``, whose references are the lea
 shifted by the triangle offsets (-2, +2) m and (-2, -2) m in the world frame (the paper's
 scheme, :func:`usv_mj.formation.shape_offsets`). Every hull feels a small analytic sinusoidal
 disturbance (as in ``station_keeping.calm``). Extra observation: ``leader``, the leader's pose in
-each follower's body frame. The reward is the mean of the followers' tracking rewards.
+each follower's body frame (and with ``disturbance_estimate=True`` the followers' FT-DO
+estimates). The reward is the mean of the followers' tracking rewards.
 """
 from __future__ import annotations
 
@@ -19,8 +20,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.controllers import make_controller
 from usv_mj.environment import analytic
 from usv_mj.formation import shape_offsets
-from usv_mj.observers import make_observer
-from usv_mj.suite import station_keeping, track, usv
+from usv_mj.suite import common, usv
 
 _DEFAULT_TIME_LIMIT = 40.0  # s
 _CONTROL_TIMESTEP = 0.1     # s: 10 RK4 physics steps of 0.01 s
@@ -31,22 +31,22 @@ SUITE = containers.TaggedTasks()
 
 
 @SUITE.add("benchmarking")
-def triangle(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None):
+def triangle(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=False):
     """Two agent-driven followers in a triangle behind an FTFISM + FT-DO leader."""
     physics = usv.Physics.for_fleet(3)
-    task = Formation(random=random)
-    return usv.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
+    task = Formation(estimator=common.ftdo(2, _CONTROL_TIMESTEP) if disturbance_estimate else None, random=random)
+    return common.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
                            environment_kwargs=environment_kwargs)
 
 
-class Formation(usv.VesselTask):
+class Formation(common.VesselTask):
     """Followers ``usv1``, ``usv2`` hold triangle slots behind the leader ``usv0``."""
 
-    def __init__(self, *, random=None):
-        super().__init__(["usv1", "usv2"], control_timestep=_CONTROL_TIMESTEP, random=random)
+    def __init__(self, *, estimator=None, random=None):
+        super().__init__(["usv1", "usv2"], control_timestep=_CONTROL_TIMESTEP, estimator=estimator, random=random)
         fleet = hd.FleetParams((hd.HullParams.cybership2(),))
         self.leader_controller = make_controller({"kind": "ftfism"}, dt=_CONTROL_TIMESTEP, params=fleet, n=1)
-        self.leader_observer = make_observer(station_keeping.FTDO_10HZ, dt=_CONTROL_TIMESTEP, params=fleet, n=1)
+        self.leader_observer = common.ftdo(1, _CONTROL_TIMESTEP)
         self.leader_reference = None
         self.offsets = shape_offsets("triangle", 2, _SPACING)
 
@@ -59,7 +59,7 @@ class Formation(usv.VesselTask):
         leader = self.leader_reference.sample(0.0)
         eta = leader[0] + self.random.uniform(-1.0, 1.0, 3) * [0.3, 0.3, 0.1]
         physics.set_pose("usv0", eta, hd.rotation(eta[2]).T @ leader[1])
-        track.start_near_reference(physics, self, np.array([0.5, 0.5, 0.3]), np.array([0.05, 0.05, 0.05]))
+        common.start_near_reference(physics, self, np.array([0.5, 0.5, 0.3]), np.array([0.05, 0.05, 0.05]))
         eta, nu = physics.fleet_state(["usv0"])
         self.leader_observer.reset(0.0, eta, nu)
         self.leader_controller.reset(0.0, eta, nu, self.leader_reference.sample(0.0)[None])
@@ -76,5 +76,5 @@ class Formation(usv.VesselTask):
     def get_observation(self, physics):
         obs = super().get_observation(physics)
         leader = physics.eta("usv0")
-        obs["leader"] = np.stack([usv.body_errors(physics.eta(v), leader) for v in self.agents])
+        obs["leader"] = np.stack([common.body_errors(physics.eta(v), leader) for v in self.agents])
         return obs

@@ -8,7 +8,8 @@ H_s = 3 cm, T_p = 1.0 s, cos-2s spreading; 1:70 model scale of H_s = 2.1 m, T_p 
 :mod:`usv_mj.environment.wind` and ``waves``, both from random directions, their forces held over
 each 0.1 s control step. If those modules cannot be imported, ``rough`` falls back to the
 analytic sinusoids at four times the calm amplitude. ``rough`` also observes the FT-DO estimate
-of the lumped disturbance (``disturbance``).
+of the lumped disturbance (``disturbance``; task option ``disturbance_estimate``, default True
+for ``rough``, False for ``calm``).
 
 The vessel starts within 1 m and 0.5 rad of the target pose, drifting at up to 0.05 m/s.
 """
@@ -18,19 +19,13 @@ import numpy as np
 from dm_control.utils import containers
 
 from usv_mj import guidance
-from usv_mj import hydrodynamics as hd
 from usv_mj.environment import analytic, current
-from usv_mj.observers import make_observer
-from usv_mj.suite import track, usv
+from usv_mj.suite import common, usv
 
 _DEFAULT_TIME_LIMIT = 30.0  # s
 _CONTROL_TIMESTEP = 0.1     # s: 10 RK4 physics steps of 0.01 s
 _CURRENT_SPEED = (0.03, 0.06)  # m/s
 _SINUSOID = np.array([0.01, 0.01, 0.005])  # m/s^2, m/s^2, rad/s^2
-# FT-DO gains for a 10 Hz loop: linear error polynomial s^2 + 4 s + 4 = (s + 2)^2 (the default's
-# (s + 20)^2 is unstable under forward Euler at dt = 0.1 s).
-FTDO_10HZ = {"kind": "ftdo", "alpha1": 1.0, "alpha2": 1.0, "alpha3": 4.0, "gamma1": 1.0, "gamma2": 1.0,
-             "gamma3": 4.0}
 
 SUITE = containers.TaggedTasks()
 
@@ -48,28 +43,27 @@ def _sea(rng):
                                     "n_directions": 3}, 1, rng)]
 
 
-def _make(rough, time_limit, random, environment_kwargs):
+def _make(rough, time_limit, random, environment_kwargs, disturbance_estimate):
     physics = usv.Physics.for_fleet(1)
-    estimator = make_observer(FTDO_10HZ, dt=_CONTROL_TIMESTEP, params=hd.FleetParams((hd.HullParams.cybership2(),)),
-                              n=1) if rough else None
+    estimator = common.ftdo(1, _CONTROL_TIMESTEP) if disturbance_estimate else None
     task = StationKeeping(rough=rough, estimator=estimator, random=random)
-    return usv.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
+    return common.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
                            environment_kwargs=environment_kwargs)
 
 
 @SUITE.add("benchmarking")
-def calm(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None):
+def calm(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=False):
     """Current and small analytic sinusoids."""
-    return _make(False, time_limit, random, environment_kwargs)
+    return _make(False, time_limit, random, environment_kwargs, disturbance_estimate)
 
 
 @SUITE.add("benchmarking")
-def rough(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None):
+def rough(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=True):
     """Current, wind and waves (or 4x sinusoids without them); observes the FT-DO estimate."""
-    return _make(True, time_limit, random, environment_kwargs)
+    return _make(True, time_limit, random, environment_kwargs, disturbance_estimate)
 
 
-class StationKeeping(usv.VesselTask):
+class StationKeeping(common.VesselTask):
     """Hold ``usv0`` at the origin with a random target heading."""
 
     def __init__(self, *, rough=False, estimator=None, random=None):
@@ -92,5 +86,5 @@ class StationKeeping(usv.VesselTask):
                 self.random.uniform(-np.pi, np.pi, 3))])
         else:
             physics.set_disturbance([None])
-        track.start_near_reference(physics, self, np.array([1.0, 1.0, 0.5]), np.array([0.05, 0.05, 0.02]))
+        common.start_near_reference(physics, self, np.array([1.0, 1.0, 0.5]), np.array([0.05, 0.05, 0.02]))
         super().initialize_episode(physics)

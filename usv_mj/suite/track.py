@@ -9,6 +9,7 @@ The paper tracks T_D1, T_D2 with an unbounded generalized force. T_D1's heading 
 psi_d = 0.2 t + 2 demands sway at up to ~0.9 m/s, T_D2's ~0.3 m/s, but CyberShip II's bow tunnel
 thruster gives at most ~1.6 N of pure sway force (~0.25 m/s against its sway damping): the best
 return is below the time limit, and the reward weights position 3:1 over heading.
+Task option ``disturbance_estimate=True`` adds the FT-DO estimate as ``disturbance``.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import numpy as np
 from dm_control.utils import containers
 
 from usv_mj import guidance
-from usv_mj.suite import usv
+from usv_mj.suite import common, usv
 
 _DEFAULT_TIME_LIMIT = 40.0  # s: one period of T_D1 and of T_D2's sinusoid (0.05 pi rad/s)
 _CONTROL_TIMESTEP = 0.1     # s: 10 RK4 physics steps of 0.01 s
@@ -40,38 +41,39 @@ def _lemniscate(random):
     return guidance.Lemniscate(size=4.0, period=80.0, center=random.uniform(-1.0, 1.0, 2))
 
 
-def _make(reference, time_limit, random, environment_kwargs):
+def _make(reference, time_limit, random, environment_kwargs, disturbance_estimate):
     physics = usv.Physics.for_fleet(1)
-    task = Track(reference, random=random)
-    return usv.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
+    estimator = common.ftdo(1, _CONTROL_TIMESTEP) if disturbance_estimate else None
+    task = Track(reference, estimator=estimator, random=random)
+    return common.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
                            environment_kwargs=environment_kwargs)
 
 
 @SUITE.add("benchmarking")
-def td1(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None):
+def td1(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=False):
     """The paper's T_D1 = [6 sin(0.05 pi t), 2 cos(0.05 pi t), 0.2 t + 2]."""
-    return _make(_paper_td1, time_limit, random, environment_kwargs)
+    return _make(_paper_td1, time_limit, random, environment_kwargs, disturbance_estimate)
 
 
 @SUITE.add("benchmarking")
-def td2(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None):
+def td2(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=False):
     """The paper's T_D2 = [sin(0.05 pi t) + 0.15 t, 0.2 t, 0.2 t]."""
-    return _make(_paper_td2, time_limit, random, environment_kwargs)
+    return _make(_paper_td2, time_limit, random, environment_kwargs, disturbance_estimate)
 
 
 @SUITE.add("benchmarking")
-def circle(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None):
+def circle(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=False):
     """A 3 m circle at 0.3 m/s from a random polar angle, tangent heading."""
-    return _make(_circle, time_limit, random, environment_kwargs)
+    return _make(_circle, time_limit, random, environment_kwargs, disturbance_estimate)
 
 
 @SUITE.add("benchmarking")
-def lemniscate(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None):
+def lemniscate(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=False):
     """A 4 m lemniscate of Gerono, period 80 s, centre within +-1 m, tangent heading."""
-    return _make(_lemniscate, time_limit, random, environment_kwargs)
+    return _make(_lemniscate, time_limit, random, environment_kwargs, disturbance_estimate)
 
 
-class Track(usv.VesselTask):
+class Track(common.VesselTask):
     """Follow ``make_reference(random)`` with ``usv0``."""
 
     def __init__(self, make_reference, *, pose_noise=(0.5, 0.5, 0.3), speed_noise=(0.05, 0.05, 0.05),
@@ -82,14 +84,5 @@ class Track(usv.VesselTask):
 
     def initialize_episode(self, physics):
         self.references = [self._make_reference(self.random)]
-        start_near_reference(physics, self, self._pose_noise, self._speed_noise)
+        common.start_near_reference(physics, self, self._pose_noise, self._speed_noise)
         super().initialize_episode(physics)
-
-
-def start_near_reference(physics, task, pose_noise, speed_noise):
-    """Put each agent at its eta_d(0) plus noise, moving at eta_d'(0) (body frame) plus noise."""
-    for vessel, ref in zip(task.agents, task.reference(0.0)[:, 0]):
-        eta = ref[0] + task.random.uniform(-1.0, 1.0, 3) * pose_noise
-        c, s = np.cos(eta[2]), np.sin(eta[2])
-        nu = np.array([c * ref[1, 0] + s * ref[1, 1], -s * ref[1, 0] + c * ref[1, 1], ref[1, 2]])
-        physics.set_pose(vessel, eta, nu + task.random.uniform(-1.0, 1.0, 3) * speed_noise)

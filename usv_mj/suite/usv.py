@@ -1,18 +1,18 @@
-"""Shared pieces of the USV domains: the Physics, the thruster action map and the base Task.
+"""The USV domains' Physics: the simulator's scene and hydrodynamic coupling, and the action map.
 
 The physics is the simulator's: the scene is composed by :mod:`usv_mj.scene` from the same
 MJCF (plus a chase camera), and the CyberShip II hydrodynamics are applied by the same
 :class:`usv_mj.coupling.HydroCoupling`, registered on ``physics.model.ptr``. The coupling's
 mjcb_passive callback runs at every RK4 stage of every physics sub-step, so the hull model is
 exact inside dm_control's ``n_sub_steps``. Inputs that are held over a control step -- wind and
-wave forces, the current -- are written once per control step by :meth:`VesselTask.before_step`.
+wave forces, the current -- are written once per control step by
+:meth:`usv_mj.suite.common.VesselTask.before_step` through :meth:`Physics.set_held_inputs`.
 
 Actions are normalized thrusts a in [-1, 1] per thruster, ctrl = a f_max for a >= 0 and
 a |f_min| for a < 0 (f_min, f_max the actuator's ctrlrange [N]): a = 0 is zero thrust.
 """
 from __future__ import annotations
 
-import collections
 import types
 import weakref
 
@@ -20,21 +20,14 @@ import mujoco
 import numpy as np
 from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco import wrapper
-from dm_control.rl import control
-from dm_control.suite import base
-from dm_control.utils import rewards
-from dm_env import specs
 
-from usv_mj import guidance
 from usv_mj import hydrodynamics as hd
 from usv_mj import scene
 from usv_mj.actuation import ThrustAllocator
 from usv_mj.coupling import HydroCoupling
 
 _PHYSICS_TIMESTEP = 0.01   # s, RK4; the coupling is exact per stage, the hull's fastest pole ~2 rad/s
-_PREVIEW = (1.0, 2.0, 3.0)  # s ahead of the reference preview points
 _CHASE_PITCH = np.deg2rad(25.0)  # rad, chase camera looks down by this much
-
 
 
 def _drop_fields_missing_from_mujoco() -> None:
@@ -238,154 +231,3 @@ def normalized_thrust(physics: Physics, vessel: str, tau) -> np.ndarray:
     lo, hi = physics.ctrl_range(vessel).T
     f = physics.allocator(vessel).allocate(np.asarray(tau, dtype=float)[None])[0]
     return np.where(f >= 0, f / hi, -f / lo)
-
-
-def wrap(angle):
-    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
-
-
-def body_errors(eta, samples) -> np.ndarray:
-    """[R^T (p_d - p), wrap(psi_d - psi)] for poses ``samples`` (..., 3) seen from ``eta``
-    (..., 3) (broadcast)."""
-    c, s = np.cos(eta[..., 2]), np.sin(eta[..., 2])
-    d = samples - eta
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1], wrap(d[..., 2])], -1)
-
-
-class VesselTask(base.Task):
-    """Track per-vessel references with normalized thrust; subclasses choose the references.
-
-    ``agents``: the vessels the action drives (3 thrusters each); ``environment``: models with
-    ``reset(rng)``, ``step(dt)`` and ``force(t, eta, nu)`` (wind, waves) or ``velocity(t, xy)``
-    (current), sampled once per control step; ``estimator``: an observer (``make_observer``)
-    whose Delta_hat is observed as ``disturbance``.
-    """
-
-    def __init__(self, agents, *, control_timestep, environment=(), estimator=None, random=None):
-        super().__init__(random=random)
-        self.agents = list(agents)
-        self.control_timestep = control_timestep
-        self.environment = list(environment)
-        self.estimator = estimator
-        self.references = []  # one guidance.Reference per agent, set by initialize_episode
-        self._ahead = (0, *(round(p / control_timestep) for p in _PREVIEW))
-        self._scale = None
-        self._control_dt = None
-
-    @property
-    def references(self) -> list:
-        return self._references
-
-    @references.setter
-    def references(self, references) -> None:
-        self._references = list(references)
-        self._table = np.zeros((len(self._references), 0, 3, 3))
-
-    def action_spec(self, physics):
-        return specs.BoundedArray((3 * len(self.agents),), np.float64, -1.0, 1.0, name="thrust")
-
-    def reference(self, t, ahead=(0,)) -> np.ndarray:
-        """(n_agents, len(ahead), 3, 3): rows eta_d, eta_d', eta_d'' at t + ahead control steps.
-
-        Read from samples on the control grid t_k = k dt, taken vectorized and extended on
-        demand (a reference sample costs ~100 us; a step needs four); off the grid, sampled.
-        """
-        if not self._references:  # before the first episode (observation_spec): hold the origin
-            self.references = [guidance.Line(speed=0.0) for _ in self.agents]
-        k = t / self.control_timestep
-        step = round(k)
-        if abs(k - step) > 1e-6:
-            times = t + np.asarray(ahead) * self.control_timestep
-            return np.stack([r.sample(times) for r in self.references])
-        steps = [step + a for a in ahead]
-        if steps[-1] >= self._table.shape[1]:
-            grid = np.arange(max(2 * self._table.shape[1], steps[-1] + 1, 512)) * self.control_timestep
-            self._table = np.stack([r.sample(grid) for r in self.references])
-        return self._table[:, steps]
-
-    def initialize_episode(self, physics):
-        rng = np.random.default_rng(self.random.randint(2 ** 31))
-        for model in self.environment:
-            model.reset(rng)
-        self._control_dt = None
-        self._hold_environment(physics, 0.0)
-        if self.estimator is not None:
-            self.estimator.reset(0.0, *physics.fleet_state(self.agents))
-
-    def before_step(self, action, physics):
-        action = np.asarray(action, dtype=float).reshape(len(self.agents), 3)
-        for vessel, a in zip(self.agents, action):
-            physics.set_normalized_thrust(vessel, a)
-        self._hold_environment(physics, self._control_dt or 0.0)
-        self._applied_tau = np.stack([physics.tau(v) for v in self.agents])
-        self._t_before = physics.data.time
-
-    def after_step(self, physics):
-        self._control_dt = physics.data.time - self._t_before
-        if self.estimator is not None:
-            eta, nu = physics.fleet_state(self.agents)
-            self.estimator.update(physics.data.time, eta, nu, self._applied_tau)
-
-    def _hold_environment(self, physics, dt):
-        """Wind/wave forces and current at the start of a control step, held over it."""
-        if not self.environment:
-            return
-        t = physics.data.time
-        eta, nu = physics.fleet_state(physics.vessels)
-        force, current = np.zeros((len(eta), 3)), np.zeros((len(eta), 2))
-        for model in self.environment:
-            model.step(dt)
-            if hasattr(model, "force"):
-                force += model.force(t, eta, nu)
-            else:
-                current += model.velocity(t, eta[:, :2])
-        physics.set_held_inputs(force, current)
-
-    def get_observation(self, physics):
-        t = physics.data.time
-        eta, nu = physics.fleet_state(self.agents)
-        samples = self.reference(t, self._ahead)
-        ref, preview = samples[:, 0], samples[:, 1:, 0]
-        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-        obs = collections.OrderedDict()
-        obs["error"] = body_errors(eta[:, None], ref[:, None, 0])[:, 0]
-        obs["velocity"] = nu
-        obs["heading"] = np.stack([s, c], -1)
-        v = ref[:, 1]
-        obs["reference_velocity"] = np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], -1)
-        obs["preview"] = body_errors(eta[:, None], preview)
-        if self.estimator is not None:
-            obs["disturbance"] = self.estimator.delta_hat.copy()
-        return obs
-
-    def get_reward(self, physics):
-        eta = np.stack([physics.eta(v) for v in self.agents])
-        d = eta - self.reference(physics.data.time)[:, 0, 0]
-        distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
-        action = np.concatenate([physics.thrust(v) for v in self.agents]) / self._thrust_scale(physics)
-        return float(np.mean(tracking_reward(distance, np.abs(wrap(d[:, 2])), action)))
-
-    def _thrust_scale(self, physics):
-        if self._scale is None:
-            self._scale = np.concatenate([np.abs(physics.ctrl_range(v)).max(1) for v in self.agents])
-        return self._scale
-
-
-def tracking_reward(distance, heading_error, action):
-    """position * (3 + heading) / 4 * (4 + small_control) / 5, from ``rewards.tolerance``.
-
-    position (distance [m]): 1 within 0.1 m, 0.1 at 1.1 m (gaussian); heading (|error| [rad]):
-    1 within 0.05 rad, 0.1 at 0.55 rad (the same call on 2 |error|); small_control: mean over
-    thrusters of 1 - a^2 (quadratic), a the thrust over its largest magnitude. Shapes (n,), (n,),
-    (k,) -> (n,).
-    """
-    n = len(distance)
-    pose = rewards.tolerance(np.concatenate([distance, 2.0 * heading_error]), bounds=(0.0, 0.1), margin=1.0,
-                             value_at_margin=0.1)
-    small_control = rewards.tolerance(action, margin=1.0, value_at_margin=0.0, sigmoid="quadratic").mean()
-    return pose[:n] * (3.0 + pose[n:]) / 4.0 * (4.0 + small_control) / 5.0
-
-
-def environment(physics, task, *, time_limit, control_timestep, environment_kwargs=None):
-    return control.Environment(physics, task, time_limit=time_limit, control_timestep=control_timestep,
-                               **(environment_kwargs or {}))

@@ -5,7 +5,8 @@ previous leg's direction (random course through ``self.random``), starting at th
 reference is the clamped cubic spline through them (``guidance.Waypoints``: zero velocity at both
 ends, tangent heading), so the reward -- the tracking reward against the spline -- is highest
 when each waypoint is reached at its time. Extra observations: ``waypoint``, the next waypoint in
-the body frame [m], and ``time_to_waypoint`` [s].
+the body frame [m], and ``time_to_waypoint`` [s]; with ``disturbance_estimate=True`` the FT-DO
+estimate ``disturbance``.
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import numpy as np
 from dm_control.utils import containers
 
 from usv_mj import guidance
-from usv_mj.suite import track, usv
+from usv_mj.suite import common, usv
 
 _DEFAULT_TIME_LIMIT = 40.0  # s: the last waypoint is due at 32 s, then hold it
 _CONTROL_TIMESTEP = 0.1     # s: 10 RK4 physics steps of 0.01 s
@@ -26,19 +27,19 @@ SUITE = containers.TaggedTasks()
 
 
 @SUITE.add("benchmarking")
-def course(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None):
+def course(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=False):
     """Five random time-stamped waypoints."""
     physics = usv.Physics.for_fleet(1)
-    task = Waypoints(random=random)
-    return usv.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
+    task = Waypoints(estimator=common.ftdo(1, _CONTROL_TIMESTEP) if disturbance_estimate else None, random=random)
+    return common.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
                            environment_kwargs=environment_kwargs)
 
 
-class Waypoints(usv.VesselTask):
+class Waypoints(common.VesselTask):
     """Reach ``_N_WAYPOINTS`` waypoints at their times with ``usv0``."""
 
-    def __init__(self, *, random=None):
-        super().__init__(["usv0"], control_timestep=_CONTROL_TIMESTEP, random=random)
+    def __init__(self, *, estimator=None, random=None):
+        super().__init__(["usv0"], control_timestep=_CONTROL_TIMESTEP, estimator=estimator, random=random)
         self.times, self.points = _LEG_TIME * np.arange(_N_WAYPOINTS + 1), np.zeros((_N_WAYPOINTS + 1, 2))
 
     def initialize_episode(self, physics):
@@ -50,7 +51,7 @@ class Waypoints(usv.VesselTask):
             points.append(points[-1] + length * np.array([np.cos(direction), np.sin(direction)]))
         self.times, self.points = _LEG_TIME * np.arange(_N_WAYPOINTS + 1), np.array(points)
         self.references = [guidance.Waypoints(self.times, self.points, bc="clamped")]
-        track.start_near_reference(physics, self, np.array([0.3, 0.3, 0.2]), np.zeros(3))
+        common.start_near_reference(physics, self, np.array([0.3, 0.3, 0.2]), np.zeros(3))
         super().initialize_episode(physics)
 
     def get_observation(self, physics):
@@ -59,6 +60,6 @@ class Waypoints(usv.VesselTask):
         k = min(int(np.searchsorted(self.times, t, side="right")), len(self.times) - 1)
         eta = physics.eta("usv0")
         target = np.array([*self.points[k], eta[2]])
-        obs["waypoint"] = usv.body_errors(eta, target)[None, :2]
+        obs["waypoint"] = common.body_errors(eta, target)[None, :2]
         obs["time_to_waypoint"] = np.array([[max(self.times[k] - t, 0.0)]])
         return obs
