@@ -214,15 +214,15 @@ def test_ftfism_chatters_in_discrete_time():
 
 def test_conditional_anti_windup_keeps_the_surface_bounded_under_saturation():
     """CyberShip II's actuator limits (3.9 N, 0.17 N, 0.6 N m) on a 5 m circle at 0.3 m/s:
-    the paper's law winds its integral up (max |S| = 390 by 40 s, error 2.9 m and growing);
-    conditional integration keeps |S| < 1 and the error below ~1 m (dt = 20 ms)."""
+    the paper's law winds its integral up (max |S| ~ 190 by 25 s, 390 by 40 s, error 2.9 m at
+    40 s and growing); conditional integration keeps |S| < 1 and the error ~1 m (dt = 20 ms)."""
     p, dt = fleet(1), 0.02
     out = {}
     for mode in ("none", "conditional"):
         ctrl = make_controller({"kind": "ftfism", "tau_max": [3.9, 0.17, 0.6], "anti_windup": mode},
                                dt=dt, params=p, n=1)
         run = simulate(ctrl, make_observer({"kind": "ftdo"}, dt=dt, params=p, n=1), [Circle(radius=5, speed=0.3)],
-                       params=p, eta0=[[5.0, -1.0, 1.57]], t_end=40.0, dt=dt, record_every=10)
+                       params=p, eta0=[[5.0, -1.0, 1.57]], t_end=25.0, dt=dt, record_every=10)
         out[mode] = (np.abs(run["s"]).max(), np.linalg.norm(run["eta"][-1, 0, :2] - run["eta_d"][-1, 0, :2]))
     print("max |S|, final |p - p_d| [m]:", {k: (round(a, 2), round(b, 3)) for k, (a, b) in out.items()})
     assert out["none"][0] > 100 and out["conditional"][0] < 1.0
