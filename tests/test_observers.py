@@ -139,7 +139,7 @@ def test_bad_specs_quote_the_value(spec, match):
 def test_far_start(kind, converges):
     """Start ~100 m from T_D1 (eta0 = [70, -70, 0]), ideal actuators, d_leader, dt = 1 ms.
     Measured at 10 s: none 0.064 m, default ftdo 0.002 m; paper gains 74 m (the lagging
-    estimate, off by up to 8e3 m/s^2 while the hull does ~90 m/s, pushes the loop away)."""
+    estimate, off by up to 8e3 m/s^2 while the hull does ~80 m/s, pushes the loop away)."""
     p, dt = fleet(1), 1e-3
     ctrl = make_controller({"kind": "ftfism"}, dt=dt, params=p, n=1)
     obs = make_observer({"kind": kind}, dt=dt, params=p, n=1)
