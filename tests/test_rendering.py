@@ -182,9 +182,11 @@ def test_chase_camera_and_wake(model, tmp_path):
 def test_fixed_camera_and_odd_size(model, tmp_path):
     t, q = _history(model)
     path = tmp_path / "fixed.mp4"
+    calls = []
     result = rendering.render_video(model, t[:31], q[:31], path, fps=10, width=161, height=99,
-                                    camera="overview")
+                                    camera="overview", progress=lambda k, n: calls.append((k, n)))
     meta, frames = _frames(path)
+    assert calls == [(1, 4), (2, 4), (3, 4), (4, 4)]
     assert (result["width"], result["height"]) == meta["size"] == (162, 100)
     assert len(frames) == 4 and _count(frames[0], "red") > 0
 

@@ -413,6 +413,77 @@ def draw_label(image: np.ndarray, text: str, *, scale: int = _LABEL_SCALE,
         cell[mask[:cell.shape[0], :cell.shape[1]]] = 255
 
 
+class _FrameRenderer:
+    """One offscreen GL context and ``mjvScene``: qpos in, an RGB frame (GL row order) out.
+
+    While open, the model's offscreen size is raised to the frame size and, for the fast mode,
+    multisampling is off; both are restored on exit.
+    """
+
+    def __init__(self, model: mujoco.MjModel, backend: str, width: int, height: int, cam,
+                 bodies: list[int], fast: bool, references, wake_frames: int, n_frames: int):
+        self.model, self.cam, self.bodies, self.fast = model, cam, bodies, fast
+        self.data = mujoco.MjData(model)
+        self.opt = mujoco.MjvOption()
+        self.scn = mujoco.MjvScene(model, maxgeom=model.ngeom + _EXTRA_GEOMS)
+        if fast:
+            self.scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+            self.scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+            if isinstance(cam, _TopCamera):  # looking straight down at the water: no sky in view
+                self.scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+        self.overlays = _Overlays(self.scn, references, wake_frames)
+        self.track = np.zeros((n_frames, len(bodies), 2))
+        self.pixels = np.empty((height, width, 3), dtype=np.uint8)
+        self.viewport = mujoco.MjrRect(0, 0, width, height)
+        self._backend, self._size = backend, (width, height)
+        self._gl = self._ctx = None
+
+    def __enter__(self) -> _FrameRenderer:
+        vis = self.model.vis
+        self._saved = (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples)
+        vis.global_.offwidth = max(vis.global_.offwidth, self._size[0])
+        vis.global_.offheight = max(vis.global_.offheight, self._size[1])
+        if self.fast:
+            vis.quality.offsamples = 0
+        try:
+            self._gl = _gl_context_class(self._backend)(*self._size)
+            self._gl.make_current()
+            self._ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._ctx is not None:
+            self._ctx.free()
+        if self._gl is not None:
+            self._gl.free()
+        vis = self.model.vis
+        vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples = self._saved
+
+    def render(self, k: int, qpos: np.ndarray, dt: float) -> np.ndarray:
+        """Frame ``k`` at ``qpos``; ``dt`` [s] since the previous frame (camera smoothing)."""
+        m, d = self.model, self.data
+        d.qpos[:] = qpos
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_camlight(m, d)
+        if self.bodies:
+            self.track[k] = d.xpos[self.bodies, :2]
+        if isinstance(self.cam, _TopCamera):
+            self.cam.update(self.track[k], dt)
+        elif isinstance(self.cam, _ChaseCamera):
+            self.cam.update(d, dt)
+        cam = self.cam if isinstance(self.cam, mujoco.MjvCamera) else self.cam.cam
+        mujoco.mjv_updateScene(m, d, self.opt, None, cam, mujoco.mjtCatBit.mjCAT_ALL, self.scn)
+        self.overlays.add(self.track, k)
+        mujoco.mjr_render(self.viewport, self.scn, self._ctx)
+        mujoco.mjr_readPixels(self.pixels, None, self.viewport, self._ctx)
+        return self.pixels
+
+
 # -- the video ------------------------------------------------------------------------------------
 def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
                  out_path: str | PathLike, *, fps: float = 30, width: int = 640,
@@ -448,6 +519,8 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
         handing frames to ffmpeg and waiting for it to finish.
     """
     backend = select_backend()
+    if quality not in _QUALITIES:
+        raise ValueError(f"quality must be one of {_QUALITIES}, got {quality!r}")
     width, height = int(width) + int(width) % 2, int(height) + int(height) % 2
     times = np.asarray(times, dtype=float).ravel()
     if times.size == 0:
@@ -455,83 +528,32 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
     t_frames = frame_times(times, fps)
     q_frames = interpolate_qpos(model, times, qpos, t_frames)
     bodies = _vessel_body_ids(model, vessel_bodies)
-    n_frames = len(t_frames)
-    data = mujoco.MjData(model)
     cam = _make_camera(model, camera, bodies, width / height)
-    opt = mujoco.MjvOption()
-    scn = mujoco.MjvScene(model, maxgeom=model.ngeom + _EXTRA_GEOMS)
-    if quality not in _QUALITIES:
-        raise ValueError(f"quality must be one of {_QUALITIES}, got {quality!r}")
-    fast = quality == "fast"
-    if fast:
-        scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-        scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
-        if isinstance(cam, _TopCamera):  # looking straight down at the water: no sky in view
-            scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
-    overlays = _Overlays(scn, references, round(wake_seconds * fps))
-    track = np.zeros((n_frames, len(bodies), 2))
-    pixels = np.empty((height, width, 3), dtype=np.uint8)
-    viewport = mujoco.MjrRect(0, 0, width, height)
-
-    old_size = (model.vis.global_.offwidth, model.vis.global_.offheight)
-    old_samples = model.vis.quality.offsamples
-    model.vis.global_.offwidth = max(old_size[0], width)
-    model.vis.global_.offheight = max(old_size[1], height)
-    if fast:
-        model.vis.quality.offsamples = 0
-    gl = _gl_context_class(backend)(width, height)
-    ctx = None
-    writer = None
+    n_frames = len(t_frames)
     render_s = encode_s = 0.0
     start = time.perf_counter()
-    try:
-        gl.make_current()
-        ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, ctx)
+    with _FrameRenderer(model, backend, width, height, cam, bodies, quality == "fast",
+                        references, round(wake_seconds * fps), n_frames) as frames:
         writer = imageio_ffmpeg.write_frames(
             os.fspath(out_path), (width, height), fps=fps, codec="libx264",
             pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=None, macro_block_size=2,
             ffmpeg_log_level="error", output_params=list(_ENCODER_PARAMS))
-        writer.send(None)
-        dt = 1.0 / fps
-        for k in range(n_frames):
-            t0 = time.perf_counter()
-            data.qpos[:] = q_frames[k]
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_comPos(model, data)
-            mujoco.mj_camlight(model, data)
-            if bodies:
-                track[k] = data.xpos[bodies, :2]
-            if isinstance(cam, _TopCamera):
-                cam.update(track[k], dt)
-            elif isinstance(cam, _ChaseCamera):
-                cam.update(data, dt)
-            mjv_cam = cam if isinstance(cam, mujoco.MjvCamera) else cam.cam
-            mujoco.mjv_updateScene(model, data, opt, None, mjv_cam,
-                                   mujoco.mjtCatBit.mjCAT_ALL, scn)
-            overlays.add(track, k)
-            mujoco.mjr_render(viewport, scn, ctx)
-            mujoco.mjr_readPixels(pixels, None, viewport, ctx)
-            draw_label(pixels[::-1], f"t = {t_frames[k]:.2f} s")
-            t1 = time.perf_counter()
-            writer.send(pixels)
+        try:
+            writer.send(None)
+            for k in range(n_frames):
+                t0 = time.perf_counter()
+                pixels = frames.render(k, q_frames[k], 1.0 / fps)
+                draw_label(pixels[::-1], f"t = {t_frames[k]:.2f} s")
+                t1 = time.perf_counter()
+                writer.send(pixels)
+                render_s += t1 - t0
+                encode_s += time.perf_counter() - t1
+                if progress is not None:
+                    progress(k + 1, n_frames)
+        finally:
             t2 = time.perf_counter()
-            render_s += t1 - t0
-            encode_s += t2 - t1
-            if progress is not None:
-                progress(k + 1, n_frames)
-        t3 = time.perf_counter()
-        writer.close()
-        writer = None
-        encode_s += time.perf_counter() - t3
-    finally:
-        if writer is not None:
-            writer.close()
-        if ctx is not None:
-            ctx.free()
-        gl.free()
-        model.vis.global_.offwidth, model.vis.global_.offheight = old_size
-        model.vis.quality.offsamples = old_samples
+            writer.close()  # waits for ffmpeg to finish the file
+            encode_s += time.perf_counter() - t2
     total = time.perf_counter() - start
     return {"frames": n_frames, "backend": backend, "seconds_per_frame": total / n_frames,
             "render_seconds_per_frame": render_s / n_frames,
