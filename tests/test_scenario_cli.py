@@ -87,3 +87,23 @@ def test_bundled_scenarios_parse():
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
         scenario = load(path)
         assert scenario.vessels, path
+
+
+def test_sigterm_mid_run_leaves_a_finished_readable_log(tmp_path):
+    import signal
+    import time
+    path = _write(tmp_path, GOOD.replace("duration = 0.5", "duration = 600.0"))
+    out = tmp_path / "o"
+    proc = subprocess.Popen([sys.executable, "-m", "usv_mj.cli", "run", str(path), "--out", str(out), "--quiet"],
+                            cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    log = out / "run.mcap"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (not log.exists() or log.stat().st_size < 20000):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM
+    data = recording.read(log)["usv0"]
+    assert len(data["t"]) > 10 and np.all(np.diff(data["t"]) > 0)
+    assert log.read_bytes()[-8:] == b"\x89MCAP0\r\n"  # the footer magic: the file was finished

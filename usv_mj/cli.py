@@ -20,7 +20,14 @@ class UsageError(Exception):
     """A user-facing error: printed as one line, exit code 2."""
 
 
+def _terminate(signum, frame):
+    # SIGTERM becomes SystemExit, so every `with Recorder(...)` finishes its log on the way out.
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    signal.signal(signal.SIGTERM, _terminate)
     parser = _parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
