@@ -35,10 +35,12 @@ _SPACING = 4.0  # m
 def scenario_text(n: int, duration: float) -> str:
     """A grid of n vessels (leader + n - 1 followers), each starting at rest in its slot."""
     slots = np.vstack([[0.0, 0.0], shape_offsets("grid", n - 1, _SPACING)])
-    common = 'observer = { kind = "ftdo" }\ncontroller = { kind = "ftfism" }\ndisturbance = { kind = "paper_follower" }\n'
+    common = ('observer = { kind = "ftdo" }\ncontroller = { kind = "ftfism" }\n'
+              'disturbance = { kind = "paper_follower" }\n')
     vessels = []
     for i, (x, y) in enumerate(slots):
-        ref = f'reference = {{ kind = "line", start = [0.0, 0.0], heading = 0.0, speed = {_SPEED} }}\n' if i == 0 else ""
+        ref = (f'reference = {{ kind = "line", start = [0.0, 0.0], heading = 0.0, speed = {_SPEED} }}\n'
+               if i == 0 else "")
         vessels.append(f'[[vessels]]\nname = "usv{i}"\neta0 = [{x}, {y}, 0.0]\n{ref}{common}')
     formation = ('[formation]\nleader = "usv0"\nshape = "grid"\n'
                  f'spacing = {_SPACING}\nframe = "world"\n\n') if n > 1 else ""

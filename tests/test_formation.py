@@ -216,6 +216,9 @@ def test_measured_leader_uses_the_model_based_estimate():
 
 def test_measured_leader_not_observed_raises():
     m = fm.MeasuredLeader(0, [0, 0, 0], [0, 0, 0])
+    m.sample(0.5)
+    with pytest.raises(RuntimeError, match="last observed at t = 0.000 s and is sampled at t = 1.500 s"):
+        m.sample(1.5)  # never observed
     m.observe(0.0, np.zeros((1, 3)), np.zeros((1, 3)))
     m.sample(0.9)
     with pytest.raises(RuntimeError, match="must call observe"):

@@ -27,8 +27,8 @@ import numpy as np
 from usv_mj import hydrodynamics as hd
 
 __all__ = ["SHAPES", "FRAMES", "SOURCES", "MAX_FOLLOWERS", "shape_offsets", "follower_offsets",
-           "FormationReference", "MeasuredLeader", "Slot", "MeasuredSlot", "Formation", "build_formation", "build_references",
-           "formation_error", "formation_metrics"]
+           "FormationReference", "MeasuredLeader", "Slot", "MeasuredSlot", "Formation", "build_formation",
+           "build_references", "formation_error", "formation_metrics"]
 
 SHAPES = ("triangle", "line_abreast", "column", "v", "diamond", "grid", "custom")
 FRAMES = ("world", "leader")
@@ -200,7 +200,8 @@ class MeasuredLeader:
         eta(t) = eta_k + eta_k' (t - t_k) + a_L (t - t_k)^2 / 2,  eta'(t) = eta_k' + a_L (t - t_k)
 
     so the slot is continuous within a period. Sampling more than 1 s past the last observation
-    raises: the simulation is not feeding the leader's state (see docs/formation.md, hooks).
+    (or past t = 1 s before any) raises: the simulation is not feeding the leader's state (see
+    docs/formation.md, hooks).
     """
 
     def __init__(self, index: int, eta0, nu0, *, mass=None, filter_time: float = _DEFAULT_FILTER_TIME):
@@ -239,7 +240,7 @@ class MeasuredLeader:
 
     def sample(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)
-        if self._observed and np.any(t - self.t > _MAX_EXTRAPOLATION):
+        if np.any(t - self.t > _MAX_EXTRAPOLATION):
             raise RuntimeError(
                 f"formation.source = 'measured': the leader was last observed at t = {self.t:.3f} s and is "
                 f"sampled at t = {float(np.max(t)):.3f} s; the simulation must call observe() every control "
