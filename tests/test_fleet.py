@@ -124,7 +124,7 @@ def test_head_on_collision_is_detected_and_stable():
     assert min_separation(result.arrays["eta"])[0] > 0.9 * HULL_LENGTH  # hulls do not pass through
 
 
-# The paper's triangle: measured on this code, 80 s: formation error <= 6.3e-8 m after 30 s,
+# The paper's triangle: measured on this code, 80 s: formation error <= 6.2e-8 m after 30 s,
 # settling (5 cm) 18.97 s (usv1) and 13.95 s (usv2); at 25 s <= 1.1e-4 m (docs/formation.md).
 _PAPER_ERROR_25S = 1e-3   # m
 _PAPER_ERROR_LATE = 1e-6  # m, after 30 s
