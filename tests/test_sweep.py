@@ -73,6 +73,19 @@ def test_seeds_are_spawned_and_draws_depend_on_the_seed_alone(tmp_path):
     assert 1.0 <= values["usv0.eta0[1]"] <= 3.0 and values["usv0.nu0[0]"] in (0.0, 0.1)
 
 
+def test_a_scenario_may_carry_its_own_sweep_table(tmp_path):
+    from usv_mj.scenario import resolve
+    text = resolve("paper_fig10_12_tsm").read_text() + '\n[sweep]\nruns = 2\nobservers = ["ftdo", "eso"]\n'
+    path = tmp_path / "inline.toml"
+    path.write_text(text)
+    spec = sweep.load_sweep(path)
+    assert [law.label for law in spec.controllers] == ["ftfism"]        # the scenario's own law
+    assert [law.label for law in spec.observers] == ["ftdo", "eso"]
+    assert [it.run_id(spec) for it in sweep.plan(spec)] == [
+        "00000-ftfism-ftdo", "00000-ftfism-eso", "00001-ftfism-ftdo", "00001-ftfism-eso"]
+    assert spec.scenario.simulation["duration"] == 80.0
+
+
 @pytest.mark.parametrize("vary, message", [
     ('"eta0[4]" = { uniform = [0, 1] }', r"sweep.vary.eta0\[4\]: unknown target"),
     ('"eta0[0]" = { uniform = [2, 1] }', r"sweep.vary.eta0\[0\].uniform = \[2, 1\]: expected \[low, high\]"),
@@ -230,14 +243,14 @@ def test_local_pool_retries_a_dead_worker(tmp_path, reference_rows, monkeypatch)
 
 @pytest.mark.ray
 def test_ray_gives_the_rows_of_local(tmp_path, reference_rows):
-    ray = pytest.importorskip("ray", reason="the optional Ray extra (pip install 'usv-mj[ray]') is not installed")
+    """A local Ray instance on 127.0.0.1 (every Ray server on loopback), and the in-process rows."""
+    pytest.importorskip("ray", reason="the optional Ray extra (pip install 'usv-mj[ray]') is not installed")
     path, rows = reference_rows
-    ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
-    try:
+    with sweep.local_ray(2) as ray:
+        assert ray.nodes()[0]["NodeManagerAddress"] == "127.0.0.1"
+        assert ray.get_runtime_context().gcs_address.startswith("127.0.0.1:")
         summary = sweep.run_sweep(sweep.load_sweep(path), tmp_path / "out", backend="ray", workers=2,
                                   out_label="OUT")
-    finally:
-        ray.shutdown()
     assert summary.counts == {"ok": len(rows), "diverged": 0, "error": 0}
     assert rows_of(tmp_path / "out") == rows
 

@@ -25,6 +25,7 @@ every finished row and ``--resume`` runs only the missing ones).
 """
 from __future__ import annotations
 
+import contextlib
 import copy
 import csv
 import hashlib
@@ -719,28 +720,56 @@ def _run_local(spec, tasks: list[Task], args, on_rows, workers: int) -> None:
         queue = retry
 
 
+# Ray's single-node mode (the default on macOS/Windows): with it off, a local instance takes
+# 127.0.0.1 as its node IP and every server (GCS, raylet, agents, workers) listens on loopback
+# only; with it on (Linux default), ray.init(_node_ip_address="127.0.0.1") still resolves the
+# node IP to an external interface and the gRPC servers listen on all of them.
+_RAY_CLUSTER_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+@contextlib.contextmanager
+def local_ray(num_cpus: int):
+    """A local Ray instance bound to 127.0.0.1 (no dashboard, no usage stats), shut down on exit."""
+    saved = {k: os.environ.get(k) for k in (_RAY_CLUSTER_ENV, "RAY_USAGE_STATS_ENABLED")}
+    os.environ[_RAY_CLUSTER_ENV] = "0"
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    import ray
+    from ray._private import ray_constants
+    cluster = ray_constants.ENABLE_RAY_CLUSTER   # read at import: an already imported Ray needs this
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        ray.init(num_cpus=num_cpus, include_dashboard=False, _node_ip_address="127.0.0.1",
+                 log_to_driver=False, configure_logging=False)
+        yield ray
+    finally:
+        ray.shutdown()
+        ray_constants.ENABLE_RAY_CLUSTER = cluster
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
 def _run_ray(spec, todo: list[RunItem], args, on_rows, workers: int, address: str | None) -> None:
-    """Ray tasks (``max_retries`` covers dead workers); connects to ``address`` or starts a local
-    instance bound to 127.0.0.1 (no dashboard) and shuts down only what it started."""
+    """Ray tasks (``max_retries`` covers dead workers) on the cluster at ``address``, on an already
+    initialised Ray, or on a local instance (:func:`local_ray`) started and stopped here."""
     try:
         import ray
     except ImportError:
         raise ScenarioError("--backend ray: Ray is not installed (pip install 'usv-mj[ray]')") from None
-    started = False
-    if not ray.is_initialized():
-        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=max(1, workers), include_dashboard=False, _node_ip_address="127.0.0.1",
-                     log_to_driver=False, configure_logging=False)
-        started = True
-    try:
+    with contextlib.ExitStack() as stack:
+        if not ray.is_initialized():
+            if address:
+                os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+                ray.init(address=address, log_to_driver=False)
+                stack.callback(ray.shutdown)
+            else:
+                stack.enter_context(local_ray(max(1, workers)))
         cpus = int(ray.cluster_resources().get("CPU", workers)) if address else workers
-        tasks = batches(todo, cpus, spec.runs_per_task)
         remote = ray.remote(num_cpus=1, max_retries=RAY_MAX_RETRIES)(run_batch)
         spec_ref = ray.put(spec)
-        pending = {remote.remote(spec_ref, t.items, *args): t for t in tasks}
+        pending = {remote.remote(spec_ref, t.items, *args): t for t in batches(todo, cpus, spec.runs_per_task)}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
@@ -750,9 +779,6 @@ def _run_ray(spec, todo: list[RunItem], args, on_rows, workers: int, address: st
                 except Exception as exc:  # noqa: BLE001 - retries exhausted: rows, not a crash
                     rows = _error_rows(spec, task, f"ray task failed: {type(exc).__name__}: {exc}"[:500], args[1])
                 on_rows(rows)
-    finally:
-        if started:
-            ray.shutdown()
 
 
 # --- CLI ------------------------------------------------------------------------------------
