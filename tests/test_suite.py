@@ -242,3 +242,11 @@ def test_disturbance_estimate_is_a_task_option(domain_task):
     estimate = time_step.observation["disturbance"]
     assert estimate.shape == (len(env.task.agents), 3) and np.all(np.isfinite(estimate))
     assert np.any(estimate != 0.0)  # the observer has been updated after each step
+
+
+def test_visualize_reward_tints_the_agents_hulls():
+    env = suite.load("track", "circle", task_kwargs={"random": 0}, visualize_reward=True)
+    default = env.physics.named.model.mat_rgba["usv0_hull"].copy()
+    env.reset()
+    env.step(np.zeros(3))
+    assert not np.array_equal(env.physics.named.model.mat_rgba["usv0_hull"], default)

@@ -43,8 +43,8 @@ TASKS_BY_DOMAIN = _get_tasks_by_domain(ALL_TASKS)
 
 def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None, visualize_reward=False):
     """A ``dm_control.rl.control.Environment`` for the task (``task_kwargs``: ``random``,
-    ``time_limit``; ``environment_kwargs``: passed to the Environment). ``visualize_reward`` is
-    accepted for dm_control compatibility; the hulls have no reward-coloured materials."""
+    ``time_limit``, ``disturbance_estimate``; ``environment_kwargs``: passed to the Environment).
+    ``visualize_reward`` tints the agents' hulls from orange to green with the reward."""
     if domain_name not in _DOMAINS:
         raise ValueError(f"domain {domain_name!r}: expected one of {', '.join(sorted(_DOMAINS))}")
     domain = _DOMAINS[domain_name]
@@ -53,4 +53,6 @@ def load(domain_name, task_name, task_kwargs=None, environment_kwargs=None, visu
     kwargs = dict(task_kwargs or {})
     if environment_kwargs is not None:
         kwargs["environment_kwargs"] = environment_kwargs
-    return domain.SUITE[task_name](**kwargs)
+    env = domain.SUITE[task_name](**kwargs)
+    env.task.visualize_reward = visualize_reward
+    return env

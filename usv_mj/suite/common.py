@@ -22,6 +22,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.observers import make_observer
 
 _PREVIEW = (1.0, 2.0, 3.0)  # s ahead of the reference preview points
+_REWARD_RGBA = np.array([0.2, 0.8, 0.3, 1.0])  # hull colour at reward 1 (visualize_reward)
 # FT-DO gains for a 10 Hz loop: linear error polynomial s^2 + 4 s + 4 = (s + 2)^2 (the default's
 # (s + 20)^2 is unstable under forward Euler at dt = 0.1 s).
 FTDO_10HZ = {"kind": "ftdo", "alpha1": 1.0, "alpha2": 1.0, "alpha3": 4.0, "gamma1": 1.0, "gamma2": 1.0,
@@ -105,6 +106,8 @@ class VesselTask(base.Task):
         self._hold_environment(physics, 0.0)
         if self.estimator is not None:
             self.estimator.reset(0.0, *physics.fleet_state(self.agents))
+        if self.visualize_reward:
+            self._show_reward(physics)
 
     def before_step(self, action, physics):
         action = np.asarray(action, dtype=float).reshape(len(self.agents), 3)
@@ -119,6 +122,17 @@ class VesselTask(base.Task):
         if self.estimator is not None:
             eta, nu = physics.fleet_state(self.agents)
             self.estimator.update(physics.data.time, eta, nu, self._applied_tau)
+        if self.visualize_reward:
+            self._show_reward(physics)
+
+    def _show_reward(self, physics):
+        """Blend each agent's ``<vessel>_hull`` material from its default towards green (reward^4)."""
+        colors = physics.named.model.mat_rgba
+        names = [f"{v}_hull" for v in self.agents]
+        if getattr(self, "_hull_rgba", None) is None:
+            self._hull_rgba = colors[names].copy()
+        blend = np.clip(self.get_reward(physics), 0.0, 1.0) ** 4
+        colors[names] = (1.0 - blend) * self._hull_rgba + blend * _REWARD_RGBA
 
     def _hold_environment(self, physics, dt):
         """Wind/wave forces and current at the start of a control step, held over it."""

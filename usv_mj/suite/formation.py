@@ -4,8 +4,9 @@
 0.25 m/s with the paper's law, FTFISM-TTC with the FT-DO estimate (:mod:`usv_mj.controllers`,
 :mod:`usv_mj.observers`), its force allocated to its thrusters by least squares with clipping.
 The action drives the followers ``usv1``, ``usv2``, whose references are the leader's reference
-shifted by the triangle offsets (-2, +2) m and (-2, -2) m in the world frame (the paper's
-scheme, :func:`usv_mj.formation.shape_offsets`). Every hull feels a small analytic sinusoidal
+shifted in the world frame (the paper's scheme) by the slots of
+``usv_mj.formation.shape_offsets("triangle", 2, spacing=2 m)`` (an equilateral triangle of
+side 2 m behind the leader: (-1.73, +-1) m). Every hull feels a small analytic sinusoidal
 disturbance (as in ``station_keeping.calm``). Extra observation: ``leader``, the leader's pose in
 each follower's body frame (and with ``disturbance_estimate=True`` the followers' FT-DO
 estimates). The reward is the mean of the followers' tracking rewards.

@@ -4,7 +4,8 @@
 disturbance d(t) of :func:`usv_mj.environment.analytic.sinusoids` (amplitudes 0.01 m/s^2 in x, y
 and 0.005 rad/s^2 in yaw, periods 10-30 s, random phases; evaluated exactly at every RK4 stage).
 ``rough``: the same current, plus wind (2 m/s Harris gusts) and an irregular sea (JONSWAP
-H_s = 3 cm, T_p = 1.0 s, cos-2s spreading; 1:70 model scale of H_s = 2.1 m, T_p = 8.4 s) from
+H_s = 3 cm, T_p = 1.0 s, cos-2s spreading, 15 x 2 components; 1:70 model scale of H_s = 2.1 m,
+T_p = 8.4 s) from
 :mod:`usv_mj.environment.wind` and ``waves``, both from random directions, their forces held over
 each 0.1 s control step. If those modules cannot be imported, ``rough`` falls back to the
 analytic sinusoids at four times the calm amplitude. ``rough`` also observes the FT-DO estimate
@@ -39,8 +40,8 @@ def _sea(rng):
     if wind is None or waves is None:
         return []
     return [wind.make_disturbance({"kind": "wind", "speed": 2.0, "gusts": "harris", "n_harmonics": 50}, 1, rng),
-            waves.make_disturbance({"kind": "waves", "hs": 0.03, "tp": 1.0, "n_frequencies": 20,
-                                    "n_directions": 3}, 1, rng)]
+            waves.make_disturbance({"kind": "waves", "hs": 0.03, "tp": 1.0, "n_frequencies": 15,
+                                    "n_directions": 2}, 1, rng)]
 
 
 def _make(rough, time_limit, random, environment_kwargs, disturbance_estimate):

@@ -7,8 +7,9 @@ eta_d(0) moving at the reference's velocity (pose noise +-0.5 m, +-0.3 rad; spee
 
 The paper tracks T_D1, T_D2 with an unbounded generalized force. T_D1's heading ramp
 psi_d = 0.2 t + 2 demands sway at up to ~0.9 m/s, T_D2's ~0.3 m/s, but CyberShip II's bow tunnel
-thruster gives at most ~1.6 N of pure sway force (~0.25 m/s against its sway damping): the best
-return is below the time limit, and the reward weights position 3:1 over heading.
+thruster gives at most 0.171 N of sway force (a steady 0.058 m/s against the sway damping), so
+sway is nearly unactuated: the best return is well below the number of steps (the reward weighs
+position 3:1 over heading), and turning paths are followed with a sideslip.
 Task option ``disturbance_estimate=True`` adds the FT-DO estimate as ``disturbance``.
 """
 from __future__ import annotations
