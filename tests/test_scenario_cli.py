@@ -84,7 +84,10 @@ def test_run_writes_log_and_metrics_and_refuses_to_overwrite(tmp_path, capsys):
 
 
 def test_bundled_scenarios_parse():
+    import tomllib
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
+        if "scenario" in tomllib.loads(path.read_text()):
+            continue  # a sweep file naming its scenario: tests/test_sweep.py covers those
         scenario = load(path)
         assert scenario.vessels, path
 

@@ -18,9 +18,14 @@ def test_wheel_installs_in_a_fresh_venv_and_runs_a_bundled_scenario(tmp_path):
                    check=True, capture_output=True)
     wheel = next(dist.glob("usv_mj-*.whl"))
     env_dir = tmp_path / "venv"
-    # Reuse this environment's packages (no download), but import usv_mj only from the wheel.
-    venv.EnvBuilder(with_pip=True, system_site_packages=True).create(env_dir)
+    venv.EnvBuilder(with_pip=True).create(env_dir)
     python = env_dir / "bin" / "python"
+    # The dependencies come from this environment (no download) through a .pth placed after the
+    # fresh venv's own site-packages, so usv_mj itself can only be imported from the wheel.
+    target = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                            capture_output=True, text=True, check=True).stdout.strip()
+    ours = [p for p in sys.path if p.endswith("site-packages")]
+    (Path(target) / "zz_dependencies.pth").write_text("\n".join(ours) + "\n")
     subprocess.run([str(python), "-m", "pip", "install", "--no-deps", "--no-index", str(wheel)],
                    check=True, capture_output=True)
     out = tmp_path / "run"

@@ -55,6 +55,12 @@ class Obstacle:
 def build_scene(vessels: list[VesselSpec], obstacles: list[Obstacle] = (), *,
                 timestep: float = 0.001, integrator: str = "RK4") -> mujoco.MjModel:
     """Compile the scene; hull inertia is taken from each vessel's parameters (m, I_z, x_g)."""
+    return build_spec(vessels, obstacles, timestep=timestep, integrator=integrator).compile()
+
+
+def build_spec(vessels: list[VesselSpec], obstacles: list[Obstacle] = (), *,
+               timestep: float = 0.001, integrator: str = "RK4") -> mujoco.MjSpec:
+    """The scene as an uncompiled ``MjSpec`` (for callers that add cameras, sensors, ...)."""
     if not vessels:
         raise ValueError("a scene needs at least one vessel")
     spec = mujoco.MjSpec.from_file(str(MODELS_DIR / vessels[0].model / "scene.xml"))
@@ -67,7 +73,7 @@ def build_scene(vessels: list[VesselSpec], obstacles: list[Obstacle] = (), *,
         _add_obstacle(spec, obstacle)
     spec.option.timestep = timestep
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
-    return spec.compile()
+    return spec
 
 
 def _attach_vessel(spec: mujoco.MjSpec, vessel: VesselSpec) -> None:

@@ -30,20 +30,6 @@ _PHYSICS_TIMESTEP = 0.01  # s, RK4 (exact coupling per stage): < 2e-8 from a 0.0
 _CHASE_PITCH = np.deg2rad(25.0)  # rad, chase camera looks down by this much
 
 
-def _drop_fields_missing_from_mujoco() -> None:
-    """dm_control 1.0.50's struct schema lists flex fields that MuJoCo 4 removed
-    (``flex_vertedge``, ``flexvert_J``, ...), so its named indexers fail on any model. Drop the
-    entries the installed MuJoCo lacks (a no-op for a matching pair)."""
-    from dm_control.mujoco.wrapper.mjbindings import sizes
-    probe = mujoco.MjModel.from_xml_string("<mujoco/>")
-    for struct_name, struct in (("mjmodel", probe), ("mjdata", mujoco.MjData(probe))):
-        table = sizes.array_sizes[struct_name]
-        for field_name in [f for f in table if not hasattr(struct, f)]:
-            del table[field_name]
-
-
-_drop_fields_missing_from_mujoco()
-
 # One coupling per compiled model (the callback dispatches on the model's address): Physics
 # objects that share a model share it; it deregisters when the last of them is collected.
 _COUPLINGS: "weakref.WeakValueDictionary[int, HydroCoupling]" = weakref.WeakValueDictionary()
@@ -62,19 +48,7 @@ def make_model(n_vessels: int, *, timestep: float | None = None) -> mujoco.MjMod
 
 
 def _scene_spec(vessels, timestep) -> mujoco.MjSpec:
-    build_spec = getattr(scene, "build_spec", None)
-    if build_spec is not None:
-        return build_spec(vessels, timestep=timestep, integrator="RK4")
-    # scene.build_scene compiles its spec; until it returns it (requested), compose the same way.
-    spec = mujoco.MjSpec.from_file(str(scene.MODELS_DIR / vessels[0].model / "scene.xml"))
-    spec.delete(spec.body("vessel"))
-    for actuator in list(spec.actuators):
-        spec.delete(actuator)
-    for vessel in vessels:
-        scene._attach_vessel(spec, vessel)  # noqa: SLF001
-    spec.option.timestep = timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    return spec
+    return scene.build_spec(vessels, timestep=timestep, integrator="RK4")
 
 
 def vessel_names(model: mujoco.MjModel) -> list[str]:
