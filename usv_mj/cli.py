@@ -179,6 +179,8 @@ def _reference_tracks(sim, scenario) -> dict:
     t = np.linspace(0.0, scenario.simulation["duration"], 400)
     tracks = {}
     for reference, index in sim.references:
+        if not getattr(reference, "precomputable", True):
+            continue  # follows the measured leader: known only as the run goes
         xy = np.array([reference.sample(ti)[0, :2] for ti in t])
         for i in index:
             tracks[sim.names[i]] = xy

@@ -1,6 +1,8 @@
 """metrics.json of a run: per-vessel tracking metrics and fleet-level separation and contacts."""
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from usv_mj.analysis import tracking_metrics
@@ -35,7 +37,9 @@ def run_metrics(result, *, settle_after: float) -> dict:
     arrays, sim = result.arrays, result.simulation
     t = arrays["t"]
     closed = {i for ref, index in sim.references for i in index}
-    m = tracking_metrics(t, arrays["eta"], arrays["eta_d"], arrays["tau"], t0=settle_after)
+    with warnings.catch_warnings():  # a run shorter than settle_after has no RMS window: NaN -> null
+        warnings.simplefilter("ignore", RuntimeWarning)
+        m = tracking_metrics(t, arrays["eta"], arrays["eta_d"], arrays["tau"], t0=settle_after)
     vessels = {}
     for i, name in enumerate(sim.names):
         entry = {"peak_tau": _clean(m["peak_tau"][i]), "control_energy": _clean(m["control_energy"][i]),
@@ -52,7 +56,8 @@ def run_metrics(result, *, settle_after: float) -> dict:
             entry["disturbance_rms"] = _clean(np.sqrt(np.mean(np.sum(arrays["delta"][late, i] ** 2, -1))))
         vessels[name] = entry
     separation, k = min_separation(arrays["eta"])
-    return {
+    from usv_mj.formation import formation_metrics
+    report = {
         "scenario": sim.scenario.name, "seed": sim.seed, "status": result.status,
         "diverged_at": result.diverged.time if result.diverged else None,
         "duration": float(t[-1]) if len(t) else 0.0, "settle_after": settle_after,
@@ -60,3 +65,7 @@ def run_metrics(result, *, settle_after: float) -> dict:
         "fleet": {"min_separation": _clean(separation), "min_separation_time": float(t[k]) if len(t) else None,
                   "collisions": len(sim.contacts.events), "contact_events": sim.contacts.events},
     }
+    formation = formation_metrics(result, settle_after=settle_after)
+    if formation is not None:
+        report["formation"] = formation
+    return report

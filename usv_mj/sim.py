@@ -98,6 +98,7 @@ class Simulation:
         from usv_mj.formation import build_references
         vessels = self.scenario.vessels
         self.references = build_references(self.scenario, guidance.make_reference)
+        self._observed_refs = [r for r, _ in self.references if hasattr(r, "observe")]
         self.environment = environment.build(vessels, self.fleet, self.rng)
         self.coupling.set_disturbance(self.environment.harmonic)
         self.groups: list[_Group] = []
@@ -145,6 +146,8 @@ class Simulation:
         self.tau = np.zeros((self.n, 3))
         self.delta_hat = np.zeros((self.n, 3))
         eta, nu = self.state()
+        for r in self._observed_refs:
+            r.reset()
         ref = self.sample_references(0.0)
         for g in self.groups:
             g.observer.reset(0.0, eta[g.index], nu[g.index])
@@ -196,9 +199,11 @@ class Simulation:
         """One control period: measure, estimate, control, actuate, integrate."""
         eta_true, nu_true = self.state()
         eta, nu = self.measure(t, eta_true, nu_true)
+        tau_applied = self.applied_tau()
+        for r in self._observed_refs:  # formations built from the leader's measured state
+            r.observe(t, eta, nu, tau_applied, self.delta_hat)
         ref = self.sample_references(t)
         truth = self.lumped_disturbance() if self._needs_truth else None
-        tau_applied = self.applied_tau()
         if self._single_group:  # the whole fleet in one group: no gather/scatter copies
             g = self.groups[0]
             if truth is not None and hasattr(g.observer, "set_truth"):
