@@ -224,4 +224,19 @@ def paper_figures(results: dict, out_dir) -> list[Path]:
         axes[0].legend()
         axes[0].set_title(f"{tag}: error norms")
         save(fig, f"{tag}_errors")
+    if n > 1:  # the fleet on one plot (the paper's Fig. 13), hull positions marked every 10 s
+        for name, r in runs.items():
+            fig, ax = plt.subplots(figsize=(7, 6))
+            marks = np.searchsorted(r["t"], np.arange(0.0, r["t"][-1] + 1e-9, 10.0))
+            for j in range(r["eta"].shape[1]):
+                line, = ax.plot(r["eta"][:, j, 0], r["eta"][:, j, 1], label=f"usv{j}")
+                ax.plot(r["eta_d"][:, j, 0], r["eta_d"][:, j, 1], "--", color=line.get_color(), lw=0.8)
+                ax.plot(r["eta"][marks, j, 0], r["eta"][marks, j, 1], "o", color=line.get_color(), ms=3)
+            if r["eta"].shape[1] <= 10:
+                ax.plot(r["eta"][marks][:, list(range(r["eta"].shape[1])) + [0], 0].T,
+                        r["eta"][marks][:, list(range(r["eta"].shape[1])) + [0], 1].T, "k-", lw=0.4)
+                ax.legend()
+            ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{name}: fleet (dashed: references; dots: every 10 s)",
+                   aspect="equal")
+            save(fig, f"fleet_track_{name}" if len(runs) > 1 else "fleet_track")
     return paths
