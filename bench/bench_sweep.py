@@ -9,12 +9,16 @@ Prints runs/s, the scaling efficiency (throughput / (workers x local-x1 throughp
 per-run overhead of the machinery: (elapsed x workers - sum of the rows' own wall_time) / runs,
 which counts the pool or Ray start-up, the workers' imports and JIT cache loads, pickling, idle
 workers at the end, and the row writing. The one-time start-up is measured apart (a sweep of one
-0.01 s run), and the steady per-run overhead of local x1 is what remains without it. Run: ``python bench/bench_sweep.py [--runs 1000] [--seconds 20] [--no-ray]``
+0.01 s run), and the steady per-run overhead of local x1 is what remains without it. The last
+column is the machine's 1-minute load average before and after each configuration: on a shared
+machine, other tenants' load shows up as a longer ``run [s]`` and a lower efficiency.
+Run: ``python bench/bench_sweep.py [--runs 1000] [--seconds 20] [--no-ray]``
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -37,7 +41,7 @@ def measure(spec, backend: str, workers: int) -> dict:
         summary = sweep.run_sweep(spec, Path(tmp) / "out", workers=workers, backend=backend, quiet=True)
         elapsed = time.perf_counter() - started
         _, rows = sweep.read_results(summary.results)
-    busy = sum(float(r["wall_time"]) for r in rows)
+    busy = sum(float(r["wall_time"] or 0.0) for r in rows)
     slots = max(1, workers)
     return {"elapsed": elapsed, "runs": len(rows), "rate": len(rows) / elapsed, "run_s": busy / len(rows),
             "overhead_s": (elapsed * slots - busy) / len(rows), "ok": summary.counts["ok"]}
@@ -65,15 +69,16 @@ def main() -> None:
             print("ray: not installed, skipped")
     print(f"{args.runs} runs of {SWEEP.name} (ftfism + ftdo), {args.seconds:g} s simulated each")
     print(f"{'config':<12} {'elapsed [s]':>11} {'runs/s':>8} {'run [s]':>8} {'overhead/run [s]':>17} "
-          f"{'efficiency':>10} {'ok':>5}")
+          f"{'efficiency':>10} {'ok':>5} {'load avg':>9}")
     base = None
     for label, backend, workers in configs:
+        load0 = os.getloadavg()[0]
         m = measure(spec, backend, workers)
         if label == "local x1":
             base = m
         eff = m["rate"] / (max(1, workers) * base["rate"]) if base and workers else float("nan")
         print(f"{label:<12} {m['elapsed']:11.1f} {m['rate']:8.3f} {m['run_s']:8.3f} {m['overhead_s']:17.4f} "
-              f"{eff:10.2f} {m['ok']:5d}", flush=True)
+              f"{eff:10.2f} {m['ok']:5d} {load0:4.1f}-{os.getloadavg()[0]:<4.1f}", flush=True)
     start = {label: startup(backend, workers) for label, backend, workers in configs[1:]}
     print("start-up (pool/Ray + worker imports + warm-up) [s]: "
           + ", ".join(f"{k} {v:.1f}" for k, v in start.items()))

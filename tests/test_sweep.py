@@ -114,8 +114,8 @@ def test_unit_variations_reproduce_the_nominal_disturbance(tmp_path):
     scenario = sweep.varied_scenario(spec, item, sweep.draw(spec, item.seed))
     (reshaped,) = scenario.vessels[0]["disturbance"]
     t = np.linspace(0.0, 30.0, 301)
-    np.testing.assert_array_equal(analytic.sinusoids(**{k: v for k, v in reshaped.items() if k != "kind"}).acceleration(t),
-                                  analytic.paper_leader().acceleration(t))
+    explicit = analytic.sinusoids(**{k: v for k, v in reshaped.items() if k != "kind"})
+    np.testing.assert_array_equal(explicit.acceleration(t), analytic.paper_leader().acceleration(t))
 
 
 def test_model_errors_reach_the_laws_and_not_the_plant(tmp_path):

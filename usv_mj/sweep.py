@@ -165,7 +165,8 @@ def _spec(path: str, text: str, base: Scenario, table: dict) -> SweepSpec:
     if per_task is not None:
         per_task = _int(path, "sweep.runs_per_task", per_task, 1)
     scenario = _simulation_overrides(path, base, table.get("simulation", {}))
-    variations = [_variation(path, key, value, scenario) for key, value in _table(path, "sweep.vary", table.get("vary", {})).items()]
+    vary = _table(path, "sweep.vary", table.get("vary", {}))
+    variations = [_variation(path, key, value, scenario) for key, value in vary.items()]
     return SweepSpec(path=path, text=text, scenario=scenario, runs=runs, seed=seed,
                      controllers=_grid(path, "controllers", table.get("controllers"), scenario),
                      observers=_grid(path, "observers", table.get("observers"), scenario),
@@ -189,7 +190,8 @@ def _simulation_overrides(path, base: Scenario, overrides) -> Scenario:
     sim = base.simulation
     for key in overrides:
         if key not in sim:
-            raise ScenarioError(f"{path}: sweep.simulation.{key}: unknown key; expected one of {', '.join(sorted(sim))}")
+            raise ScenarioError(f"{path}: sweep.simulation.{key}: unknown key; "
+                                f"expected one of {', '.join(sorted(sim))}")
     # A control rate left at its default (the physics rate) follows a new timestep.
     if "timestep" in overrides and "control_rate" not in overrides \
             and abs(sim["control_rate"] * sim["timestep"] - 1.0) < 1e-9:

@@ -96,7 +96,8 @@ def _worst(groups, header, k: int) -> list[str]:
         for r in (failed + ok)[:k]:
             why = r["diverged_at"] or r["error"].replace("|", "/")[:80]
             rms = worst_vessel(r, header, ("rms_position_error",))
-            lines.append(f"| {r['run_id']} | {r['seed']} | {r['status']} | {rms:.4g} | {why} | `{r['command']}` |")
+            rms = "–" if math.isnan(rms) else f"{rms:.4g}"
+            lines.append(f"| {r['run_id']} | {r['seed']} | {r['status']} | {rms} | {why} | `{r['command']}` |")
     return lines
 
 
@@ -122,8 +123,9 @@ def write_report(out_dir: Path, *, worst: int = 5, with_html: bool = False) -> P
 
 def _html(lines: list[str]) -> str:
     """A plain HTML rendering of the report's markdown (tables, images, headings, paragraphs)."""
-    out, in_table = ["<!doctype html><meta charset='utf-8'><title>sweep report</title>",
-                     "<style>table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}</style>"], False
+    out = ["<!doctype html><meta charset='utf-8'><title>sweep report</title>",
+           "<style>table{border-collapse:collapse}td{border:1px solid #ccc;padding:2px 6px}</style>"]
+    in_table = False
     for line in lines:
         if line.startswith("|"):
             cells = [c.strip() for c in line.strip("|").split("|")]
