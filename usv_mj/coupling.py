@@ -71,15 +71,15 @@ _PROBES = (
 
 
 def _discover_offsets() -> dict[str, int]:
-    """Offsets of qpos, qvel, qfrc_passive, ctrl (pointers) and time (double) in mjData.
+    """Offsets of qpos, qvel, qacc, qfrc_passive, ctrl (pointers), time (double) and ncon (int).
 
-    Measured on the installed MuJoCo build, not assumed: each field's pointer value is searched
-    for in the raw struct of probe models of different sizes (a zero-length array can share a
+    Measured on the installed MuJoCo build, not assumed: each field's value is searched for in
+    the raw struct of probe models of different sizes (a zero-length array can share a
     neighbour's address, so candidates are intersected across probes until one remains). The
     window grows by 8 KiB at a time, so the scan reads little past the fields it needs (mjData's
     statistics arrays put qpos ~160 KiB in).
     """
-    names = ("qpos", "qvel", "qfrc_passive", "ctrl", "time")
+    names = ("qpos", "qvel", "qacc", "qfrc_passive", "ctrl", "time")
     for limit in range(8192, 1 << 22, 8192):
         found = {name: None for name in names}
         for xml in _PROBES:
@@ -98,7 +98,37 @@ def _discover_offsets() -> dict[str, int]:
         raise RuntimeError(f"cannot locate the mjData fields usv_mj needs: {found}")
     # Zero-length arrays allocated just before a field share its address; the field itself is
     # the last of them. check_layout() re-verifies the choice on every model that is registered.
-    return {name: max(h) for name, h in found.items()}
+    offsets = {name: max(h) for name, h in found.items()}
+    offsets["ncon"] = _discover_ncon(limit)
+    return offsets
+
+
+def _discover_ncon(limit: int) -> int:
+    """Offset of the int ``ncon``, told apart from look-alikes (high-water marks, island counts):
+    separate touching pairs, chains of touching spheres, then the same data pulled apart."""
+    found = None
+
+    def scan(data):
+        raw = ctypes.string_at(data._address, limit)
+        value = np.array(data.ncon, np.int32).tobytes()
+        return {i for i in range(0, limit - 3, 4) if raw[i:i + 4] == value}
+
+    layouts = [[(3.0 * i, 0.0) for i in range(k)] for k in (1, 2, 5)] + [[(0.0, 0.0)] * 1, [(0.0, 0.0)] * 3]
+    for k, pairs in enumerate(layouts):
+        chain = k >= 3  # all spheres in one overlapping row: one island, several contacts
+        count = len(pairs) + 1 if chain else 2 * len(pairs)
+        xs = [0.15 * i for i in range(count)] if chain else [x + dx for x, _ in pairs for dx in (0.0, 0.05)]
+        bodies = "".join(f"<body pos='{x} 0 0'><freejoint/><geom size='.1'/></body>" for x in xs)
+        model = mujoco.MjModel.from_xml_string(f"<mujoco><worldbody>{bodies}</worldbody></mujoco>")
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        found = scan(data) if found is None else found & scan(data)
+        data.qpos[0::7] = np.arange(model.nbody - 1) * 10.0  # pulled apart: ncon drops to 0
+        mujoco.mj_forward(model, data)
+        found &= scan(data)
+    if not found or len(found) != 1:
+        raise RuntimeError(f"cannot locate mjData.ncon unambiguously ({sorted(found or [])[:5]})")
+    return found.pop()
 
 
 def check_layout(model: mujoco.MjModel) -> None:
@@ -107,6 +137,8 @@ def check_layout(model: mujoco.MjModel) -> None:
     data.time = 4321.0625
     raw = ctypes.string_at(data._address, max(_OFFSETS.values()) + 8)
     for name, off in _OFFSETS.items():
+        if name == "ncon":
+            continue  # an int, checked by the compiled loop's tests against data.ncon
         got = raw[off:off + 8]
         want = (np.array(data.time) if name == "time"
                 else np.array(getattr(data, name).ctypes.data, np.int64)).tobytes()

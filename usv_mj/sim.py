@@ -62,8 +62,11 @@ class History:
 class Simulation:
     """A scenario built into one MuJoCo model with its controllers, observers and disturbances."""
 
-    def __init__(self, scenario: Scenario, *, seed: int | None = None):
+    def __init__(self, scenario: Scenario, *, seed: int | None = None, compiled: bool = True):
+        """``compiled=False`` keeps every control period in Python (the reference the compiled
+        inner loop is tested against, bit for bit)."""
         self.scenario = scenario
+        self.allow_compiled = compiled
         sim = scenario.simulation
         self.seed = sim["seed"] if seed is None else seed
         self.rng = np.random.default_rng(self.seed)
@@ -255,10 +258,12 @@ class Simulation:
         n_control = int(round(duration / self.control_dt))
         history = History()
         m, d, substeps = self.model, self.data, self.substeps
-        stride = self.log_every if self.static else 1
-        substeps *= stride
+        compiled = self._compiled_block()
+        stride = self.log_every if (self.static or compiled) else 1
+        if self.static:
+            substeps *= stride
         diverged = None
-        block = 2000
+        block = self.log_every * max(1, 2000 // self.log_every)
         precompute = all(getattr(r, "precomputable", True) for r, _ in self.references)
         k_done = int(round(d.time / self.control_dt))
         try:
@@ -275,14 +280,48 @@ class Simulation:
                         recorder.write_state(t, record)
                     if progress is not None:
                         progress(t, duration)
-                if k + stride > n_control:
+                if k + stride > n_control and not compiled:
                     break
+                if compiled:
+                    if k == n_control:
+                        break
+                    self._run_compiled(compiled, k_done + k, min(self.log_every, n_control - k), recorder)
+                    continue
                 mujoco.mj_step(m, d, nstep=substeps)
                 if d.ncon:
                     self.contacts.update(d, recorder)
         except SimulationDiverged as exc:
             diverged = exc
         return RunResult(self, history.arrays(), diverged)
+
+    def _compiled_block(self):
+        """The kernels for the compiled inner loop (usv_mj/fastloop.py), or None if it does not apply."""
+        if (not self.allow_compiled or len(self.groups) != 1 or self.thrusters or self._has_sensors or self._has_fields
+                or self._needs_truth or self._observed_refs or self.static
+                or not all(getattr(r, "precomputable", True) for r, _ in self.references)):
+            return None
+        g = self.groups[0]
+        if not (hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec")):
+            return None
+        return g.observer.kernel_spec(), g.controller.kernel_spec()
+
+    def _run_compiled(self, kernels, k, periods, recorder) -> None:
+        """Periods k .. k + periods - 1 (absolute indices; the first's control step is done) in
+        compiled code."""
+        from usv_mj.fastloop import control_block
+        (obs_kernel, obs_state), (ctl_kernel, ctl_state) = kernels
+        if not hasattr(self, "_scratch"):
+            self._scratch = tuple(np.zeros((self.n, 3)) for _ in range(3))
+            self._ctrl_index = np.ascontiguousarray(self.actuator_ids, dtype=np.int64)
+        eta, nu, tau_applied = self._scratch
+        done = 0
+        while done < periods:
+            done += control_block(self.model._address, self.data._address, periods - done, self.substeps,
+                                  done == 0, self.control_dt, self.coupling.dof, self._ctrl_index,
+                                  self._ref_table, k + done - self._ref_k0, obs_kernel, obs_state,
+                                  ctl_kernel, ctl_state, eta, nu, tau_applied, self.delta_hat, self.tau)
+            if self.data.ncon:
+                self.contacts.update(self.data, recorder)
 
     def _check_finite(self, t, snapshot) -> None:
         bad = [w for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,

@@ -1,0 +1,87 @@
+"""The simulation loop's control periods between two log instants, compiled.
+
+``Simulation.run`` does everything at a log instant in Python (measure, control, log, check),
+then hands the next ``log_every - 1`` control periods to :func:`control_block`, which repeats
+exactly what ``Simulation.step_control`` does for the common case -- one group of vessels with
+generalized-force actuators, references from the precomputed table, no sensors, no sampled
+wind/wave/current models -- by calling the same numba kernels of the observer and the controller
+(their ``kernel_spec()``) and MuJoCo's own ``mj_step`` through ctypes. No Python runs between
+log instants, so a 1 ms loop costs the physics plus a few microseconds. The trajectory is
+bit-identical to the Python loop's (``tests/test_fastloop.py``).
+
+A block returns early after any physics step that leaves a contact, so that the Python side can
+record the contact event at the same instant as the Python loop would.
+"""
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import mujoco
+import numba
+import numpy as np
+
+from usv_mj.coupling import _OFFSETS, _as_pointer
+
+_LIB = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
+_mj_step = _LIB.mj_step
+_mj_step.argtypes = (ctypes.c_ssize_t, ctypes.c_ssize_t)
+_mj_step.restype = None
+_OFF_QPOS, _OFF_QVEL, _OFF_CTRL, _OFF_TIME, _OFF_NCON = (
+    _OFFSETS[k] for k in ("qpos", "qvel", "ctrl", "time", "ncon"))
+
+
+@numba.njit(inline="always")
+def _f64(address, length):
+    return numba.carray(_as_pointer(address), (length,), dtype=np.float64)
+
+
+@numba.njit(inline="always")
+def _i64(address, length):
+    return numba.carray(_as_pointer(address), (length,), dtype=np.int64)
+
+
+@numba.njit(inline="always")
+def _i32(address, length):
+    return numba.carray(_as_pointer(address), (length,), dtype=np.int32)
+
+
+@numba.njit
+def control_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, ctrl_index,
+                  ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
+                  eta, nu, tau_applied, delta_hat, tau):
+    """Run up to ``periods`` control periods; return how many completed.
+
+    A period is: [control step] then ``substeps`` mj_step calls. With ``step_first`` the first
+    period's control step was already done by the caller (at a log instant) and is skipped.
+    ``ref_table[ref_row + j]`` is the reference of period j. Stops early, after the physics of a
+    period, if MuJoCo reports contacts (the caller records them, then calls again).
+    """
+    ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
+    big = 1 << 30
+    qpos = _f64(ptrs[_OFF_QPOS // 8], big)
+    qvel = _f64(ptrs[_OFF_QVEL // 8], big)
+    ctrl = _f64(ptrs[_OFF_CTRL // 8], big)
+    ncon = _i32(data_addr + _OFF_NCON, 1)
+    n = dof.shape[0]
+    for j in range(periods):
+        if j > 0 or not step_first:
+            for i in range(n):
+                q = dof[i]
+                c, s = np.cos(qpos[q + 2]), np.sin(qpos[q + 2])
+                eta[i, 0], eta[i, 1], eta[i, 2] = qpos[q], qpos[q + 1], qpos[q + 2]
+                nu[i, 0] = c * qvel[q] + s * qvel[q + 1]
+                nu[i, 1] = -s * qvel[q] + c * qvel[q + 1]
+                nu[i, 2] = qvel[q + 2]
+                for a in range(3):
+                    tau_applied[i, a] = ctrl[ctrl_index[i, a]]
+            obs_kernel(eta, nu, tau_applied, dt, delta_hat, *obs_state)
+            ctl_kernel(eta, nu, ref_table[ref_row + j], delta_hat, dt, tau, *ctl_state)
+            for i in range(n):
+                for a in range(3):
+                    ctrl[ctrl_index[i, a]] = tau[i, a]
+        for _ in range(substeps):
+            _mj_step(model_addr, data_addr)
+        if ncon[0] > 0:
+            return j + 1
+    return periods
