@@ -21,7 +21,7 @@ import mujoco
 import numba
 import numpy as np
 
-from usv_mj.coupling import _OFFSETS, _as_pointer
+from usv_mj.coupling import _OFFSETS, _f64, _i64, _as_pointer
 
 _LIB = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
 _mj_step = _LIB.mj_step
@@ -32,22 +32,35 @@ _OFF_QPOS, _OFF_QVEL, _OFF_CTRL, _OFF_TIME, _OFF_NCON = (
 
 
 @numba.njit(inline="always")
-def _f64(address, length):
-    return numba.carray(_as_pointer(address), (length,), dtype=np.float64)
-
-
-@numba.njit(inline="always")
-def _i64(address, length):
-    return numba.carray(_as_pointer(address), (length,), dtype=np.int64)
-
-
-@numba.njit(inline="always")
 def _i32(address, length):
     return numba.carray(_as_pointer(address), (length,), dtype=np.int32)
 
 
+@numba.njit(cache=True)
+def read_state(qpos, qvel, dof, eta, nu):
+    """eta = qpos[dof:dof+3], nu = R(psi)^T qvel[dof:dof+3] for every vessel (in place)."""
+    for i in range(dof.shape[0]):
+        j = dof[i]
+        c, s = np.cos(qpos[j + 2]), np.sin(qpos[j + 2])
+        eta[i, 0], eta[i, 1], eta[i, 2] = qpos[j], qpos[j + 1], qpos[j + 2]
+        nu[i, 0] = c * qvel[j] + s * qvel[j + 1]
+        nu[i, 1] = -s * qvel[j] + c * qvel[j + 1]
+        nu[i, 2] = qvel[j + 2]
+
+
+@numba.njit(cache=True)
+def applied_tau(bmat, ctrl, actuator_ids, out):
+    """tau = B ctrl per vessel (in place): the body-frame wrench the actuators apply."""
+    for i in range(bmat.shape[0]):
+        for r in range(3):
+            acc = 0.0
+            for a in range(bmat.shape[2]):
+                acc += bmat[i, r, a] * ctrl[actuator_ids[i, a]]
+            out[i, r] = acc
+
+
 @numba.njit
-def control_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, ctrl_index,
+def control_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, bmat, ctrl_index,
                   ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
                   eta, nu, tau_applied, delta_hat, tau):
     """Run up to ``periods`` control periods; return how many completed.
@@ -66,15 +79,8 @@ def control_block(model_addr, data_addr, periods, substeps, step_first, dt, dof,
     n = dof.shape[0]
     for j in range(periods):
         if j > 0 or not step_first:
-            for i in range(n):
-                q = dof[i]
-                c, s = np.cos(qpos[q + 2]), np.sin(qpos[q + 2])
-                eta[i, 0], eta[i, 1], eta[i, 2] = qpos[q], qpos[q + 1], qpos[q + 2]
-                nu[i, 0] = c * qvel[q] + s * qvel[q + 1]
-                nu[i, 1] = -s * qvel[q] + c * qvel[q + 1]
-                nu[i, 2] = qvel[q + 2]
-                for a in range(3):
-                    tau_applied[i, a] = ctrl[ctrl_index[i, a]]
+            read_state(qpos, qvel, dof, eta, nu)
+            applied_tau(bmat, ctrl, ctrl_index, tau_applied)
             obs_kernel(eta, nu, tau_applied, dt, delta_hat, *obs_state)
             ctl_kernel(eta, nu, ref_table[ref_row + j], delta_hat, dt, tau, *ctl_state)
             for i in range(n):

@@ -12,11 +12,11 @@ import json
 from dataclasses import dataclass, field
 
 import mujoco
-import numba
 import numpy as np
 
 from usv_mj import hydrodynamics as hd
 from usv_mj.coupling import HydroCoupling
+from usv_mj.fastloop import applied_tau as _applied_tau, read_state as _read_state
 from usv_mj.scenario import Scenario
 from usv_mj.scene import Obstacle, VesselSpec, build_scene, vessel_actuators
 
@@ -308,7 +308,7 @@ class Simulation:
     def _run_compiled(self, kernels, k, periods, recorder) -> None:
         """Periods k .. k + periods - 1 (absolute indices; the first's control step is done) in
         compiled code."""
-        from usv_mj.fastloop import control_block
+        from usv_mj.fastloop import control_block  # noqa: PLC0415
         (obs_kernel, obs_state), (ctl_kernel, ctl_state) = kernels
         if not hasattr(self, "_scratch"):
             self._scratch = tuple(np.zeros((self.n, 3)) for _ in range(3))
@@ -317,7 +317,7 @@ class Simulation:
         done = 0
         while done < periods:
             done += control_block(self.model._address, self.data._address, periods - done, self.substeps,
-                                  done == 0, self.control_dt, self.coupling.dof, self._ctrl_index,
+                                  done == 0, self.control_dt, self.coupling.dof, self.bmat, self._ctrl_index,
                                   self._ref_table, k + done - self._ref_k0, obs_kernel, obs_state,
                                   ctl_kernel, ctl_state, eta, nu, tau_applied, self.delta_hat, self.tau)
             if self.data.ncon:
@@ -331,27 +331,6 @@ class Simulation:
         speed = np.abs(snapshot["nu"][:, :2]).max()
         if speed > _RUNAWAY_SPEED:
             raise SimulationDiverged(t, f"speed {speed:.3g} m/s > {_RUNAWAY_SPEED} m/s (runaway)")
-
-
-@numba.njit(cache=True)
-def _read_state(qpos, qvel, dof, eta, nu):
-    for i in range(dof.shape[0]):
-        j = dof[i]
-        c, s = np.cos(qpos[j + 2]), np.sin(qpos[j + 2])
-        eta[i, 0], eta[i, 1], eta[i, 2] = qpos[j], qpos[j + 1], qpos[j + 2]
-        nu[i, 0] = c * qvel[j] + s * qvel[j + 1]
-        nu[i, 1] = -s * qvel[j] + c * qvel[j + 1]
-        nu[i, 2] = qvel[j + 2]
-
-
-@numba.njit(cache=True)
-def _applied_tau(bmat, ctrl, actuator_ids, out):
-    for i in range(bmat.shape[0]):
-        for r in range(3):
-            acc = 0.0
-            for a in range(bmat.shape[2]):
-                acc += bmat[i, r, a] * ctrl[actuator_ids[i, a]]
-            out[i, r] = acc
 
 
 class ContactMonitor:
