@@ -1,4 +1,5 @@
 """Tracking laws: the closed-loop identities their proofs rest on, tracking, saturation, specs."""
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -227,3 +228,83 @@ def test_conditional_anti_windup_keeps_the_surface_bounded_under_saturation():
     print("max |S|, final |p - p_d| [m]:", {k: (round(a, 2), round(b, 3)) for k, (a, b) in out.items()})
     assert out["none"][0] > 100 and out["conditional"][0] < 1.0
     assert out["conditional"][1] < 1.2
+
+
+_RTOL_KERNEL = _ATOL_KERNEL = 1e-12  # compiled vs numpy: same operations, summation order of M R^T a only
+_TAU_LIMIT = [5.0, 3.0, 1.0]  # [N, N, N m], small enough that random states saturate some axes
+
+
+def _random_inputs(rng, n, steps):
+    """Random states with headings up to ~ +-30 rad so the yaw error wraps (ref heading unwrapped)."""
+    eta = rng.normal(size=(steps, n, 3)) * [3.0, 3.0, 10.0]
+    nu = rng.normal(size=(steps, n, 3))
+    ref = rng.normal(size=(steps, n, 3, 3))
+    ref[:, :, 0, 2] = 10.0 * rng.normal(size=(steps, n))
+    return eta, nu, ref, rng.normal(size=(steps, n, 3))
+
+
+@pytest.mark.parametrize("tau_max", [None, _TAU_LIMIT])
+@pytest.mark.parametrize("n", [1, 7])
+@pytest.mark.parametrize("kind", ["backstepping", "tsm", "pid"])
+def test_compiled_laws_match_the_numpy_form(kind, n, tau_max):
+    spec = {"kind": kind} if tau_max is None else {"kind": kind, "tau_max": tau_max}
+    a, b = (make_controller(spec, dt=0.01, params=fleet(n), n=n) for _ in range(2))
+    eta, nu, ref, dh = _random_inputs(np.random.default_rng(5), n, 20)
+    a.reset(0.0, eta[0], nu[0], ref[0])
+    b.reset(0.0, eta[0], nu[0], ref[0])
+    wrapped = saturated = False
+    for k in range(20):
+        tau_a = a.compute(0.01 * k, eta[k], nu[k], ref[k], dh[k]).copy()
+        tau_b = b.compute_numpy(0.01 * k, eta[k], nu[k], ref[k], dh[k])
+        np.testing.assert_allclose(tau_a, tau_b, rtol=_RTOL_KERNEL, atol=_ATOL_KERNEL)
+        for name in a.internals:
+            np.testing.assert_allclose(a.internals[name], b.internals[name], rtol=_RTOL_KERNEL, atol=_ATOL_KERNEL)
+        wrapped |= bool(np.any(np.abs(eta[k, :, 2] - ref[k, :, 0, 2]) > np.pi))
+        saturated |= tau_max is not None and bool(np.any(np.abs(tau_a) == _TAU_LIMIT))
+    assert wrapped and (saturated or tau_max is None)
+
+
+def test_compiled_laws_accept_lists_and_broadcast_rows():
+    """Inputs that are not (n, 3) float arrays take the converting path: same numbers."""
+    a, b = (make_controller({"kind": "pid"}, dt=0.01, params=fleet(2), n=2) for _ in range(2))
+    eta, nu, ref, dh = _random_inputs(np.random.default_rng(6), 2, 1)
+    tau_a = a.compute(0.0, eta[0].tolist(), nu[0], ref[0], dh[0, 0]).copy()
+    np.testing.assert_array_equal(tau_a, b.compute(0.0, eta[0], nu[0], ref[0], np.tile(dh[0, 0], (2, 1))))
+    with pytest.raises(ValueError, match="broadcast"):
+        a.compute(0.0, eta[0, :1].repeat(3, 0), nu[0], ref[0], dh[0])
+
+
+@numba.njit
+def _run_compiled_controller(kernel, state, eta, nu, ref, delta_hat, dt, tau_out):
+    """A compiled loop driving a law through its kernel_spec (the lead's simulation-loop hook)."""
+    for k in range(eta.shape[0]):
+        kernel(eta[k], nu[k], ref[k], delta_hat[k], dt, tau_out[k], *state)
+
+
+@pytest.mark.parametrize("n", [1, 7])
+@pytest.mark.parametrize("spec", [{"kind": "ftfism"},
+                                  {"kind": "ftfism", "tau_max": _TAU_LIMIT, "anti_windup": "conditional"},
+                                  {"kind": "backstepping"}, {"kind": "tsm", "tau_max": _TAU_LIMIT},
+                                  {"kind": "pid"}, {"kind": "pid", "tau_max": _TAU_LIMIT, "feedforward": False},
+                                  {"kind": "open_loop", "tau": [9.0, -0.5, 0.2], "tau_max": _TAU_LIMIT}],
+                         ids=lambda s: "-".join(str(v) for v in s.values() if not isinstance(v, list)))
+def test_kernel_spec_from_compiled_code_equals_compute(spec, n):
+    """50 steps through ``kernel(eta, nu, ref, delta_hat, dt, tau_out, *state)`` called inside
+    an njit loop give bit for bit the taus and internal state of 50 ``compute`` calls."""
+    steps = 50
+    a, b = (make_controller(spec, dt=0.01, params=fleet(n), n=n) for _ in range(2))
+    try:
+        kernel, state = b.kernel_spec()
+    except NotImplementedError as exc:
+        pytest.skip(str(exc))
+    eta, nu, ref, dh = _random_inputs(np.random.default_rng(7), n, steps)
+    a.reset(0.0, eta[0], nu[0], ref[0])
+    b.reset(0.0, eta[0], nu[0], ref[0])
+    expected = np.array([a.compute(0.01 * k, eta[k], nu[k], ref[k], dh[k]).copy() for k in range(steps)])
+    got = np.zeros((steps, n, 3))
+    _run_compiled_controller(kernel, state, eta, nu, ref, dh, b.dt, got)
+    np.testing.assert_array_equal(got, expected)
+    for name in a.internals:
+        np.testing.assert_array_equal(b.internals[name], a.internals[name])
+    if "tau_max" in spec:
+        assert np.all(np.abs(got) <= _TAU_LIMIT) and np.any(np.abs(got) == _TAU_LIMIT)

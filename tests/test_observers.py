@@ -1,4 +1,5 @@
 """Disturbance observers: the lumped disturbance, convergence, the paper's vs default gains."""
+import numba
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -163,3 +164,72 @@ def test_compiled_ftdo_matches_the_numpy_form(kind):
         tau = 5 * rng.normal(size=(n, 3))
         np.testing.assert_allclose(a.update(0.0, eta, nu, tau), b.update_numpy(0.0, eta, nu, tau),
                                    rtol=1e-12, atol=1e-12)
+
+
+_RTOL_KERNEL = _ATOL_KERNEL = 1e-12  # compiled vs numpy: same operations, summation order of M^-1 tau only
+_STEPS = 50
+
+
+def _observer_inputs(rng, n, steps):
+    """A random walk of the measured state (headings crossing +-pi) and random applied forces."""
+    eta = np.cumsum(0.05 * rng.normal(size=(steps, n, 3)), axis=0) + [0.0, 0.0, 3.0]
+    nu = np.cumsum(0.05 * rng.normal(size=(steps, n, 3)), axis=0)
+    return eta, nu, 5.0 * rng.normal(size=(steps, n, 3)), rng.normal(size=(steps, n, 3))
+
+
+def _step(obs, eta, nu, tau, truth, numpy=False):
+    if hasattr(obs, "set_truth"):
+        obs.set_truth(truth)
+    return (obs.update_numpy if numpy else obs.update)(0.0, eta, nu, tau).copy()
+
+
+@pytest.mark.parametrize("n", [1, 7])
+@pytest.mark.parametrize("kind", ["ftdo", "ftdo_paper", "ftdo_oracle", "eso"])
+def test_compiled_observers_match_the_numpy_form(kind, n):
+    a, b = (make_observer({"kind": kind}, dt=0.01, params=fleet(n), n=n) for _ in range(2))
+    eta, nu, tau, truth = _observer_inputs(np.random.default_rng(8), n, _STEPS)
+    a.reset(0.0, eta[0], nu[0])
+    b.reset(0.0, eta[0], nu[0])
+    for k in range(1, _STEPS):
+        np.testing.assert_allclose(_step(a, eta[k], nu[k], tau[k], truth[k]),
+                                   _step(b, eta[k], nu[k], tau[k], truth[k], numpy=True),
+                                   rtol=_RTOL_KERNEL, atol=_ATOL_KERNEL)
+        for name in a.internals:
+            np.testing.assert_allclose(a.internals[name], b.internals[name], rtol=_RTOL_KERNEL, atol=_ATOL_KERNEL)
+
+
+@numba.njit
+def _run_compiled_observer(kernel, state, eta, nu, tau, dt, delta_hat_out):
+    for k in range(eta.shape[0]):
+        kernel(eta[k], nu[k], tau[k], dt, delta_hat_out[k], *state)
+
+
+@numba.njit
+def _run_compiled_oracle(kernel, state, eta, nu, tau, truth, dt, delta_hat_out):
+    for k in range(eta.shape[0]):
+        state[7][:] = truth[k]  # what set_truth does: delta_true is state[7]
+        kernel(eta[k], nu[k], tau[k], dt, delta_hat_out[k], *state)
+
+
+@pytest.mark.parametrize("n", [1, 7])
+@pytest.mark.parametrize("kind", OBSERVER_KINDS)
+def test_kernel_spec_from_compiled_code_equals_update(kind, n):
+    """50 steps through ``kernel(eta, nu, tau_applied, dt, delta_hat_out, *state)`` inside an
+    njit loop give bit for bit the estimates and internal state of 50 ``update`` calls."""
+    a, b = (make_observer({"kind": kind}, dt=0.01, params=fleet(n), n=n) for _ in range(2))
+    eta, nu, tau, truth = _observer_inputs(np.random.default_rng(9), n, _STEPS + 1)
+    a.reset(0.0, eta[0], nu[0])
+    b.reset(0.0, eta[0], nu[0])
+    if kind == "none":  # a non-zero held estimate shows the copy into delta_hat_out
+        a.delta_hat[:] = b.delta_hat[:] = truth[0]
+    expected = np.array([_step(a, eta[k], nu[k], tau[k], truth[k]) for k in range(1, _STEPS + 1)])
+    kernel, state = b.kernel_spec()
+    got = np.zeros((_STEPS, n, 3))
+    if kind == "ftdo_oracle":
+        _run_compiled_oracle(kernel, state, eta[1:], nu[1:], tau[1:], truth[1:], b.dt, got)
+    else:
+        _run_compiled_observer(kernel, state, eta[1:], nu[1:], tau[1:], b.dt, got)
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(b.delta_hat, a.delta_hat)
+    for name in a.internals:
+        np.testing.assert_array_equal(b.internals[name], a.internals[name])

@@ -44,8 +44,9 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from numba.core.errors import NumbaError
 
-from usv_mj.controllers.common import check_positive, check_range, gains_from_spec, rotate
+from usv_mj.controllers.common import as_fleet_arrays, check_positive, check_range, gains_from_spec, rotate
 from usv_mj.hydrodynamics import coriolis, damping, mass_matrix, rotation
 
 __all__ = ["FTDOGains", "ESOGains", "Observer", "FTDO", "FTDOOracle", "ESO", "NoObserver",
@@ -127,7 +128,25 @@ def injection(e, c1, c2, c3, p1, p2):
 
 class Observer:
     """Base: ``reset(t, eta, nu)``, then ``update(t, eta, nu, tau) -> Delta_hat (n, 3)`` once per
-    period ``dt``; ``internals`` holds (n, k) arrays to log."""
+    period ``dt``; ``internals`` holds (n, k) arrays to log. The returned array is the
+    observer's own ``delta_hat``, overwritten by the next ``update``: copy it to keep it.
+
+    Compiled-loop protocol: ``kernel, state = obs.kernel_spec()`` gives a ``numba.njit``
+    function and a tuple of the observer's arrays such that, inside or outside compiled code,
+
+        kernel(eta, nu, tau_applied, dt, delta_hat_out, *state)
+
+    is one ``update``: it reads ``eta, nu, tau_applied (n, 3)`` (C-contiguous float64, tau the
+    force held over the last period), advances the observer by ``dt`` in the ``state`` arrays
+    in place and writes Delta_hat into ``delta_hat_out (n, 3)`` (and into ``obs.delta_hat``,
+    which is part of ``state``; passing ``obs.delta_hat`` itself as the output is fine). Pass
+    ``dt = obs.dt`` for the same numbers as ``update`` (bit for bit). ``state`` aliases the
+    observer's attributes and ``reset`` writes into the same arrays, so a spec taken once
+    stays valid and compiled and Python calls may be interleaved. ``FTDOOracle``: its state
+    holds ``delta_true``; the caller writes the true Delta there before every call (what
+    ``set_truth`` does; the compiled path cannot check that it was done). The state tuple holds
+    arrays only (gains packed in a float64 vector). Shapes are checked (``ValueError``).
+    """
 
     name = "observer"
 
@@ -142,11 +161,32 @@ class Observer:
         self._cs = np.zeros((2, n))
         self._cs_prev = np.zeros((2, n))
         self.internals: dict[str, np.ndarray] = {}
+        self._state = (self.delta_hat,)
 
     def reset(self, t, eta, nu) -> None:
         self.delta_hat[:] = 0.0
 
     def update(self, t, eta, nu, tau) -> np.ndarray:
+        return self.delta_hat
+
+    def kernel_spec(self) -> tuple:
+        """``(kernel, state)`` for a compiled loop (class docstring)."""
+        raise NotImplementedError(f"{type(self).__name__} has no compiled kernel")
+
+    _convert = False  # set once a call needed converted inputs (numba retries failed typing per call)
+
+    def _run(self, kernel, eta, nu, tau):
+        """``kernel`` into ``delta_hat``. Inputs that are not (n, 3) arrays (lists, (3,) rows to
+        broadcast) are converted and the call retried; from then on this observer converts
+        first (a failed numba typing costs ~2 ms, the conversion a few us)."""
+        if not self._convert:
+            try:
+                kernel(eta, nu, tau, self.dt, self.delta_hat, *self._state)
+                return self.delta_hat
+            except (NumbaError, ValueError):
+                self._convert = True
+        eta, nu, tau = as_fleet_arrays((self.n, 3), eta, nu, tau)
+        kernel(eta, nu, tau, self.dt, self.delta_hat, *self._state)
         return self.delta_hat
 
     def _x2(self, eta, nu):
@@ -163,8 +203,52 @@ class Observer:
         return rotate(mean[0], mean[1], body)
 
 
+@numba.njit(cache=True)
+def _check_observer_shapes(eta, nu, tau, delta_hat_out, delta_hat):
+    n = delta_hat.shape[0]
+    if (eta.shape[0] != n or nu.shape[0] != n or tau.shape[0] != n or delta_hat_out.shape[0] != n
+            or eta.shape[1] != 3 or nu.shape[1] != 3 or tau.shape[1] != 3 or delta_hat_out.shape[1] != 3):
+        raise ValueError("observer kernel: expected eta, nu, tau_applied, delta_hat_out (n, 3)")
+
+
+@numba.njit(cache=True)
+def _measure_row(eta, nu, tau, mass_inv, cs, cs_prev, i):
+    """Vessel i of :meth:`Observer._x2` and :meth:`Observer._input_acceleration`: stores
+    cos/sin psi, returns x2 = R nu (3 floats) and R_mean M^-1 tau (3 floats)."""
+    c, s = np.cos(eta[i, 2]), np.sin(eta[i, 2])
+    cs_prev[0, i], cs_prev[1, i] = cs[0, i], cs[1, i]
+    cs[0, i], cs[1, i] = c, s
+    cm, sm = 0.5 * (c + cs_prev[0, i]), 0.5 * (s + cs_prev[1, i])
+    b0 = mass_inv[i, 0, 0] * tau[i, 0] + mass_inv[i, 0, 1] * tau[i, 1] + mass_inv[i, 0, 2] * tau[i, 2]
+    b1 = mass_inv[i, 1, 0] * tau[i, 0] + mass_inv[i, 1, 1] * tau[i, 1] + mass_inv[i, 1, 2] * tau[i, 2]
+    b2 = mass_inv[i, 2, 0] * tau[i, 0] + mass_inv[i, 2, 1] * tau[i, 1] + mass_inv[i, 2, 2] * tau[i, 2]
+    return (c * nu[i, 0] - s * nu[i, 1], s * nu[i, 0] + c * nu[i, 1], nu[i, 2],
+            cm * b0 - sm * b1, sm * b0 + cm * b1, b2)
+
+
+@numba.njit(cache=True)
+def _pick(j, v0, v1, v2):
+    return v0 if j == 0 else (v1 if j == 1 else v2)
+
+
 class NoObserver(Observer):
+    """Delta_hat = 0 (whatever ``delta_hat`` holds: zero after ``reset``)."""
+
     name = "none"
+
+    def kernel_spec(self):
+        """``(no_observer_kernel, (delta_hat (n, 3),))``; see :class:`Observer`."""
+        return no_observer_kernel, self._state
+
+
+@numba.njit(cache=True)
+def no_observer_kernel(eta, nu, tau_applied, dt, delta_hat_out, delta_hat):
+    """delta_hat_out = delta_hat (the inputs are ignored)."""
+    if delta_hat_out.shape[0] != delta_hat.shape[0] or delta_hat_out.shape[1] != 3:
+        raise ValueError("observer kernel: expected delta_hat_out (n, 3)")
+    for i in range(delta_hat.shape[0]):
+        for j in range(3):
+            delta_hat_out[i, j] = delta_hat[i, j]
 
 
 class _PhiObserver(Observer):
@@ -207,16 +291,20 @@ class FTDO(_PhiObserver):
         g = gains
         self._gain_vector = np.array([g.lam, g.alpha1, g.alpha2, g.alpha3, g.beta1, g.beta2,
                                       g.gamma1, g.gamma2, g.gamma3], dtype=float)
+        self._state = (self._gain_vector, self.mass_inv, self._cs, self._cs_prev, self.phi, self.phi_e,
+                       self.phi_e_hat, self.z_hat, self.delta_hat)
 
     def reset(self, t, eta, nu):
         super().reset(t, eta, nu)
         self.z_hat[:] = 0.0
 
     def update(self, t, eta, nu, tau):
-        _ftdo_kernel(np.asarray(eta, float), np.asarray(nu, float), np.asarray(tau, float), self.mass_inv,
-                     self._gain_vector, self.dt, self._cs, self._cs_prev, self.phi, self.phi_e,
-                     self.phi_e_hat, self.z_hat, self.delta_hat)
-        return self.delta_hat
+        return self._run(ftdo_kernel, eta, nu, tau)
+
+    def kernel_spec(self):
+        """``(ftdo_kernel, (gains, M^-1, cos/sin psi, previous cos/sin psi, Phi, Phi_e,
+        Phi_e_hat, z_hat, delta_hat))``; see :class:`Observer`."""
+        return ftdo_kernel, self._state
 
     def update_numpy(self, t, eta, nu, tau):
         """The same update in plain numpy (the readable reference the compiled kernel must match)."""
@@ -243,33 +331,25 @@ def _sig_terms(e, c1, c2, c3, p1, p2):
 
 
 @numba.njit(cache=True)
-def _ftdo_kernel(eta, nu, tau, mass_inv, g, dt, cs, cs_prev, phi, phi_e, phi_e_hat, z_hat, delta_hat):
-    """Compiled :meth:`FTDO.update_numpy`: per vessel and axis, no allocation."""
+def ftdo_kernel(eta, nu, tau_applied, dt, delta_hat_out, g, mass_inv, cs, cs_prev, phi, phi_e, phi_e_hat,
+                z_hat, delta_hat):
+    """Compiled :meth:`FTDO.update_numpy`: per vessel and axis, no allocation; ``g`` = [lam,
+    alpha1..3, beta1, beta2, gamma1..3]."""
+    _check_observer_shapes(eta, nu, tau_applied, delta_hat_out, delta_hat)
     lam = g[0]
     integral = g[6] != 0.0 or g[7] != 0.0 or g[8] != 0.0
     for i in range(eta.shape[0]):
-        c, s = np.cos(eta[i, 2]), np.sin(eta[i, 2])
-        cm, sm = 0.5 * (c + cs[0, i]), 0.5 * (s + cs[1, i])
-        cs_prev[0, i], cs_prev[1, i] = cs[0, i], cs[1, i]
-        cs[0, i], cs[1, i] = c, s
-        b0 = mass_inv[i, 0, 0] * tau[i, 0] + mass_inv[i, 0, 1] * tau[i, 1] + mass_inv[i, 0, 2] * tau[i, 2]
-        b1 = mass_inv[i, 1, 0] * tau[i, 0] + mass_inv[i, 1, 1] * tau[i, 1] + mass_inv[i, 1, 2] * tau[i, 2]
-        b2 = mass_inv[i, 2, 0] * tau[i, 0] + mass_inv[i, 2, 1] * tau[i, 1] + mass_inv[i, 2, 2] * tau[i, 2]
+        x0, x1, x2, acc0, acc1, acc2 = _measure_row(eta, nu, tau_applied, mass_inv, cs, cs_prev, i)
         for j in range(3):
-            if j == 0:
-                x2, acc = c * nu[i, 0] - s * nu[i, 1], cm * b0 - sm * b1
-            elif j == 1:
-                x2, acc = s * nu[i, 0] + c * nu[i, 1], sm * b0 + cm * b1
-            else:
-                x2, acc = nu[i, 2], b2
             phi_e_prev = phi_e[i, j]
-            phi[i, j] += dt * (acc + lam * phi_e_prev)
-            phi_e[i, j] = x2 - phi[i, j]
+            phi[i, j] += dt * (_pick(j, acc0, acc1, acc2) + lam * phi_e_prev)
+            phi_e[i, j] = _pick(j, x0, x1, x2) - phi[i, j]
             phi_e_hat[i, j] += dt * (z_hat[i, j] - lam * phi_e_prev)
             e = phi_e[i, j] - phi_e_hat[i, j]
             iota = _sig_terms(e, g[1], g[2], g[3], g[4], g[5])
             phi_e_hat[i, j] += dt * iota
             delta_hat[i, j] = z_hat[i, j] + iota
+            delta_hat_out[i, j] = delta_hat[i, j]
             if integral:
                 z_hat[i, j] += dt * _sig_terms(e, g[6], g[7], g[8], 2.0 * g[4] - 1.0, 2.0 * g[5] - 1.0)
 
@@ -287,6 +367,10 @@ class FTDOOracle(_PhiObserver):
         self.delta_true = np.zeros((n, 3))
         self._delta_prev = np.zeros((n, 3))
         self._have_truth = False
+        g = gains
+        self._state = (np.array([g.lam, g.alpha1, g.alpha2, g.alpha3, g.beta1, g.beta2], dtype=float),
+                       self.mass_inv, self._cs, self._cs_prev, self.phi, self.phi_e, self.phi_e_hat,
+                       self.delta_true, self._delta_prev, self.delta_hat)
 
     def set_truth(self, delta_true) -> None:
         """Delta (n, 3) [eta'' units] at the time of the next ``update`` (the oracle's input)."""
@@ -299,6 +383,19 @@ class FTDOOracle(_PhiObserver):
         self._have_truth = False
 
     def update(self, t, eta, nu, tau):
+        if not self._have_truth:
+            raise RuntimeError("ftdo_oracle.update: set_truth(delta_true) must be called before every update")
+        self._have_truth = False
+        return self._run(ftdo_oracle_kernel, eta, nu, tau)
+
+    def kernel_spec(self):
+        """``(ftdo_oracle_kernel, (gains, M^-1, cos/sin psi, previous cos/sin psi, Phi, Phi_e,
+        Phi_e_hat, delta_true, previous delta_true, delta_hat))``: write the true Delta into
+        ``state[7]`` (``delta_true``) before every call; see :class:`Observer`."""
+        return ftdo_oracle_kernel, self._state
+
+    def update_numpy(self, t, eta, nu, tau):
+        """The same update in plain numpy (the readable reference the compiled kernel must match)."""
         if not self._have_truth:
             raise RuntimeError("ftdo_oracle.update: set_truth(delta_true) must be called before every update")
         g = self.gains
@@ -317,6 +414,28 @@ class FTDOOracle(_PhiObserver):
         return self.delta_hat
 
 
+@numba.njit(cache=True)
+def ftdo_oracle_kernel(eta, nu, tau_applied, dt, delta_hat_out, g, mass_inv, cs, cs_prev, phi, phi_e,
+                       phi_e_hat, delta_true, delta_prev, delta_hat):
+    """Compiled :meth:`FTDOOracle.update_numpy`; ``g`` as :func:`ftdo_kernel`'s."""
+    _check_observer_shapes(eta, nu, tau_applied, delta_hat_out, delta_hat)
+    lam = g[0]
+    first = np.isnan(delta_prev[0, 0])  # first update: rectangle rule with the first truth
+    for i in range(eta.shape[0]):
+        x0, x1, x2, acc0, acc1, acc2 = _measure_row(eta, nu, tau_applied, mass_inv, cs, cs_prev, i)
+        for j in range(3):
+            phi_e_prev = phi_e[i, j]
+            e_prev = phi_e_prev - phi_e_hat[i, j]
+            phi[i, j] += dt * (_pick(j, acc0, acc1, acc2) + lam * phi_e_prev)
+            phi_e[i, j] = _pick(j, x0, x1, x2) - phi[i, j]
+            d_prev = delta_true[i, j] if first else delta_prev[i, j]
+            rate = 0.5 * (d_prev + delta_true[i, j]) - lam * phi_e_prev
+            phi_e_hat[i, j] += dt * (rate + _sig_terms(e_prev, g[1], g[2], g[3], g[4], g[5]))
+            delta_prev[i, j] = delta_true[i, j]
+            delta_hat[i, j] = lam * phi_e_hat[i, j] + (delta_true[i, j] - lam * phi_e[i, j])
+            delta_hat_out[i, j] = delta_hat[i, j]
+
+
 class ESO(Observer):
     """Linear ESO on x2 = eta'; state x2_hat, z_hat ``(n, 3)``."""
 
@@ -327,12 +446,23 @@ class ESO(Observer):
         self.gains = gains
         self.x2_hat = np.zeros((n, 3))
         self.internals = {"x2_hat": self.x2_hat}
+        self._state = (np.array([gains.omega0], dtype=float), self.mass_inv, self._cs, self._cs_prev,
+                       self.x2_hat, self.delta_hat)
 
     def reset(self, t, eta, nu):
         self.x2_hat[:] = self._x2(eta, nu)
         self.delta_hat[:] = 0.0
 
     def update(self, t, eta, nu, tau):
+        return self._run(eso_kernel, eta, nu, tau)
+
+    def kernel_spec(self):
+        """``(eso_kernel, (omega0 (1,), M^-1, cos/sin psi, previous cos/sin psi, x2_hat,
+        delta_hat))``; see :class:`Observer`."""
+        return eso_kernel, self._state
+
+    def update_numpy(self, t, eta, nu, tau):
+        """The same update in plain numpy (the readable reference the compiled kernel must match)."""
         w = self.gains.omega0
         x2 = self._x2(eta, nu)
         self.x2_hat += self.dt * (self._input_acceleration(tau) + self.delta_hat)   # prediction
@@ -340,6 +470,21 @@ class ESO(Observer):
         self.x2_hat += self.dt * 2 * w * e
         self.delta_hat += self.dt * w * w * e
         return self.delta_hat
+
+
+@numba.njit(cache=True)
+def eso_kernel(eta, nu, tau_applied, dt, delta_hat_out, g, mass_inv, cs, cs_prev, x2_hat, delta_hat):
+    """Compiled :meth:`ESO.update_numpy`; ``g`` = [omega0]."""
+    _check_observer_shapes(eta, nu, tau_applied, delta_hat_out, delta_hat)
+    w = g[0]
+    for i in range(eta.shape[0]):
+        x0, x1, x2, acc0, acc1, acc2 = _measure_row(eta, nu, tau_applied, mass_inv, cs, cs_prev, i)
+        for j in range(3):
+            x2_hat[i, j] += dt * (_pick(j, acc0, acc1, acc2) + delta_hat[i, j])
+            e = _pick(j, x0, x1, x2) - x2_hat[i, j]
+            x2_hat[i, j] += dt * 2 * w * e
+            delta_hat[i, j] += dt * w * w * e
+            delta_hat_out[i, j] = delta_hat[i, j]
 
 
 OBSERVER_KINDS = ("ftdo", "ftdo_paper", "ftdo_oracle", "eso", "none")

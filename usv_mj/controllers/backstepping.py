@@ -17,9 +17,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from usv_mj.controllers.common import Controller, check_positive, saturate, tracking_errors
+from usv_mj.controllers.common import (Controller, check_controller_shapes, check_positive, errors_row,
+                                       force_row, saturate, tracking_errors)
 
 __all__ = ["BacksteppingGains", "Backstepping"]
 
@@ -38,7 +40,8 @@ class BacksteppingGains:
 
 
 class Backstepping(Controller):
-    """Memoryless; ``internals``: ``z2`` ``(n, 3)``."""
+    """Memoryless; ``internals``: ``z2`` ``(n, 3)``. ``compute`` runs the compiled
+    :func:`backstepping_kernel`; :meth:`compute_numpy` is the readable reference."""
 
     name = "backstepping"
 
@@ -48,10 +51,36 @@ class Backstepping(Controller):
         self.gains, self.wrap_heading = gains, wrap_heading
         self.z2 = np.zeros((n, 3))
         self.internals = {"z2": self.z2}
+        self._state = (self._packed(float(wrap_heading), gains.k1, gains.k2), self.input_map.mass, self.z2)
 
     def compute(self, t, eta, nu, ref, delta_hat):
+        return self._run(backstepping_kernel, eta, nu, ref, delta_hat)
+
+    def kernel_spec(self):
+        """``(backstepping_kernel, (packed gains, M (n, 3, 3), z2 (n, 3)))``; see :class:`Controller`."""
+        return backstepping_kernel, self._state
+
+    def compute_numpy(self, t, eta, nu, ref, delta_hat):
+        """The same law in plain numpy (the reference the compiled kernel must match)."""
         g = self.gains
         z1, e2, cs = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
         self.z2[:] = e2 + g.k1 * z1
         accel = ref[:, 2] - g.k1 * e2 - z1 - g.k2 * self.z2 - delta_hat
         return saturate(self.input_map.force(cs, accel), self.tau_max)
+
+
+@numba.njit(cache=True)
+def backstepping_kernel(eta, nu, ref, delta_hat, dt, tau_out, p, mass, z2):
+    """Compiled :meth:`Backstepping.compute_numpy`; ``p`` = [tau_max x3, wrap, k1, k2]."""
+    check_controller_shapes(eta, nu, ref, delta_hat, tau_out)
+    wrap, k1, k2 = p[3] != 0.0, p[4], p[5]
+    for i in range(eta.shape[0]):
+        c, s, z10, z11, z12, e20, e21, e22 = errors_row(eta, nu, ref, i, wrap)
+        z20 = e20 + k1 * z10
+        z21 = e21 + k1 * z11
+        z22 = e22 + k1 * z12
+        z2[i, 0], z2[i, 1], z2[i, 2] = z20, z21, z22
+        a0 = ref[i, 2, 0] - k1 * e20 - z10 - k2 * z20 - delta_hat[i, 0]
+        a1 = ref[i, 2, 1] - k1 * e21 - z11 - k2 * z21 - delta_hat[i, 1]
+        a2 = ref[i, 2, 2] - k1 * e22 - z12 - k2 * z22 - delta_hat[i, 2]
+        force_row(mass, i, c, s, a0, a1, a2, p, tau_out)

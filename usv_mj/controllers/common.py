@@ -13,12 +13,14 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import fields
 
+import numba
 import numpy as np
+from numba.core.errors import NumbaError
 
 from usv_mj.hydrodynamics import mass_matrix
 
 __all__ = ["sig", "wrap_angle", "rotate", "tracking_errors", "InputMap", "check_positive", "check_range",
-           "check_odd_pair", "Controller", "saturate"]
+           "check_odd_pair", "Controller", "saturate", "as_fleet_arrays"]
 
 
 def sig(x, p):
@@ -126,6 +128,22 @@ class Controller:
     reference samples ``(n, 3, 3)`` and the observer's estimate of Delta ``(n, 3)`` [units of
     eta''] and returns the body force tau ``(n, 3)`` [N, N, N m], saturated per axis at
     ``tau_max`` when given. Laws with memory (integrals) advance it by ``dt`` in ``compute``.
+    The returned array is the law's own output buffer, overwritten by the next ``compute``:
+    copy it to keep it.
+
+    Compiled-loop protocol: ``kernel, state = law.kernel_spec()`` gives a ``numba.njit``
+    function and a tuple of the law's arrays such that, inside or outside compiled code,
+
+        kernel(eta, nu, ref, delta_hat, dt, tau_out, *state)
+
+    is one ``compute``: it reads ``eta, nu (n, 3)``, ``ref (n, 3, 3)``, ``delta_hat (n, 3)``
+    (C-contiguous float64), writes the saturated tau into ``tau_out (n, 3)`` and advances the
+    law's memory by ``dt`` in the ``state`` arrays, in place. Pass ``dt = law.dt`` for the
+    same numbers as ``compute`` (bit for bit). ``state`` aliases the law's attributes
+    (``integral``, ``internals``, ...), so compiled and Python calls may be interleaved;
+    ``reset`` writes into the same arrays, so a spec taken once stays valid. The state tuple
+    holds arrays only (gains, tau_max and flags are packed in a float64 vector), hence a
+    compiled caller types it once per law. Shapes are checked (``ValueError``), dtypes are not.
     """
 
     name = "controller"
@@ -141,9 +159,92 @@ class Controller:
         if self.tau_max is not None and not np.all(self.tau_max > 0):
             raise ValueError(f"controller tau_max = {tau_max!r}: expected positive limits [N, N, N m]")
         self.internals: dict[str, np.ndarray] = {}
+        self._tau = np.zeros((n, 3))
 
     def reset(self, t, eta, nu, ref) -> None:
         pass
 
     def compute(self, t, eta, nu, ref, delta_hat) -> np.ndarray:
         raise NotImplementedError
+
+    def kernel_spec(self) -> tuple:
+        """``(kernel, state)`` for a compiled loop (class docstring)."""
+        raise NotImplementedError(f"{type(self).__name__} has no compiled kernel")
+
+    def _packed(self, *values) -> np.ndarray:
+        """[tau_max (inf: none) x3, *values] as one float64 vector (one kernel argument)."""
+        limit = np.full(3, np.inf) if self.tau_max is None else self.tau_max
+        return np.array([*limit, *values], dtype=float)
+
+    _convert = False  # set once a call needed converted inputs (numba retries failed typing per call)
+
+    def _run(self, kernel, eta, nu, ref, delta_hat):
+        """``kernel`` into the output buffer. Inputs that are not (n, 3)/(n, 3, 3) arrays (lists,
+        (3,) rows to broadcast) are converted and the call retried; from then on this law
+        converts first (a failed numba typing costs ~2 ms, the conversion a few us)."""
+        if not self._convert:
+            try:
+                kernel(eta, nu, ref, delta_hat, self.dt, self._tau, *self._state)
+                return self._tau
+            except (NumbaError, ValueError):
+                self._convert = True
+        eta, nu, delta_hat = as_fleet_arrays((self.n, 3), eta, nu, delta_hat)
+        ref, = as_fleet_arrays((self.n, 3, 3), ref)
+        kernel(eta, nu, ref, delta_hat, self.dt, self._tau, *self._state)
+        return self._tau
+
+
+def as_fleet_arrays(shape, *arrays):
+    """Each array as a C-contiguous float64 array broadcast to ``shape`` (numpy's error if it cannot)."""
+    return tuple(np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), shape)) for a in arrays)
+
+
+# --- compiled building blocks (scalar forms of the numpy helpers above) ----------------------
+
+@numba.njit(cache=True)
+def spow(x, p):
+    """sig^p(x) for a scalar, as :func:`sig`."""
+    a = abs(x)
+    if a == 0.0:
+        return 0.0
+    v = a ** p
+    return v if x > 0 else -v
+
+
+@numba.njit(cache=True)
+def check_controller_shapes(eta, nu, ref, delta_hat, tau_out):
+    n = tau_out.shape[0]
+    if (eta.shape[0] != n or nu.shape[0] != n or ref.shape[0] != n or delta_hat.shape[0] != n
+            or eta.shape[1] != 3 or nu.shape[1] != 3 or delta_hat.shape[1] != 3 or tau_out.shape[1] != 3
+            or ref.shape[1] != 3 or ref.shape[2] != 3):
+        raise ValueError("controller kernel: expected eta, nu, delta_hat, tau_out (n, 3) and ref (n, 3, 3)")
+
+
+@numba.njit(cache=True)
+def errors_row(eta, nu, ref, i, wrap):
+    """Vessel i of :func:`tracking_errors`: (cos psi, sin psi, x_e1 (3 floats), x_e2 (3 floats))."""
+    c, s = np.cos(eta[i, 2]), np.sin(eta[i, 2])
+    e10 = eta[i, 0] - ref[i, 0, 0]
+    e11 = eta[i, 1] - ref[i, 0, 1]
+    e12 = eta[i, 2] - ref[i, 0, 2]
+    if wrap:
+        e12 = (e12 + np.pi) % (2.0 * np.pi) - np.pi
+    e20 = (c * nu[i, 0] - s * nu[i, 1]) - ref[i, 1, 0]
+    e21 = (s * nu[i, 0] + c * nu[i, 1]) - ref[i, 1, 1]
+    e22 = nu[i, 2] - ref[i, 1, 2]
+    return c, s, e10, e11, e12, e20, e21, e22
+
+
+@numba.njit(cache=True)
+def force_row(mass, i, c, s, a0, a1, a2, limit, tau_out):
+    """tau_out[i] = M R^T a (:meth:`InputMap.force`), clipped to +-limit[0:3] (:func:`saturate`)."""
+    b0 = c * a0 + s * a1
+    b1 = -s * a0 + c * a1
+    for j in range(3):
+        v = mass[i, j, 0] * b0 + mass[i, j, 1] * b1 + mass[i, j, 2] * a2
+        m = limit[j]
+        if v > m:
+            v = m
+        elif v < -m:
+            v = -m
+        tau_out[i, j] = v

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from usv_mj.controllers.common import Controller, check_positive, saturate, tracking_errors
+from usv_mj.controllers.common import (Controller, check_controller_shapes, check_positive, errors_row,
+                                       force_row, saturate, tracking_errors)
 
 __all__ = ["PIDGains", "PID", "OpenLoop"]
 
@@ -32,7 +34,8 @@ class PIDGains:
 
 
 class PID(Controller):
-    """State: the error integral ``(n, 3)``; ``internals``: ``integral``."""
+    """State: the error integral ``(n, 3)``; ``internals``: ``integral``. ``compute`` runs the
+    compiled :func:`pid_kernel`; :meth:`compute_numpy` is the readable reference."""
 
     name = "pid"
 
@@ -41,11 +44,22 @@ class PID(Controller):
         self.gains, self.wrap_heading = gains, wrap_heading
         self.integral = np.zeros((n, 3))
         self.internals = {"integral": self.integral}
+        g = gains
+        self._state = (self._packed(float(wrap_heading), g.kp, g.ki, g.kd, float(g.feedforward)),
+                       self.input_map.mass, self.integral)
 
     def reset(self, t, eta, nu, ref):
         self.integral[:] = 0.0
 
     def compute(self, t, eta, nu, ref, delta_hat):
+        return self._run(pid_kernel, eta, nu, ref, delta_hat)
+
+    def kernel_spec(self):
+        """``(pid_kernel, (packed gains, M (n, 3, 3), integral (n, 3)))``; see :class:`Controller`."""
+        return pid_kernel, self._state
+
+    def compute_numpy(self, t, eta, nu, ref, delta_hat):
+        """The same law in plain numpy (the reference the compiled kernel must match)."""
         g = self.gains
         e1, e2, cs = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
         accel = (ref[:, 2] if g.feedforward else 0.0) - delta_hat - g.kp * e1 - g.ki * self.integral - g.kd * e2
@@ -53,8 +67,26 @@ class PID(Controller):
         return saturate(self.input_map.force(cs, accel), self.tau_max)
 
 
+@numba.njit(cache=True)
+def pid_kernel(eta, nu, ref, delta_hat, dt, tau_out, p, mass, integral):
+    """Compiled :meth:`PID.compute_numpy`; ``p`` = [tau_max x3, wrap, kp, ki, kd, feedforward]."""
+    check_controller_shapes(eta, nu, ref, delta_hat, tau_out)
+    wrap, kp, ki, kd, ff = p[3] != 0.0, p[4], p[5], p[6], p[7] != 0.0
+    for i in range(eta.shape[0]):
+        c, s, e10, e11, e12, e20, e21, e22 = errors_row(eta, nu, ref, i, wrap)
+        a0 = (ref[i, 2, 0] if ff else 0.0) - delta_hat[i, 0] - kp * e10 - ki * integral[i, 0] - kd * e20
+        a1 = (ref[i, 2, 1] if ff else 0.0) - delta_hat[i, 1] - kp * e11 - ki * integral[i, 1] - kd * e21
+        a2 = (ref[i, 2, 2] if ff else 0.0) - delta_hat[i, 2] - kp * e12 - ki * integral[i, 2] - kd * e22
+        integral[i, 0] += dt * e10
+        integral[i, 1] += dt * e11
+        integral[i, 2] += dt * e12
+        force_row(mass, i, c, s, a0, a1, a2, p, tau_out)
+
+
 class OpenLoop(Controller):
-    """tau = constant ``tau`` [N, N, N m] (broadcast to ``(n, 3)``), ignoring the reference."""
+    """tau = constant ``tau`` [N, N, N m] (broadcast to ``(n, 3)``), ignoring the reference.
+    ``compute`` stays numpy (it is a saturated copy and accepts ``None`` inputs); the compiled
+    form is :func:`open_loop_kernel`."""
 
     name = "open_loop"
 
@@ -64,6 +96,21 @@ class OpenLoop(Controller):
         if tau.shape not in ((3,), (n, 3)) or not np.all(np.isfinite(tau)):
             raise ValueError(f"controller.tau = {tau.tolist()!r}: expected 3 finite numbers or an (n, 3) array")
         self.tau = np.broadcast_to(tau, (n, 3)).copy()
+        self._state = (self._packed(), self.tau)
 
     def compute(self, t, eta, nu, ref, delta_hat):
         return saturate(self.tau.copy(), self.tau_max)
+
+    def kernel_spec(self):
+        """``(open_loop_kernel, (packed tau_max, tau (n, 3)))``; see :class:`Controller`."""
+        return open_loop_kernel, self._state
+
+
+@numba.njit(cache=True)
+def open_loop_kernel(eta, nu, ref, delta_hat, dt, tau_out, p, tau):
+    """tau_out = tau clipped to +-p[0:3]; the measured state and reference are ignored."""
+    if tau_out.shape[0] != tau.shape[0] or tau_out.shape[1] != 3:
+        raise ValueError("open_loop kernel: expected tau_out (n, 3)")
+    for i in range(tau.shape[0]):
+        for j in range(3):
+            tau_out[i, j] = min(max(tau[i, j], -p[j]), p[j])

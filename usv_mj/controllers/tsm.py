@@ -15,10 +15,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from usv_mj.controllers.common import (Controller, check_odd_pair, check_positive, saturate, sig,
-                                       tracking_errors)
+from usv_mj.controllers.common import (Controller, check_controller_shapes, check_odd_pair, check_positive,
+                                       errors_row, force_row, saturate, sig, spow, tracking_errors)
 
 __all__ = ["TSMGains", "TSM"]
 
@@ -44,7 +45,8 @@ class TSMGains:
 
 
 class TSM(Controller):
-    """Memoryless; ``internals``: ``s`` ``(n, 3)``."""
+    """Memoryless; ``internals``: ``s`` ``(n, 3)``. ``compute`` runs the compiled
+    :func:`tsm_kernel`; :meth:`compute_numpy` is the readable reference."""
 
     name = "tsm"
 
@@ -53,8 +55,19 @@ class TSM(Controller):
         self.gains, self.wrap_heading = gains, wrap_heading
         self.s = np.zeros((n, 3))
         self.internals = {"s": self.s}
+        g = gains
+        self._state = (self._packed(float(wrap_heading), g.beta, g.p / g.q, g.k_lin, g.k_sw, g.phi),
+                       self.input_map.mass, self.s)
 
     def compute(self, t, eta, nu, ref, delta_hat):
+        return self._run(tsm_kernel, eta, nu, ref, delta_hat)
+
+    def kernel_spec(self):
+        """``(tsm_kernel, (packed gains, M (n, 3, 3), s (n, 3)))``; see :class:`Controller`."""
+        return tsm_kernel, self._state
+
+    def compute_numpy(self, t, eta, nu, ref, delta_hat):
+        """The same law in plain numpy (the reference the compiled kernel must match)."""
         g = self.gains
         e1, e2, cs = tracking_errors(eta, nu, ref, wrap_heading=self.wrap_heading)
         r = g.p / g.q
@@ -62,3 +75,25 @@ class TSM(Controller):
         accel = (ref[:, 2] - delta_hat - g.beta / r * sig(e2, 2.0 - r) - g.k_lin * self.s
                  - g.k_sw * np.clip(self.s / g.phi, -1.0, 1.0))
         return saturate(self.input_map.force(cs, accel), self.tau_max)
+
+
+@numba.njit(cache=True)
+def _tsm_axis(e1, e2, ref_dd, delta_hat, beta, r, k_lin, k_sw, phi):
+    """(s, eta''_cmd) of one axis."""
+    s = e1 + spow(e2, r) / beta
+    sat = min(max(s / phi, -1.0), 1.0)
+    return s, ref_dd - delta_hat - beta / r * spow(e2, 2.0 - r) - k_lin * s - k_sw * sat
+
+
+@numba.njit(cache=True)
+def tsm_kernel(eta, nu, ref, delta_hat, dt, tau_out, p, mass, s_out):
+    """Compiled :meth:`TSM.compute_numpy`; ``p`` = [tau_max x3, wrap, beta, p/q, k_lin, k_sw, phi]."""
+    check_controller_shapes(eta, nu, ref, delta_hat, tau_out)
+    wrap, beta, r, k_lin, k_sw, phi = p[3] != 0.0, p[4], p[5], p[6], p[7], p[8]
+    for i in range(eta.shape[0]):
+        c, sn, e10, e11, e12, e20, e21, e22 = errors_row(eta, nu, ref, i, wrap)
+        s0, a0 = _tsm_axis(e10, e20, ref[i, 2, 0], delta_hat[i, 0], beta, r, k_lin, k_sw, phi)
+        s1, a1 = _tsm_axis(e11, e21, ref[i, 2, 1], delta_hat[i, 1], beta, r, k_lin, k_sw, phi)
+        s2, a2 = _tsm_axis(e12, e22, ref[i, 2, 2], delta_hat[i, 2], beta, r, k_lin, k_sw, phi)
+        s_out[i, 0], s_out[i, 1], s_out[i, 2] = s0, s1, s2
+        force_row(mass, i, c, sn, a0, a1, a2, p, tau_out)
