@@ -53,6 +53,24 @@ def startup(backend: str, workers: int) -> float:
     return m["elapsed"] - m["run_s"]
 
 
+def bookkeeping(spec, repeats: int = 2000) -> float:
+    """Seconds per row of the sweep's own per-run work, without the run: drawing the varied values,
+    the row and its rerun command, pickling it back from the worker, writing and flushing it."""
+    import pickle
+    item = sweep.plan(spec)[0]
+    row = sweep.run_one(spec, item)
+    with tempfile.TemporaryDirectory() as tmp:
+        writer = sweep.ResultsWriter(Path(tmp) / "r.csv", sweep.columns(spec), append=False)
+        started = time.perf_counter()
+        for _ in range(repeats):
+            sweep.draw(spec, item.seed)
+            sweep.rerun_command(spec, item, "DIR")
+            writer.write(pickle.loads(pickle.dumps(row)))
+        elapsed = time.perf_counter() - started
+        writer.close()
+    return elapsed / repeats
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=1000)
@@ -82,6 +100,7 @@ def main() -> None:
     start = {label: startup(backend, workers) for label, backend, workers in configs[1:]}
     print("start-up (pool/Ray + worker imports + warm-up) [s]: "
           + ", ".join(f"{k} {v:.1f}" for k, v in start.items()))
+    print(f"bookkeeping per row (draw, command, pickle, csv write + flush): {bookkeeping(spec) * 1e6:.0f} us")
     steady = (base["elapsed"] - start["local x1"]) / base["runs"] - base["run_s"]
     print(f"local x1 steady overhead per run (start-up removed): {steady * 1e3:.1f} ms "
           f"= {100 * steady / base['run_s']:.2f} % of a run")
