@@ -24,7 +24,7 @@ _VARIED = """
 "disturbance.scale" = { uniform = [0.5, 1.5] }
 "disturbance.phase" = { normal = [0.0, 0.5] }
 "model.added_mass" = { uniform = [-0.2, 0.2] }
-"model.X_u" = { uniform = [-0.2, 0.2] }
+"model.m" = { uniform = [-0.1, 0.1] }
 "reference.time_shift" = { uniform = [0.0, 0.5] }
 """
 _SIM = 'simulation = { duration = 3.0, timestep = 0.005, settle_after = 1.0 }'
@@ -130,6 +130,22 @@ def test_model_errors_reach_the_laws_and_not_the_plant(tmp_path):
     np.testing.assert_allclose(law_mass, expected[0], rtol=1e-12, atol=0.0)
     np.testing.assert_allclose(np.linalg.inv(sim.groups[0].observer.mass_inv[0]), expected[0], rtol=1e-12, atol=1e-12)
     assert not np.allclose(law_mass, sim.mass[0])
+
+
+def test_model_errors_change_the_closed_loop(tmp_path):
+    """The rebuilt laws are the ones that run (the compiled inner loop takes them from the groups).
+
+    Damping errors change nothing: every law and observer here lumps C(nu) nu + D(nu) nu into the
+    estimated disturbance and uses only M (docs/sweep.md)."""
+    iae = {}
+    for target, error in (("added_mass", 0.0), ("added_mass", 0.3), ("damping", 0.5)):
+        path = write_sweep(tmp_path, runs=1, controllers='["tsm"]',
+                           vary=f'[sweep.vary]\n"model.{target}" = {{ choice = [{error}] }}')
+        spec = sweep.load_sweep(path)
+        row = sweep.run_one(spec, sweep.plan(spec)[0])
+        assert row["status"] == "ok"
+        iae[target, error] = row["usv0.iae"]
+    assert iae["added_mass", 0.3] != iae["added_mass", 0.0] == iae["damping", 0.5]
 
 
 # --- running ---------------------------------------------------------------------------------
