@@ -293,10 +293,9 @@ def test_kernel_spec_from_compiled_code_equals_compute(spec, n):
     an njit loop give bit for bit the taus and internal state of 50 ``compute`` calls."""
     steps = 50
     a, b = (make_controller(spec, dt=0.01, params=fleet(n), n=n) for _ in range(2))
-    try:
-        kernel, state = b.kernel_spec()
-    except NotImplementedError as exc:
-        pytest.skip(str(exc))
+    if not hasattr(b, "kernel_spec"):
+        pytest.skip(f"{type(b).__name__} has no kernel_spec yet")
+    kernel, state = b.kernel_spec()
     eta, nu, ref, dh = _random_inputs(np.random.default_rng(7), n, steps)
     a.reset(0.0, eta[0], nu[0], ref[0])
     b.reset(0.0, eta[0], nu[0], ref[0])

@@ -131,8 +131,10 @@ class Observer:
     period ``dt``; ``internals`` holds (n, k) arrays to log. The returned array is the
     observer's own ``delta_hat``, overwritten by the next ``update``: copy it to keep it.
 
-    Compiled-loop protocol: ``kernel, state = obs.kernel_spec()`` gives a ``numba.njit``
-    function and a tuple of the observer's arrays such that, inside or outside compiled code,
+    Compiled-loop protocol (observers that have one define ``kernel_spec``; the base class
+    does not, so ``hasattr(obs, "kernel_spec")`` tells): ``kernel, state = obs.kernel_spec()``
+    gives a ``numba.njit`` function and a tuple of the observer's arrays such that, inside
+    or outside compiled code,
 
         kernel(eta, nu, tau_applied, dt, delta_hat_out, *state)
 
@@ -168,10 +170,6 @@ class Observer:
 
     def update(self, t, eta, nu, tau) -> np.ndarray:
         return self.delta_hat
-
-    def kernel_spec(self) -> tuple:
-        """``(kernel, state)`` for a compiled loop (class docstring)."""
-        raise NotImplementedError(f"{type(self).__name__} has no compiled kernel")
 
     _convert = False  # set once a call needed converted inputs (numba retries failed typing per call)
 

@@ -131,8 +131,10 @@ class Controller:
     The returned array is the law's own output buffer, overwritten by the next ``compute``:
     copy it to keep it.
 
-    Compiled-loop protocol: ``kernel, state = law.kernel_spec()`` gives a ``numba.njit``
-    function and a tuple of the law's arrays such that, inside or outside compiled code,
+    Compiled-loop protocol (laws that have one define ``kernel_spec``; the base class does
+    not, so ``hasattr(law, "kernel_spec")`` tells): ``kernel, state = law.kernel_spec()``
+    gives a ``numba.njit`` function and a tuple of the law's arrays such that, inside or
+    outside compiled code,
 
         kernel(eta, nu, ref, delta_hat, dt, tau_out, *state)
 
@@ -166,10 +168,6 @@ class Controller:
 
     def compute(self, t, eta, nu, ref, delta_hat) -> np.ndarray:
         raise NotImplementedError
-
-    def kernel_spec(self) -> tuple:
-        """``(kernel, state)`` for a compiled loop (class docstring)."""
-        raise NotImplementedError(f"{type(self).__name__} has no compiled kernel")
 
     def _packed(self, *values) -> np.ndarray:
         """[tau_max (inf: none) x3, *values] as one float64 vector (one kernel argument)."""
