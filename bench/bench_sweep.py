@@ -53,6 +53,21 @@ def startup(backend: str, workers: int) -> float:
     return m["elapsed"] - m["run_s"]
 
 
+def machine_ceiling(n: int = 6 * 10**7) -> float:
+    """The machine's own 2-process efficiency now: a pure-Python loop alone vs two at once
+    (1.0 on two free cores; less when other tenants share them)."""
+    import subprocess
+    import sys
+    cmd = [sys.executable, "-c", f"sum(range({n}))"]
+    started = time.perf_counter()
+    subprocess.run(cmd, check=True)
+    one = time.perf_counter() - started
+    started = time.perf_counter()
+    for proc in [subprocess.Popen(cmd) for _ in range(2)]:
+        proc.wait()
+    return one / (time.perf_counter() - started)   # (2 jobs / t_two) / (2 x 1 job / t_one)
+
+
 def bookkeeping(spec, repeats: int = 2000) -> float:
     """Seconds per row of the sweep's own per-run work, without the run: drawing the varied values,
     the row and its rerun command, pickling it back from the worker, writing and flushing it."""
@@ -100,6 +115,7 @@ def main() -> None:
     start = {label: startup(backend, workers) for label, backend, workers in configs[1:]}
     print("start-up (pool/Ray + worker imports + warm-up) [s]: "
           + ", ".join(f"{k} {v:.1f}" for k, v in start.items()))
+    print(f"machine ceiling: two CPU-bound processes at once run at {machine_ceiling():.2f} efficiency")
     print(f"bookkeeping per row (draw, command, pickle, csv write + flush): {bookkeeping(spec) * 1e6:.0f} us")
     steady = (base["elapsed"] - start["local x1"]) / base["runs"] - base["run_s"]
     print(f"local x1 steady overhead per run (start-up removed): {steady * 1e3:.1f} ms "
