@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from usv_mj.controllers.common import (Controller, check_odd_pair, check_positive, check_range,
-                                       saturate, tracking_errors)
+from usv_mj.controllers.common import (Controller, check_controller_shapes, check_odd_pair, check_positive,
+                                       check_range, saturate, tracking_errors)
 
 __all__ = ["FTFISMGains", "FTFISM"]
 
@@ -105,8 +105,10 @@ class FTFISM(Controller):
         self.internals = {"s": self.s, "integral": self.integral}
         self._integral_prev = np.zeros((n, 3))
         g = gains
-        self._gain_vector = np.array([g.k_s, g.a1, g.a2, g.a3, g.b1, g.b2, g.b3, g.theta1, g.theta2,
-                                      g.theta3, g.theta4, g.l0, g.l1, g.l2, g.m / g.n], dtype=float)
+        hold = tau_max is not None and g.anti_windup == "conditional"
+        self._state = (self._packed(float(wrap_heading), float(hold), g.k_s, g.a1, g.a2, g.a3, g.b1, g.b2, g.b3,
+                                    g.theta1, g.theta2, g.theta3, g.theta4, g.l0, g.l1, g.l2, g.m / g.n),
+                       self.input_map.mass, self.integral, self.s, self._integral_prev)
 
     def reset(self, t, eta, nu, ref):
         self.integral[:] = 0.0
@@ -116,16 +118,12 @@ class FTFISM(Controller):
         self.s[:] = 0.0
 
     def compute(self, t, eta, nu, ref, delta_hat):
-        tau = np.empty((self.n, 3))
-        hold = self.tau_max is not None and self.gains.anti_windup == "conditional"
-        if hold:
-            self._integral_prev[:] = self.integral
-        _ftfism_kernel(np.asarray(eta, float), np.asarray(nu, float), np.asarray(ref, float),
-                       np.asarray(delta_hat, float), self.integral, self.s, self.input_map.mass,
-                       self._gain_vector, self.dt, self.wrap_heading, tau)
-        if hold:
-            self._hold_saturated(tau)
-        return saturate(tau, self.tau_max)
+        return self._run(ftfism_step, eta, nu, ref, delta_hat)
+
+    def kernel_spec(self):
+        """``(ftfism_step, (packed gains, M (n, 3, 3), I, S, I before the step (n, 3)))``; see
+        :class:`Controller`."""
+        return ftfism_step, self._state
 
     def _hold_saturated(self, tau):
         saturated = np.any(np.abs(tau) > self.tau_max, axis=1)
@@ -189,3 +187,22 @@ def _ftfism_kernel(eta, nu, ref, delta_hat, integral, s_out, mass, g, dt, wrap, 
         b1 = -sn * a0 + c * a1
         for j in range(3):
             tau[i, j] = mass[i, j, 0] * b0 + mass[i, j, 1] * b1 + mass[i, j, 2] * a2
+
+
+@numba.njit(cache=True)
+def ftfism_step(eta, nu, ref, delta_hat, dt, tau_out, p, mass, integral, s_out, integral_prev):
+    """One :meth:`FTFISM.compute` (kernel, conditional anti-windup, saturation); ``p`` =
+    [tau_max x3, wrap, hold, the 15 gains of :func:`_ftfism_kernel`]."""
+    check_controller_shapes(eta, nu, ref, delta_hat, tau_out)
+    hold = p[4] != 0.0
+    if hold:
+        integral_prev[:] = integral
+    _ftfism_kernel(eta, nu, ref, delta_hat, integral, s_out, mass, p[5:], dt, p[3] != 0.0, tau_out)
+    for i in range(tau_out.shape[0]):
+        saturated = False
+        for j in range(3):
+            v, m = tau_out[i, j], p[j]
+            saturated |= abs(v) > m
+            tau_out[i, j] = m if v > m else (-m if v < -m else v)
+        if hold and saturated:
+            integral[i, :] = integral_prev[i, :]
