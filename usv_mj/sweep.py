@@ -764,7 +764,11 @@ def _run_ray(spec, todo: list[RunItem], args, on_rows, workers: int, address: st
         if not ray.is_initialized():
             if address:
                 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-                ray.init(address=address, log_to_driver=False)
+                try:
+                    ray.init(address=address, log_to_driver=False)
+                except Exception as exc:  # noqa: BLE001 - ConnectionError, grpc errors, ...
+                    raise ScenarioError(f"--address {address}: cannot connect to Ray: "
+                                        f"{type(exc).__name__}: {exc}".splitlines()[0]) from None
                 stack.callback(ray.shutdown)
             else:
                 stack.enter_context(local_ray(max(1, workers)))
