@@ -84,6 +84,9 @@ def _parser() -> argparse.ArgumentParser:
     rec.add_argument("log")
     rec.add_argument("--out", required=True)
     rec.set_defaults(func=_cmd_recover)
+
+    from usv_mj.sweep import add_subcommands
+    add_subcommands(sub)
     return p
 
 

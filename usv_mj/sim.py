@@ -12,6 +12,7 @@ import json
 from dataclasses import dataclass, field
 
 import mujoco
+import numba
 import numpy as np
 
 from usv_mj import hydrodynamics as hd
@@ -193,10 +194,10 @@ class Simulation:
     def lumped_disturbance(self) -> np.ndarray:
         """The true Delta = eta'' - R M^-1 tau (units of eta''), from MuJoCo's exact qacc."""
         mujoco.mj_forward(self.model, self.data)
-        qacc = self.data.qacc[self.qidx]
-        psi = self.data.qpos[self.qidx[:, 2]]
-        accel_tau = np.einsum("nij,nj->ni", self.mass_inv, self.applied_tau())
-        return qacc - np.einsum("nij,nj->ni", hd.rotation(psi), accel_tau)
+        out = np.empty((self.n, 3))
+        _lumped_disturbance(self.data.qacc, self.data.qpos, self.coupling.dof, self.mass_inv,
+                            self.applied_tau(), out)
+        return out
 
     def step_control(self, t: float) -> dict[str, np.ndarray]:
         """One control period: measure, estimate, control, actuate, integrate."""
@@ -323,14 +324,30 @@ class Simulation:
             if self.data.ncon:
                 self.contacts.update(self.data, recorder)
 
+    _BAD = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+
     def _check_finite(self, t, snapshot) -> None:
-        bad = [w for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                           mujoco.mjtWarning.mjWARN_BADQACC) if self.data.warning[w].number]
+        # MuJoCo resets a state that went bad and carries on: its warning counters tell.
+        counts = self.data.warning.number
+        bad = [w for w in self._BAD if counts[int(w)]]
         if bad or not np.all(np.isfinite(snapshot["nu"])):
             raise SimulationDiverged(t, f"MuJoCo reported {', '.join(b.name for b in bad) or 'non-finite state'}")
         speed = np.abs(snapshot["nu"][:, :2]).max()
         if speed > _RUNAWAY_SPEED:
             raise SimulationDiverged(t, f"speed {speed:.3g} m/s > {_RUNAWAY_SPEED} m/s (runaway)")
+
+
+@numba.njit(cache=True)
+def _lumped_disturbance(qacc, qpos, dof, mass_inv, tau, out):
+    for i in range(dof.shape[0]):
+        j = dof[i]
+        c, s = np.cos(qpos[j + 2]), np.sin(qpos[j + 2])
+        a0 = mass_inv[i, 0, 0] * tau[i, 0] + mass_inv[i, 0, 1] * tau[i, 1] + mass_inv[i, 0, 2] * tau[i, 2]
+        a1 = mass_inv[i, 1, 0] * tau[i, 0] + mass_inv[i, 1, 1] * tau[i, 1] + mass_inv[i, 1, 2] * tau[i, 2]
+        a2 = mass_inv[i, 2, 0] * tau[i, 0] + mass_inv[i, 2, 1] * tau[i, 1] + mass_inv[i, 2, 2] * tau[i, 2]
+        out[i, 0] = qacc[j] - (c * a0 - s * a1)
+        out[i, 1] = qacc[j + 1] - (s * a0 + c * a1)
+        out[i, 2] = qacc[j + 2] - a2
 
 
 class ContactMonitor:
