@@ -41,6 +41,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("usv-mj: interrupted; the log written so far is kept", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `usv-mj info run.mcap | head`
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 def _parser() -> argparse.ArgumentParser:
