@@ -49,9 +49,9 @@ def run_metrics(result, *, settle_after: float) -> dict:
                           "settling_time": _clean(m["settling_time"][i]),
                           "iae": _clean(m["iae"][i]), "ise": _clean(m["ise"][i]), "itae": _clean(m["itae"][i]),
                           "final_position_error": _clean(np.linalg.norm(arrays["eta"][-1, i, :2] - arrays["eta_d"][-1, i, :2]))})
-        if "delta_hat" in arrays and i in closed:
+        late = t >= settle_after
+        if "delta_hat" in arrays and i in closed and late.any():
             err = arrays["delta_hat"][:, i] - arrays["delta"][:, i]
-            late = t >= settle_after
             entry["observer_rms_error"] = _clean(np.sqrt(np.mean(np.sum(err[late] ** 2, -1))))
             entry["disturbance_rms"] = _clean(np.sqrt(np.mean(np.sum(arrays["delta"][late, i] ** 2, -1))))
         vessels[name] = entry
