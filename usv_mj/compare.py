@@ -64,14 +64,14 @@ def run_comparison(scenario, controllers, observers, out_dir: Path, *, quiet=Tru
 # Li et al. (2023), Table 4, T = 10, 20, ..., 80 s: leader (Delta) and follower (Delta_i) rows,
 # without / with the FT-DO, the error and its derivative.
 PAPER_TABLE4 = {
-    "leader |e| without": [0.1157, 0.2548, 0.3180, 0.3547, 0.4444, 0.5966, 0.7173, 0.7962],
-    "leader |e| with FT-DO": [0.0043, 0.0260, 0.0049, 0.0240, 0.0035, 0.0211, 0.0067, 0.0244],
-    "leader |e'| without": [0.0360, 0.0274, 0.0194, 0.0264, 0.0279, 0.0275, 0.0195, 0.0200],
-    "leader |e'| with FT-DO": [0.0019, 0.0018, 0.0039, 0.0045, 0.0019, 0.0018, 0.0049, 0.0028],
-    "follower |e| without": [0.0689, 0.2221, 0.0770, 0.2174, 0.0714, 0.2192, 0.0713, 0.2370],
-    "follower |e| with FT-DO": [0.0053, 0.0158, 0.0036, 0.0128, 0.0035, 0.0100, 0.0058, 0.0126],
-    "follower |e'| without": [0.0392, 0.0363, 0.0400, 0.0381, 0.0372, 0.0446, 0.0392, 0.0486],
-    "follower |e'| with FT-DO": [0.0073, 0.0067, 0.0056, 0.0070, 0.0060, 0.0062, 0.0062, 0.0080],
+    "leader norm(e) without": [0.1157, 0.2548, 0.3180, 0.3547, 0.4444, 0.5966, 0.7173, 0.7962],
+    "leader norm(e) with FT-DO": [0.0043, 0.0260, 0.0049, 0.0240, 0.0035, 0.0211, 0.0067, 0.0244],
+    "leader norm(e') without": [0.0360, 0.0274, 0.0194, 0.0264, 0.0279, 0.0275, 0.0195, 0.0200],
+    "leader norm(e') with FT-DO": [0.0019, 0.0018, 0.0039, 0.0045, 0.0019, 0.0018, 0.0049, 0.0028],
+    "follower norm(e) without": [0.0689, 0.2221, 0.0770, 0.2174, 0.0714, 0.2192, 0.0713, 0.2370],
+    "follower norm(e) with FT-DO": [0.0053, 0.0158, 0.0036, 0.0128, 0.0035, 0.0100, 0.0058, 0.0126],
+    "follower norm(e') without": [0.0392, 0.0363, 0.0400, 0.0381, 0.0372, 0.0446, 0.0392, 0.0486],
+    "follower norm(e') with FT-DO": [0.0073, 0.0067, 0.0056, 0.0070, 0.0060, 0.0062, 0.0062, 0.0080],
 }
 TABLE4_TIMES = np.arange(10.0, 81.0, 10.0)
 
@@ -80,8 +80,8 @@ def table4_report(results: dict) -> str | None:
     """Table 4 beside ours: tracking-error norms at t = 10..80 s with and without an observer.
 
     Needs runs ``<controller>+none`` and ``<controller>+ftdo*`` of the first controller, 80 s; vessel 0
-    plays the leader (d_leader) and vessel 1, if any, the follower (d_follower). |e| is the
-    position error norm |eta - eta_d| (x, y, psi) and |e'| that of eta' - eta_d'.
+    plays the leader (d_leader) and vessel 1, if any, the follower (d_follower). norm(e) is the
+    position error norm |eta - eta_d| (x, y, psi) and norm(e') that of eta' - eta_d'.
     """
     controller = next(iter(results)).split("+")[0]
     without = f"{controller}+none" if f"{controller}+none" in results else None
@@ -102,7 +102,7 @@ def table4_report(results: dict) -> str | None:
             eta_dot = np.einsum("tij,tj->ti", rotation(a["eta"][k, j, 2]), a["nu"][k, j])
             de = np.linalg.norm(eta_dot - a["eta_d_dot"][k, j], axis=-1)
             tag = "without" if label == without else "with FT-DO"
-            for name, values in ((f"{role} |e| {tag}", e), (f"{role} |e'| {tag}", de)):
+            for name, values in ((f"{role} norm(e) {tag}", e), (f"{role} norm(e') {tag}", de)):
                 paper = PAPER_TABLE4.get(name) if label in (without, withs[0]) else None
                 if paper:
                     lines.append(f"| {name} | paper | " + " | ".join(f"{v:.4f}" for v in paper) + " |")
