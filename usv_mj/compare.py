@@ -16,7 +16,7 @@ from usv_mj.analysis import paper_figures, theoretical_bounds, tracking_metrics
 
 METRIC_COLUMNS = (("iae", "IAE [m s]"), ("ise", "ISE [m^2 s]"), ("itae", "ITAE [m s^2]"),
                   ("rms_after_t0", "RMS err after t0 [m]"), ("settling_time", "settling 0.05 m [s]"),
-                  ("peak_tau", "peak |tau| X,Y,N"), ("control_energy", "energy [N^2 s]"),
+                  ("peak_tau", "peak abs(tau) X,Y,N"), ("control_energy", "energy [N^2 s]"),
                   ("chattering", "TV(tau) X,Y,N"))
 
 
