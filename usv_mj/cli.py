@@ -133,17 +133,33 @@ def _prepare_out(out: str, names: list[str], force: bool) -> Path:
     return out_dir
 
 
-def _progress(quiet: bool, label: str):
-    if quiet or not sys.stderr.isatty() and not _env_flag("USV_MJ_PROGRESS"):
-        return None, lambda: None
-    from tqdm import tqdm
-    bar = tqdm(total=100, desc=label, unit="%", leave=False,
-               bar_format="{desc} {bar} {percentage:3.0f}% [{elapsed}<{remaining}]")
+class _Progress:
+    """One bar for a whole command: the simulation fills [0, split] %, the video the rest."""
 
-    def update(t, duration):
-        bar.n = min(100.0, round(100.0 * t / max(duration, 1e-9), 1))
-        bar.refresh()
-    return update, bar.close
+    def __init__(self, quiet: bool, label: str, split: float = 100.0):
+        self.bar, self.split = None, split
+        if quiet or not sys.stderr.isatty() and not _env_flag("USV_MJ_PROGRESS"):
+            return
+        from tqdm import tqdm
+        self.bar = tqdm(total=100, desc=label, unit="%", leave=False,
+                        bar_format="{desc} {bar} {percentage:3.0f}% [{elapsed}<{remaining}]")
+
+    def _set(self, percent: float, label: str | None = None) -> None:
+        if self.bar is not None:
+            if label:
+                self.bar.set_description_str(label, refresh=False)
+            self.bar.n = min(100.0, round(percent, 1))
+            self.bar.refresh()
+
+    def simulation(self, t, duration) -> None:
+        self._set(self.split * t / max(duration, 1e-9))
+
+    def video(self, frames, total) -> None:
+        self._set(self.split + (100.0 - self.split) * frames / max(total, 1), "encoding video")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _env_flag(name: str) -> bool:
@@ -151,7 +167,7 @@ def _env_flag(name: str) -> bool:
     return os.environ.get(name, "") not in ("", "0")
 
 
-def simulate(scenario, out_dir: Path, *, seed=None, quiet=True, label="simulating"):
+def simulate(scenario, out_dir: Path, *, seed=None, quiet=True, label="simulating", progress=None):
     """Build, run and log one scenario; returns the RunResult (also written: run.mcap, metrics.json)."""
     from usv_mj import metrics, recording
     from usv_mj.scene import hull_dimensions
@@ -162,7 +178,8 @@ def simulate(scenario, out_dir: Path, *, seed=None, quiet=True, label="simulatin
         raise UsageError(f"{scenario.path}: {exc}") from None
     meta = {"seed": sim.seed, "scenario": scenario.path, "command": shlex.join(sys.argv),
             "timestep": scenario.simulation["timestep"], "control_rate": scenario.simulation["control_rate"]}
-    progress, close = _progress(quiet, label)
+    own = progress is None
+    progress = progress or _Progress(quiet, label)
     started = time.perf_counter()
     with recording.Recorder(out_dir / "run.mcap", vessels=sim.names, scenario_text=scenario.text,
                             scenario_name=Path(scenario.path).name, metadata=meta) as rec:
@@ -170,9 +187,10 @@ def simulate(scenario, out_dir: Path, *, seed=None, quiet=True, label="simulatin
         rec.write_scene(0.0, hulls=hulls, references=_reference_tracks(sim, scenario),
                         obstacles=scenario.obstacles)
         try:
-            result = sim.run(recorder=rec, progress=progress)
+            result = sim.run(recorder=rec, progress=progress.simulation)
         finally:
-            close()
+            if own:
+                progress.close()
     wall = time.perf_counter() - started
     report = metrics.run_metrics(result, settle_after=scenario.simulation["settle_after"])
     report["wall_time"] = wall
@@ -199,14 +217,21 @@ def _cmd_run(args) -> int:
     scenario = _load(args.scenario, args.duration, args.seed)
     outputs = ["run.mcap", "metrics.json"] + (["video.mp4"] if args.video else [])
     out_dir = _prepare_out(args.out, outputs, args.force)
-    result, report = simulate(scenario, out_dir, seed=args.seed, quiet=args.quiet)
+    # Rendering costs about as much as a 1 ms simulation: split the bar evenly.
+    progress = _Progress(args.quiet, "simulating", split=50.0 if args.video else 100.0)
+    try:
+        result, report = simulate(scenario, out_dir, seed=args.seed, progress=progress)
+        if args.video:
+            info = _render(result.simulation.model, out_dir / "run.mcap", out_dir / "video.mp4", args,
+                           progress=progress.video)
+    finally:
+        progress.close()
     print(_summary(report, out_dir))
     if args.figures:
         from usv_mj import plotting
         for path in plotting.figures_from_log(out_dir / "run.mcap", out_dir):
             print(f"  figure: {path}")
     if args.video:
-        info = _render(result.simulation.model, out_dir / "run.mcap", out_dir / "video.mp4", args)
         print(f"  video: {out_dir / 'video.mp4'} ({info['frames']} frames, {info['backend']})")
     return EXIT_DIVERGED if result.diverged else 0
 
@@ -225,7 +250,7 @@ def _summary(report: dict, out_dir: Path) -> str:
     return "\n".join(lines)
 
 
-def _render(model, log_path: Path, video_path: Path, args) -> dict:
+def _render(model, log_path: Path, video_path: Path, args, progress=None) -> dict:
     from usv_mj import recording, rendering
     rendering.select_backend()
     data = recording.read(log_path)
@@ -233,7 +258,7 @@ def _render(model, log_path: Path, video_path: Path, args) -> dict:
     refs = {name: v["eta_d"][:, :2] for name, v in data.items() if "eta_d" in v}
     return rendering.render_video(model, times, qpos, video_path, fps=args.fps, width=args.width,
                                   height=args.height, camera=args.camera, references=refs,
-                                  vessel_bodies=list(data))
+                                  vessel_bodies=list(data), progress=progress)
 
 
 def _qpos_track(model, data: dict):
