@@ -129,7 +129,7 @@ def test_model_errors_reach_the_laws_and_not_the_plant(tmp_path):
     expected = hd.mass_matrix(hd.FleetParams((true.replace(**{p: 1.2 * getattr(true, p) for p in sweep.ADDED_MASS}),)))
     np.testing.assert_allclose(law_mass, expected[0], rtol=1e-12, atol=0.0)
     np.testing.assert_allclose(np.linalg.inv(sim.groups[0].observer.mass_inv[0]), expected[0], rtol=1e-12, atol=1e-12)
-    assert not np.allclose(law_mass, sim.mass[0])
+    assert not np.allclose(law_mass, hd.mass_matrix(sim.hulls[0]))
 
 
 def test_model_errors_change_the_closed_loop(tmp_path):

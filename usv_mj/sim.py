@@ -75,8 +75,7 @@ class Simulation:
         self.n = len(self.names)
         self.hulls = [scenario.hull_params(v) for v in scenario.vessels]
         self.fleet = hd.FleetParams(tuple(self.hulls))
-        self.mass = hd.mass_matrix(self.fleet)
-        self.mass_inv = np.linalg.inv(self.mass)
+        self.mass_inv = np.linalg.inv(hd.mass_matrix(self.fleet))
         self.timestep = sim["timestep"]
         self.control_dt = 1.0 / sim["control_rate"]
         self.substeps = int(round(self.control_dt / self.timestep))
@@ -191,12 +190,13 @@ class Simulation:
         _applied_tau(self.bmat, self.data.ctrl, self.actuator_ids, out)
         return out
 
-    def lumped_disturbance(self) -> np.ndarray:
-        """The true Delta = eta'' - R M^-1 tau (units of eta''), from MuJoCo's exact qacc."""
+    def lumped_disturbance(self, tau: np.ndarray | None = None) -> np.ndarray:
+        """The true Delta = eta'' - R M^-1 tau (units of eta''), from MuJoCo's exact qacc;
+        ``tau`` is :meth:`applied_tau`, passed in when the caller has it already."""
         mujoco.mj_forward(self.model, self.data)
         out = np.empty((self.n, 3))
         _lumped_disturbance(self.data.qacc, self.data.qpos, self.coupling.dof, self.mass_inv,
-                            self.applied_tau(), out)
+                            self.applied_tau() if tau is None else tau, out)
         return out
 
     def step_control(self, t: float) -> dict[str, np.ndarray]:
@@ -240,9 +240,10 @@ class Simulation:
         return eta, nu
 
     def log_record(self, t: float, snapshot: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        record = {"eta": snapshot["eta"], "nu": snapshot["nu"], "tau": self.applied_tau(),
+        tau = self.applied_tau()
+        record = {"eta": snapshot["eta"], "nu": snapshot["nu"], "tau": tau,
                   "tau_cmd": self.tau.copy(), "eta_d": snapshot["ref"][:, 0], "eta_d_dot": snapshot["ref"][:, 1],
-                  "delta": self.lumped_disturbance(), "delta_hat": self.delta_hat.copy(),
+                  "delta": self.lumped_disturbance(tau), "delta_hat": self.delta_hat.copy(),
                   "ctrl": self.data.ctrl[self.actuator_ids].copy()}
         if self._has_sensors:
             record["eta_meas"], record["nu_meas"] = snapshot["eta_meas"], snapshot["nu_meas"]
@@ -258,11 +259,10 @@ class Simulation:
         duration = self.scenario.simulation["duration"] if duration is None else duration
         n_control = int(round(duration / self.control_dt))
         history = History()
-        m, d, substeps = self.model, self.data, self.substeps
+        m, d = self.model, self.data
         compiled = self._compiled_block()
+        # Python runs every control period, or (open loop; compiled laws) only the log instants.
         stride = self.log_every if (self.static or compiled) else 1
-        if self.static:
-            substeps *= stride
         diverged = None
         block = self.log_every * max(1, 2000 // self.log_every)
         precompute = all(getattr(r, "precomputable", True) for r, _ in self.references)
@@ -281,14 +281,13 @@ class Simulation:
                         recorder.write_state(t, record)
                     if progress is not None:
                         progress(t, duration)
-                if k + stride > n_control and not compiled:
+                if k >= n_control:
                     break
+                periods = min(stride, n_control - k)
                 if compiled:
-                    if k == n_control:
-                        break
-                    self._run_compiled(compiled, k_done + k, min(self.log_every, n_control - k), recorder)
+                    self._run_compiled(compiled, k_done + k, periods, recorder)
                     continue
-                mujoco.mj_step(m, d, nstep=substeps)
+                mujoco.mj_step(m, d, nstep=periods * self.substeps)
                 if d.ncon:
                     self.contacts.update(d, recorder)
         except SimulationDiverged as exc:
