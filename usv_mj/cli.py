@@ -206,9 +206,9 @@ def _reference_tracks(sim, scenario) -> dict:
     for reference, index in sim.references:
         if not getattr(reference, "precomputable", True):
             continue  # follows the measured leader: known only as the run goes
-        xy = np.array([reference.sample(ti)[0, :2] for ti in t])
-        for i in index:
-            tracks[sim.names[i]] = xy
+        samples = np.asarray(reference.sample(t)).reshape(len(t), len(index), 3, 3)  # vectorized in t
+        for column, i in enumerate(index):
+            tracks[sim.names[i]] = samples[:, column, 0, :2]
     return tracks
 
 

@@ -132,6 +132,8 @@ def markdown_table(rows, t0) -> str:
 
 def bounds_report(scenario, *, eps_observer=0.05, eps_surface=0.05) -> str:
     """Theoretical bounds for each vessel's configured gains beside the measured times [s]."""
+    from usv_mj.controllers import FTFISMGains
+    from usv_mj.observers import FTDOGains
     from usv_mj.sim import Simulation
     sim = Simulation(scenario)
     result = sim.run()
@@ -141,10 +143,10 @@ def bounds_report(scenario, *, eps_observer=0.05, eps_surface=0.05) -> str:
     for g in sim.groups:
         og = getattr(g.observer, "gains", None)
         cg = getattr(g.controller, "gains", None)
-        try:
-            bounds = theoretical_bounds(og if _is_ftdo(og) else None, cg if _is_ftfism(cg) else None)
-        except (TypeError, AttributeError):
-            continue
+        ftdo, ftfism = isinstance(og, FTDOGains), isinstance(cg, FTFISMGains)
+        # Only the bounds of the laws this group runs (no paper-gain FT-DO bound beside an ESO).
+        bounds = {k: v for k, v in theoretical_bounds(og if ftdo else None, cg if ftfism else None).items()
+                  if (ftdo or not k.startswith("ftdo")) and (ftfism or not k.startswith("reaching"))}
         for i in g.index:
             name = sim.names[i]
             est = np.linalg.norm(a["delta_hat"][:, i] - a["delta"][:, i], axis=-1)
@@ -164,11 +166,3 @@ def _settle(t, err, eps) -> float:
     if bad.size == 0:
         return float(t[0])
     return float(t[bad[-1] + 1]) if bad[-1] + 1 < len(t) else float("nan")
-
-
-def _is_ftdo(g) -> bool:
-    return type(g).__name__ == "FTDOGains"
-
-
-def _is_ftfism(g) -> bool:
-    return type(g).__name__ == "FTFISMGains"
