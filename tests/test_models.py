@@ -22,7 +22,7 @@ def _assert_named(model):
 
 def _step_clean(model, seconds=1.0):
     data = mujoco.MjData(model)
-    data.ctrl[:] = 0.5 * (model.actuator_ctrlrange[:, 0] + model.actuator_ctrlrange[:, 1]) * 0 + 0.1
+    data.ctrl[:] = 0.1  # inside every actuator's range
     mujoco.mj_step(model, data, nstep=int(seconds / model.opt.timestep))
     assert all(w.number == 0 for w in data.warning), [w for w in data.warning if w.number]
     assert np.all(np.isfinite(data.qpos))
