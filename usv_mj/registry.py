@@ -97,13 +97,14 @@ class Registry:
             raise SpecError(where, name, f"unknown {self.name[:-1]} kind; expected one of {', '.join(self.names())}")
         return self._kinds[name]
 
-    def parse(self, value: Any, where: str):
-        """A spec of this family from a table ``{kind = "...", ...}``."""
+    def parse(self, value: Any, where: str, *, default_kind: str | None = None):
+        """A spec of this family from a table ``{kind = "...", ...}`` (``kind`` may be left out
+        where the family has a ``default_kind``)."""
         if not isinstance(value, dict):
             raise SpecError(where, value, f"expected a table with a 'kind' (one of {', '.join(self.names())})")
-        if "kind" not in value:
+        if "kind" not in value and default_kind is None:
             raise SpecError.missing(join(where, "kind"), f"missing; expected one of {', '.join(self.names())}")
-        kind = self.get(value["kind"], join(where, "kind"))
+        kind = self.get(value.get("kind", default_kind), join(where, "kind"))
         return parse(kind.spec, value, where, ignore=("kind",))
 
     def build(self, spec, **context):
