@@ -6,15 +6,22 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from scipy.optimize import lsq_linear
 
-from usv_mj.actuation import (PropellerDynamics, ThrustAllocator, configuration_matrix, cybership2_layout,
-                              cybership2_underactuated_layout, make_actuation)
+from usv_mj import vessels
+from usv_mj.actuation import PropellerDynamics, ThrustAllocator, configuration_matrix
+from usv_mj.registry import ACTUATORS
+from usv_mj.specs import SpecError
 
 _ATOL_TAU = 1e-9        # [N, N m] exact allocation: a 3x3 solve, round-off only
 _ATOL_COST = 1e-10      # [N^2] our optimum vs scipy's BVLS (tol 1e-14)
 _RTOL_STEP = 1e-12      # first-order step response vs its closed form, exact discretization
 
-LAYOUT = cybership2_layout()
-UNDER = cybership2_underactuated_layout()
+CS2 = vessels.get("cybership2")
+LAYOUT = CS2.layout()
+UNDER = CS2.layout("underactuated")
+
+
+def make_actuation(table, n=1, where="actuators"):
+    return ACTUATORS.build(ACTUATORS.parse(table, where), vessel=CS2, n=n)
 
 
 def test_cybership2_configuration_matrix():
@@ -72,7 +79,7 @@ def test_saturated_allocation_beats_a_brute_force_grid():
 
 
 def test_propeller_step_response_is_first_order():
-    layout = cybership2_layout(time_constant=0.2, rate_limit=1e6)
+    layout = LAYOUT.replace(time_constant=0.2, rate_limit=1e6)
     dyn = PropellerDynamics(layout, n=2)
     f_cmd = np.array([[2.0, -3.0, 0.1], [0.5, 0.5, -0.1]])
     n_cmd = layout.speed(f_cmd)
@@ -85,7 +92,7 @@ def test_propeller_step_response_is_first_order():
 
 
 def test_propeller_rate_limit_and_saturation():
-    layout = cybership2_layout(time_constant=0.05, rate_limit=50.0)
+    layout = LAYOUT.replace(time_constant=0.05, rate_limit=50.0)
     dyn = PropellerDynamics(layout, n=1)
     dyn.step(np.array([[100.0, -100.0, 0.0]]), 0.1)                # far beyond the limits
     np.testing.assert_allclose(dyn.shaft_speed, [[5.0, -5.0, 0.0]], rtol=1e-12)  # 50 rev/s^2 * 0.1 s
@@ -105,23 +112,32 @@ def test_factory_generalized_and_thrusters():
     ideal = make_actuation({"kind": "generalized"}, n=2)
     tau = np.array([[1.0, 2.0, 3.0], [-1.0, 0.0, 0.5]])
     np.testing.assert_array_equal(ideal.step(tau, 0.01), tau)
-    act = make_actuation({"kind": "thrusters", "layout": "cybership2", "dynamics": False}, n=2)
+    act = make_actuation({"kind": "thrusters", "layout": "full", "dynamics": False}, n=2)
     feasible = np.array([[2.0, 0.1, 0.2], [-1.0, -0.05, 0.0]])
     np.testing.assert_allclose(act.step(feasible, 0.01), feasible, rtol=0, atol=_ATOL_TAU)
     assert act.thrust.shape == (2, 3)
-    under = make_actuation({"kind": "thrusters", "layout": "cybership2_underactuated"}, n=1)
+    under = make_actuation({"kind": "thrusters", "layout": "underactuated"}, n=1)
     assert under.B.shape == (3, 2)
 
 
 @pytest.mark.parametrize("spec, match", [
-    ({"kind": "azimuth"}, r"actuation\.kind = 'azimuth': expected one of generalized, thrusters"),
-    ({"kind": "thrusters", "layout": "viknes"}, r"actuation\.layout = 'viknes': expected one of cybership2"),
-    ({"kind": "thrusters", "time_constant": -1}, r"actuation\.time_constant = -1: expected a finite number > 0"),
-    ({"kind": "thrusters", "tau": 1}, r"actuation\.tau = 1: unknown key for kind = 'thrusters'"),
+    ({"kind": "azimuth"}, r"actuators\.kind = 'azimuth': unknown actuator kind; expected one of generalized, thrusters"),
+    ({"kind": "thrusters", "time_constant": -1}, r"actuators\.time_constant = -1: expected a number > 0"),
+    ({"kind": "thrusters", "time_constant": "slow"}, r"actuators\.time_constant = 'slow': expected a number > 0"),
+    ({"kind": "thrusters", "tau": 1}, r"actuators\.tau: unknown key; expected one of layout, time_constant"),
+    ({"kind": "thrusters", "weights": [1.0, 0.0, 1.0]}, r"actuators\.weights\[1\] = 0.0: expected a number > 0"),
+    ({"kind": "thrusters", "dynamics": 1}, r"actuators\.dynamics = 1: expected true or false"),
+    ({"kind": "generalized", "limits": [1.0, 2.0]}, r"actuators\.limits = \[1.0, 2.0\]: expected a list of 3 numbers > 0"),
+    ({"kind": "generalized", "limits": [1.0, -2.0, 1.0]}, r"actuators\.limits\[1\] = -2.0: expected a number > 0"),
 ])
-def test_factory_errors_name_key_value_and_expectation(spec, match):
-    with pytest.raises(ValueError, match=match):
-        make_actuation(spec)
+def test_spec_errors_name_key_value_and_expectation(spec, match):
+    with pytest.raises(SpecError, match=match):
+        ACTUATORS.parse(spec, "actuators")
+
+
+def test_unknown_layout_is_a_key_error_of_the_vessel():
+    with pytest.raises(KeyError):
+        make_actuation({"kind": "thrusters", "layout": "viknes"})
 
 
 def test_simulator_drive_uses_the_model_configuration_matrix():

@@ -20,26 +20,23 @@ f = B^+ tau with zero residual and is returned without the enumeration (fast pat
 (n, 3) x (3, k) product when feasible, a few (n, 27, 3) array operations for the saturated rows; no
 Python loop over vessels and no scipy call (scipy's ``lsq_linear`` takes ~180 us per vessel here).
 
-Propeller dynamics (assumed, not identified): first-order shaft-speed lag
-n' = (n_c - n) / T_n, T_n = 0.1 s (a small DC motor with a model-scale propeller), discretized
-exactly, n_c = n(f_cmd) from the inverse thrust law, then the change limited to |n'| <= 200 rev/s^2
-and |n| <= n_max.
+Propeller dynamics: first-order shaft-speed lag n' = (n_c - n) / T_n, discretized exactly,
+n_c = n(f_cmd) from the inverse thrust law, then the change limited to |n'| <= rate_limit and
+|n| <= n_max. Every number of a vessel's layouts (positions, thrust coefficients, T_n, limits) is
+in its folder's ``vessel.toml`` (:mod:`usv_mj.vessels`).
 """
 from __future__ import annotations
 
 import itertools
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field as dataclass_field
 
 import numpy as np
 
-__all__ = ["ThrusterLayout", "cybership2_layout", "cybership2_underactuated_layout",
-           "configuration_matrix", "ThrustAllocator", "PropellerDynamics", "GeneralizedActuation",
-           "ThrusterActuation", "make_actuation", "LAYOUTS"]
+from usv_mj.registry import ACTUATORS
+from usv_mj.specs import field, spec
 
-_TIME_CONSTANT = 0.1   # [s] assumed shaft-speed time constant
-_RATE_LIMIT = 200.0    # [rev/s^2] assumed shaft acceleration limit
-_N_MAX = 33.0          # [rev/s] Skjetne et al. 2004 (max propeller speed of CyberShip II)
+__all__ = ["ThrusterLayout", "configuration_matrix", "ThrustAllocator", "PropellerDynamics",
+           "GeneralizedActuation", "ThrusterActuation", "GeneralizedSpec", "ThrustersSpec"]
 
 
 def _vector(value, k, name):
@@ -64,12 +61,12 @@ class ThrusterLayout:
     directions: np.ndarray
     k_forward: np.ndarray
     k_reverse: np.ndarray
-    n_max: np.ndarray = _N_MAX
-    time_constant: np.ndarray = _TIME_CONSTANT
-    rate_limit: np.ndarray = _RATE_LIMIT
+    n_max: np.ndarray
+    time_constant: np.ndarray
+    rate_limit: np.ndarray
     source: str = ""
-    f_min: np.ndarray = field(init=False, repr=False)
-    f_max: np.ndarray = field(init=False, repr=False)
+    f_min: np.ndarray = dataclass_field(init=False, repr=False)
+    f_max: np.ndarray = dataclass_field(init=False, repr=False)
 
     def __post_init__(self):
         k = len(self.names)
@@ -113,42 +110,6 @@ class ThrusterLayout:
                                                           "rate_limit", "source")}
         values.update(overrides)
         return ThrusterLayout(**values)
-
-
-# CyberShip II (Skjetne, Smogeli & Fossen 2004, as quoted in the issue and
-# matching an independent public re-implementation of that paper's thruster model):
-_MAIN_X, _MAIN_Y, _BOW_X = -0.499, 0.078, 0.466       # [m] body frame, y to port
-_T_PLUS, _T_MINUS = 3.65034e-3, 5.10256e-3            # [N/(rev/s)^2] main propellers T+|n|n, T-|n|n
-_T_BOW = 1.56822e-4                                   # [N/(rev/s)^2] bow tunnel thruster, symmetric
-
-
-def cybership2_layout(**overrides) -> ThrusterLayout:
-    """Two aft main propellers and a bow tunnel thruster (the fully actuated CyberShip II).
-
-    port (-0.499, +0.078) m along +x, stbd (-0.499, -0.078) m along +x, bow (+0.466, 0) m along +y
-    (thrust to port positive). Limits at n_max = 33 rev/s: mains +3.98 / -5.56 N, bow +-0.171 N.
-    The bow coefficient is the value of public re-implementations of Skjetne et al. (2004); the bow
-    thruster of CyberShip II is weak, so sway authority is small.
-    """
-    layout = ThrusterLayout(
-        names=("port", "stbd", "bow"),
-        positions=[[_MAIN_X, _MAIN_Y], [_MAIN_X, -_MAIN_Y], [_BOW_X, 0.0]],
-        directions=[[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]],
-        k_forward=[_T_PLUS, _T_PLUS, _T_BOW], k_reverse=[_T_MINUS, _T_MINUS, _T_BOW],
-        source="Skjetne, Smogeli & Fossen 2004 (positions, T|n|n, n_max); T_n, rate limit assumed")
-    return layout.replace(**overrides) if overrides else layout
-
-
-def cybership2_underactuated_layout(**overrides) -> ThrusterLayout:
-    """The two main propellers alone: surge by common mode, yaw by differential thrust, no sway."""
-    full = cybership2_layout()
-    layout = ThrusterLayout(names=full.names[:2], positions=full.positions[:2], directions=full.directions[:2],
-                            k_forward=full.k_forward[:2], k_reverse=full.k_reverse[:2],
-                            source=full.source + "; bow thruster removed (underactuated)")
-    return layout.replace(**overrides) if overrides else layout
-
-
-LAYOUTS = {"cybership2": cybership2_layout, "cybership2_underactuated": cybership2_underactuated_layout}
 
 
 def configuration_matrix(layout: ThrusterLayout) -> np.ndarray:
@@ -312,44 +273,29 @@ class ThrusterActuation:
         return drive
 
 
-_KEYS = {"generalized": {"kind", "limits"},
-         "thrusters": {"kind", "layout", "time_constant", "rate_limit", "n_max", "weights", "dynamics"}}
+@ACTUATORS.register("generalized", build=lambda spec, *, vessel, n=1: GeneralizedActuation(n, spec.limits))
+@spec
+class GeneralizedSpec:
+    """Ideal actuators: the commanded body force [X, Y, N] is applied as it is (the paper's setting)."""
+
+    limits: tuple[float, float, float] | None = field(None, unit="N, N, N m", gt=0,
+                                                      doc="per-axis clip of the applied tau; none: unlimited")
 
 
-def _positive(spec, key, default):
-    value = spec.get(key, default)
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
-    if not ok:
-        raise ValueError(f"actuation.{key} = {value!r}: expected a finite number > 0")
-    return float(value)
+def _thrusters(spec: "ThrustersSpec", *, vessel, n: int = 1) -> ThrusterActuation:
+    layout = vessel.layout(spec.layout)
+    changes = {k: getattr(spec, k) for k in ("time_constant", "rate_limit", "n_max") if getattr(spec, k) is not None}
+    return ThrusterActuation(layout.replace(**changes) if changes else layout, n, spec.weights, spec.dynamics)
 
 
-def make_actuation(spec: dict, n: int = 1):
-    """``{"kind": "generalized"}`` (ideal tau, optional ``limits`` [X, Y, N]) or ``{"kind":
-    "thrusters", "layout": "cybership2" | "cybership2_underactuated", "time_constant": s,
-    "rate_limit": rev/s^2, "n_max": rev/s, "weights": [wX, wY, wN], "dynamics": bool}``."""
-    kind = spec.get("kind")
-    if kind not in _KEYS:
-        raise ValueError(f"actuation.kind = {kind!r}: expected one of {', '.join(_KEYS)}")
-    unknown = sorted(set(spec) - _KEYS[kind])
-    if unknown:
-        raise ValueError(f"actuation.{unknown[0]} = {spec[unknown[0]]!r}: unknown key for kind = {kind!r}, "
-                         f"expected one of {', '.join(sorted(_KEYS[kind]))}")
-    if kind == "generalized":
-        limits = spec.get("limits")
-        if limits is not None and (np.shape(limits) != (3,) or not np.all(np.asarray(limits, dtype=float) > 0)):
-            raise ValueError(f"actuation.limits = {limits!r}: expected [X, Y, N] > 0 [N, N, N m]")
-        return GeneralizedActuation(n, limits)
-    name = spec.get("layout", "cybership2")
-    if name not in LAYOUTS:
-        raise ValueError(f"actuation.layout = {name!r}: expected one of {', '.join(LAYOUTS)}")
-    layout = LAYOUTS[name](time_constant=_positive(spec, "time_constant", _TIME_CONSTANT),
-                           rate_limit=_positive(spec, "rate_limit", _RATE_LIMIT),
-                           n_max=_positive(spec, "n_max", _N_MAX))
-    weights = spec.get("weights", (1.0, 1.0, 1.0))
-    if np.shape(weights) != (3,) or not np.all(np.asarray(weights, dtype=float) > 0):
-        raise ValueError(f"actuation.weights = {weights!r}: expected [wX, wY, wN] > 0")
-    dynamics = spec.get("dynamics", True)
-    if not isinstance(dynamics, bool):
-        raise ValueError(f"actuation.dynamics = {dynamics!r}: expected true or false")
-    return ThrusterActuation(layout, n, weights, dynamics)
+@ACTUATORS.register("thrusters", build=_thrusters)
+@spec
+class ThrustersSpec:
+    """The vessel's fixed thrusters: thrust allocation under saturation and propeller dynamics."""
+
+    layout: str | None = field(None, doc="one of the vessel's thruster layouts (vessel.toml); none: its first")
+    time_constant: float | None = field(None, unit="s", gt=0, doc="shaft-speed lag T_n; none: the layout's")
+    rate_limit: float | None = field(None, unit="rev/s^2", gt=0, doc="shaft acceleration limit; none: the layout's")
+    n_max: float | None = field(None, unit="rev/s", gt=0, doc="shaft-speed limit; none: the layout's")
+    weights: tuple[float, float, float] = field((1.0, 1.0, 1.0), gt=0, doc="allocation weights on X, Y, N")
+    dynamics: bool = field(True, doc="first-order propeller dynamics; false: thrust = allocated command")

@@ -6,13 +6,16 @@ are dropped, so each law runs with its documented default gains).
 """
 from __future__ import annotations
 
-import copy
 import json
 from pathlib import Path
 
 import numpy as np
 
 from usv_mj.analysis import paper_figures, theoretical_bounds, tracking_metrics
+from usv_mj.registry import CONTROLLERS, OBSERVERS
+from usv_mj.run import simulate
+from usv_mj.scenario import Scenario
+from usv_mj.specs import SpecError
 
 METRIC_COLUMNS = (("iae", "IAE [m s]"), ("ise", "ISE [m^2 s]"), ("itae", "ITAE [m s^2]"),
                   ("rms_after_t0", "RMS err after t0 [m]"), ("settling_time", "settling 0.05 m [s]"),
@@ -20,36 +23,45 @@ METRIC_COLUMNS = (("iae", "IAE [m s]"), ("ise", "ISE [m^2 s]"), ("itae", "ITAE [
                   ("chattering", "TV(tau) X,Y,N"))
 
 
-def variant(scenario, controller: str | None, observer: str | None):
-    """A copy of ``scenario`` with every closed-loop vessel's controller/observer kind replaced."""
-    clone = copy.deepcopy(scenario)
-    for v in clone.vessels:
-        if controller and v["controller"]["kind"] != "open_loop":
-            tau_max = v["controller"].get("tau_max")
-            v["controller"] = {"kind": controller, **({"tau_max": tau_max} if tau_max else {})}
+def variant(scenario: Scenario, controller: str | None, observer: str | None) -> Scenario:
+    """``scenario`` with every closed-loop vessel's controller kind (default gains, its ``tau_max``
+    kept) and every vessel's observer kind replaced: a new scenario, nothing built is modified."""
+    vessels = []
+    for i, v in enumerate(scenario.vessels):
+        changes = {}
+        if controller and v.controller.kind != "open_loop":
+            tau_max = getattr(v.controller, "tau_max", None)
+            table = {"kind": controller, **({"tau_max": list(tau_max)} if tau_max else {})}
+            changes["controller"] = CONTROLLERS.parse(table, f"--controllers {controller}")
         if observer:
-            v["observer"] = {"kind": observer}
-    return clone
+            changes["observer"] = OBSERVERS.parse({"kind": observer}, f"--observers {observer}")
+        vessels.append(v.replace(**changes))
+    return scenario.with_vessels(vessels)
 
 
-def run_comparison(scenario, controllers, observers, out_dir: Path, *, quiet=True) -> str:
-    """Run every combination; write figures, comparison.md and comparison.json; return the table."""
-    from usv_mj.cli import simulate
-    observers = observers or [None]
+def variants(scenario: Scenario, controllers, observers) -> list[tuple[str, Scenario]]:
+    """(label, scenario) for every controller x observer combination (``observers`` None: the scenario's own)."""
+    try:
+        return [(controller + (f"+{observer}" if observer else ""), variant(scenario, controller, observer))
+                for controller in controllers for observer in (observers or [None])]
+    except SpecError as exc:
+        raise ValueError(str(exc)) from None
+
+
+def run_comparison(runs: list[tuple[str, Scenario]], out_dir: Path, *, progress=None) -> str:
+    """Run every (label, scenario); write figures, comparison.md and comparison.json; return the table."""
     results, rows = {}, []
-    t0 = scenario.simulation["settle_after"]
-    for controller in controllers:
-        for observer in observers:
-            label = controller + (f"+{observer}" if observer else "")
-            run_dir = Path(out_dir) / label
-            run_dir.mkdir(parents=True, exist_ok=True)
-            result, report = simulate(variant(scenario, controller, observer), run_dir, quiet=quiet, label=label)
-            arrays = result.arrays
-            results[label] = arrays
-            m = tracking_metrics(arrays["t"], arrays["eta"], arrays["eta_d"], arrays["tau"], t0=t0)
-            for i, name in enumerate(result.simulation.names):
-                rows.append({"run": label, "vessel": name, "status": report["status"],
-                             **{k: np.asarray(m[k][i]).tolist() for k, _ in METRIC_COLUMNS}})
+    t0 = runs[0][1].simulation.settle_after
+    for label, scenario in runs:
+        run_dir = Path(out_dir) / label
+        run_dir.mkdir(parents=True, exist_ok=True)
+        result, report = simulate(scenario, run_dir, progress=progress)
+        arrays = result.arrays
+        results[label] = arrays
+        m = tracking_metrics(arrays["t"], arrays["eta"], arrays["eta_d"], arrays["tau"], t0=t0)
+        for i, name in enumerate(result.simulation.names):
+            rows.append({"run": label, "vessel": name, "status": report["status"],
+                         **{k: np.asarray(m[k][i]).tolist() for k, _ in METRIC_COLUMNS}})
     paper_figures(results, out_dir)
     (Path(out_dir) / "comparison.json").write_text(json.dumps(rows, indent=2, default=_json_float) + "\n")
     table = markdown_table(rows, t0)

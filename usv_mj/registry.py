@@ -27,7 +27,8 @@ The builders' calling conventions, per family (``spec`` is the kind's spec insta
   result acts: ``"analytic"`` (a harmonic d(t) evaluated in the callback), ``"current"`` or ``"force"``
 - ``actuators``: ``build(spec, *, vessel)`` -> the vessel's actuation (``vessel``: its definition)
 - ``sensors``: ``build(spec, *, n, rng)``
-- ``vessels``: ``build(spec)`` -> a :class:`usv_mj.vessels.VesselDefinition`
+- ``vessels``: one kind per vessel folder (``models/<name>/vessel.toml``); ``VESSELS.get(name).build()``
+  -> its :class:`usv_mj.vessels.VesselDefinition`
 
 Pure Python: importing this module imports no kind.
 """
@@ -38,6 +39,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, Callable
 
+from usv_mj import specs
 from usv_mj.specs import SpecError, join, parse
 
 __all__ = ["Kind", "Registry", "family", "FAMILIES", "VESSELS", "REFERENCES", "DISTURBANCES", "OBSERVERS",
@@ -62,17 +64,23 @@ class Registry:
         self.group = f"usv_mj.{name}"
         self._kinds: dict[str, Kind] = {}
         self._loaded = False
+        specs.FAMILIES[name] = self.parse  # spec fields of this family (field(family=name)) parse here
 
     def register(self, name: str, *, build: Callable[..., Any], doc: str = ""):
         """Class decorator: register the spec class as kind ``name`` with its builder."""
         def wrap(cls):
-            if name in self._kinds and self._kinds[name].spec is not cls:
-                raise ValueError(f"{self.name}: kind {name!r} is registered twice "
-                                 f"({self._kinds[name].spec.__module__} and {cls.__module__})")
             cls.kind = name
-            self._kinds[name] = Kind(name, cls, build, doc or (cls.__doc__ or "").strip().split("\n")[0])
+            self.add(Kind(name, cls, build, doc or (cls.__doc__ or "").strip().split("\n")[0]))
             return cls
         return wrap
+
+    def add(self, kind: Kind) -> None:
+        """Register ``kind`` (what :meth:`register` does; for families whose kinds are not spec classes)."""
+        old = self._kinds.get(kind.name)
+        if old is not None and old != kind:
+            raise ValueError(f"{self.name}: kind {kind.name!r} is registered twice "
+                             f"({getattr(old.spec, '__module__', old.spec)} and {getattr(kind.spec, '__module__', kind.spec)})")
+        self._kinds[kind.name] = kind
 
     def _load(self) -> None:
         if self._loaded:

@@ -1,42 +1,31 @@
 """Compose a scene of N vessels, the water and static obstacles with ``mujoco.MjSpec``.
 
-Each vessel is a renamed copy of ``models/<model>/<model>.xml`` attached at the world origin (its
-joints' zero is the world origin, so qpos = eta): body ``usv0``, joints ``usv0_x``, ``usv0_y``,
-``usv0_yaw``, sites ``usv0_thruster_port``, actuators ``usv0_tau_x``, ... The water, sky, lights
-and fixed cameras come from ``models/<model>/scene.xml`` with its own vessel removed.
+Each vessel is a renamed copy of its folder's MJCF (:mod:`usv_mj.vessels`) attached at the world
+origin (its joints' zero is the world origin, so qpos = eta): body ``usv0``, joints ``usv0_x``,
+``usv0_y``, ``usv0_yaw``, sites ``usv0_thruster_port``, actuators ``usv0_tau_x``, ... The water,
+sky, lights and fixed cameras come from the first vessel's ``scene.xml`` with its own vessel removed.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from usv_mj import hydrodynamics as hd
 
-MODELS_DIR = Path(__file__).resolve().parent / "models"
-if not MODELS_DIR.is_dir():  # running from a source checkout
-    MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
-
-GENERALIZED_ACTUATORS = ("tau_x", "tau_y", "tau_n")
-THRUSTER_ACTUATORS = ("thruster_port", "thruster_stbd", "thruster_bow")
-ACTUATOR_SETS = {"generalized": GENERALIZED_ACTUATORS, "thrusters": THRUSTER_ACTUATORS}
 OBSTACLE_KINDS = ("cylinder", "box", "sphere")
 
 
-def available_models() -> list[str]:
-    return sorted(p.name for p in MODELS_DIR.iterdir() if (p / f"{p.name}.xml").is_file())
-
-
 @dataclass(frozen=True, kw_only=True)
-class VesselSpec:
-    """One vessel of a scene: its name, model folder, hull parameters and actuator set."""
+class SceneVessel:
+    """One vessel of a scene: its name, its definition (folder), hull parameters and the MJCF
+    motors it keeps (the others of its MJCF are deleted)."""
 
     name: str
-    model: str = "cybership2"
-    params: hd.HullParams = field(default_factory=hd.HullParams.cybership2)
-    actuators: str = "generalized"  # or "thrusters"
+    definition: object  # usv_mj.vessels.VesselDefinition
+    params: hd.HullParams
+    actuators: tuple[str, ...]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -52,18 +41,18 @@ class Obstacle:
     yaw: float = 0.0
 
 
-def build_scene(vessels: list[VesselSpec], obstacles: list[Obstacle] = (), *,
+def build_scene(vessels: list[SceneVessel], obstacles: list[Obstacle] = (), *,
                 timestep: float = 0.001, integrator: str = "RK4") -> mujoco.MjModel:
     """Compile the scene; hull inertia is taken from each vessel's parameters (m, I_z, x_g)."""
     return build_spec(vessels, obstacles, timestep=timestep, integrator=integrator).compile()
 
 
-def build_spec(vessels: list[VesselSpec], obstacles: list[Obstacle] = (), *,
+def build_spec(vessels: list[SceneVessel], obstacles: list[Obstacle] = (), *,
                timestep: float = 0.001, integrator: str = "RK4") -> mujoco.MjSpec:
     """The scene as an uncompiled ``MjSpec`` (for callers that add cameras, sensors, ...)."""
     if not vessels:
         raise ValueError("a scene needs at least one vessel")
-    spec = mujoco.MjSpec.from_file(str(MODELS_DIR / vessels[0].model / "scene.xml"))
+    spec = mujoco.MjSpec.from_file(str(vessels[0].definition.scene))
     spec.delete(spec.body("vessel"))
     for actuator in list(spec.actuators):
         spec.delete(actuator)
@@ -76,12 +65,9 @@ def build_spec(vessels: list[VesselSpec], obstacles: list[Obstacle] = (), *,
     return spec
 
 
-def _attach_vessel(spec: mujoco.MjSpec, vessel: VesselSpec) -> None:
-    path = MODELS_DIR / vessel.model / f"{vessel.model}.xml"
-    if not path.is_file():
-        raise ValueError(f"unknown model {vessel.model!r}: expected one of {available_models()}")
-    child = mujoco.MjSpec.from_file(str(path))
-    keep = ACTUATOR_SETS[vessel.actuators]
+def _attach_vessel(spec: mujoco.MjSpec, vessel: SceneVessel) -> None:
+    child = mujoco.MjSpec.from_file(str(vessel.definition.mjcf))
+    keep = vessel.actuators
     for actuator in list(child.actuators):
         if actuator.name not in keep:
             child.delete(actuator)
@@ -114,14 +100,7 @@ def _add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle) -> None:
         body.quat = [c, 0, 0, s]
 
 
-def vessel_actuators(model: mujoco.MjModel, vessel: str) -> list[str]:
+def vessel_actuators(model: mujoco.MjModel, vessel: SceneVessel) -> list[str]:
     """Names of a vessel's actuators in the scene, in model order."""
-    prefix = f"{vessel}_"
-    return [model.actuator(i).name for i in range(model.nu) if model.actuator(i).name.startswith(prefix)]
-
-
-def hull_dimensions(model: mujoco.MjModel, vessel: str) -> tuple[float, float, float]:
-    """(length, beam, height) [m] of a vessel's collision hull (for logs and video)."""
-    geom = model.geom(f"{vessel}_hull_collision")
-    radius, half_length = geom.size[0], geom.size[1]
-    return 2 * (half_length + radius), 2 * radius, 0.12
+    keep = {f"{vessel.name}_{a}" for a in vessel.actuators}
+    return [model.actuator(i).name for i in range(model.nu) if model.actuator(i).name in keep]

@@ -8,7 +8,7 @@ is called once per group with arrays over its vessels, whatever the fleet size.
 """
 from __future__ import annotations
 
-import json
+import dataclasses
 from dataclasses import dataclass, field
 
 import mujoco
@@ -16,10 +16,10 @@ import numba
 import numpy as np
 
 from usv_mj import hydrodynamics as hd
-from usv_mj.coupling import HydroCoupling
+from usv_mj.compose import Overrides, compose
 from usv_mj.fastloop import applied_tau as _applied_tau, read_state as _read_state
+from usv_mj.reference_table import ReferenceTable
 from usv_mj.scenario import Scenario
-from usv_mj.scene import Obstacle, VesselSpec, build_scene, vessel_actuators
 
 
 class SimulationDiverged(RuntimeError):
@@ -31,15 +31,6 @@ class SimulationDiverged(RuntimeError):
 
 
 _RUNAWAY_SPEED = 50.0  # m/s; CyberShip II's top speed is ~1 m/s, so this is a numerical blow-up
-
-
-@dataclass
-class _Group:
-    """Vessels (indices into the fleet) that share one observer and one controller object."""
-
-    index: np.ndarray
-    observer: object
-    controller: object
 
 
 @dataclass
@@ -61,97 +52,58 @@ class History:
 
 
 class Simulation:
-    """A scenario built into one MuJoCo model with its controllers, observers and disturbances."""
+    """Steps and runs what :func:`usv_mj.compose.compose` built from a scenario."""
 
-    def __init__(self, scenario: Scenario, *, seed: int | None = None, compiled: bool = True):
-        """``compiled=False`` keeps every control period in Python (the reference the compiled
-        inner loop is tested against, bit for bit)."""
-        self.scenario = scenario
+    def __init__(self, scenario: Scenario, *, seed: int | None = None, compiled: bool = True,
+                 overrides: Overrides | None = None):
+        """``overrides`` (:class:`usv_mj.compose.Overrides`) change the run without editing the
+        scenario; ``seed`` is a shorthand for ``Overrides(seed=...)``. ``compiled=False`` keeps
+        every control period in Python (the reference the compiled inner loop is tested against,
+        bit for bit)."""
+        overrides = overrides or Overrides()
+        if seed is not None:
+            overrides = dataclasses.replace(overrides, seed=seed)
+        parts = compose(scenario, overrides)
+        self.scenario, self.seed, self.rng = scenario, parts.seed, parts.rng
         self.allow_compiled = compiled
-        sim = scenario.simulation
-        self.seed = sim["seed"] if seed is None else seed
-        self.rng = np.random.default_rng(self.seed)
-        self.names = scenario.vessel_names
-        self.n = len(self.names)
-        self.hulls = [scenario.hull_params(v) for v in scenario.vessels]
-        self.fleet = hd.FleetParams(tuple(self.hulls))
-        self.mass_inv = np.linalg.inv(hd.mass_matrix(self.fleet))
-        self.timestep = sim["timestep"]
-        self.control_dt = 1.0 / sim["control_rate"]
-        self.substeps = int(round(self.control_dt / self.timestep))
-        self.log_every = max(1, int(round(sim["control_rate"] / sim["log_rate"])))
-        self.model = build_scene(
-            [VesselSpec(name=v["name"], model=v["model"], params=p, actuators=v["actuators"]["kind"])
-             for v, p in zip(scenario.vessels, self.hulls)],
-            [_obstacle(o) for o in scenario.obstacles], timestep=self.timestep, integrator=sim["integrator"])
-        self.data = mujoco.MjData(self.model)
-        self.actuators = [vessel_actuators(self.model, name) for name in self.names]
-        self.coupling = HydroCoupling(self.model, self.names, self.hulls, self.actuators)
-        self.actuator_ids = self.coupling.actuator_ids
-        self.bmat = self.coupling.bmat
+        plant = parts.plant
+        self.model, self.data, self.coupling = plant.model, plant.data, plant.coupling
+        self.names, self.n, self.hulls = plant.names, plant.n, plant.hulls
+        self.mass_inv = np.linalg.inv(hd.mass_matrix(hd.FleetParams(tuple(self.hulls))))
+        timing = parts.timing
+        self.timestep, self.control_dt = timing.timestep, timing.control_dt
+        self.substeps, self.log_every = timing.substeps, timing.log_every
+        self.actuator_ids, self.bmat = self.coupling.actuator_ids, self.coupling.bmat
         self.qidx = self.coupling.dof[:, None] + np.arange(3)
-        self._build_components()
-        self.reset()
-
-    # --- construction ---------------------------------------------------------------------
-    def _build_components(self) -> None:
-        from usv_mj import environment, guidance
-        from usv_mj.controllers import make_controller
-        from usv_mj.observers import make_observer
-        from usv_mj.formation import build_references
-        vessels = self.scenario.vessels
-        self.references = build_references(self.scenario, guidance.make_reference)
+        self.references, self.environment, self.groups = parts.references, parts.environment, parts.groups
+        self.generalized, self.generalized_limits = parts.generalized, parts.generalized_limits
+        self.thrusters, self.sensors = parts.thrusters, parts.sensors
         self._observed_refs = [r for r, _ in self.references if hasattr(r, "observe")]
-        self.environment = environment.build(vessels, self.fleet, self.rng)
-        self.coupling.set_disturbance(self.environment.harmonic)
-        self.groups: list[_Group] = []
-        keys: dict[str, list[int]] = {}
-        for i, v in enumerate(vessels):
-            key = json.dumps([v["observer"], v["controller"], v["preset"], v["params"]], sort_keys=True)
-            keys.setdefault(key, []).append(i)
-        for members in keys.values():
-            v = vessels[members[0]]
-            params = hd.FleetParams(tuple(self.hulls[i] for i in members))
-            kw = dict(dt=self.control_dt, params=params, n=len(members))
-            self.groups.append(_Group(np.array(members), make_observer(v["observer"], **kw),
-                                      make_controller(v["controller"], **kw)))
+        self.reference_table = ReferenceTable(self.references, self.n, self.control_dt)
         self._needs_truth = any(hasattr(g.observer, "set_truth") for g in self.groups)
-        from usv_mj.controllers import OpenLoop
-        from usv_mj.observers import NoObserver
-        kinds = np.array([v["actuators"]["kind"] for v in vessels])
-        self.generalized = np.flatnonzero(kinds == "generalized")
-        if not np.allclose(self.bmat[self.generalized], np.eye(3)):
-            raise RuntimeError("generalized-force actuators do not map to [X, Y, N] one to one")
-        self.thrusters = [(i, _thruster_drive(vessels[i]["actuators"], self.bmat[i]))
-                          for i in np.flatnonzero(kinds == "thrusters")]
-        self.sensors = [None] * self.n
-        if any(v["sensors"] for v in vessels):
-            from usv_mj.sensors import make_sensors
-            self.sensors = [make_sensors(v["sensors"], 1, self.rng) if v["sensors"] else None for v in vessels]
         self._single_group = len(self.groups) == 1
         self._generalized_ctrl = self.actuator_ids[self.generalized].ravel()
         self._has_sensors = any(s is not None for s in self.sensors)
         self._has_fields = bool(self.environment.currents or self.environment.forces)
         # Nothing changes the actuators between logs: step a whole log period per Python call.
-        self.static = (all(isinstance(g.controller, OpenLoop) and isinstance(g.observer, NoObserver)
-                           for g in self.groups) and not self.thrusters and not any(self.sensors)
-                       and not self.environment.currents and not self.environment.forces)
+        self.static = (all(g.controller.name == "open_loop" and g.observer.name == "none" for g in self.groups)
+                       and not self.thrusters and not self._has_sensors and not self._has_fields
+                       and self.generalized_limits is None)
+        self.reset()
 
     def reset(self) -> None:
-        self._ref_table, self._ref_k0 = None, 0
+        self.reference_table.reset()
         d = self.data
         mujoco.mj_resetData(self.model, d)
         for i, v in enumerate(self.scenario.vessels):
-            eta0, nu0 = np.array(v["eta0"]), np.array(v["nu0"])
+            eta0, nu0 = np.array(v.eta0), np.array(v.nu0)
             d.qpos[self.qidx[i]] = eta0
             d.qvel[self.qidx[i]] = hd.rotation(eta0[2]) @ nu0
         mujoco.mj_forward(self.model, d)
         self.tau = np.zeros((self.n, 3))
         self.delta_hat = np.zeros((self.n, 3))
         eta, nu = self.state()
-        for r in self._observed_refs:
-            r.reset()
-        ref = self.sample_references(0.0)
+        ref = self.reference_table.sample(0.0)
         for g in self.groups:
             g.observer.reset(0.0, eta[g.index], nu[g.index])
             g.controller.reset(0.0, eta[g.index], nu[g.index], ref[g.index])
@@ -163,26 +115,6 @@ class Simulation:
         eta, nu = np.empty((self.n, 3)), np.empty((self.n, 3))
         _read_state(self.data.qpos, self.data.qvel, self.coupling.dof, eta, nu)
         return eta, nu
-
-    def sample_references(self, t: float) -> np.ndarray:
-        """References of every vessel at ``t``, (n, 3, 3); from the block table when it covers t."""
-        table = self._ref_table
-        if table is not None:
-            k = int(round(t / self.control_dt)) - self._ref_k0
-            if 0 <= k < len(table) and abs((k + self._ref_k0) * self.control_dt - t) < 1e-9:
-                return table[k]
-        ref = np.zeros((self.n, 3, 3))
-        for reference, index in self.references:
-            ref[index] = reference.sample(t)
-        return ref
-
-    def _fill_reference_table(self, k0: int, count: int) -> None:
-        """Sample every precomputable reference at the next ``count`` control instants at once."""
-        t = (k0 + np.arange(count)) * self.control_dt
-        table = np.zeros((count, self.n, 3, 3))
-        for reference, index in self.references:
-            table[:, index] = np.asarray(reference.sample(t)).reshape(count, -1, 3, 3)
-        self._ref_table, self._ref_k0 = table, k0
 
     def applied_tau(self) -> np.ndarray:
         """The body-frame generalized force the actuators apply now, tau = B ctrl, (n, 3)."""
@@ -206,7 +138,7 @@ class Simulation:
         tau_applied = self.applied_tau()
         for r in self._observed_refs:  # formations built from the leader's measured state
             r.observe(t, eta, nu, tau_applied, self.delta_hat)
-        ref = self.sample_references(t)
+        ref = self.reference_table.sample(t)
         truth = self.lumped_disturbance() if self._needs_truth else None
         if self._single_group:  # the whole fleet in one group: no gather/scatter copies
             g = self.groups[0]
@@ -222,7 +154,10 @@ class Simulation:
                 self.delta_hat[i] = g.observer.update(t, eta[i], nu[i], tau_applied[i])
                 self.tau[i] = g.controller.compute(t, eta[i], nu[i], ref[i], self.delta_hat[i])
         ctrl = self.data.ctrl
-        ctrl[self._generalized_ctrl] = self.tau[self.generalized].ravel()
+        tau = self.tau[self.generalized]
+        if self.generalized_limits is not None:
+            tau = np.clip(tau, -self.generalized_limits, self.generalized_limits)
+        ctrl[self._generalized_ctrl] = tau.ravel()
         for k, drive in self.thrusters:
             ctrl[self.actuator_ids[k]] = drive(self.tau[k], self.control_dt)
         if self._has_fields:
@@ -256,7 +191,7 @@ class Simulation:
 
     def run(self, duration: float | None = None, *, recorder=None, progress=None) -> "RunResult":
         """Run to ``duration`` (default: the scenario's); log to ``recorder`` as it goes."""
-        duration = self.scenario.simulation["duration"] if duration is None else duration
+        duration = self.scenario.simulation.duration if duration is None else duration
         n_control = int(round(duration / self.control_dt))
         history = History()
         m, d = self.model, self.data
@@ -265,13 +200,13 @@ class Simulation:
         stride = self.log_every if (self.static or compiled) else 1
         diverged = None
         block = self.log_every * max(1, 2000 // self.log_every)
-        precompute = all(getattr(r, "precomputable", True) for r, _ in self.references)
+        table = self.reference_table
         k_done = int(round(d.time / self.control_dt))
         try:
             for k in range(0, n_control + 1, stride):
                 t = d.time
-                if precompute and k % block == 0:
-                    self._fill_reference_table(k_done + k, min(block, n_control + 1 - k))
+                if table.precomputable and k % block == 0:
+                    table.fill(k_done + k, min(block, n_control + 1 - k))
                 snapshot = self.step_control(t)
                 if k % self.log_every == 0:
                     self._check_finite(t, snapshot)
@@ -297,8 +232,9 @@ class Simulation:
     def _compiled_block(self):
         """The kernels for the compiled inner loop (usv_mj/fastloop.py), or None if it does not apply."""
         if (not self.allow_compiled or len(self.groups) != 1 or self.thrusters or self._has_sensors or self._has_fields
+                or self.generalized_limits is not None
                 or self._needs_truth or self._observed_refs or self.static
-                or not all(getattr(r, "precomputable", True) for r, _ in self.references)):
+                or not self.reference_table.precomputable):
             return None
         g = self.groups[0]
         if not (hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec")):
@@ -318,7 +254,7 @@ class Simulation:
         while done < periods:
             done += control_block(self.model._address, self.data._address, periods - done, self.substeps,
                                   done == 0, self.control_dt, self.coupling.dof, self.bmat, self._ctrl_index,
-                                  self._ref_table, k + done - self._ref_k0, obs_kernel, obs_state,
+                                  self.reference_table.table, k + done - self.reference_table.k0, obs_kernel, obs_state,
                                   ctl_kernel, ctl_state, eta, nu, tau_applied, self.delta_hat, self.tau)
             if self.data.ncon:
                 self.contacts.update(self.data, recorder)
@@ -393,15 +329,3 @@ class RunResult:
     def vessel(self, name: str) -> dict[str, np.ndarray]:
         i = self.simulation.names.index(name)
         return {k: (v if k == "t" else v[:, i]) for k, v in self.arrays.items()}
-
-
-def _thruster_drive(spec: dict, bmat: np.ndarray):
-    """tau -> thrust commands [N] through thrust allocation and propeller dynamics (actuation.py)."""
-    from usv_mj.actuation import make_actuation
-    actuation = make_actuation(spec)
-    return actuation.drive(bmat)
-
-
-def _obstacle(o: dict) -> Obstacle:
-    return Obstacle(name=o["name"], kind=o["kind"], pos=tuple(o["pos"]), radius=o["radius"],
-                    size=tuple(o["size"]), height=o["height"], yaw=np.deg2rad(o["yaw_deg"]))

@@ -34,6 +34,8 @@ from typing import Any, Literal, Union, get_args, get_origin
 __all__ = ["SpecError", "field", "spec", "parse", "to_table", "describe", "MAX_ITEMS"]
 
 MAX_ITEMS = 100_000  # longest list any spec field accepts (waypoints, offsets, ...)
+# family name -> parse(value, where): filled by each usv_mj.registry.Registry as it is created.
+FAMILIES: dict[str, Any] = {}
 _NO_VALUE = object()
 _REPR_LIMIT = 80
 
@@ -157,8 +159,7 @@ def parse(cls, value: Any, where: str = "", *, ignore: tuple[str, ...] = ()):
 def _convert(hint, value, where: str, meta: dict):
     """``value`` checked against ``hint`` and converted (lists -> tuples, ints -> floats)."""
     if meta.get("family"):
-        from usv_mj import registry  # the families' registries (kinds register there)
-        return registry.family(meta["family"]).parse(value, where)
+        return FAMILIES[meta["family"]](value, where)
     origin, args = get_origin(hint), get_args(hint)
     if origin in (Union, types.UnionType):
         options = [a for a in args if a is not type(None)]
@@ -201,13 +202,14 @@ def _scalar(hint, value, where, meta):
     if hint is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SpecError(where, value, f"expected {describe(float, meta)}")
-        value = float(value)
         if not meta["allow_inf"] and not math.isfinite(value) or math.isnan(value):
             raise SpecError(where, value, f"expected {describe(float, meta)}")
-        return value
+        _check_bounds(where, value, meta, float)  # the value as written, in the message
+        return float(value)
     if hint is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise SpecError(where, value, f"expected {describe(int, meta)}")
+        _check_bounds(where, value, meta, int)
         return value
     if hint is bool or hint is str:
         if not isinstance(value, hint):

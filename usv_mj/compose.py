@@ -1,0 +1,193 @@
+"""The composition root: a typed :class:`~usv_mj.scenario.Scenario` (plus :class:`Overrides`) ->
+every component of a run, built once, in one place.
+
+    plant       the MuJoCo scene of every vessel and obstacle, its data, the hydrodynamic coupling
+    environment analytic disturbances (in the callback), current, wind and waves
+    references  per-vessel guidance, formation slots (reference or measured leader)
+    groups      observer + controller per group of vessels that share specs and hull
+    actuation   generalized-force limits, thruster allocation and propeller dynamics
+    sensors     noise, bias, latency per vessel
+
+:class:`usv_mj.sim.Simulation` only steps and runs what :func:`compose` returns. Front ends
+(``compare``, ``sweep``, the suite) change a run by passing a different scenario (typed specs are
+frozen: ``scenario.with_vessels(...)``) or :class:`Overrides` -- never by modifying what was built.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import mujoco
+import numpy as np
+
+from usv_mj import hydrodynamics as hd
+from usv_mj.coupling import HydroCoupling
+from usv_mj.environment import Environment, build_environment
+from usv_mj.formation import build_references
+from usv_mj.registry import ACTUATORS, CONTROLLERS, OBSERVERS, REFERENCES, SENSORS
+from usv_mj.scenario import Scenario
+from usv_mj.scene import Obstacle, SceneVessel, build_scene, vessel_actuators
+
+__all__ = ["Overrides", "Group", "Plant", "Timing", "Composition", "compose", "TimeShifted"]
+
+
+@dataclass(frozen=True)
+class Overrides:
+    """What a front end changes about a run without editing its scenario.
+
+    ``seed`` replaces ``simulation.seed``; ``law_hulls`` maps a vessel's name to the hull
+    parameters its observer and controller assume (model errors: the plant keeps the true hull);
+    ``time_shift`` maps a vessel's name to a shift [s] of its reference, eta_d(t + shift).
+    """
+
+    seed: int | None = None
+    law_hulls: Mapping[str, hd.HullParams] = field(default_factory=dict)
+    time_shift: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class Group:
+    """Vessels (indices into the fleet) that share one observer and one controller object."""
+
+    index: np.ndarray
+    observer: object
+    controller: object
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Physics step, control period and log stride of a run."""
+
+    timestep: float
+    control_dt: float
+    substeps: int    # physics steps per control period
+    log_every: int   # control periods per log record
+
+    @classmethod
+    def of(cls, simulation) -> "Timing":
+        control_dt = 1.0 / simulation.control_hz
+        return cls(simulation.timestep, control_dt, int(round(control_dt / simulation.timestep)),
+                   max(1, int(round(simulation.control_hz / simulation.log_rate))))
+
+
+@dataclass
+class Plant:
+    """The compiled scene of the fleet, its data and the coupling of the hydrodynamics."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    coupling: HydroCoupling
+    names: list[str]
+    hulls: list[hd.HullParams]
+    actuators: list[list[str]]  # MJCF motor names per vessel, in model order
+
+    @property
+    def n(self) -> int:
+        return len(self.names)
+
+
+@dataclass
+class Composition:
+    """Everything a run needs, built by :func:`compose`."""
+
+    scenario: Scenario
+    seed: int
+    rng: np.random.Generator
+    timing: Timing
+    plant: Plant
+    environment: Environment
+    references: list[tuple[object, np.ndarray]]  # (reference, vessel indices)
+    groups: list[Group]
+    generalized: np.ndarray                       # vessel indices on generalized-force motors
+    generalized_limits: np.ndarray | None         # (len(generalized), 3) [N, N, N m] or None
+    thrusters: list[tuple[int, object]]           # (vessel index, drive(tau, dt) -> thrust)
+    sensors: list[object | None]
+
+
+def compose(scenario: Scenario, overrides: Overrides | None = None) -> Composition:
+    """Build every component of ``scenario`` (see the module doc); raises ``ValueError`` for
+    combinations only a built model can refuse."""
+    overrides = overrides or Overrides()
+    seed = scenario.simulation.seed if overrides.seed is None else overrides.seed
+    rng = np.random.default_rng(seed)
+    timing = Timing.of(scenario.simulation)
+    plant = _plant(scenario)
+    environment = build_environment([v.disturbance for v in scenario.vessels],
+                                    [v.definition for v in scenario.vessels], rng)
+    plant.coupling.set_disturbance(environment.harmonic)
+    generalized = np.array([i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"],
+                           dtype=np.int64)
+    return Composition(
+        scenario=scenario, seed=seed, rng=rng, timing=timing, plant=plant, environment=environment,
+        references=_references(scenario, overrides), groups=_groups(scenario, overrides, timing),
+        generalized=generalized, generalized_limits=_limits(scenario, generalized),
+        thrusters=_thrusters(scenario, plant), sensors=_sensors(scenario, rng))
+
+
+def _plant(scenario: Scenario) -> Plant:
+    vessels = [SceneVessel(name=v.name, definition=v.definition, params=v.hull,
+                           actuators=v.definition.actuator_names(v.actuators.kind, getattr(v.actuators, "layout", None)))
+               for v in scenario.vessels]
+    obstacles = [Obstacle(name=o.name, kind=o.kind, pos=o.pos, radius=o.radius, size=o.size, height=o.height,
+                          yaw=np.deg2rad(o.yaw_deg)) for o in scenario.obstacles]
+    sim = scenario.simulation
+    model = build_scene(vessels, obstacles, timestep=sim.timestep, integrator=sim.integrator)
+    actuators = [vessel_actuators(model, v) for v in vessels]
+    hulls = [v.hull for v in scenario.vessels]
+    coupling = HydroCoupling(model, [v.name for v in vessels], hulls, actuators)
+    generalized = [i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"]
+    if not np.allclose(coupling.bmat[generalized], np.eye(3)):
+        raise ValueError("generalized-force actuators do not map to [X, Y, N] one to one")
+    return Plant(model, mujoco.MjData(model), coupling, [v.name for v in vessels], hulls, actuators)
+
+
+def _references(scenario: Scenario, overrides: Overrides) -> list[tuple[object, np.ndarray]]:
+    own = [None if v.reference is None else REFERENCES.build(v.reference) for v in scenario.vessels]
+    names, shift = scenario.vessel_names, overrides.time_shift
+    return [(TimeShifted(ref, shift[names[index[0]]]) if names[index[0]] in shift else ref, index)
+            for ref, index in build_references(scenario.formation, names, own)]
+
+
+def _groups(scenario: Scenario, overrides: Overrides, timing: Timing) -> list[Group]:
+    """One group per distinct (observer, controller, hull), in order of first occurrence."""
+    members: dict[tuple, list[int]] = {}
+    for i, v in enumerate(scenario.vessels):
+        members.setdefault((v.observer, v.controller, v.hull), []).append(i)
+    groups = []
+    for (observer, controller, _), index in members.items():
+        law_hulls = tuple(overrides.law_hulls.get(scenario.vessels[i].name, scenario.vessels[i].hull) for i in index)
+        context = dict(dt=timing.control_dt, params=hd.FleetParams(law_hulls), n=len(index))
+        groups.append(Group(np.array(index), OBSERVERS.build(observer, **context),
+                            CONTROLLERS.build(controller, **context)))
+    return groups
+
+
+def _limits(scenario: Scenario, generalized: np.ndarray) -> np.ndarray | None:
+    limits = [scenario.vessels[i].actuators.limits for i in generalized]
+    if all(lim is None for lim in limits):
+        return None
+    return np.array([np.inf * np.ones(3) if lim is None else lim for lim in limits], dtype=float)
+
+
+def _thrusters(scenario: Scenario, plant: Plant) -> list[tuple[int, object]]:
+    """(vessel index, drive) for every vessel on thrusters; the drive allocates on the model's own B."""
+    return [(i, ACTUATORS.build(v.actuators, vessel=v.definition).drive(plant.coupling.bmat[i]))
+            for i, v in enumerate(scenario.vessels) if v.actuators.kind == "thrusters"]
+
+
+def _sensors(scenario: Scenario, rng: np.random.Generator) -> list[object | None]:
+    if not any(v.sensors is not None for v in scenario.vessels):
+        return [None] * len(scenario.vessels)
+    return [None if v.sensors is None else SENSORS.build(v.sensors, n=1, rng=rng) for v in scenario.vessels]
+
+
+class TimeShifted:
+    """A reference sampled ``shift`` seconds ahead: eta_d(t + shift)."""
+
+    def __init__(self, inner, shift: float):
+        if not getattr(inner, "precomputable", True):
+            raise ValueError("reference.time_shift: a measured (formation) reference cannot be shifted in time")
+        self.inner, self.shift, self.precomputable = inner, shift, True
+
+    def sample(self, t):
+        return self.inner.sample(t + self.shift)

@@ -1,0 +1,244 @@
+"""Vessels as packages: one folder per vessel holds everything known about it.
+
+``models/<name>/`` (a MuJoCo Menagerie-style model folder) holds the MJCF of the vessel alone, a
+``scene.xml`` around one copy of it, the model card ``README.md`` (every number, its unit, its
+source) and ``vessel.toml``: the hull's rigid-body, added-mass and damping parameters, principal
+dimensions and collision shape, the thruster layouts, the wind-load areas and the wave-load box.
+:func:`load` reads a folder into a :class:`VesselDefinition`, checking every key (errors name the
+file and the key path); scene composition, coupling, actuation, wind and waves read the vessel's
+definition, and nothing outside the folder names a vessel.
+
+Bundled vessels are listed in :data:`BUNDLED` and registered in :data:`usv_mj.registry.VESSELS`;
+a plugin registers its own folder with :func:`register_folder` (entry point group
+``usv_mj.vessels``, see :mod:`usv_mj.registry`).
+"""
+from __future__ import annotations
+
+import functools
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+from usv_mj import hydrodynamics as hd
+from usv_mj.actuation import ThrusterLayout
+from usv_mj.environment.waves import BoxHull
+from usv_mj.environment.wind import WindLoadParams
+from usv_mj.registry import VESSELS, Kind
+from usv_mj.specs import SpecError, field, join, parse, spec
+
+__all__ = ["VesselDefinition", "Geometry", "load", "register_folder", "get", "names", "MODELS_DIR", "BUNDLED"]
+
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+if not MODELS_DIR.is_dir():  # running from a source checkout
+    MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+
+BUNDLED = ("cybership2",)  # folders of MODELS_DIR registered on import
+DYNAMICS = ("planar_3dof",)
+
+
+@spec
+class Geometry:
+    """Principal dimensions and collision shape (logs, video, obstacle clearance)."""
+
+    length: float = field(unit="m", gt=0, doc="length overall")
+    beam: float = field(unit="m", gt=0, doc="beam")
+    height: float = field(unit="m", gt=0, doc="hull height drawn in logs and video")
+    collision: Literal["capsule", "box"] = field(doc="shape of the MJCF collision geom")
+
+
+@spec
+class _Header:
+    name: str = field(doc="the vessel's name: the folder's name and the scenario's `model`")
+    description: str = field("", doc="one line")
+    mjcf: str = field(doc="MJCF of the vessel alone, relative to the folder")
+    scene: str = field(doc="scene around one copy of the vessel, relative to the folder")
+    dynamics: str = field(doc="the vessel model the coupling applies")
+
+
+@spec
+class _Thrusters:
+    names: tuple[str, ...] = field(min_len=1, max_len=16, doc="suffixes of MJCF sites/motors thruster_<name>")
+    positions: tuple[tuple[float, float], ...] = field(unit="m", min_len=1, max_len=16)
+    directions: tuple[tuple[float, float], ...] = field(min_len=1, max_len=16, doc="unit thrust directions")
+    k_forward: tuple[float, ...] = field(unit="N/(rev/s)^2", gt=0, min_len=1, max_len=16)
+    k_reverse: tuple[float, ...] = field(unit="N/(rev/s)^2", gt=0, min_len=1, max_len=16)
+    n_max: float = field(unit="rev/s", gt=0)
+    time_constant: float = field(unit="s", gt=0)
+    rate_limit: float = field(unit="rev/s^2", gt=0)
+    source: str = ""
+
+
+@spec
+class _WaveBox:
+    L: float = field(unit="m", gt=0)
+    B: float = field(unit="m", gt=0)
+    rho: float = field(unit="kg/m^3", gt=0)
+    source: str = ""
+
+
+@spec
+class _Actuators:
+    generalized: tuple[str, str, str] = field(doc="MJCF motors applying X, Y, N at the body origin")
+
+
+@dataclass(frozen=True)
+class VesselDefinition:
+    """Everything about one vessel, read from its folder (see the module doc)."""
+
+    name: str
+    description: str
+    folder: Path
+    mjcf: Path
+    scene: Path
+    dynamics: str
+    hull: hd.HullParams
+    geometry: Geometry
+    thrusters: dict[str, ThrusterLayout]
+    wind: WindLoadParams
+    waves: BoxHull
+    generalized_actuators: tuple[str, str, str]
+
+    @property
+    def default_layout(self) -> str:
+        return next(iter(self.thrusters))
+
+    def layout(self, name: str | None = None) -> ThrusterLayout:
+        return self.thrusters[self.default_layout if name is None else name]
+
+    def actuator_names(self, kind: str, layout: str | None = None) -> tuple[str, ...]:
+        """MJCF motors (unprefixed) used by actuation ``kind`` ("generalized" or "thrusters")."""
+        if kind == "generalized":
+            return self.generalized_actuators
+        return tuple(f"thruster_{n}" for n in self.layout(layout).names)
+
+
+def _section(table: dict, key: str, where: str) -> dict:
+    value = table.get(key)
+    if not isinstance(value, dict):
+        raise SpecError(join(where, key), value, "expected a table")
+    return value
+
+
+def _hull(table: dict, where: str) -> hd.HullParams:
+    for key, value in table.items():
+        if key == "source":
+            continue
+        if key not in hd.PARAM_NAMES:
+            raise SpecError.missing(join(where, key), f"unknown hull parameter; expected one of {', '.join(hd.PARAM_NAMES)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise SpecError(join(where, key), value, "expected a finite number")
+    missing = [k for k in hd.PARAM_NAMES if k not in table]
+    if missing:
+        raise SpecError.missing(join(where, missing[0]), "missing; every hull parameter must be given")
+    try:
+        return hd.HullParams(**table)
+    except hd.ParameterError as exc:
+        raise SpecError.missing(where, str(exc)) from None
+
+
+def wave_box(box: _WaveBox, hull: hd.HullParams) -> BoxHull:
+    """The wave-load box: draught T = m / (rho L B) keeps the displacement; long-wave diffraction
+    factors 1 + A_ii / (rho V) (surge, sway) and 1 - N_rdot / I_box (yaw, I_box of a uniform box)."""
+    T = hull.m / (box.rho * box.L * box.B)
+    inertia = hull.m * (box.L * box.L + box.B * box.B) / 12.0
+    c = (1.0 - hull.X_udot / hull.m, 1.0 - hull.Y_vdot / hull.m, 1.0 - hull.N_rdot / inertia)
+    return BoxHull(L=box.L, B=box.B, T=T, rho=box.rho, diffraction=c, source=box.source)
+
+
+def _layouts(table: dict, where: str) -> dict[str, ThrusterLayout]:
+    if not table:
+        raise SpecError.missing(where, "expected at least one thruster layout table")
+    out = {}
+    for name, value in table.items():
+        t = parse(_Thrusters, value, join(where, name))
+        k = len(t.names)
+        for key in ("positions", "directions", "k_forward", "k_reverse"):
+            if len(getattr(t, key)) != k:
+                raise SpecError(join(where, f"{name}.{key}"), list(getattr(t, key)), f"expected {k} entries, one per thruster")
+        try:
+            out[name] = ThrusterLayout(names=t.names, positions=list(map(list, t.positions)),
+                                       directions=list(map(list, t.directions)), k_forward=list(t.k_forward),
+                                       k_reverse=list(t.k_reverse), n_max=t.n_max, time_constant=t.time_constant,
+                                       rate_limit=t.rate_limit, source=t.source)
+        except ValueError as exc:
+            raise SpecError.missing(join(where, name), str(exc)) from None
+    return out
+
+
+def load(folder: str | Path) -> VesselDefinition:
+    """The vessel of ``folder/vessel.toml``; a bad file raises :class:`SpecError` naming the file and key."""
+    folder = Path(folder)
+    path = folder / "vessel.toml"
+    try:
+        table = tomllib.loads(path.read_text(encoding="utf-8"))
+        return _definition(folder, table)
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise SpecError.missing(str(path), f"cannot read the vessel file: {exc}") from None
+    except SpecError as exc:
+        raise SpecError(f"{path}: {exc.key}", exc.value, exc.expected) from None
+
+
+def _definition(folder: Path, table: dict) -> VesselDefinition:
+    sections = ("hull", "geometry", "thrusters", "wind", "waves", "actuators")
+    header = parse(_Header, {k: v for k, v in table.items() if k not in sections})
+    if header.dynamics not in DYNAMICS:
+        raise SpecError("dynamics", header.dynamics, f"expected one of {', '.join(DYNAMICS)}")
+    for key in ("mjcf", "scene"):
+        if not (folder / getattr(header, key)).is_file():
+            raise SpecError(key, getattr(header, key), f"expected a file in {folder}")
+    hull = _hull(_section(table, "hull", ""), "hull")
+    wind_table = _section(table, "wind", "")
+    try:
+        wind = WindLoadParams(**parse(_WindTable, wind_table, "wind").__dict__)
+    except ValueError as exc:
+        raise SpecError.missing("wind", str(exc)) from None
+    return VesselDefinition(
+        name=header.name, description=header.description, folder=folder, mjcf=folder / header.mjcf,
+        scene=folder / header.scene, dynamics=header.dynamics, hull=hull,
+        geometry=parse(Geometry, _section(table, "geometry", ""), "geometry"),
+        thrusters=_layouts(_section(table, "thrusters", ""), "thrusters"), wind=wind,
+        waves=wave_box(parse(_WaveBox, _section(table, "waves", ""), "waves"), hull),
+        generalized_actuators=parse(_Actuators, _section(table, "actuators", ""), "actuators").generalized)
+
+
+@spec
+class _WindTable:
+    A_F: float = field(unit="m^2", ge=0, doc="frontal projected area above the waterline")
+    A_L: float = field(unit="m^2", ge=0, doc="lateral projected area above the waterline")
+    L_oa: float = field(unit="m", gt=0, doc="length overall")
+    c_x: float = field(ge=0)
+    c_y: float = field(ge=0)
+    c_n: float = field(ge=0)
+    rho_air: float = field(unit="kg/m^3", gt=0)
+    source: str = ""
+
+
+def register_folder(folder: str | Path) -> None:
+    """Register the vessel of ``folder`` (its name is the folder's name); loaded on first use."""
+    folder = Path(folder)
+    VESSELS.add(Kind(folder.name, VesselDefinition, functools.partial(_cached, str(folder.resolve())),
+                     f"vessel folder {folder}"))
+
+
+@functools.lru_cache(maxsize=None)
+def _cached(folder: str) -> VesselDefinition:
+    definition = load(folder)
+    if definition.name != Path(folder).name:
+        raise SpecError(f"{Path(folder) / 'vessel.toml'}: name", definition.name,
+                        f"expected the folder's name {Path(folder).name!r}")
+    return definition
+
+
+def get(name: str, where: str = "model") -> VesselDefinition:
+    """The registered vessel ``name`` (``SpecError`` at ``where`` listing the valid names)."""
+    return VESSELS.get(name, where).build()
+
+
+def names() -> list[str]:
+    return VESSELS.names()
+
+
+for _name in BUNDLED:
+    register_folder(MODELS_DIR / _name)
