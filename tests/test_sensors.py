@@ -76,10 +76,10 @@ def test_same_seed_same_measurements():
 
 
 @pytest.mark.parametrize("spec, match", [
-    ({"gnss_sigma": -1.0}, r"sensors\.gnss_sigma = -1\.0: expected a finite number >= 0"),
-    ({"compass_sigma": 0.5}, r"sensors\.compass_sigma = 0\.5: unknown key, expected one of .*compass_sigma_deg"),
-    ({"buffer": 1}, r"sensors\.buffer = 1: expected an integer >= 2"),
-    ({"latency": "50ms"}, r"sensors\.latency = '50ms': expected a finite number >= 0"),
+    ({"gnss_sigma": -1.0}, r"sensors\.gnss_sigma = -1\.0: expected a number >= 0"),
+    ({"compass_sigma": 0.5}, r"sensors\.compass_sigma: unknown key; expected one of .*compass_sigma_deg"),
+    ({"buffer": 1}, r"sensors\.buffer = 1: expected an integer >= 2 and <= 100000"),
+    ({"latency": "50ms"}, r"sensors\.latency = '50ms': expected a number >= 0"),
 ])
 def test_factory_errors_name_key_value_and_expectation(spec, match):
     with pytest.raises(ValueError, match=match):

@@ -25,7 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SensorParams", "Sensors", "make_sensors"]
+from usv_mj.registry import SENSORS
+from usv_mj.specs import field, spec
+
+__all__ = ["SensorParams", "Sensors", "NavigationSensorsSpec", "make_sensors", "MAX_BUFFER", "DEFAULT_KIND"]
+
+DEFAULT_KIND = "navigation"  # the kind of a scenario's ``sensors`` table, which names none
+MAX_BUFFER = 100_000  # ring-buffer entries per vessel (each holds 6 floats; scanned at every call)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -115,35 +121,41 @@ class Sensors:
         return out[:, :3], out[:, 3:]
 
 
-_SPEC = {  # scenario key -> (SensorParams field, scale to SI)
-    "gnss_sigma": ("gnss_sigma", 1.0), "gnss_bias_rw": ("gnss_bias_rw", 1.0),
-    "compass_sigma_deg": ("compass_sigma", math.pi / 180), "compass_bias_rw_deg": ("compass_bias_rw", math.pi / 180),
-    "velocity_sigma": ("velocity_sigma", 1.0), "gyro_sigma": ("gyro_sigma", 1.0),
-    "gyro_bias_rw": ("gyro_bias_rw", 1.0), "latency": ("latency", 1.0),
-}
+# -- the "navigation" kind (the default of a ``sensors`` table) ----------------------------------
+_DEG = math.pi / 180
+
+
+def _build(s: "NavigationSensorsSpec", *, n, rng) -> Sensors:
+    params = SensorParams(
+        gnss_sigma=s.gnss_sigma, gnss_bias_rw=s.gnss_bias_rw, compass_sigma=s.compass_sigma_deg * _DEG,
+        compass_bias_rw=s.compass_bias_rw_deg * _DEG, velocity_sigma=s.velocity_sigma, gyro_sigma=s.gyro_sigma,
+        gyro_bias_rw=s.gyro_bias_rw, latency=s.latency, buffer=s.buffer, wrap_heading=s.wrap_heading)
+    return Sensors(params, n, rng)
+
+
+@SENSORS.register(DEFAULT_KIND, build=_build)
+@spec
+class NavigationSensorsSpec:
+    """GNSS, compass, velocity and gyro with white noise, random-walk biases and a latency.
+
+    All zero (the defaults): perfect sensors, the truth passed through.
+    """
+
+    gnss_sigma: float = field(0.0, unit="m", ge=0, doc="GNSS white-noise std on x, y")
+    gnss_bias_rw: float = field(0.0, unit="m/sqrt(s)", ge=0, doc="GNSS bias random-walk intensity")
+    compass_sigma_deg: float = field(0.0, unit="deg", ge=0, doc="compass white-noise std on psi")
+    compass_bias_rw_deg: float = field(0.0, unit="deg/sqrt(s)", ge=0, doc="compass bias random-walk intensity")
+    velocity_sigma: float = field(0.0, unit="m/s", ge=0, doc="velocity white-noise std on u, v")
+    gyro_sigma: float = field(0.0, unit="rad/s", ge=0, doc="gyro white-noise std on r")
+    gyro_bias_rw: float = field(0.0, unit="rad/s/sqrt(s)", ge=0, doc="gyro bias random-walk intensity")
+    latency: float = field(0.0, unit="s", ge=0, doc="delay tau_d of every measurement (quantised to the call period)")
+    buffer: int = field(256, ge=2, le=MAX_BUFFER,
+                        doc="ring-buffer entries kept for the latency (>= latency / control period + 1)")
+    wrap_heading: bool = field(False, doc="return psi in (-pi, pi] instead of continuous")
 
 
 def make_sensors(spec: dict, n: int, rng: np.random.Generator) -> Sensors:
     """Sensors from ``{"gnss_sigma": 0.02, "compass_sigma_deg": 0.5, "gyro_sigma": 0.001,
-    "latency": 0.05}`` (keys: the SI fields of :class:`SensorParams`, angles as ``*_deg``, plus
-    ``buffer`` and ``wrap_heading``); an empty spec gives perfect sensors."""
-    values = {}
-    for key, value in spec.items():
-        if key == "kind":
-            continue
-        if key in ("buffer", "wrap_heading"):
-            if key == "buffer" and (not isinstance(value, int) or isinstance(value, bool) or value < 2):
-                raise ValueError(f"sensors.buffer = {value!r}: expected an integer >= 2")
-            if key == "wrap_heading" and not isinstance(value, bool):
-                raise ValueError(f"sensors.wrap_heading = {value!r}: expected true or false")
-            values[key] = value
-            continue
-        if key not in _SPEC:
-            raise ValueError(f"sensors.{key} = {value!r}: unknown key, expected one of "
-                             f"{', '.join(sorted([*_SPEC, 'buffer', 'wrap_heading']))}")
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value >= 0
-        if not ok:
-            raise ValueError(f"sensors.{key} = {value!r}: expected a finite number >= 0")
-        name, scale = _SPEC[key]
-        values[name] = float(value) * scale
-    return Sensors(SensorParams(**values), n, rng)
+    "latency": 0.05}`` (keys: :class:`NavigationSensorsSpec`); an empty spec gives perfect sensors."""
+    # shim: removed when the composition root lands
+    return SENSORS.build(SENSORS.parse(spec, "sensors", default_kind=DEFAULT_KIND), n=n, rng=rng)
