@@ -13,6 +13,7 @@ _RTOL_SEA = 0.05        # the issue's criterion; measured |dHs| <= 1.8 %, |dTp| 
 _DT_RECORD = 0.05       # [s] record sampling (Tp / 24)
 _DURATION = 3600.0      # [s] record length (3000 peak periods)
 _RTOL_FK = 1e-8         # closed form vs 48-point Gauss-Legendre quadrature on each wall
+_HULL = BoxHull.cybership2()   # a concrete hull: the loads need one
 
 
 def _fit_tp(record, kind, hs):
@@ -50,7 +51,7 @@ def test_long_record_recovers_hs_and_tp(kind):
 @pytest.mark.parametrize("s", [2.0, 10.0])
 def test_cos2s_spreading_first_moment(s):
     # For D ~ cos^2s((theta - theta0)/2): E[cos(theta - theta0)] = s / (s + 1).
-    waves = Waves(spectrum=WaveSpectrum(hs=0.05, tp=1.2), direction=0.7, spreading="cos2s", s=s,
+    waves = Waves(spectrum=WaveSpectrum(hs=0.05, tp=1.2), hull=_HULL, direction=0.7, spreading="cos2s", s=s,
                   n_frequencies=200, n_directions=10, rng=np.random.default_rng(0))
     assert np.mean(np.cos(waves.theta - 0.7)) == pytest.approx(s / (s + 1), abs=2e-3)
     assert abs(np.mean(np.sin(waves.theta - 0.7))) < 5e-3
@@ -120,7 +121,7 @@ def test_mean_drift_short_wave_limit_and_direction():
 @settings(max_examples=30, deadline=None)
 @given(psi=st.floats(-3.2, 3.2), direction=st.floats(-3.2, 3.2))
 def test_mean_drift_of_a_long_crested_sea_pushes_along_it(psi, direction):
-    waves = Waves(spectrum=WaveSpectrum(hs=0.05, tp=1.2), direction=direction, spreading="none",
+    waves = Waves(spectrum=WaveSpectrum(hs=0.05, tp=1.2), hull=_HULL, direction=direction, spreading="none",
                   n_frequencies=8, first_order=False, rng=np.random.default_rng(1))
     f = waves.force(0.0, np.array([[0.0, 0.0, psi]]))[0]
     beta = direction - psi
@@ -149,12 +150,12 @@ def test_same_seed_same_sea_and_loads():
 
 
 @pytest.mark.parametrize("spec, match", [
-    ({"hs": 0.05}, r"waves: missing tp"),
-    ({"hs": -0.05, "tp": 1.2}, r"waves\.hs = -0\.05: expected a finite number > 0"),
-    ({"hs": 0.05, "tp": 1.2, "spectrum": "bretschneider"}, r"waves\.spectrum = 'bretschneider': expected 'jonswap'"),
-    ({"hs": 0.05, "tp": 1.2, "gamma": 9}, r"waves\.gamma = 9\.0: expected 1 <= gamma <= 7"),
-    ({"hs": 0.05, "tp": 1.2, "spreading": "cos4"}, r"waves\.spreading = 'cos4': expected one of none, cos2, cos2s"),
-    ({"hs": 0.05, "tp": 1.2, "heading_deg": 3}, r"waves\.heading_deg = 3: unknown key"),
+    ({"hs": 0.05}, r"waves\.tp: missing; expected a number > 0"),
+    ({"hs": -0.05, "tp": 1.2}, r"waves\.hs = -0\.05: expected a number > 0"),
+    ({"hs": 0.05, "tp": 1.2, "spectrum": "bretschneider"}, r"waves\.spectrum = 'bretschneider': expected one of 'jonswap', 'pm'"),
+    ({"hs": 0.05, "tp": 1.2, "gamma": 9}, r"waves\.gamma = 9\.0: expected a number >= 1 and <= 7"),
+    ({"hs": 0.05, "tp": 1.2, "spreading": "cos4"}, r"waves\.spreading = 'cos4': expected one of 'none', 'cos2', 'cos2s'"),
+    ({"hs": 0.05, "tp": 1.2, "heading_deg": 3}, r"waves\.heading_deg: unknown key; expected one of hs, tp"),
 ])
 def test_factory_errors_name_key_value_and_expectation(spec, match):
     with pytest.raises(ValueError, match=match):

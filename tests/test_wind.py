@@ -14,6 +14,7 @@ _BAND = (0.005, 2.0)       # [Hz] sampled band in the statistics tests (record 2
 _RTOL_VAR = 0.03           # record variance vs int S: measured <= 0.3 % over 3 seeds
 _RTOL_PSD = 0.06           # Welch band power vs int S over half-decade bands: measured <= 3 %
 _RTOL_LOAD = 1e-12
+_HULL = WindLoadParams.cybership2()   # a concrete hull: the loads need one
 
 
 def _record(wind, duration=20_000.0, dt=0.2):
@@ -32,7 +33,7 @@ def test_harris_spectrum_integrates_to_its_closed_form_variance():
 
 @pytest.mark.parametrize("gusts", ["harris", "norsok"])
 def test_harmonic_gusts_reproduce_their_spectrum(gusts):
-    wind = Wind(speed=5.0, direction=0.0, gusts=gusts, frequency_band=_BAND, n_harmonics=200,
+    wind = Wind(hull=_HULL, speed=5.0, direction=0.0, gusts=gusts, frequency_band=_BAND, n_harmonics=200,
                 rng=np.random.default_rng(7))
     band = quad(wind.spectrum, *_BAND, limit=500)[0]
     assert (wind.amplitude ** 2 / 2).sum() == pytest.approx(band, rel=1e-5)   # bin quadrature
@@ -48,7 +49,7 @@ def test_harmonic_gusts_reproduce_their_spectrum(gusts):
 
 def test_gauss_markov_gust_variance_and_autocorrelation():
     T, sigma, dt = 5.0, 0.4, 1.0
-    wind = Wind(speed=5.0, direction=0.0, gusts="gauss_markov", time_constant=T, gust_sigma=sigma,
+    wind = Wind(hull=_HULL, speed=5.0, direction=0.0, gusts="gauss_markov", time_constant=T, gust_sigma=sigma,
                 rng=np.random.default_rng(3))
     g = np.empty(40_000)
     for i in range(g.size):
@@ -59,8 +60,8 @@ def test_gauss_markov_gust_variance_and_autocorrelation():
 
 
 def test_still_air_drag_closed_form():
-    hull = WindLoadParams.cybership2()
-    wind = Wind(speed=0.0, direction=0.0)
+    hull = _HULL
+    wind = Wind(hull=hull, speed=0.0, direction=0.0)
     tau = wind.force(0.0, np.zeros((2, 3)), np.array([[2.0, 0.0, 0.0], [0.0, -1.0, 0.3]]))
     q = 0.5 * hull.rho_air
     np.testing.assert_allclose(tau[0], [-q * 4.0 * hull.c_x * hull.A_F, 0.0, 0.0], rtol=_RTOL_LOAD, atol=1e-15)
@@ -81,15 +82,15 @@ def test_wind_pushes_downwind():
 @settings(max_examples=60, deadline=None)
 @given(u=st.floats(-3, 3), v=st.floats(-3, 3), r=st.floats(-1, 1), psi=st.floats(-4, 4))
 def test_still_air_load_is_dissipative(u, v, r, psi):
-    tau = Wind(speed=0.0, direction=0.0).force(0.0, np.array([[0.0, 0.0, psi]]), np.array([[u, v, r]]))
+    tau = Wind(hull=_HULL, speed=0.0, direction=0.0).force(0.0, np.array([[0.0, 0.0, psi]]), np.array([[u, v, r]]))
     assert tau[0, 0] * u <= 0 and tau[0, 1] * v <= 0
 
 
 @settings(max_examples=40, deadline=None)
 @given(rot=st.floats(-4, 4), psi=st.floats(-4, 4), u=st.floats(-1, 1), v=st.floats(-1, 1))
 def test_load_is_invariant_to_rotating_the_world(rot, psi, u, v):
-    a = Wind(speed=4.0, direction=0.3).force(0.0, np.array([[0, 0, psi]]), np.array([[u, v, 0.0]]))
-    b = Wind(speed=4.0, direction=0.3 + rot).force(0.0, np.array([[0, 0, psi + rot]]), np.array([[u, v, 0.0]]))
+    a = Wind(hull=_HULL, speed=4.0, direction=0.3).force(0.0, np.array([[0, 0, psi]]), np.array([[u, v, 0.0]]))
+    b = Wind(hull=_HULL, speed=4.0, direction=0.3 + rot).force(0.0, np.array([[0, 0, psi + rot]]), np.array([[u, v, 0.0]]))
     np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
 
 
@@ -104,11 +105,11 @@ def test_same_seed_same_wind():
 
 
 @pytest.mark.parametrize("spec, match", [
-    ({"speed": 5.0, "gusts": "davenport"}, r"wind\.gusts = 'davenport': expected one of none, harris"),
-    ({"speed": 0.0, "gusts": "harris"}, r"wind\.speed = 0\.0: expected > 0 m/s"),
-    ({"speed": -1}, r"wind\.speed = -1: expected a finite number >= 0"),
-    ({"speed": 1, "gust": "harris"}, r"wind\.gust = 'harris': unknown key"),
-    ({"speed": 1, "n_harmonics": 0}, r"wind\.n_harmonics = 0: expected an integer >= 1"),
+    ({"speed": 5.0, "gusts": "davenport"}, r"wind\.gusts = 'davenport': expected one of 'none', 'harris'"),
+    ({"speed": 0.0, "gusts": "harris"}, r"wind\.speed = 0\.0: expected a number > 0 with gusts = 'harris'"),
+    ({"speed": -1}, r"wind\.speed = -1\.0: expected a number >= 0"),
+    ({"speed": 1, "gust": "harris"}, r"wind\.gust: unknown key; expected one of speed, direction_deg, gusts"),
+    ({"speed": 1, "n_harmonics": 0}, r"wind\.n_harmonics = 0: expected an integer >= 1 and <= 10000"),
 ])
 def test_factory_errors_name_key_value_and_expectation(spec, match):
     with pytest.raises(ValueError, match=match):

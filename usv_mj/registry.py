@@ -23,10 +23,12 @@ The builders' calling conventions, per family (``spec`` is the kind's spec insta
 
 - ``controllers``, ``observers``: ``build(spec, *, dt, params, n)`` -> the law (n vessels' hull params)
 - ``references``: ``build(spec)`` -> a :class:`usv_mj.guidance.Reference`
-- ``disturbances``: ``build(spec, *, n, rng)``; the spec's ``effect`` class attribute says how the
-  result acts: ``"analytic"`` (a harmonic d(t) evaluated in the callback), ``"current"`` or ``"force"``
+- ``disturbances``: ``build(spec, *, n, rng, hulls)``, ``hulls`` n objects with ``.wind`` and ``.waves``
+  (each vessel's geometry, :class:`usv_mj.environment.HullGeometry`); the spec's ``effect`` class
+  attribute says how the result acts: ``"analytic"`` (a harmonic d(t) evaluated in the callback, or
+  None), ``"current"`` or ``"force"``
+- ``sensors``: ``build(spec, *, n, rng)``; a ``sensors`` table without ``kind`` is ``"navigation"``
 - ``actuators``: ``build(spec, *, vessel)`` -> the vessel's actuation (``vessel``: its definition)
-- ``sensors``: ``build(spec, *, n, rng)``
 - ``vessels``: ``build(spec)`` -> a :class:`usv_mj.vessels.VesselDefinition`
 
 Pure Python: importing this module imports no kind.

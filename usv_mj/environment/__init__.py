@@ -1,28 +1,29 @@
 """Disturbances acting on the hulls: the paper's analytic ones, current, wind and waves.
 
-A vessel's ``disturbance`` is one spec or a list of them. Analytic kinds (``paper_leader``,
-``paper_follower``, ``constant``, ``sinusoids``) become a :class:`HarmonicDisturbance` evaluated
-exactly inside the MuJoCo callback. ``current`` enters the hydrodynamics through the relative
-velocity; ``wind`` and ``waves`` are body forces sampled once per control period. Vessels whose
-specs are identical share one model instance (one sea), so a fleet sees the same gusts and waves
-at its own positions.
+Every kind registers itself in :data:`usv_mj.registry.DISTURBANCES` with its typed spec, whose
+class attribute ``effect`` says how it acts: ``"analytic"`` kinds (``none``, ``paper_leader``,
+``paper_follower``, ``constant``, ``sinusoids``) build a :class:`HarmonicDisturbance` evaluated
+exactly inside the MuJoCo callback (a vessel's analytic specs are summed); ``"current"`` enters the
+hydrodynamics through the relative velocity; ``"force"`` kinds (``wind``, ``waves``) are body
+forces sampled once per control period. Vessels whose field specs are equal share one model
+instance (one sea), so a fleet sees the same gusts and waves at its own positions, each on its own
+hull (:class:`HullGeometry`).
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
+from typing import Any, Sequence
 
 import numpy as np
 
 from usv_mj.environment import analytic
+from usv_mj.environment.hulls import HullGeometry
+from usv_mj.registry import DISTURBANCES
+from usv_mj.specs import SpecError
 
-ANALYTIC_KINDS = ("none", "paper_leader", "paper_follower", "constant", "sinusoids")
-FIELD_KINDS = ("current", "wind", "waves")
+__all__ = ["Environment", "HullGeometry", "build_environment", "parse_disturbances", "build"]
 
-
-def _field_module(kind):
-    from usv_mj.environment import current, waves, wind
-    return {"current": current, "wind": wind, "waves": waves}[kind]
+EFFECTS = ("analytic", "current", "force")
 
 
 @dataclass
@@ -47,16 +48,19 @@ class Environment:
                 coupling.external_force[index] += model.force(t, eta[index], nu[index])
 
 
-def analytic_disturbance(spec: dict, where: str) -> analytic.HarmonicDisturbance | None:
-    kind = spec["kind"]
-    if kind == "none":
-        return None
-    factory = getattr(analytic, kind)
-    kwargs = {k: v for k, v in spec.items() if k != "kind"}
-    try:
-        return factory(**kwargs)
-    except TypeError as exc:
-        raise ValueError(f"{where}: {exc}") from None
+def parse_disturbances(value: Any, where: str) -> tuple:
+    """A vessel's ``disturbance`` (one table or a list of tables) as a tuple of specs; the key path
+    of a list item is ``where[j]``."""
+    if isinstance(value, list):
+        return tuple(DISTURBANCES.parse(v, f"{where}[{j}]") for j, v in enumerate(value))
+    return (DISTURBANCES.parse(value, where),)
+
+
+def _effect(spec) -> str:
+    effect = getattr(type(spec), "effect", None)
+    if effect not in EFFECTS:
+        raise TypeError(f"disturbance kind {spec.kind!r}: effect = {effect!r}, expected one of {', '.join(EFFECTS)}")
+    return effect
 
 
 def _sum(items):
@@ -72,26 +76,65 @@ def _sum(items):
         phase=np.concatenate([h.phase for h in items], axis=1))
 
 
-def build(vessels: list[dict], fleet, rng: np.random.Generator) -> Environment:
+def build_environment(specs_per_vessel: Sequence[tuple], hulls: Sequence, rng: np.random.Generator) -> Environment:
+    """The environment of n vessels: ``specs_per_vessel[i]`` are vessel i's disturbance specs,
+    ``hulls[i]`` its geometry (``.wind``, ``.waves``).
+
+    Analytic specs are built and summed per vessel; equal field specs share one model, built (and
+    drawing from ``rng``) in the order of their first occurrence over vessels, then specs.
+    """
+    if len(hulls) != len(specs_per_vessel):
+        raise ValueError(f"{len(hulls)} hulls for {len(specs_per_vessel)} vessels")
     harmonic, shared = [], {}
-    for i, v in enumerate(vessels):
-        specs = v["disturbance"] if isinstance(v["disturbance"], list) else [v["disturbance"]]
+    for i, specs in enumerate(specs_per_vessel):
         parts = []
-        for j, spec in enumerate(specs):
-            where = f"vessels[{i}].disturbance" + (f"[{j}]" if isinstance(v["disturbance"], list) else "")
-            kind = spec.get("kind")
-            if kind in ANALYTIC_KINDS:
-                parts.append(analytic_disturbance(spec, where))
-            elif kind in FIELD_KINDS:
-                shared.setdefault(json.dumps(spec, sort_keys=True), (spec, where, []))[2].append(i)
+        for spec in specs:
+            if _effect(spec) == "analytic":
+                parts.append(DISTURBANCES.build(spec, n=1, rng=rng, hulls=(hulls[i],)))
             else:
-                raise ValueError(f"{where}.kind = {kind!r}: expected one of {', '.join(ANALYTIC_KINDS + FIELD_KINDS)}")
+                shared.setdefault(spec, []).append(i)
         harmonic.append(_sum(parts))
     env = Environment(harmonic)
-    for spec, where, members in shared.values():
-        try:
-            model = _field_module(spec["kind"]).make_disturbance(spec, len(members), rng)
-        except ValueError as exc:
-            raise ValueError(f"{where}: {exc}") from None
-        (env.currents if spec["kind"] == "current" else env.forces).append((model, np.array(members)))
+    for spec, members in shared.items():
+        model = DISTURBANCES.build(spec, n=len(members), rng=rng, hulls=[hulls[i] for i in members])
+        (env.currents if _effect(spec) == "current" else env.forces).append((model, np.array(members)))
     return env
+
+
+# -- shims: removed when the composition root lands ------------------------------------------------
+def build(vessels: list[dict], fleet, rng: np.random.Generator) -> Environment:
+    """The environment of a scenario's vessel tables, every vessel a CyberShip II hull."""
+    # shim: removed when the composition root lands
+    specs = [parse_disturbances(v["disturbance"], f"vessels[{i}].disturbance") for i, v in enumerate(vessels)]
+    return build_environment(specs, [HullGeometry.cybership2()] * len(vessels), rng)
+
+
+def analytic_disturbance(spec: dict, where: str) -> analytic.HarmonicDisturbance | None:
+    """The :class:`HarmonicDisturbance` of one analytic disturbance table (None for ``none``)."""
+    # shim: removed when the composition root lands
+    parsed = DISTURBANCES.parse(spec, where)
+    if _effect(parsed) != "analytic":
+        raise SpecError(f"{where}.kind", parsed.kind, f"expected an analytic kind ({', '.join(_kinds('analytic'))})")
+    return DISTURBANCES.build(parsed, n=1, rng=None, hulls=())
+
+
+def make_field(kind: str, table: dict, n: int, rng: np.random.Generator):
+    """A field model of ``kind`` on n CyberShip II hulls from a table whose ``kind`` may be left out."""
+    # shim: removed when the composition root lands
+    if table.get("kind", kind) != kind:
+        raise SpecError(f"{kind}.kind", table["kind"], f"expected {kind!r}")
+    spec = DISTURBANCES.parse({**table, "kind": kind}, kind)
+    return DISTURBANCES.build(spec, n=n, rng=rng, hulls=[HullGeometry.cybership2()] * n)
+
+
+def _kinds(effect: str) -> tuple[str, ...]:
+    return tuple(k for k in DISTURBANCES.names() if DISTURBANCES.get(k).spec.effect == effect)
+
+
+def __getattr__(name: str):
+    # shim: removed when the composition root lands (sweep.py asks "is this kind analytic?")
+    if name == "ANALYTIC_KINDS":
+        return _kinds("analytic")
+    if name == "FIELD_KINDS":
+        return _kinds("current") + _kinds("force")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

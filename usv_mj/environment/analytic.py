@@ -13,6 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from usv_mj import specs
+from usv_mj.registry import DISTURBANCES
+from usv_mj.specs import SpecError, spec
+
 
 @dataclass(frozen=True, kw_only=True)
 class HarmonicDisturbance:
@@ -109,3 +113,81 @@ def sinusoids(amplitude, omega, phase=None, *, offset=(0.0, 0.0, 0.0), ramp=(0.0
         if not np.all(np.isfinite(value)):
             raise ValueError(f"disturbance.{name} = {np.asarray(value).tolist()!r}: expected finite numbers")
     return HarmonicDisturbance(offset=offset, ramp=ramp, amplitude=amplitude, omega=np.array(omega), phase=np.array(phase))
+
+
+# -- the analytic kinds: d(t) in closed form, built into a HarmonicDisturbance ----------------------
+MAX_HARMONICS = 1000  # harmonics per axis of a sinusoids spec (each costs a cosine per RK stage)
+_ACCEL = "m/s^2, m/s^2, rad/s^2"
+Vector3 = tuple[float, float, float]
+Rows3 = tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]  # (3, K): K harmonics per axis
+
+
+@DISTURBANCES.register("none", build=lambda s, *, n, rng, hulls: None)
+@spec
+class NoDisturbanceSpec:
+    """No disturbance: d(t) = 0."""
+
+    effect = "analytic"
+
+
+@DISTURBANCES.register("paper_leader", build=lambda s, *, n, rng, hulls: paper_leader())
+@spec
+class PaperLeaderSpec:
+    """The paper's d_leader(t) (Li et al. 2023, sec. 4; reading in docs/paper.md)."""
+
+    effect = "analytic"
+
+
+@DISTURBANCES.register("paper_follower", build=lambda s, *, n, rng, hulls: paper_follower())
+@spec
+class PaperFollowerSpec:
+    """The paper's d_follower(t) (Li et al. 2023, sec. 4; reading in docs/paper.md)."""
+
+    effect = "analytic"
+
+
+@DISTURBANCES.register("constant", build=lambda s, *, n, rng, hulls: constant(s.vec))
+@spec
+class ConstantSpec:
+    """A constant world-frame d(t) = vec."""
+
+    effect = "analytic"
+    vec: Vector3 = specs.field(unit=_ACCEL, doc="d [x, y, psi], world frame")
+
+
+def _row_lengths(value) -> tuple[int, ...]:
+    """K of each axis of a (3,) or (3, K) value; () for a scalar."""
+    if not isinstance(value, tuple):
+        return ()
+    return tuple(len(v) if isinstance(v, tuple) else 1 for v in value)
+
+
+def _build_sinusoids(s: "SinusoidsSpec", *, n, rng, hulls) -> HarmonicDisturbance:
+    return sinusoids(s.amplitude, s.omega, s.phase, offset=s.offset, ramp=s.ramp)
+
+
+@DISTURBANCES.register("sinusoids", build=_build_sinusoids)
+@spec
+class SinusoidsSpec:
+    """d_j(t) = offset_j + ramp_j t + sum_k amplitude_jk cos(omega_jk t + phase_jk), j = x, y, psi.
+
+    ``amplitude`` is 3 numbers (one harmonic per axis) or 3 rows of K; ``omega`` and ``phase`` are
+    one number, 3 numbers (one per axis) or 3 rows of K (or of 1), broadcast to ``amplitude``.
+    """
+
+    effect = "analytic"
+    amplitude: Vector3 | Rows3 = specs.field(unit=_ACCEL, doc="amplitudes, (3,) or (3, K)")
+    omega: float | Vector3 | Rows3 = specs.field(unit="rad/s", doc="angular frequencies, broadcast to amplitude")
+    phase: float | Vector3 | Rows3 | None = specs.field(None, unit="rad", doc="phases (none: zero)")
+    offset: Vector3 = specs.field((0.0, 0.0, 0.0), unit=_ACCEL, doc="constant part")
+    ramp: Vector3 = specs.field((0.0, 0.0, 0.0), unit="m/s^3, m/s^3, rad/s^3", doc="slope of the linear part")
+
+    def check(self) -> None:
+        rows = _row_lengths(self.amplitude)
+        if len(set(rows)) != 1 or not rows[0] <= MAX_HARMONICS:
+            raise SpecError("amplitude", self.amplitude,
+                            f"expected 3 rows of one length K <= {MAX_HARMONICS} (harmonics per axis)")
+        for name in ("omega", "phase"):
+            if any(k not in (1, rows[0]) for k in _row_lengths(getattr(self, name))):
+                raise SpecError(name, getattr(self, name),
+                                f"expected a number, 3 numbers or 3 rows of 1 or {rows[0]} (amplitude's K)")

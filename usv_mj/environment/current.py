@@ -26,7 +26,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["CurrentParams", "Current", "make_disturbance"]
+from usv_mj.registry import DISTURBANCES
+from usv_mj.specs import SpecError, field as spec_field, spec
+
+__all__ = ["CurrentParams", "Current", "CurrentSpec", "make_disturbance"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -138,51 +141,45 @@ class Current:
         return out
 
 
-_KEYS = {"kind", "speed", "direction_deg", "time_constant", "speed_sigma", "direction_sigma_deg",
-         "speed_min", "speed_max", "gradient", "origin"}
+# -- the "current" kind ---------------------------------------------------------------------------
+def _build(s: "CurrentSpec", *, n, rng, hulls) -> Current:
+    params = CurrentParams(
+        speed=s.speed, direction=math.radians(s.direction_deg), time_constant=s.time_constant,
+        speed_sigma=s.speed_sigma, direction_sigma=math.radians(s.direction_sigma_deg),
+        speed_limits=(s.speed_min, s.speed_max), gradient=np.asarray(s.gradient, dtype=float),
+        origin=np.asarray(s.origin, dtype=float))
+    return Current(params, rng)
 
 
-def _number(spec, key, default, lo=-math.inf, hi=math.inf, lo_open=False):
-    value = spec.get(key, default)
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isnan(value)
-    ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
-    if not ok:
-        bound = f"> {lo}" if lo_open else f">= {lo}"
-        raise ValueError(f"current.{key} = {value!r}: expected a number {bound}"
-                         + (f" and <= {hi}" if math.isfinite(hi) else ""))
-    return float(value)
+@DISTURBANCES.register("current", build=_build)
+@spec
+class CurrentSpec:
+    """An ocean current shared by the vessels (Fossen 2021, Sec. 10.3); enters through nu_r."""
+
+    effect = "current"
+    speed: float = spec_field(0.0, unit="m/s", ge=0, doc="mean speed V_bar")
+    direction_deg: float = spec_field(0.0, unit="deg", doc="direction the water flows to (world, from x towards y)")
+    time_constant: float = spec_field(math.inf, unit="s", gt=0, allow_inf=True,
+                                      doc="T_c of the Gauss-Markov variation (inf: constant)")
+    speed_sigma: float = spec_field(0.0, unit="m/s", ge=0, doc="stationary std of the speed variation")
+    direction_sigma_deg: float = spec_field(0.0, unit="deg", ge=0, doc="stationary std of the direction variation")
+    speed_min: float = spec_field(0.0, unit="m/s", ge=0, doc="V_min of the speed limiter (<= speed)")
+    speed_max: float = spec_field(math.inf, unit="m/s", ge=0, allow_inf=True,
+                                  doc="V_max of the speed limiter (>= speed)")
+    gradient: tuple[tuple[float, float], tuple[float, float]] = spec_field(
+        ((0.0, 0.0), (0.0, 0.0)), unit="1/s", doc="[[dVx/dx, dVx/dy], [dVy/dx, dVy/dy]], symmetric for nu_r to be exact")
+    origin: tuple[float, float] = spec_field((0.0, 0.0), unit="m", doc="p_0, where the gradient adds nothing")
+
+    def check(self) -> None:
+        if not self.speed_min <= self.speed:
+            raise SpecError("speed_min", self.speed_min, f"expected a number <= speed = {self.speed:g}")
+        if not self.speed_max >= self.speed:
+            raise SpecError("speed_max", self.speed_max, f"expected a number >= speed = {self.speed:g}")
 
 
 def make_disturbance(spec: dict, n: int, rng: np.random.Generator) -> Current:
-    """A :class:`Current` from a scenario table, e.g. ``{kind="current", speed=0.1, direction_deg=45}``.
-
-    Keys: ``speed`` [m/s]; ``direction_deg`` [deg], where the water flows *to* (world, x towards
-    y); ``time_constant`` [s] and ``speed_sigma`` [m/s], ``direction_sigma_deg`` [deg] for the
-    Gauss-Markov variation; ``speed_min``, ``speed_max`` [m/s]; ``gradient`` [[dVx/dx, dVx/dy],
-    [dVy/dx, dVy/dy]] [1/s]; ``origin`` [m]. ``n`` is accepted for the common factory signature (the
-    field is shared by all vessels).
-    """
-    if spec.get("kind", "current") != "current":
-        raise ValueError(f"current.kind = {spec.get('kind')!r}: expected 'current'")
-    unknown = sorted(set(spec) - _KEYS)
-    if unknown:
-        raise ValueError(f"current.{unknown[0]} = {spec[unknown[0]]!r}: unknown key, expected one of "
-                         f"{', '.join(sorted(_KEYS))}")
-    speed = _number(spec, "speed", 0.0, lo=0.0)
-    gradient = np.asarray(spec.get("gradient", np.zeros((2, 2))), dtype=float)
-    if gradient.shape != (2, 2):
-        raise ValueError(f"current.gradient = {spec.get('gradient')!r}: expected a 2x2 table [1/s]")
-    origin = np.asarray(spec.get("origin", np.zeros(2)), dtype=float)
-    if origin.shape != (2,):
-        raise ValueError(f"current.origin = {spec.get('origin')!r}: expected [x, y] [m]")
-    params = CurrentParams(
-        speed=speed,
-        direction=math.radians(_number(spec, "direction_deg", 0.0)),
-        time_constant=_number(spec, "time_constant", math.inf, lo=0.0, lo_open=True),
-        speed_sigma=_number(spec, "speed_sigma", 0.0, lo=0.0),
-        direction_sigma=math.radians(_number(spec, "direction_sigma_deg", 0.0, lo=0.0)),
-        speed_limits=(_number(spec, "speed_min", 0.0, lo=0.0, hi=speed),
-                      _number(spec, "speed_max", math.inf, lo=speed)),
-        gradient=gradient, origin=origin,
-    )
-    return Current(params, rng)
+    """A :class:`Current` from a table, e.g. ``{kind="current", speed=0.1, direction_deg=45}``
+    (keys: :class:`CurrentSpec`)."""
+    # shim: removed when the composition root lands
+    from usv_mj.environment import make_field
+    return make_field("current", spec, n, rng)

@@ -1,28 +1,12 @@
-"""Irregular waves: spectrum, directional spreading, elevation, first-order and mean drift loads.
+"""Irregular waves: elevation, first-order and mean drift loads on each vessel's box hull.
 
-Sea state (deep water, omega^2 = g k; the NTNU basin is 1.5 m deep, k h > pi for T < 1.4 s):
+The sea (spectrum, spreading, seeded components) is described in
+:mod:`usv_mj.environment.wave_spectrum`; deep water, omega^2 = g k, and
 
     zeta(t, p) = sum_j a_j cos(omega_j t - k_j (x cos theta_j + y sin theta_j) + phi_j)
 
 ``theta`` is the direction a component travels *towards* (world, x towards y) -- the "going to"
 convention shared with current and wind; ``direction_deg = 90`` is a sea running towards +y.
-
-Spectra (DNV-RP-C205, Sec. 3.5.5; Fossen 2021, Sec. 10.2.1), omega [rad/s]:
-
-    S_PM(omega) = 5/16 H_s^2 omega_p^4 omega^-5 exp(-5/4 (omega_p/omega)^4)
-    S_J(omega)  = S_PM(omega) gamma^exp(-(omega - omega_p)^2 / (2 sigma^2 omega_p^2)),
-                  sigma = 0.07 (omega <= omega_p), 0.09 (omega > omega_p)
-
-each normalised numerically so that 4 sqrt(m0) = H_s exactly (DNV's A_gamma = 1 - 0.287 ln gamma
-is good to ~1 %). Spreading D(theta - theta_0): ``"cos2s"`` C(s) cos^(2s)((theta - theta_0)/2)
-on (-pi, pi], ``"cos2"`` 2/pi cos^2(theta - theta_0) on |theta - theta_0| < pi/2, or ``"none"``.
-
-Sampling (seeded): the band [0.5, 6] omega_p (it holds > 99.9 % of m0) is cut into N_omega bins of
-equal energy and the spreading into N_theta sectors of equal weight; every one of the
-N_omega N_theta components gets its own frequency drawn uniformly inside its bin and its own
-direction drawn inside its sector (stratified), a uniform random phase, and the amplitude
-a = sqrt(2 m0 / (N_omega N_theta)). Distinct frequencies make the record non-periodic and make its
-variance converge to m0 (no two directions lock at one frequency).
 
 Loads on a rectangular box hull (length L, beam B, draught T, centred at the body origin):
 
@@ -57,87 +41,40 @@ The phase is evaluated at each vessel's current position, so encounter-frequency
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
-__all__ = ["WaveSpectrum", "BoxHull", "Waves", "make_disturbance", "SPREADINGS", "G"]
+from usv_mj.environment.hulls import by_hull, per_hull
+from usv_mj.environment.wave_spectrum import G, SPREADINGS, WaveSpectrum, sample_components
+from usv_mj.registry import DISTURBANCES
+from usv_mj.specs import SpecError, field, spec
 
-G = 9.81  # [m/s^2]
-SPREADINGS = ("none", "cos2", "cos2s")
-_BAND = (0.5, 6.0)  # sampled band [omega_p]
-_GRID = 4001         # points of the numerical CDFs
+__all__ = ["WaveSpectrum", "BoxHull", "Waves", "WavesSpec", "make_disturbance", "SPREADINGS", "G"]
 
-
-@dataclass(frozen=True, kw_only=True)
-class WaveSpectrum:
-    """JONSWAP / Pierson-Moskowitz spectrum S(omega) [m^2 s/rad] (DNV-RP-C205, Sec. 3.5.5).
-
-    ``kind`` "jonswap" or "pm" (gamma = 1); ``hs`` H_s [m] = 4 sqrt(m0); ``tp`` T_p [s] peak
-    period; ``gamma`` [-] peak enhancement (JONSWAP, 1 <= gamma <= 7; DNV's default 3.3).
-    """
-
-    hs: float
-    tp: float
-    kind: str = "jonswap"
-    gamma: float = 3.3
-    _scale: float = field(default=1.0, init=False, repr=False)
-
-    def __post_init__(self):
-        if self.kind not in ("jonswap", "pm"):
-            raise ValueError(f"waves.spectrum = {self.kind!r}: expected 'jonswap' or 'pm'")
-        if not (np.isfinite(self.hs) and self.hs > 0):
-            raise ValueError(f"waves.hs = {self.hs!r}: expected a significant wave height > 0 m")
-        if not (np.isfinite(self.tp) and self.tp > 0):
-            raise ValueError(f"waves.tp = {self.tp!r}: expected a peak period > 0 s")
-        if self.kind == "pm":
-            object.__setattr__(self, "gamma", 1.0)
-        if not 1.0 <= self.gamma <= 7.0:
-            raise ValueError(f"waves.gamma = {self.gamma!r}: expected 1 <= gamma <= 7 (DNV-RP-C205)")
-        w = np.linspace(0.2, 12.0, 20001) * self.omega_p
-        m0 = np.trapezoid(self._shape(w), w)
-        object.__setattr__(self, "_scale", self.hs ** 2 / 16.0 / m0)
-
-    @property
-    def omega_p(self) -> float:
-        return 2.0 * np.pi / self.tp
-
-    def _shape(self, omega):
-        w = np.asarray(omega, dtype=float)
-        wp = self.omega_p
-        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-            pm = 5.0 / 16.0 * self.hs ** 2 * wp ** 4 * w ** -5.0 * np.exp(-1.25 * (wp / w) ** 4)
-            sigma = np.where(w <= wp, 0.07, 0.09)
-            peak = self.gamma ** np.exp(-0.5 * ((w - wp) / (sigma * wp)) ** 2)
-        return np.where(w > 0, pm * peak, 0.0)
-
-    def density(self, omega) -> np.ndarray:
-        """S(omega) [m^2 s/rad], normalised so that int S d omega = H_s^2 / 16."""
-        return self._scale * self._shape(omega)
+MAX_FREQUENCIES = 1000   # N_omega of one sea
+MAX_DIRECTIONS = 360     # N_theta of one sea
+MAX_COMPONENTS = 20_000  # N_omega N_theta: every load evaluation costs (vessels x components) sines
 
 
-@dataclass(frozen=True, kw_only=True)
+@spec
 class BoxHull:
-    """Rectangular box hull for wave loads: ``L``, ``B``, ``T`` [m]; ``rho`` [kg/m^3]; ``g``
-    [m/s^2]; ``diffraction`` (c_1, c_2, c_6) [-], the long-wave correction factors."""
+    """Rectangular box hull for wave loads; the vessel definition supplies it."""
 
-    L: float
-    B: float
-    T: float
-    rho: float = 1000.0
-    g: float = G
-    diffraction: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    source: str = ""
+    L: float = field(unit="m", gt=0, doc="length")
+    B: float = field(unit="m", gt=0, doc="beam")
+    T: float = field(unit="m", gt=0, doc="draught")
+    rho: float = field(1000.0, unit="kg/m^3", gt=0, doc="water density")
+    g: float = field(G, unit="m/s^2", gt=0, doc="gravity")
+    diffraction: tuple[float, float, float] = field((1.0, 1.0, 1.0), doc="long-wave correction factors (c_1, c_2, c_6)")
+    source: str = field("", doc="where the numbers come from")
 
-    def __post_init__(self):
-        for name in ("L", "B", "T", "rho", "g"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"box hull {name} = {value!r}: expected a finite number > 0")
-        object.__setattr__(self, "diffraction", tuple(float(c) for c in self.diffraction))
+    def check(self) -> None:
+        if not isinstance(self.diffraction, tuple):
+            raise SpecError("diffraction", self.diffraction, "expected a tuple of 3 numbers (c_1, c_2, c_6)")
 
     @classmethod
-    def cybership2(cls) -> "BoxHull":
+    def cybership2(cls) -> "BoxHull":  # moves to the vessel folder
         """CyberShip II as a box of its L = 1.255 m, B = 0.29 m and displacement (fresh water).
 
         T = m / (rho L B) = 23.8 / (1000 * 1.255 * 0.29) = 0.0654 m keeps rho V = m = 23.8 kg.
@@ -151,18 +88,6 @@ class BoxHull:
         c = (1.0 - hull.X_udot / hull.m, 1.0 - hull.Y_vdot / hull.m, 1.0 - hull.N_rdot / inertia)
         return cls(L=L, B=B, T=T, rho=rho, diffraction=c,
                    source="box of CyberShip II L, B, displacement; long-wave correction 1 + A_ii/(rho V)")
-
-
-def _spreading_cdf(spreading, s):
-    """(grid, cdf) of the spreading D over the relative direction [rad]."""
-    if spreading == "cos2":
-        grid = np.linspace(-np.pi / 2, np.pi / 2, _GRID)
-        pdf = np.cos(grid) ** 2
-    else:
-        grid = np.linspace(-np.pi, np.pi, _GRID)
-        pdf = np.cos(grid / 2) ** (2 * s)
-    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (pdf[1:] + pdf[:-1]) * np.diff(grid))])
-    return grid, cdf / cdf[-1]
 
 
 def _sinc_j(u):
@@ -179,14 +104,15 @@ def _sinc_j(u):
 class Waves:
     """An irregular sea and its loads on n box hulls; see the module docstring for the maths.
 
-    Parameters: ``spectrum`` a :class:`WaveSpectrum`; ``direction`` theta_0 [rad] (towards);
-    ``spreading`` in :data:`SPREADINGS`; ``s`` [-] the cos-2s exponent; ``n_frequencies``
-    N_omega, ``n_directions`` N_theta; ``hull`` a :class:`BoxHull`; ``first_order``, ``drift``
-    switch the two load parts.
+    Parameters: ``spectrum`` a :class:`WaveSpectrum`; ``hull`` the :class:`BoxHull` of every
+    vessel (one for all, or a sequence of n: one per row of ``eta`` in the loads; they must share
+    ``rho`` and ``g``, the water's); ``direction`` theta_0 [rad] (towards); ``spreading`` in
+    :data:`SPREADINGS`; ``s`` [-] the cos-2s exponent; ``n_frequencies`` N_omega,
+    ``n_directions`` N_theta; ``first_order``, ``drift`` switch the two load parts.
     """
 
-    def __init__(self, *, spectrum: WaveSpectrum, direction: float = 0.0, spreading: str = "cos2s",
-                 s: float = 10.0, n_frequencies: int = 50, n_directions: int = 5, hull: BoxHull | None = None,
+    def __init__(self, *, spectrum: WaveSpectrum, hull, direction: float = 0.0, spreading: str = "cos2s",
+                 s: float = 10.0, n_frequencies: int = 50, n_directions: int = 5,
                  first_order: bool = True, drift: bool = True, rng: np.random.Generator | None = None):
         if spreading not in SPREADINGS:
             raise ValueError(f"waves.spreading = {spreading!r}: expected one of {', '.join(SPREADINGS)}")
@@ -195,43 +121,40 @@ class Waves:
         self.spectrum, self.direction, self.spreading, self.s = spectrum, float(direction), spreading, float(s)
         self.n_frequencies = int(n_frequencies)
         self.n_directions = 1 if spreading == "none" else int(n_directions)
-        self.hull = hull if hull is not None else BoxHull.cybership2()
+        self.hulls, self._hull_rows = by_hull(hull, BoxHull)
+        if len({(h.rho, h.g) for h in self.hulls}) != 1:
+            raise ValueError(f"waves: the hulls of one sea must share rho and g (the water's), got "
+                             f"{sorted({(h.rho, h.g) for h in self.hulls})}")
         self.first_order, self.drift = bool(first_order), bool(drift)
         self.reset(rng if rng is not None else np.random.default_rng(0))
+
+    @property
+    def hull(self) -> BoxHull:
+        """The hull of every vessel (when they all share one; else see ``hulls``)."""
+        if len(self.hulls) != 1:
+            raise AttributeError(f"this sea acts on {len(self.hulls)} different hulls: see .hulls")
+        return self.hulls[0]
 
     # -- sampling -------------------------------------------------------------------------------
     def reset(self, rng: np.random.Generator) -> None:
         """Draw the components (frequencies, directions, phases) from ``rng``."""
-        nw, nd = self.n_frequencies, self.n_directions
-        wp = self.spectrum.omega_p
-        w = np.linspace(_BAND[0] * wp, _BAND[1] * wp, _GRID)
-        dens = self.spectrum.density(w)
-        cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(w))])
-        m0 = cdf[-1]
-        edges = np.interp(np.linspace(0.0, 1.0, nw + 1), cdf / m0, w)
-        omega = rng.uniform(edges[:-1, None], edges[1:, None], (nw, nd))
-        if self.spreading == "none":
-            theta = np.full((nw, nd), self.direction)
-        else:
-            grid, dcdf = _spreading_cdf(self.spreading, self.s)
-            u = (np.arange(nd) + rng.uniform(size=(nw, nd))) / nd
-            theta = self.direction + np.interp(u, dcdf, grid)
-        phase = rng.uniform(0.0, 2.0 * np.pi, (nw, nd))
-        self.set_components(omega.ravel(), theta.ravel(), phase.ravel(),
-                             np.full(nw * nd, math.sqrt(2.0 * m0 / (nw * nd))))
+        self.set_components(*sample_components(self.spectrum, self.direction, self.spreading, self.s,
+                                               self.n_frequencies, self.n_directions, rng))
 
     def set_components(self, omega, theta, phase, amplitude) -> None:
         """Use the given components (K,) [rad/s, rad, rad, m] instead of a sampled sea (e.g. a regular wave)."""
         omega, theta, phase, amplitude = (np.atleast_1d(np.asarray(v, dtype=float))
                                           for v in (omega, theta, phase, amplitude))
-        h = self.hull
+        water = self.hulls[0]
         self.omega, self.theta, self.phase, self.amplitude = omega, theta, phase, amplitude
-        self.k = omega ** 2 / h.g
+        self.k = omega ** 2 / water.g
         self._cos, self._sin = np.cos(theta), np.sin(theta)
         self._kx, self._ky = self.k * self._cos, self.k * self._sin
-        pressure = h.rho * h.g * amplitude * (1.0 - np.exp(-self.k * h.T))   # rho g a (1 - e^-kT)
-        self._fk = pressure * np.array(h.diffraction)[:, None]                # (3, K)
-        self._drift = 0.5 * h.rho * h.g * amplitude ** 2 * (1.0 - np.exp(-2.0 * self.k * h.T))
+        self._fk, self._drift = [], []
+        for h in self.hulls:
+            pressure = h.rho * h.g * amplitude * (1.0 - np.exp(-self.k * h.T))   # rho g a (1 - e^-kT)
+            self._fk.append(pressure * np.array(h.diffraction)[:, None])         # (3, K)
+            self._drift.append(0.5 * h.rho * h.g * amplitude ** 2 * (1.0 - np.exp(-2.0 * self.k * h.T)))
 
     @property
     def n_components(self) -> int:
@@ -274,19 +197,42 @@ class Waves:
         ``nu`` is accepted for the common signature (the loads here do not depend on it).
         """
         eta = np.atleast_2d(np.asarray(eta, dtype=float))
+        return per_hull(self._hull_rows, len(eta), lambda rows, i: self._force(t, eta[rows], i))
+
+    def first_order_force(self, t, eta) -> np.ndarray:
+        """The Froude-Krylov (+ long-wave diffraction) part alone, ``(n, 3)``."""
+        eta = np.atleast_2d(np.asarray(eta, dtype=float))
+        return per_hull(self._hull_rows, len(eta),
+                        lambda rows, i: self._first_order(t, eta[rows], *self._relative(eta[rows]), i))
+
+    def drift_force(self, eta) -> np.ndarray:
+        """The mean drift part alone, ``(n, 3)`` (time-invariant for a given heading)."""
+        eta = np.atleast_2d(np.asarray(eta, dtype=float))
+        return per_hull(self._hull_rows, len(eta),
+                        lambda rows, i: self._add_drift(np.zeros((len(eta[rows]), 3)), *self._relative(eta[rows]), i))
+
+    def _relative(self, eta):
+        """cos and sin of the relative headings theta - psi, each (n, K)."""
         cpsi, spsi = np.cos(eta[:, 2:3]), np.sin(eta[:, 2:3])
-        cb = self._cos * cpsi + self._sin * spsi          # cos(theta - psi), (n, K)
-        sb = self._sin * cpsi - self._cos * spsi          # sin(theta - psi)
+        return self._cos * cpsi + self._sin * spsi, self._sin * cpsi - self._cos * spsi
+
+    def _force(self, t, eta, i):
+        cb, sb = self._relative(eta)
         out = np.zeros((eta.shape[0], 3))
         if self.first_order:
-            out += self._first_order(t, eta, cb, sb)
+            out += self._first_order(t, eta, cb, sb, i)
         if self.drift:
-            out[:, 0] += (cb * np.abs(cb)) @ self._drift * self.hull.B
-            out[:, 1] += (sb * np.abs(sb)) @ self._drift * self.hull.L
+            self._add_drift(out, cb, sb, i)
         return out
 
-    def _first_order(self, t, eta, cb, sb):
-        h = self.hull
+    def _add_drift(self, out, cb, sb, i):
+        h = self.hulls[i]
+        out[:, 0] += (cb * np.abs(cb)) @ self._drift[i] * h.B
+        out[:, 1] += (sb * np.abs(sb)) @ self._drift[i] * h.L
+        return out
+
+    def _first_order(self, t, eta, cb, sb, i):
+        h, fk = self.hulls[i], self._fk[i]
         phase = self.omega * t - np.multiply.outer(eta[:, 0], self._kx) \
             - np.multiply.outer(eta[:, 1], self._ky) + self.phase
         sin_c, cos_c = np.sin(phase), np.cos(phase)
@@ -294,76 +240,50 @@ class Waves:
         (s_l, j_l), (s_b, j_b) = _sinc_j(u_l), _sinc_j(u_b)
         area = (h.L * h.B) * s_l * s_b * sin_c
         out = np.empty((eta.shape[0], 3))
-        out[:, 0] = -(cb * area) @ self._fk[0]
-        out[:, 1] = -(sb * area) @ self._fk[1]
+        out[:, 0] = -(cb * area) @ fk[0]
+        out[:, 1] = -(sb * area) @ fk[1]
         arm = (0.5 * h.B * h.L ** 2) * sb * s_b * j_l - (0.5 * h.L * h.B ** 2) * cb * s_l * j_b
-        out[:, 2] = (cos_c * arm) @ self._fk[2]
-        return out
-
-    def first_order_force(self, t, eta) -> np.ndarray:
-        """The Froude-Krylov (+ long-wave diffraction) part alone, ``(n, 3)``."""
-        eta = np.atleast_2d(np.asarray(eta, dtype=float))
-        cpsi, spsi = np.cos(eta[:, 2:3]), np.sin(eta[:, 2:3])
-        return self._first_order(t, eta, self._cos * cpsi + self._sin * spsi, self._sin * cpsi - self._cos * spsi)
-
-    def drift_force(self, eta) -> np.ndarray:
-        """The mean drift part alone, ``(n, 3)`` (time-invariant for a given heading)."""
-        eta = np.atleast_2d(np.asarray(eta, dtype=float))
-        cpsi, spsi = np.cos(eta[:, 2:3]), np.sin(eta[:, 2:3])
-        cb = self._cos * cpsi + self._sin * spsi
-        sb = self._sin * cpsi - self._cos * spsi
-        out = np.zeros((eta.shape[0], 3))
-        out[:, 0] = (cb * np.abs(cb)) @ self._drift * self.hull.B
-        out[:, 1] = (sb * np.abs(sb)) @ self._drift * self.hull.L
+        out[:, 2] = (cos_c * arm) @ fk[2]
         return out
 
 
-_KEYS = {"kind", "spectrum", "hs", "tp", "gamma", "direction_deg", "spreading", "s", "n_frequencies",
-         "n_directions", "first_order", "drift"}
+# -- the "waves" kind ------------------------------------------------------------------------------
+def _build(w: "WavesSpec", *, n, rng, hulls) -> Waves:
+    if len(hulls) != n:
+        raise ValueError(f"waves: {len(hulls)} hulls for {n} vessels")
+    spectrum = WaveSpectrum(kind=w.spectrum, hs=w.hs, tp=w.tp, gamma=w.gamma)
+    return Waves(spectrum=spectrum, direction=math.radians(w.direction_deg), spreading=w.spreading, s=w.s,
+                 n_frequencies=w.n_frequencies, n_directions=w.n_directions, hull=[h.waves for h in hulls],
+                 first_order=w.first_order, drift=w.drift, rng=rng)
 
 
-def _number(spec, key, default, lo, lo_open=True):
-    value = spec.get(key, default)
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or (value <= lo if lo_open else value < lo):
-        raise ValueError(f"waves.{key} = {value!r}: expected a finite number {'>' if lo_open else '>='} {lo}")
-    return value
+@DISTURBANCES.register("waves", build=_build)
+@spec
+class WavesSpec:
+    """An irregular sea shared by the vessels, with its loads on each vessel's own box hull."""
+
+    effect = "force"
+    hs: float = field(unit="m", gt=0, doc="significant wave height H_s = 4 sqrt(m0)")
+    tp: float = field(unit="s", gt=0, doc="peak period T_p")
+    spectrum: Literal["jonswap", "pm"] = field("jonswap", doc="JONSWAP or Pierson-Moskowitz (DNV-RP-C205 3.5.5)")
+    gamma: float = field(3.3, ge=1, le=7, doc="JONSWAP peak enhancement (ignored by pm)")
+    direction_deg: float = field(0.0, unit="deg", doc="mean direction the sea runs to (world, from x towards y)")
+    spreading: Literal["none", "cos2", "cos2s"] = field("cos2s", doc="directional spreading function")
+    s: float = field(10.0, gt=0, doc="cos-2s spreading exponent")
+    n_frequencies: int = field(50, ge=1, le=MAX_FREQUENCIES, doc="N_omega equal-energy frequency bins")
+    n_directions: int = field(5, ge=1, le=MAX_DIRECTIONS, doc="N_theta spreading sectors (1 with spreading none)")
+    first_order: bool = field(True, doc="apply the first-order (Froude-Krylov + long-wave diffraction) load")
+    drift: bool = field(True, doc="apply the mean drift load")
+
+    def check(self) -> None:
+        if self.n_frequencies * self.n_directions > MAX_COMPONENTS:
+            raise SpecError("n_directions", self.n_directions,
+                            f"expected n_frequencies x n_directions <= {MAX_COMPONENTS} components "
+                            f"(n_frequencies = {self.n_frequencies})")
 
 
 def make_disturbance(spec: dict, n: int, rng: np.random.Generator) -> Waves:
-    """:class:`Waves` from ``{kind="waves", spectrum="jonswap", hs=0.05, tp=1.2, direction_deg=90}``.
-
-    Keys: ``spectrum`` "jonswap" | "pm"; ``hs`` [m]; ``tp`` [s]; ``gamma`` [-]; ``direction_deg``
-    [deg], where the sea runs *to* (world, x towards y); ``spreading`` "cos2s" | "cos2" | "none";
-    ``s`` [-]; ``n_frequencies``, ``n_directions``; ``first_order``, ``drift`` (booleans).
-    ``n`` is accepted for the common signature (the sea is shared by all vessels).
-    """
-    if spec.get("kind", "waves") != "waves":
-        raise ValueError(f"waves.kind = {spec.get('kind')!r}: expected 'waves'")
-    unknown = sorted(set(spec) - _KEYS)
-    if unknown:
-        raise ValueError(f"waves.{unknown[0]} = {spec[unknown[0]]!r}: unknown key, expected one of "
-                         f"{', '.join(sorted(_KEYS))}")
-    if "hs" not in spec or "tp" not in spec:
-        raise ValueError(f"waves: missing {'hs' if 'hs' not in spec else 'tp'}: expected hs [m] and tp [s]")
-    kind = spec.get("spectrum", "jonswap")
-    if kind not in ("jonswap", "pm"):
-        raise ValueError(f"waves.spectrum = {kind!r}: expected 'jonswap' or 'pm'")
-    for key in ("n_frequencies", "n_directions"):
-        value = spec.get(key, 1)
-        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-            raise ValueError(f"waves.{key} = {value!r}: expected an integer >= 1")
-    for key in ("first_order", "drift"):
-        if not isinstance(spec.get(key, True), bool):
-            raise ValueError(f"waves.{key} = {spec[key]!r}: expected true or false")
-    spreading = spec.get("spreading", "cos2s")
-    if spreading not in SPREADINGS:
-        raise ValueError(f"waves.spreading = {spreading!r}: expected one of {', '.join(SPREADINGS)}")
-    spectrum = WaveSpectrum(kind=kind, hs=float(_number(spec, "hs", None, 0.0)),
-                            tp=float(_number(spec, "tp", None, 0.0)),
-                            gamma=float(_number(spec, "gamma", 3.3, 1.0, lo_open=False)))
-    direction = math.radians(_number(spec, "direction_deg", 0.0, -math.inf))
-    return Waves(spectrum=spectrum, direction=direction, spreading=spreading,
-                 s=float(_number(spec, "s", 10.0, 0.0)), n_frequencies=spec.get("n_frequencies", 50),
-                 n_directions=spec.get("n_directions", 5), hull=None,
-                 first_order=spec.get("first_order", True), drift=spec.get("drift", True), rng=rng)
+    """:class:`Waves` on n CyberShip II hulls from a table (keys: :class:`WavesSpec`)."""
+    # shim: removed when the composition root lands
+    from usv_mj.environment import make_field
+    return make_field("waves", spec, n, rng)

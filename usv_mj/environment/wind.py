@@ -34,43 +34,39 @@ moving through still air is always dragged backwards against its motion (X u_rw 
 """
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 
-__all__ = ["WindLoadParams", "harris_spectrum", "norsok_spectrum", "Wind", "make_disturbance",
+from usv_mj.environment.hulls import by_hull, per_hull
+from usv_mj.registry import DISTURBANCES
+from usv_mj.specs import SpecError, field, spec
+
+__all__ = ["WindLoadParams", "harris_spectrum", "norsok_spectrum", "Wind", "WindSpec", "make_disturbance",
            "GUST_MODELS"]
 
-GUST_MODELS = ("none", "harris", "norsok", "gauss_markov")
+GustModel = Literal["none", "harris", "norsok", "gauss_markov"]
+GUST_MODELS = get_args(GustModel)
+MAX_HARMONICS = 10_000  # gust harmonics of one wind (each costs a cosine per evaluation)
 
 
-@dataclass(frozen=True, kw_only=True)
+@spec
 class WindLoadParams:
-    """Wind-load data of one hull (Fossen 2021, Sec. 10.1.2).
+    """Wind-load data of one hull (Fossen 2021, Sec. 10.1.2); the vessel definition supplies it."""
 
-    ``A_F`` [m^2] frontal and ``A_L`` [m^2] lateral projected areas above the waterline, ``L_oa``
-    [m] length overall, ``c_x``, ``c_y``, ``c_n`` [-] the small-craft coefficients (Fossen gives
-    c_x in 0.50-0.90, c_y in 0.70-0.95, c_n in 0.05-0.20), ``rho_air`` [kg/m^3].
-    """
-
-    A_F: float
-    A_L: float
-    L_oa: float
-    c_x: float = 0.70
-    c_y: float = 0.80
-    c_n: float = 0.10
-    rho_air: float = 1.225
-    source: str = ""
-
-    def __post_init__(self):
-        for name in ("A_F", "A_L", "L_oa", "c_x", "c_y", "c_n", "rho_air"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
-                raise ValueError(f"wind load parameter {name} = {value!r}: expected a finite number >= 0")
+    A_F: float = field(unit="m^2", ge=0, doc="frontal projected area above the waterline")
+    A_L: float = field(unit="m^2", ge=0, doc="lateral projected area above the waterline")
+    L_oa: float = field(unit="m", ge=0, doc="length overall")
+    c_x: float = field(0.70, ge=0, doc="surge wind coefficient (Fossen: small craft 0.50-0.90)")
+    c_y: float = field(0.80, ge=0, doc="sway wind coefficient (Fossen: small craft 0.70-0.95)")
+    c_n: float = field(0.10, ge=0, doc="yaw wind coefficient (Fossen: small craft 0.05-0.20)")
+    rho_air: float = field(1.225, unit="kg/m^3", ge=0, doc="air density")
+    source: str = field("", doc="where the numbers come from")
 
     @classmethod
-    def cybership2(cls) -> "WindLoadParams":
+    def cybership2(cls) -> "WindLoadParams":  # moves to the vessel folder
         """CyberShip II (L = 1.255 m, B = 0.29 m), areas *estimated* from the hull.
 
         Assumed freeboard 0.05 m over the whole hull plus a bridge house 0.25 m long, 0.20 m wide,
@@ -106,13 +102,14 @@ def _bin_integrals(spectrum, edges, points=32):
 class Wind:
     """Mean wind plus gusts, and the body-frame load on n hulls.
 
-    Parameters: ``speed`` V_bar [m/s], ``direction`` beta_w [rad] (air goes towards), ``gusts`` one
-    of :data:`GUST_MODELS`, ``hull`` a :class:`WindLoadParams`, ``n_harmonics`` K,
+    Parameters: ``speed`` V_bar [m/s], ``direction`` beta_w [rad] (air goes towards), ``hull`` the
+    :class:`WindLoadParams` of every vessel (one for all, or a sequence of n: one per row of
+    ``eta`` in :meth:`force`), ``gusts`` one of :data:`GUST_MODELS`, ``n_harmonics`` K,
     ``frequency_band`` (f_min, f_max) [Hz], ``height`` z [m] (NORSOK), ``time_constant`` T_g [s]
     and ``gust_sigma`` sigma_g [m/s] (Gauss-Markov).
     """
 
-    def __init__(self, *, speed, direction, gusts="none", hull=None, n_harmonics=200,
+    def __init__(self, *, speed, direction, hull, gusts="none", n_harmonics=200,
                  frequency_band=(1e-3, 2.0), height=10.0, time_constant=10.0, gust_sigma=None,
                  rng=None):
         if gusts not in GUST_MODELS:
@@ -120,7 +117,7 @@ class Wind:
         if gusts in ("harris", "norsok") and speed <= 0:
             raise ValueError(f"wind.speed = {speed!r}: the {gusts} spectrum needs a mean speed > 0 m/s")
         self.speed, self.direction, self.gusts = float(speed), float(direction), gusts
-        self.hull = hull if hull is not None else WindLoadParams.cybership2()
+        self.hulls, self._hull_rows = by_hull(hull, WindLoadParams)
         self.n_harmonics, self.frequency_band, self.height = int(n_harmonics), frequency_band, height
         self.time_constant = float(time_constant)
         # Default GM intensity: the Harris variance 4 kappa * 1.669 V^2 (sigma ~ 0.13 V_bar).
@@ -128,6 +125,13 @@ class Wind:
         self.amplitude = self.frequency = self.phase = np.zeros(0)
         self._gm = 0.0
         self.reset(rng if rng is not None else np.random.default_rng(0))
+
+    @property
+    def hull(self) -> WindLoadParams:
+        """The hull of every vessel (when they all share one; else see ``hulls``)."""
+        if len(self.hulls) != 1:
+            raise AttributeError(f"this wind acts on {len(self.hulls)} different hulls: see .hulls")
+        return self.hulls[0]
 
     def spectrum(self, f) -> np.ndarray:
         """The gust spectrum S(f) [m^2/s^2/Hz] of this wind (zero for ``none``/``gauss_markov``)."""
@@ -178,62 +182,78 @@ class Wind:
         c, s = np.cos(eta[..., 2]), np.sin(eta[..., 2])
         u_rw = nu[..., 0] - (c * vw[0] + s * vw[1])
         v_rw = nu[..., 1] - (-s * vw[0] + c * vw[1])
-        h = self.hull
-        # q cos(gamma) = rho/2 V_rw u_rw, q sin(gamma) = rho/2 V_rw v_rw, q sin(2 gamma) = rho u_rw v_rw:
-        # no trigonometry, and exactly dissipative in still air.
-        half_rho = 0.5 * h.rho_air
-        speed = np.sqrt(u_rw * u_rw + v_rw * v_rw)
-        out = np.empty(eta.shape)
-        out[..., 0] = -half_rho * h.c_x * h.A_F * speed * u_rw
-        out[..., 1] = -half_rho * h.c_y * h.A_L * speed * v_rw
-        out[..., 2] = -h.rho_air * h.c_n * h.A_L * h.L_oa * u_rw * v_rw
-        return out
+        return per_hull(self._hull_rows, len(eta), lambda rows, i: _load(self.hulls[i], u_rw[rows], v_rw[rows]))
 
 
-_KEYS = {"kind", "speed", "direction_deg", "gusts", "n_harmonics", "f_min", "f_max", "height",
-         "time_constant", "gust_sigma", "A_F", "A_L", "L_oa", "c_x", "c_y", "c_n"}
+def _load(h: WindLoadParams, u_rw, v_rw) -> np.ndarray:
+    """tau_wind [N, N, N m] on hull ``h`` from the relative wind (u_rw, v_rw) [m/s], shape (..., 3)."""
+    # q cos(gamma) = rho/2 V_rw u_rw, q sin(gamma) = rho/2 V_rw v_rw, q sin(2 gamma) = rho u_rw v_rw:
+    # no trigonometry, and exactly dissipative in still air.
+    half_rho = 0.5 * h.rho_air
+    speed = np.sqrt(u_rw * u_rw + v_rw * v_rw)
+    out = np.empty(u_rw.shape + (3,))
+    out[..., 0] = -half_rho * h.c_x * h.A_F * speed * u_rw
+    out[..., 1] = -half_rho * h.c_y * h.A_L * speed * v_rw
+    out[..., 2] = -h.rho_air * h.c_n * h.A_L * h.L_oa * u_rw * v_rw
+    return out
 
 
-def _number(spec, key, default, lo=0.0, lo_open=False):
-    value = spec.get(key, default)
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or (value <= lo if lo_open else value < lo):
-        raise ValueError(f"wind.{key} = {value!r}: expected a finite number {'>' if lo_open else '>='} {lo}")
-    return float(value)
+# -- the "wind" kind ------------------------------------------------------------------------------
+_HULL_KEYS = ("A_F", "A_L", "L_oa", "c_x", "c_y", "c_n")
+
+
+def _build(s: "WindSpec", *, n, rng, hulls) -> Wind:
+    if len(hulls) != n:
+        raise ValueError(f"wind: {len(hulls)} hulls for {n} vessels")
+    return Wind(speed=s.speed, direction=math.radians(s.direction_deg), gusts=s.gusts,
+                hull=[s.load_params(h.wind) for h in hulls], n_harmonics=s.n_harmonics,
+                frequency_band=(s.f_min, s.f_max), height=s.height, time_constant=s.time_constant,
+                gust_sigma=s.gust_sigma, rng=rng)
+
+
+@DISTURBANCES.register("wind", build=_build)
+@spec
+class WindSpec:
+    """Mean wind and gusts (Fossen 2021, Sec. 10.1), a body force on each vessel's own hull.
+
+    ``A_F`` ... ``c_n`` override the hull's wind-load data (every vessel of this wind).
+    """
+
+    effect = "force"
+    speed: float = field(0.0, unit="m/s", ge=0, doc="mean wind speed V_bar")
+    direction_deg: float = field(0.0, unit="deg", doc="direction the air goes to (world, from x towards y)")
+    gusts: GustModel = field("none", doc="gust model: spectral harmonics (harris, norsok), gauss_markov or none")
+    n_harmonics: int = field(200, ge=1, le=MAX_HARMONICS, doc="K harmonics of a spectral gust model")
+    f_min: float = field(1e-3, unit="Hz", gt=0, doc="lower end of the sampled gust band")
+    f_max: float = field(2.0, unit="Hz", gt=0, doc="upper end of the sampled gust band (> f_min)")
+    height: float = field(10.0, unit="m", gt=0, doc="height z of the NORSOK spectrum")
+    time_constant: float = field(10.0, unit="s", gt=0, doc="T_g of the Gauss-Markov gust")
+    gust_sigma: float | None = field(None, unit="m/s", ge=0,
+                                     doc="sigma_g of the Gauss-Markov gust (none: 0.132 V_bar, Harris's intensity)")
+    A_F: float | None = field(None, unit="m^2", ge=0, doc="frontal area (none: the vessel's)")
+    A_L: float | None = field(None, unit="m^2", ge=0, doc="lateral area (none: the vessel's)")
+    L_oa: float | None = field(None, unit="m", ge=0, doc="length overall (none: the vessel's)")
+    c_x: float | None = field(None, ge=0, doc="surge coefficient (none: the vessel's)")
+    c_y: float | None = field(None, ge=0, doc="sway coefficient (none: the vessel's)")
+    c_n: float | None = field(None, ge=0, doc="yaw coefficient (none: the vessel's)")
+
+    def check(self) -> None:
+        if self.gusts in ("harris", "norsok") and not self.speed > 0:
+            raise SpecError("speed", self.speed, f"expected a number > 0 with gusts = {self.gusts!r}")
+        if not self.f_max > self.f_min:
+            raise SpecError("f_max", self.f_max, f"expected a number > f_min = {self.f_min:g}")
+
+    def load_params(self, base: WindLoadParams) -> WindLoadParams:
+        """``base`` (a vessel's wind-load data) with this spec's overrides."""
+        overrides = {k: getattr(self, k) for k in _HULL_KEYS if getattr(self, k) is not None}
+        if not overrides:
+            return base
+        source = "scenario" if {"A_F", "A_L", "L_oa"} & set(overrides) else base.source
+        return dataclasses.replace(base, **overrides, source=source)
 
 
 def make_disturbance(spec: dict, n: int, rng: np.random.Generator) -> Wind:
-    """A :class:`Wind` from ``{kind="wind", speed=5.0, direction_deg=180, gusts="harris"}``.
-
-    Keys: ``speed`` [m/s]; ``direction_deg`` [deg], where the air goes *to* (world, x towards y);
-    ``gusts`` in :data:`GUST_MODELS`; ``n_harmonics``; ``f_min``, ``f_max`` [Hz]; ``height`` [m];
-    ``time_constant`` [s], ``gust_sigma`` [m/s] (Gauss-Markov); hull overrides ``A_F``, ``A_L``
-    [m^2], ``L_oa`` [m], ``c_x``, ``c_y``, ``c_n``. ``n`` is accepted for the common signature.
-    """
-    if spec.get("kind", "wind") != "wind":
-        raise ValueError(f"wind.kind = {spec.get('kind')!r}: expected 'wind'")
-    unknown = sorted(set(spec) - _KEYS)
-    if unknown:
-        raise ValueError(f"wind.{unknown[0]} = {spec[unknown[0]]!r}: unknown key, expected one of "
-                         f"{', '.join(sorted(_KEYS))}")
-    gusts = spec.get("gusts", "none")
-    if gusts not in GUST_MODELS:
-        raise ValueError(f"wind.gusts = {gusts!r}: expected one of {', '.join(GUST_MODELS)}")
-    speed = _number(spec, "speed", 0.0)
-    if gusts in ("harris", "norsok") and speed <= 0:
-        raise ValueError(f"wind.speed = {speed!r}: expected > 0 m/s with gusts = {gusts!r}")
-    k = spec.get("n_harmonics", 200)
-    if not isinstance(k, int) or isinstance(k, bool) or k < 1:
-        raise ValueError(f"wind.n_harmonics = {k!r}: expected an integer >= 1")
-    f_min = _number(spec, "f_min", 1e-3, lo_open=True)
-    f_max = _number(spec, "f_max", 2.0, lo=f_min, lo_open=True)
-    base = WindLoadParams.cybership2()
-    hull = WindLoadParams(**{name: _number(spec, name, getattr(base, name))
-                             for name in ("A_F", "A_L", "L_oa", "c_x", "c_y", "c_n")},
-                          source=base.source if not {"A_F", "A_L", "L_oa"} & set(spec) else "scenario")
-    gust_sigma = spec.get("gust_sigma")
-    return Wind(speed=speed, direction=math.radians(_number(spec, "direction_deg", 0.0, lo=-math.inf)),
-                gusts=gusts, hull=hull, n_harmonics=k, frequency_band=(f_min, f_max),
-                height=_number(spec, "height", 10.0, lo_open=True),
-                time_constant=_number(spec, "time_constant", 10.0, lo_open=True),
-                gust_sigma=None if gust_sigma is None else _number(spec, "gust_sigma", 0.0), rng=rng)
+    """A :class:`Wind` on n CyberShip II hulls from a table (keys: :class:`WindSpec`)."""
+    # shim: removed when the composition root lands
+    from usv_mj.environment import make_field
+    return make_field("wind", spec, n, rng)
