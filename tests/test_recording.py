@@ -22,13 +22,14 @@ from mcap.writer import CompressionType, Writer
 
 from usv_mj import recording
 from usv_mj.recording import Recorder
+from usv_mj.recording.mcap_writer import FastWriter
 
 _REPO = Path(__file__).resolve().parents[1]
 _VESSELS = ["usv0", "usv1", "usv2"]
 _RATE_HZ = 100
 _DURATION_S = 2.0
 _N_STEPS = int(_DURATION_S * _RATE_HZ)
-_RTOL_JSON = 1e-11  # 12 significant digits in the JSON state (recording._FLOAT_DIGITS)
+_RTOL_JSON = 1e-11  # 12 significant digits in the JSON state (recording.recorder.FLOAT_DIGITS)
 _PROTO_CLASSES = {"foxglove.FrameTransforms": FrameTransforms,
                   "foxglove.PoseInFrame": PoseInFrame, "foxglove.SceneUpdate": SceneUpdate}
 _SCENARIO = '[sim]\nduration_s = 2.0\nseed = 7\n'
@@ -264,7 +265,7 @@ def _write_sequence(writer) -> None:
 def test_fast_writer_is_byte_identical_to_the_mcap_library(tmp_path):
     import io
     ours, theirs = io.BytesIO(), io.BytesIO()
-    _write_sequence(recording._FastWriter(ours, chunk_size=4096))
+    _write_sequence(FastWriter(ours, chunk_size=4096))
     _write_sequence(Writer(theirs, chunk_size=4096, compression=CompressionType.ZSTD))
     assert len(ours.getvalue()) > 20_000  # several chunks
     assert ours.getvalue() == theirs.getvalue()

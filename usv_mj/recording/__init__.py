@@ -1,0 +1,42 @@
+"""MCAP recording of a run, streamed while it runs and readable after a crash.
+
+One file holds everything needed to look at, analyse and reproduce a run:
+
+- ``/<vessel>/state``: JSON (schema ``usv_mj.VesselState``), ``{"t": t, "eta": [x, y, psi], ...}``
+- ``/tf``: ``foxglove.FrameTransforms`` (protobuf), ``world`` -> each vessel frame
+- ``/<vessel>/pose``: ``foxglove.PoseInFrame``, the vessel's pose in ``world``
+- ``/scene``: ``foxglove.SceneUpdate``, hulls, reference lines, obstacles
+- ``/events/...``: JSON, whatever :meth:`Recorder.write_event` is given
+
+plus a metadata record ``usv-mj`` (versions, seed, command line) and the scenario file as an
+attachment. ``log_time`` and ``publish_time`` are the simulation time in nanoseconds.
+
+Crash safety: the writer keeps the open chunk in memory, so chunks are small (``chunk_size``,
+32 KiB) and are also cut every :data:`FLUSH_INTERVAL_S` of wall-clock time, and the file is
+written through with no user-space buffer. A run killed with SIGKILL therefore loses at most
+the last ~0.5 s; :func:`read` and :func:`recover` take every complete chunk of such a file.
+
+Cost: the per-step path (:meth:`Recorder.write_state`) formats the JSON from one template and
+packs the pose protobufs by hand; the MCAP writer writes the same bytes as ``mcap.Writer`` at a
+fifth of its per-message cost (``bench/bench_logging.py``).
+
+Modules, in the order data flows:
+
+- :mod:`~usv_mj.recording.recorder`: :class:`Recorder`, what a run calls
+- :mod:`~usv_mj.recording.channels`: channels and schemas, the state message layout
+- :mod:`~usv_mj.recording.poses`: the per-step pose and transform messages (protobuf by hand)
+- :mod:`~usv_mj.recording.scene_update`: the ``/scene`` message
+- :mod:`~usv_mj.recording.provenance`: versions, commit and command line in the metadata
+- :mod:`~usv_mj.recording.mcap_writer`: the MCAP file writer (chunks, indexes, summary)
+- :mod:`~usv_mj.recording.reader`: :func:`read`, :func:`read_metadata`,
+  :func:`read_attachment`, :func:`info`, tolerant of truncated files
+- :mod:`~usv_mj.recording.recovery`: :func:`recover`, a truncated log made whole
+"""
+from usv_mj.recording.channels import STATE_SCHEMA_NAME
+from usv_mj.recording.provenance import METADATA_NAME
+from usv_mj.recording.reader import info, read, read_attachment, read_metadata
+from usv_mj.recording.recorder import FLUSH_INTERVAL_S, Recorder
+from usv_mj.recording.recovery import recover
+
+__all__ = ["Recorder", "read", "info", "recover", "read_attachment", "read_metadata",
+           "METADATA_NAME", "STATE_SCHEMA_NAME", "FLUSH_INTERVAL_S"]

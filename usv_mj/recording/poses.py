@@ -1,0 +1,63 @@
+"""The per-step pose messages, protobuf encoded by hand: ``/<vessel>/pose`` and ``/tf``.
+
+Filling ``foxglove.PoseInFrame`` / ``FrameTransforms`` message objects costs 3x more than
+packing their bytes; tests decode these with the official foxglove classes.
+Wire format: tag = field << 3 | wire type; length-delimited fields are wire type 2.
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+WORLD_FRAME = "world"
+# Pose / FrameTransform tail: Vector3 (x, y, z doubles) then Quaternion (x, y, z, w doubles).
+_POSE = struct.Struct("<2sBdBdBd2sBdBdBdBd")
+
+
+def _varint(value: int) -> bytes:
+    out = bytearray()
+    while value > 0x7F:
+        out.append((value & 0x7F) | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+def field_bytes(number: int, payload: bytes) -> bytes:
+    """A length-delimited protobuf field (wire type 2)."""
+    return _varint(number << 3 | 2) + _varint(len(payload)) + payload
+
+
+def _timestamp_field(ns: int) -> bytes:
+    """Field 1 = google.protobuf.Timestamp{seconds, nanos}, as in PoseInFrame and FrameTransform."""
+    sec, nsec = divmod(ns, 1_000_000_000)
+    stamp = b"\x08" + _varint(sec) + b"\x10" + _varint(nsec)
+    return b"\x0a" + bytes([len(stamp)]) + stamp
+
+
+_POSE_IN_WORLD = field_bytes(2, WORLD_FRAME.encode()) + b"\x1a\x43"  # frame_id; pose, 67 bytes
+
+
+class PoseEncoder:
+    """The fleet's planar poses at one time as n ``PoseInFrame`` payloads and one
+    ``FrameTransforms`` payload (``world`` -> each vessel frame)."""
+
+    def __init__(self, vessels: list[str]):
+        self._tf_frames = [field_bytes(2, WORLD_FRAME.encode()) + field_bytes(3, v.encode())
+                           for v in vessels]
+
+    def encode(self, ns: int, eta: np.ndarray) -> tuple[list[bytes], bytes]:
+        """``eta`` ``(n, 3)`` = ``[x, y, psi]`` (m, m, rad) at ``ns`` [ns] -> (poses, tf)."""
+        half = 0.5 * eta[:, 2]
+        xs, ys = eta[:, 0].tolist(), eta[:, 1].tolist()
+        qz, qw = np.sin(half).tolist(), np.cos(half).tolist()
+        stamp = _timestamp_field(ns)
+        poses, transforms = [], []
+        for i, frames in enumerate(self._tf_frames):
+            pose = _POSE.pack(b"\x0a\x1b", 0x09, xs[i], 0x11, ys[i], 0x19, 0.0,
+                              b"\x12\x24", 0x09, 0.0, 0x11, 0.0, 0x19, qz[i], 0x21, qw[i])
+            poses.append(stamp + _POSE_IN_WORLD + pose)
+            transform = stamp + frames + b"\x22" + pose[1:29] + b"\x2a" + pose[30:]
+            transforms.append(field_bytes(1, transform))
+        return poses, b"".join(transforms)

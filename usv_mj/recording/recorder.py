@@ -1,0 +1,163 @@
+"""The :class:`Recorder`: streams a run to an MCAP file while it runs."""
+from __future__ import annotations
+
+import time
+import weakref
+from os import PathLike
+
+import numpy as np
+from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+
+from usv_mj.recording.channels import (STATE_SCHEMA_NAME, Channels, StateLayout, event_payload,
+                                       event_schema)
+from usv_mj.recording.mcap_writer import FastWriter, WriteThrough, finish
+from usv_mj.recording.poses import PoseEncoder
+from usv_mj.recording.provenance import METADATA_NAME, default_metadata, version
+from usv_mj.recording.scene_update import scene_update
+
+# Longest wall-clock time a message may sit in the in-memory chunk: bounds what SIGKILL loses.
+FLUSH_INTERVAL_S = 0.5
+# Significant digits of the JSON state: 1e-12 relative, far below anything a state means, and
+# ~3x cheaper to format than repr(float). Pass float_digits=17 for a bit-exact round trip.
+FLOAT_DIGITS = 12
+_CHUNK_SIZE = 32 * 1024  # uncompressed bytes: small, so that a killed run loses little
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+class Recorder:
+    """Streams a run to an MCAP file; a context manager whose ``__exit__`` calls :meth:`close`.
+
+    Args:
+        path: output file (``.mcap``).
+        vessels: vessel names, in the row order of every state array.
+        scenario_text: the scenario file's text, stored as attachment ``scenario_name``.
+        metadata: extra ``usv-mj`` metadata (seed, command line, ...); values are stringified and
+            override the defaults (library versions, ``sys.argv``, vessel names, creation time).
+        chunk_size: uncompressed chunk size [bytes]; small, so that a killed run loses little.
+        float_digits: significant digits of the JSON state (17 round-trips a float64 exactly).
+
+    The file is also finished if the recorder is garbage-collected or the interpreter exits.
+    """
+
+    def __init__(self, path: str | PathLike, *, vessels: list[str], scenario_text: str = "",
+                 scenario_name: str = "scenario.toml", metadata: dict[str, str] | None = None,
+                 chunk_size: int = _CHUNK_SIZE, float_digits: int = FLOAT_DIGITS):
+        if not vessels:
+            raise ValueError("Recorder needs at least one vessel, got vessels=[]")
+        if len(set(vessels)) != len(vessels):
+            raise ValueError(f"vessel names must be unique, got {vessels!r}")
+        self.vessels = list(vessels)
+        self._n = len(self.vessels)
+        self._float_fmt = f"%.{int(float_digits)}g"
+        self._stream = WriteThrough(path)
+        self._writer = FastWriter(self._stream, chunk_size=chunk_size)
+        self._finalizer = weakref.finalize(self, finish, self._writer, self._stream)
+        self._writer.start(profile="", library=f"usv-mj/{version('usv-mj')}")
+        meta = default_metadata(self.vessels)
+        meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
+        self._writer.add_metadata(METADATA_NAME, meta)
+        if scenario_text:
+            self._writer.add_attachment(create_time=time.time_ns(), log_time=0,
+                                        name=scenario_name, media_type="application/toml",
+                                        data=scenario_text.encode())
+        self._channels = Channels(self._writer)
+        self._state: StateLayout | None = None
+        self._state_channels: list[int] = []
+        self._pose_channels = [self._channels.proto(f"/{v}/pose", PoseInFrame)
+                               for v in self.vessels]
+        self._tf_channel = self._channels.proto("/tf", FrameTransforms)
+        self._poses = PoseEncoder(self.vessels)
+        self._last_flush = time.monotonic()
+
+    def _register_state(self, state: dict[str, np.ndarray]) -> StateLayout:
+        layout = StateLayout(state, self._n, self._float_fmt)
+        self._state_channels = self._channels.json([f"/{v}/state" for v in self.vessels],
+                                                   STATE_SCHEMA_NAME, layout.schema())
+        self._state = layout
+        return layout
+
+    def write_state(self, t: float, state: dict[str, np.ndarray]) -> None:
+        """Log the fleet's state at time ``t`` [s].
+
+        Args:
+            t: simulation time [s].
+            state: field name -> array ``(n_vessels, k)`` (or ``(n_vessels,)``); must hold
+                ``"eta"`` ``(n, 3)`` = ``[x, y, psi]`` (m, m, rad). The fields and widths of the
+                first call fix the schema.
+
+        Writes ``/<vessel>/state`` (JSON), ``/tf`` and ``/<vessel>/pose``; costs ~0.1 ms for
+        3 vessels (``bench/bench_logging.py``).
+        """
+        layout = self._state or self._register_state(state)
+        rows = layout.rows(state)
+        t = float(t)
+        ns = _ns(t)
+        add = self._writer.add_message
+        for channel, row in zip(self._state_channels, rows):
+            add(channel, ns, layout.message(t, row), ns)
+        eta = np.asarray(state["eta"], dtype=float).reshape(self._n, 3)
+        poses, tf = self._poses.encode(ns, eta)
+        for channel, pose in zip(self._pose_channels, poses):
+            add(channel, ns, pose, ns)
+        add(self._tf_channel, ns, tf, ns)
+        now = time.monotonic()
+        if now - self._last_flush > FLUSH_INTERVAL_S:
+            self._writer.flush()
+            self._last_flush = now
+
+    def write_scene(self, t: float, *, hulls: dict[str, tuple[float, float, float]],
+                    references: dict[str, np.ndarray] | None = None,
+                    obstacles: list[dict] | None = None) -> None:
+        """Log the 3-D scene on ``/scene`` (``foxglove.SceneUpdate``); call once, or on change.
+
+        Args:
+            hulls: vessel -> ``(length, beam, height)`` [m]: a box in the vessel's frame, keel
+                at z = 0. The caller takes them from the vessel definition.
+            references: name -> array ``(T, 2)`` of world ``x, y`` [m], drawn as a line strip.
+            obstacles: the scenario's obstacle dicts (as ``usv_mj.scene`` builds them):
+                ``"kind"``, ``"pos"`` ``[x, y]`` [m], centred at z = 0; ``"cylinder"``:
+                ``"radius"``, ``"height"``; ``"sphere"``: ``"radius"``; ``"box"``: ``"size"`` =
+                half extents ``[hx, hy]``, ``"height"``; optional ``"yaw_deg"`` (or ``"yaw"``
+                [rad]). A missing height defaults to 0.5 m, the scenario's default.
+        """
+        ns = _ns(float(t))
+        data = scene_update(ns, hulls=hulls, references=references, obstacles=obstacles)
+        if "/scene" not in self._channels:
+            self._channels.proto("/scene", SceneUpdate)
+        self._writer.add_message(self._channels["/scene"], ns, data, ns)
+
+    def write_event(self, t: float, channel: str, payload: dict) -> None:
+        """Log ``payload`` as one JSON message on ``channel`` (e.g. ``"/events/contact"``).
+
+        numpy arrays and scalars in ``payload`` are converted; ``"t"`` is added if absent.
+        """
+        if not channel.startswith("/"):
+            raise ValueError(f"channel must start with '/', got {channel!r}")
+        if channel not in self._channels:
+            self._channels.json([channel], *event_schema(channel))
+        ns = _ns(float(t))
+        self._writer.add_message(self._channels[channel], ns, event_payload(t, payload), ns)
+
+    def flush(self) -> None:
+        """Cut the open chunk and hand it to the OS (done by itself every 0.5 s of wall time)."""
+        self._writer.flush()
+        self._last_flush = time.monotonic()
+
+    def close(self) -> None:
+        """Write the summary and footer and close the file; idempotent."""
+        self._finalizer()
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
