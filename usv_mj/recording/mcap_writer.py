@@ -82,9 +82,12 @@ class FastWriter:
         self._stream.write(self._rb.end())
 
     def _chunk_record(self, record) -> None:
+        """Append a schema or channel record to the open chunk (cut if it is full)."""
         rb = RecordBuilder()
         record.write(rb)
         self._chunk += rb.end()
+        if len(self._chunk) > self._chunk_size:
+            self._finalize_chunk()
 
     def _write_outside_chunks(self, record) -> tuple[int, int]:
         """Write ``record`` between chunks; its (offset, length) for the summary's index."""
@@ -104,7 +107,6 @@ class FastWriter:
         schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
         self._schemas[schema.id] = schema
         self._chunk_record(schema)
-        self._maybe_finalize_chunk()
         return schema.id
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int,
@@ -114,7 +116,6 @@ class FastWriter:
                           metadata=dict(metadata or {}))
         self._channels[channel.id] = channel
         self._chunk_record(channel)
-        self._maybe_finalize_chunk()
         return channel.id
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int) -> None:
@@ -126,12 +127,6 @@ class FastWriter:
         chunk += _MESSAGE.pack(_OP_MESSAGE, _MESSAGE_FIXED_BYTES + len(data), channel_id, 0,
                                log_time, publish_time)
         chunk += data
-        if self._n_messages == 0:
-            self._start_time = self._end_time = log_time
-        elif log_time < self._start_time:
-            self._start_time = log_time
-        elif log_time > self._end_time:
-            self._end_time = log_time
         self._n_messages += 1
         self._counts[channel_id] = self._counts.get(channel_id, 0) + 1
         if self._chunk_messages == 0:
@@ -159,13 +154,14 @@ class FastWriter:
             offset=offset, length=length, create_time=create_time, log_time=log_time,
             data_size=len(data), name=name, media_type=media_type))
 
-    def _maybe_finalize_chunk(self) -> None:
-        if len(self._chunk) > self._chunk_size:
-            self._finalize_chunk()
-
     def _finalize_chunk(self) -> None:
         if self._chunk_messages == 0:
             return
+        if self._n_chunks == 0:  # the file's time span, for the summary's statistics
+            self._start_time, self._end_time = self._chunk_start, self._chunk_end
+        else:
+            self._start_time = min(self._start_time, self._chunk_start)
+            self._end_time = max(self._end_time, self._chunk_end)
         self._n_chunks += 1
         data = bytes(self._chunk)
         compressed = zstandard.compress(data)
