@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from usv_mj import rendering
+from usv_mj.rendering import backend as gl_backend
 
 rendering.select_backend()  # before any GL context exists in this process
 
@@ -98,13 +99,13 @@ def test_select_backend_sets_mujoco_gl():
 
 
 def test_backend_falls_back_to_osmesa_and_respects_the_user(monkeypatch):
-    monkeypatch.setattr(rendering, "_selected_backend", None)
-    monkeypatch.setattr(rendering, "_install_gl_context", lambda backend: None)
-    monkeypatch.setattr(rendering, "_probe", lambda backend: backend == "osmesa")
+    monkeypatch.setattr(gl_backend, "_selected_backend", None)
+    monkeypatch.setattr(gl_backend, "_install_gl_context", lambda backend: None)
+    monkeypatch.setattr(gl_backend, "_probe", lambda backend: backend == "osmesa")
     monkeypatch.delenv("MUJOCO_GL", raising=False)
     assert rendering.select_backend() == "osmesa" == os.environ["MUJOCO_GL"]
-    monkeypatch.setattr(rendering, "_selected_backend", None)
-    monkeypatch.setattr(rendering, "_probe", lambda backend: True)
+    monkeypatch.setattr(gl_backend, "_selected_backend", None)
+    monkeypatch.setattr(gl_backend, "_probe", lambda backend: True)
     monkeypatch.delenv("MUJOCO_GL")
     assert rendering.select_backend() == "egl"  # EGL first when it works
     monkeypatch.setenv("MUJOCO_GL", "OSMesa ")
@@ -205,3 +206,18 @@ def test_draw_label_writes_only_inside_its_box():
     rendering.draw_label(image, "t = 1.5 s", scale=2, margin=4)
     assert image.max() == 255
     assert np.all(image[30:] == 100) and np.all(image[:, 80:] == 100)
+
+
+def test_qpos_from_log_fills_each_vessels_joints(model):
+    t = np.array([0.0, 0.1, 0.2])
+    gold = np.arange(9.0).reshape(3, 3)
+    data = {"gold": {"t": t, "eta": gold},
+            "red": {"t": t, "eta": -gold, "eta_d": gold + 0.5}}
+    times, qpos = rendering.qpos_from_log(model, data)
+    np.testing.assert_array_equal(times, t)
+    adr = {name: model.jnt_qposadr[model.joint(f"{name}_x").id] for name in data}
+    np.testing.assert_array_equal(qpos[:, adr["gold"]:adr["gold"] + 3], gold)
+    np.testing.assert_array_equal(qpos[:, adr["red"]:adr["red"] + 3], -gold)
+    refs = rendering.references_from_log(data)
+    assert list(refs) == ["red"]
+    np.testing.assert_array_equal(refs["red"], gold[:, :2] + 0.5)

@@ -1,0 +1,37 @@
+"""Offscreen video of a run, from its state history (live runs and ``replay`` share this path).
+
+``render_video`` takes ``qpos`` sampled at the log rate, interpolates it to the video rate
+(linear; hinge angles unwrapped first, quaternions renormalised), renders each frame offscreen
+with MuJoCo, draws the reference trajectories, each vessel's wake and the sim time on top, and
+pipes the frames to ffmpeg (from ``imageio-ffmpeg``) as H.264 ``yuv420p`` MP4. ``render_log``
+does the same from an MCAP log.
+
+Backends: no GPU is needed. :func:`select_backend` picks EGL (Mesa's llvmpipe when there is no
+GPU) if a probe in a subprocess can make a context, else OSMesa; a ``MUJOCO_GL`` set by the
+user is respected. Importing this package chooses the backend before anything in it imports
+``mujoco``. Software rendering costs ~12 ms a 640x480 frame with ``<quality
+shadowsize="1024"/>`` and ~35 ms with MuJoCo's default 4096, so scenes meant for video should
+set it.
+
+Modules, in the order a frame is made:
+
+- :mod:`~usv_mj.rendering.backend`: the offscreen GL backend (EGL or OSMesa)
+- :mod:`~usv_mj.rendering.timebase`: frame times, ``qpos`` interpolated to them
+- :mod:`~usv_mj.rendering.cameras`: top-down, chase and the model's cameras
+- :mod:`~usv_mj.rendering.overlays`: reference lines and wakes
+- :mod:`~usv_mj.rendering.frames`: one GL context, ``qpos`` in, pixels out
+- :mod:`~usv_mj.rendering.label`: the sim-time label
+- :mod:`~usv_mj.rendering.video`: :func:`render_video`, frames encoded to MP4
+- :mod:`~usv_mj.rendering.log_source`: :func:`render_log`, the same from a log
+"""
+from usv_mj.rendering.backend import select_backend  # first: before mujoco is imported
+from usv_mj.rendering.label import draw_label
+from usv_mj.rendering.log_source import qpos_from_log, references_from_log, render_log
+from usv_mj.rendering.timebase import frame_times, interpolate_qpos
+from usv_mj.rendering.video import ENCODER_PARAMS, render_video
+
+_ENCODER_PARAMS = ENCODER_PARAMS  # the name bench/bench_video.py reads
+
+__all__ = ["select_backend", "render_video", "render_log", "qpos_from_log",
+           "references_from_log", "frame_times", "interpolate_qpos", "draw_label",
+           "ENCODER_PARAMS"]

@@ -1,0 +1,89 @@
+"""Offscreen frames: one GL context and ``mjvScene``, ``qpos`` in, an RGB frame out."""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from usv_mj.rendering.backend import gl_context_class
+from usv_mj.rendering.overlays import Overlays
+
+_EXTRA_GEOMS = 4000  # user geoms for the overlays, past the model's own
+
+
+class FrameRenderer:
+    """One offscreen GL context and ``mjvScene``: qpos in, an RGB frame (GL row order) out.
+
+    While open, the model's offscreen size is raised to the frame size and, for the fast mode,
+    multisampling is off; both are restored on exit.
+
+    Args:
+        model: the scene's model.
+        backend: the GL backend (:func:`usv_mj.rendering.select_backend`).
+        width, height: frame size [px].
+        camera: a camera of :mod:`usv_mj.rendering.cameras`.
+        bodies: vessel body ids, whose ``x, y`` feed the camera and the wakes.
+        fast: no shadows, reflections or multisampling, and no skybox a camera cannot see.
+        references: name -> ``(N, 2)`` world ``x, y`` [m], drawn as lines.
+        wake_frames: length of each vessel's drawn track, in frames.
+        n_frames: frames to be rendered (the wake's history).
+    """
+
+    def __init__(self, model: mujoco.MjModel, backend: str, width: int, height: int, camera,
+                 bodies: list[int], fast: bool, references, wake_frames: int, n_frames: int):
+        self.model, self.camera, self.bodies, self.fast = model, camera, bodies, fast
+        self.data = mujoco.MjData(model)
+        self.opt = mujoco.MjvOption()
+        self.scn = mujoco.MjvScene(model, maxgeom=model.ngeom + _EXTRA_GEOMS)
+        if fast:
+            self.scn.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+            self.scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+            if not camera.sees_sky:  # looking straight down at the water
+                self.scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+        self.overlays = Overlays(self.scn, references, wake_frames)
+        self.track = np.zeros((n_frames, len(bodies), 2))
+        self.pixels = np.empty((height, width, 3), dtype=np.uint8)
+        self.viewport = mujoco.MjrRect(0, 0, width, height)
+        self._backend, self._size = backend, (width, height)
+        self._gl = self._ctx = None
+
+    def __enter__(self) -> FrameRenderer:
+        vis = self.model.vis
+        self._saved = (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples)
+        vis.global_.offwidth = max(vis.global_.offwidth, self._size[0])
+        vis.global_.offheight = max(vis.global_.offheight, self._size[1])
+        if self.fast:
+            vis.quality.offsamples = 0
+        try:
+            self._gl = gl_context_class(self._backend)(*self._size)
+            self._gl.make_current()
+            self._ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._ctx is not None:
+            self._ctx.free()
+        if self._gl is not None:
+            self._gl.free()
+        vis = self.model.vis
+        vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples = self._saved
+
+    def render(self, k: int, qpos: np.ndarray, dt: float) -> np.ndarray:
+        """Frame ``k`` at ``qpos``; ``dt`` [s] since the previous frame (camera smoothing)."""
+        m, d = self.model, self.data
+        d.qpos[:] = qpos
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_camlight(m, d)
+        if self.bodies:
+            self.track[k] = d.xpos[self.bodies, :2]
+        self.camera.update(d, self.track[k], dt)
+        mujoco.mjv_updateScene(m, d, self.opt, None, self.camera.cam, mujoco.mjtCatBit.mjCAT_ALL,
+                               self.scn)
+        self.overlays.add(self.track, k)
+        mujoco.mjr_render(self.viewport, self.scn, self._ctx)
+        mujoco.mjr_readPixels(self.pixels, None, self.viewport, self._ctx)
+        return self.pixels
