@@ -6,6 +6,9 @@ import warnings
 import numpy as np
 
 from usv_mj.analysis import tracking_metrics
+from usv_mj.formation import formation_metrics
+
+_MAX_SEPARATION_SAMPLES = 2000  # min_separation looks at about this many instants of a run
 
 
 def _clean(value):
@@ -26,43 +29,51 @@ def min_separation(eta: np.ndarray) -> tuple[float, float]:
     xy = eta[:, :, :2]
     iu = np.triu_indices(n, 1)
     best, when = np.inf, 0
-    for k in range(0, len(xy), max(1, len(xy) // 2000)):
+    for k in range(0, len(xy), max(1, len(xy) // _MAX_SEPARATION_SAMPLES)):
         d = np.linalg.norm(xy[k, :, None] - xy[k, None], axis=-1)[iu].min()
         if d < best:
             best, when = d, k
     return float(best), when
 
 
+def _vessel_metrics(arrays: dict, m: dict, i: int, closed: bool, late: np.ndarray) -> dict:
+    """Vessel ``i``'s entry: effort always; tracking if it follows a reference (``closed``);
+    the observer's error after ``settle_after`` (``late``) if it has one."""
+    entry = {"peak_tau": _clean(m["peak_tau"][i]), "control_energy": _clean(m["control_energy"][i]),
+             "chattering": _clean(m["chattering"][i])}
+    if closed:
+        final = np.linalg.norm(arrays["eta"][-1, i, :2] - arrays["eta_d"][-1, i, :2])
+        entry.update({"rms_position_error": _clean(m["rms_after_t0"][i]),
+                      "settling_time": _clean(m["settling_time"][i]),
+                      "iae": _clean(m["iae"][i]), "ise": _clean(m["ise"][i]),
+                      "itae": _clean(m["itae"][i]), "final_position_error": _clean(final)})
+    if "delta_hat" in arrays and closed and late.any():
+        err = arrays["delta_hat"][:, i] - arrays["delta"][:, i]
+        entry["observer_rms_error"] = _clean(np.sqrt(np.mean(np.sum(err[late] ** 2, -1))))
+        entry["disturbance_rms"] = _clean(
+            np.sqrt(np.mean(np.sum(arrays["delta"][late, i] ** 2, -1))))
+    return entry
+
+
 def run_metrics(result, *, settle_after: float) -> dict:
+    """The report of a run (``RunResult``); tracking metrics are taken after ``settle_after`` [s]."""
     arrays, sim = result.arrays, result.simulation
     t = arrays["t"]
     closed = {i for ref, index in sim.references for i in index}
     with warnings.catch_warnings():  # a run shorter than settle_after has no RMS window: NaN -> null
         warnings.simplefilter("ignore", RuntimeWarning)
         m = tracking_metrics(t, arrays["eta"], arrays["eta_d"], arrays["tau"], t0=settle_after)
-    vessels = {}
-    for i, name in enumerate(sim.names):
-        entry = {"peak_tau": _clean(m["peak_tau"][i]), "control_energy": _clean(m["control_energy"][i]),
-                 "chattering": _clean(m["chattering"][i])}
-        if i in closed:
-            entry.update({"rms_position_error": _clean(m["rms_after_t0"][i]),
-                          "settling_time": _clean(m["settling_time"][i]),
-                          "iae": _clean(m["iae"][i]), "ise": _clean(m["ise"][i]), "itae": _clean(m["itae"][i]),
-                          "final_position_error": _clean(np.linalg.norm(arrays["eta"][-1, i, :2] - arrays["eta_d"][-1, i, :2]))})
-        late = t >= settle_after
-        if "delta_hat" in arrays and i in closed and late.any():
-            err = arrays["delta_hat"][:, i] - arrays["delta"][:, i]
-            entry["observer_rms_error"] = _clean(np.sqrt(np.mean(np.sum(err[late] ** 2, -1))))
-            entry["disturbance_rms"] = _clean(np.sqrt(np.mean(np.sum(arrays["delta"][late, i] ** 2, -1))))
-        vessels[name] = entry
+    late = t >= settle_after
+    vessels = {name: _vessel_metrics(arrays, m, i, i in closed, late)
+               for i, name in enumerate(sim.names)}
     separation, k = min_separation(arrays["eta"])
-    from usv_mj.formation import formation_metrics
     report = {
         "scenario": sim.scenario.name, "seed": sim.seed, "status": result.status,
         "diverged_at": result.diverged.time if result.diverged else None,
         "duration": float(t[-1]) if len(t) else 0.0, "settle_after": settle_after,
         "vessels": vessels,
-        "fleet": {"min_separation": _clean(separation), "min_separation_time": float(t[k]) if len(t) else None,
+        "fleet": {"min_separation": _clean(separation),
+                  "min_separation_time": float(t[k]) if len(t) else None,
                   "collisions": len(sim.contacts.events), "contact_events": sim.contacts.events},
     }
     formation = formation_metrics(result, settle_after=settle_after)
