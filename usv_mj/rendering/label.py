@@ -5,7 +5,7 @@ import numpy as np
 
 _LABEL_SCALE = 4               # pixels per font dot
 _LABEL_MARGIN_PX = 8
-# 3x5 glyphs, rows top to bottom, '#' = dot.
+# 3x5 glyphs, rows top to bottom, "#" = dot (a data table: `duplicates` pairs its alike rows).
 _GLYPHS = {
     "0": ("###", "#.#", "#.#", "#.#", "###"), "1": (".#.", "##.", ".#.", ".#.", "###"),
     "2": ("###", "..#", "###", "#..", "###"), "3": ("###", "..#", ".##", "..#", "###"),
