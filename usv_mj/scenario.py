@@ -36,7 +36,9 @@ from typing import Any, Literal
 from usv_mj import hydrodynamics as hd
 from usv_mj import vessels as vessel_registry
 from usv_mj.formation import FormationSpec, check_formation
-from usv_mj.registry import ACTUATORS, CONTROLLERS, DISTURBANCES, OBSERVERS, REFERENCES, SENSORS
+from usv_mj.environment import parse_disturbances
+from usv_mj.registry import ACTUATORS, CONTROLLERS, OBSERVERS, REFERENCES, SENSORS
+from usv_mj.sensors import DEFAULT_KIND as SENSORS_DEFAULT_KIND
 from usv_mj.specs import SpecError, field, join, parse as parse_spec, spec
 
 __all__ = ["Scenario", "SimulationSpec", "VesselSpec", "ObstacleSpec", "VideoSpec", "ScenarioError", "load",
@@ -311,11 +313,7 @@ def _vessel(where: str, index: int, raw) -> VesselSpec:
     controller = CONTROLLERS.parse(raw.get("controller", {"kind": "open_loop", "tau": [0.0, 0.0, 0.0]}),
                                    f"{where}.controller")
     reference = None if "reference" not in raw else REFERENCES.parse(raw["reference"], f"{where}.reference")
-    disturbance = raw.get("disturbance", {"kind": "none"})
-    if isinstance(disturbance, list):
-        disturbance = tuple(DISTURBANCES.parse(d, f"{where}.disturbance[{j}]") for j, d in enumerate(disturbance))
-    else:
-        disturbance = (DISTURBANCES.parse(disturbance, f"{where}.disturbance"),)
+    disturbance = parse_disturbances(raw.get("disturbance", {"kind": "none"}), f"{where}.disturbance")
     sensors = None if "sensors" not in raw else SENSORS.parse(raw["sensors"], f"{where}.sensors",
                                                                default_kind=SENSORS_DEFAULT_KIND)
     return VesselSpec(name=name, model=model, eta0=pose.eta0, nu0=pose.nu0, reference=reference,
@@ -323,8 +321,6 @@ def _vessel(where: str, index: int, raw) -> VesselSpec:
                                                                         f"{where}.observer"),
                       controller=controller, actuators=actuators, sensors=sensors, params=params, hull=hull)
 
-
-SENSORS_DEFAULT_KIND = "navigation"
 
 
 def _hull(table, base: hd.HullParams, where: str):

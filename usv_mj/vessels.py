@@ -189,11 +189,7 @@ def _definition(folder: Path, table: dict) -> VesselDefinition:
         if not (folder / getattr(header, key)).is_file():
             raise SpecError(key, getattr(header, key), f"expected a file in {folder}")
     hull = _hull(_section(table, "hull", ""), "hull")
-    wind_table = _section(table, "wind", "")
-    try:
-        wind = WindLoadParams(**parse(_WindTable, wind_table, "wind").__dict__)
-    except ValueError as exc:
-        raise SpecError.missing("wind", str(exc)) from None
+    wind = parse(WindLoadParams, _section(table, "wind", ""), "wind")
     return VesselDefinition(
         name=header.name, description=header.description, folder=folder, mjcf=folder / header.mjcf,
         scene=folder / header.scene, dynamics=header.dynamics, hull=hull,
@@ -201,18 +197,6 @@ def _definition(folder: Path, table: dict) -> VesselDefinition:
         thrusters=_layouts(_section(table, "thrusters", ""), "thrusters"), wind=wind,
         waves=wave_box(parse(_WaveBox, _section(table, "waves", ""), "waves"), hull),
         generalized_actuators=parse(_Actuators, _section(table, "actuators", ""), "actuators").generalized)
-
-
-@spec
-class _WindTable:
-    A_F: float = field(unit="m^2", ge=0, doc="frontal projected area above the waterline")
-    A_L: float = field(unit="m^2", ge=0, doc="lateral projected area above the waterline")
-    L_oa: float = field(unit="m", gt=0, doc="length overall")
-    c_x: float = field(ge=0)
-    c_y: float = field(ge=0)
-    c_n: float = field(ge=0)
-    rho_air: float = field(unit="kg/m^3", gt=0)
-    source: str = ""
 
 
 def register_folder(folder: str | Path) -> None:

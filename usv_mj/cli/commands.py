@@ -9,7 +9,7 @@ from usv_mj.cli.common import EXIT_DIVERGED, Progress, UsageError, load, prepare
 
 
 def cmd_run(args) -> int:
-    from usv_mj import run
+    from usv_mj import rendering, run
     scenario = load(args.scenario, args.duration, args.seed)
     video = video_settings(args, scenario) if args.video else None
     outputs = ["run.mcap", "metrics.json"] + (["video.mp4"] if args.video else [])
@@ -22,7 +22,8 @@ def cmd_run(args) -> int:
         except ValueError as exc:
             raise UsageError(f"{scenario.path}: {exc}") from None
         if video is not None:
-            info = run.render_log(result.simulation.model, out_dir / "run.mcap", out_dir / "video.mp4",
+            rendering.select_backend()
+            info = rendering.render_log(result.simulation.model, out_dir / "run.mcap", out_dir / "video.mp4",
                                   fps=video.fps, width=video.width, height=video.height, camera=video.camera,
                                   progress=progress.video)
     finally:

@@ -22,7 +22,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from usv_mj import recording, run
+    from usv_mj import recording, rendering
     from usv_mj.compose import compose
     from usv_mj.scenario import ScenarioError, parse
     log = existing_log(args.log)
@@ -40,7 +40,8 @@ def cmd_replay(args) -> int:
     except (ScenarioError, ValueError, UnicodeDecodeError) as exc:
         raise UsageError(f"{log}: its scenario attachment cannot be rebuilt: {exc}") from None
     settings = video_settings(args, scenario)
-    info = run.render_log(model, log, video, fps=settings.fps, width=settings.width, height=settings.height,
+    rendering.select_backend()
+    info = rendering.render_log(model, log, video, fps=settings.fps, width=settings.width, height=settings.height,
                           camera=settings.camera)
     print(f"wrote {video} ({info['frames']} frames, {info['backend']})")
     return 0
