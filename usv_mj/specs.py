@@ -16,8 +16,9 @@ checks (``__post_init__``), so no spec that exists is out of range::
 
 Supported annotations: ``float`` (ints accepted, bools refused, finite unless ``allow_inf``),
 ``int``, ``bool``, ``str``, ``Literal[...]``, fixed tuples ``tuple[float, float, float]``,
-variable tuples ``tuple[float, ...]`` (``min_len``/``max_len``), nested tuples (matrices), other
-spec classes, ``X | None``, and fields whose value is a spec of a registered family
+variable tuples ``tuple[float, ...]`` (``min_len``/``max_len``), nested tuples (matrices), tables
+by name ``dict[str, X]`` (kept as a read-only, hashable :class:`FrozenMap`), other spec classes,
+``X | None``, and fields whose value is a spec of a registered family
 (``field(family="references")``, see :mod:`usv_mj.registry`). A class may add cross-field checks
 in a ``check(self)`` method that raises :class:`SpecError`.
 
@@ -29,9 +30,10 @@ import dataclasses
 import math
 import types
 import typing
+from collections.abc import Mapping
 from typing import Any, Literal, Union, get_args, get_origin
 
-__all__ = ["SpecError", "field", "spec", "parse", "to_table", "describe", "MAX_ITEMS"]
+__all__ = ["SpecError", "FrozenMap", "field", "spec", "parse", "to_table", "describe", "MAX_ITEMS"]
 
 MAX_ITEMS = 100_000  # longest list any spec field accepts (waypoints, offsets, ...)
 _NO_VALUE = object()
@@ -57,6 +59,28 @@ class SpecError(ValueError):
     @classmethod
     def missing(cls, key: str, expected: str) -> "SpecError":
         return cls(key, _NO_VALUE, expected)
+
+
+class FrozenMap(Mapping):
+    """A read-only, hashable table by name: the value of a ``dict[str, X]`` field."""
+
+    def __init__(self, items=()):
+        self._items = dict(items)
+
+    def __getitem__(self, key):
+        return self._items[key]
+
+    def __iter__(self):
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __hash__(self) -> int:
+        return hash(tuple(self._items.items()))
+
+    def __repr__(self) -> str:
+        return repr(self._items)
 
 
 def short_repr(value: Any) -> str:
@@ -177,6 +201,12 @@ def _convert(hint, value, where: str, meta: dict):
         raise SpecError(where, value, f"expected one of {', '.join(repr(a) for a in args)}")
     if origin is tuple:
         return _tuple(args, value, where, meta)
+    if origin is dict:
+        if not (isinstance(value, dict) and all(isinstance(k, str) for k in value)
+                and meta["min_len"] <= len(value) <= meta["max_len"]):
+            raise SpecError(where, value, f"expected {describe(hint, meta)}")
+        inner = dict(meta, min_len=0, max_len=MAX_ITEMS)
+        return FrozenMap((k, _convert(args[1], v, join(where, k), inner)) for k, v in value.items())
     if _is_spec(hint):
         return parse(hint, value, where)
     return _scalar(hint, value, where, meta)
@@ -220,8 +250,9 @@ def _scalar(hint, value, where, meta):
 
 def _innermost(hint):
     """The scalar type inside ``X | None`` and (nested) tuples: what a bound applies to."""
-    while get_origin(hint) in (Union, types.UnionType, tuple):
-        hint = next(a for a in get_args(hint) if a is not type(None) and a is not Ellipsis)
+    while get_origin(hint) in (Union, types.UnionType, tuple, dict):
+        args = get_args(hint)[1:] if get_origin(hint) is dict else get_args(hint)
+        hint = next(a for a in args if a is not type(None) and a is not Ellipsis)
     return hint
 
 
@@ -233,6 +264,11 @@ def _check_bounds(name: str, value, meta: dict, scalar=float) -> None:
         inner = dict(meta, min_len=0, max_len=MAX_ITEMS)
         for i, v in enumerate(value):
             _check_bounds(f"{name}[{i}]", v, inner, scalar)
+        return
+    if isinstance(value, Mapping):
+        inner = dict(meta, min_len=0, max_len=MAX_ITEMS)
+        for k, v in value.items():
+            _check_bounds(join(name, str(k)), v, inner, scalar)
         return
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return
@@ -252,7 +288,11 @@ def _length(meta) -> str:
 def describe(hint, meta: dict | None = None) -> str:
     """What a field expects, in words: ``a number > 0``, ``a list of 3 numbers``, ..."""
     meta = _PLAIN if meta is None else meta
+    if meta.get("family"):
+        return f"a table with a 'kind' (a {meta['family'][:-1]})"
     origin, args = get_origin(hint), get_args(hint)
+    if origin is dict:
+        return f"a table of {_plural(args[1], dict(meta, min_len=0, max_len=MAX_ITEMS))} by name"
     if origin in (Union, types.UnionType):
         return " or ".join("none" if a is type(None) else describe(a, meta) for a in args)
     if origin is Literal:
@@ -299,4 +339,6 @@ def to_table(value) -> Any:
         return out
     if isinstance(value, tuple):
         return [to_table(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: to_table(v) for k, v in value.items()}
     return value
