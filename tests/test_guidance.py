@@ -5,6 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 from usv_mj.guidance import (Circle, Lemniscate, Line, Offset, PaperTD1, PaperTD2, Waypoints,
                              make_reference)
+from usv_mj.specs import SpecError
 
 _H = 1e-4          # [s] central-difference step
 _ATOL_FD = 1e-5    # central differences, O(h^2 * third derivative) with derivatives <~ 1
@@ -99,14 +100,14 @@ def test_heading_frame_offset_is_a_rigid_formation_slot():
 
 
 @pytest.mark.parametrize("spec, match", [
-    ({"kind": "spiral"}, r"reference.kind: 'spiral', expected one of paper_td1"),
-    ({}, r"reference.kind: None"),
+    ({"kind": "spiral"}, r"reference.kind = 'spiral': unknown reference kind; expected one of circle, lemniscate"),
+    ({}, r"reference.kind: missing; expected one of circle"),
     ({"kind": "circle", "radius": -1.0}, r"reference.radius = -1.0"),
     ({"kind": "circle", "radius": 2.0, "sped": 1.0}, r"reference.sped: unknown key"),
     ({"kind": "waypoints", "times": [0, 0], "points": [[0, 0], [1, 1]]}, r"reference.times"),
-    ({"kind": "offset", "reference": {"kind": "nope"}, "offset": [1, 0]}, r"reference.reference.kind: 'nope'"),
+    ({"kind": "offset", "reference": {"kind": "nope"}, "offset": [1, 0]}, r"reference.reference.kind = 'nope'"),
     ({"kind": "offset", "reference": {"kind": "line"}, "offset": [1, 0], "frame": "body"}, r"reference.frame = 'body'"),
 ])
 def test_bad_specs_name_the_key_and_value(spec, match):
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(SpecError, match=match):
         make_reference(spec)

@@ -7,14 +7,23 @@ derivatives up to third order:
 
     psi' = (x' y'' - y' x'') / v^2,   v^2 = x'^2 + y'^2
     psi'' = (x' y''' - y' x''') / v^2 - 2 psi' (x' x'' + y' y'') / v^2
+
+Every kind registers in :data:`usv_mj.registry.REFERENCES` with its typed spec (what a scenario's
+``reference = { kind = "circle", radius = 5.0 }`` table becomes) and its builder ``build(spec)``.
 """
 from __future__ import annotations
+
+from typing import Any, Literal
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-__all__ = ["Reference", "PaperTD1", "PaperTD2", "Circle", "Lemniscate", "Line", "Waypoints",
-           "Offset", "make_reference", "REFERENCE_KINDS"]
+from usv_mj.registry import REFERENCES
+from usv_mj.specs import SpecError, field, spec
+
+__all__ = ["Reference", "PaperTD1", "PaperTD2", "Circle", "Lemniscate", "Line", "Waypoints", "Offset",
+           "PaperTD1Spec", "PaperTD2Spec", "CircleSpec", "LemniscateSpec", "LineSpec", "WaypointsSpec",
+           "OffsetSpec", "make_reference", "reference_tracks"]
 
 
 class Reference:
@@ -202,41 +211,121 @@ class Offset(Reference):
         return out
 
 
-def _build(kind, cls, spec, keys, where):
-    unknown = sorted(set(spec) - set(keys) - {"kind"})
-    if unknown:
-        raise ValueError(f"{where}.{unknown[0]}: unknown key for kind {kind!r}; expected one of "
-                         f"{', '.join(keys) or '(none)'}")
-    return cls(**{k: spec[k] for k in keys if k in spec})
+# --- specs: one registered kind per reference ---------------------------------------------------
+
+_CENTER = "centre [x, y] of the path, world frame"
 
 
-_KINDS = {
-    "paper_td1": (PaperTD1, ()),
-    "paper_td2": (PaperTD2, ()),
-    "circle": (Circle, ("radius", "speed", "center", "phase")),
-    "lemniscate": (Lemniscate, ("size", "period", "center")),
-    "line": (Line, ("start", "heading", "speed")),
-    "waypoints": (Waypoints, ("times", "points", "headings", "bc")),
-}
-REFERENCE_KINDS = (*_KINDS, "offset")
+@REFERENCES.register("paper_td1", build=lambda s: PaperTD1())
+@spec
+class PaperTD1Spec:
+    """The paper's T_D1 (sec. 4, as printed; :class:`PaperTD1`): no parameters."""
+
+
+@REFERENCES.register("paper_td2", build=lambda s: PaperTD2())
+@spec
+class PaperTD2Spec:
+    """The paper's T_D2 (sec. 4, as printed; :class:`PaperTD2`): no parameters."""
+
+
+@REFERENCES.register("circle", build=lambda s: Circle(radius=s.radius, speed=s.speed, center=s.center,
+                                                      phase=s.phase))
+@spec
+class CircleSpec:
+    """A circle at constant speed with tangent heading (:class:`Circle`)."""
+
+    radius: float = field(5.0, unit="m", gt=0, doc="radius of the circle")
+    speed: float = field(0.5, unit="m/s", doc="speed along the circle, non-zero: > 0 counter-clockwise, < 0 clockwise")
+    center: tuple[float, float] = field((0.0, 0.0), unit="m", doc=_CENTER)
+    phase: float = field(0.0, unit="rad", doc="polar angle of the start point about the centre")
+
+    def check(self) -> None:
+        if self.speed == 0:
+            raise SpecError("speed", self.speed, "expected a non-zero number (m/s)")
+
+
+@REFERENCES.register("lemniscate", build=lambda s: Lemniscate(size=s.size, period=s.period, center=s.center))
+@spec
+class LemniscateSpec:
+    """A lemniscate of Gerono with tangent heading (:class:`Lemniscate`)."""
+
+    size: float = field(5.0, unit="m", gt=0, doc="half-width a: x = c_x + a sin(w t), y = c_y + (a/2) sin(2 w t)")
+    period: float = field(60.0, unit="s", gt=0, doc="time of one figure eight, w = 2 pi / period")
+    center: tuple[float, float] = field((0.0, 0.0), unit="m", doc=_CENTER)
+
+
+@REFERENCES.register("line", build=lambda s: Line(start=s.start, heading=s.heading, speed=s.speed))
+@spec
+class LineSpec:
+    """A straight line at constant speed and heading (:class:`Line`)."""
+
+    start: tuple[float, float] = field((0.0, 0.0), unit="m", doc="position [x, y] at t = 0, world frame")
+    heading: float = field(0.0, unit="rad", doc="direction of travel and desired heading psi_d (0 = +x)")
+    speed: float = field(0.5, unit="m/s", doc="speed along the heading (0 holds the start pose)")
+
+
+@REFERENCES.register("waypoints", build=lambda s: Waypoints(s.times, s.points, s.headings, s.bc))
+@spec
+class WaypointsSpec:
+    """Time-stamped waypoints through a C2 cubic spline (:class:`Waypoints`)."""
+
+    times: tuple[float, ...] = field(unit="s", min_len=2, doc="time of each waypoint, strictly increasing")
+    points: tuple[tuple[float, float], ...] = field(unit="m", min_len=2, doc="[x, y] of each waypoint, world frame")
+    headings: tuple[float, ...] | None = field(None, unit="rad", doc="psi_d at each waypoint (default: the tangent)")
+    bc: Literal["clamped", "natural", "not-a-knot"] = field(
+        "clamped", doc="spline boundary condition (clamped: zero velocity at both ends)")
+
+    def check(self) -> None:
+        if not all(b > a for a, b in zip(self.times, self.times[1:])):
+            raise SpecError("times", self.times, "expected strictly increasing times (s)")
+        if len(self.points) != len(self.times):
+            raise SpecError("points", self.points, f"expected {len(self.times)} [x, y] points, one per time")
+        if self.headings is not None and len(self.headings) != len(self.times):
+            raise SpecError("headings", self.headings, f"expected {len(self.times)} headings, one per time")
+
+
+@REFERENCES.register("offset", build=lambda s: Offset(REFERENCES.build(s.reference), s.offset, s.frame))
+@spec
+class OffsetSpec:
+    """Another reference shifted by a constant offset (:class:`Offset`): a formation slot."""
+
+    reference: Any = field(family="references", doc="the reference shifted (a table with its own kind)")
+    offset: tuple[float, float] = field(unit="m", doc="world [dx, dy], or [ahead, port] in the heading frame")
+    frame: Literal["world", "heading"] = field("world", doc="frame of the offset: world, or the reference's heading")
+
+    def check(self) -> None:
+        kind = getattr(self.reference, "kind", None)
+        if not (isinstance(kind, str) and kind in REFERENCES.names()
+                and isinstance(self.reference, REFERENCES.get(kind).spec)):
+            raise SpecError("reference", self.reference,
+                            f"expected a reference spec (one of {', '.join(REFERENCES.names())})")
 
 
 def make_reference(spec: dict, *, where="reference") -> Reference:
-    """A reference from a spec: ``{"kind": "paper_td2"}``, ``{"kind": "circle", "radius": 5.0,
-    "speed": 0.5, "center": [0, 0]}``, ``{"kind": "waypoints", "times": [...], "points": [...]}``,
-    ``{"kind": "offset", "reference": {...}, "offset": [dx, dy], "frame": "heading"}``."""
-    if not isinstance(spec, dict):
-        raise ValueError(f"{where}: {spec!r}, expected a table with a 'kind'")
-    kind = spec.get("kind")
-    if kind not in REFERENCE_KINDS:
-        raise ValueError(f"{where}.kind: {kind!r}, expected one of {', '.join(REFERENCE_KINDS)}")
-    if kind == "offset":
-        unknown = sorted(set(spec) - {"kind", "reference", "offset", "frame"})
-        if unknown:
-            raise ValueError(f"{where}.{unknown[0]}: unknown key for kind 'offset'; expected reference, offset, frame")
-        if "reference" not in spec or "offset" not in spec:
-            raise ValueError(f"{where}: kind 'offset' needs 'reference' and 'offset'")
-        return Offset(make_reference(spec["reference"], where=f"{where}.reference"), spec["offset"],
-                      spec.get("frame", "world"))
-    cls, keys = _KINDS[kind]
-    return _build(kind, cls, spec, keys, where)
+    """A reference from a plain table: ``{"kind": "paper_td2"}``, ``{"kind": "circle", "radius": 5.0,
+    "speed": 0.5, "center": [0, 0]}``, ``{"kind": "offset", "reference": {...}, "offset": [dx, dy]}``."""
+    # shim: removed when the composition root lands
+    return REFERENCES.build(REFERENCES.parse(spec, where))
+
+
+# --- scene tracks ---------------------------------------------------------------------------------
+
+def reference_tracks(references, names, duration: float, samples: int = 400) -> dict[str, np.ndarray]:
+    """Each vessel's desired track, ``name -> (samples, 2)`` world [x, y] [m] at ``samples`` times
+    evenly over [0, duration] s, for the scene drawn in a log.
+
+    ``references``: the simulation's (reference, vessel indices) pairs, each reference sampled once,
+    vectorized in t (``sample(t)`` of shape ``(samples, 3, 3)``, or ``(samples, k, 3, 3)`` for k
+    vessels); ``names``: the vessels' names by index. A reference that is not ``precomputable`` (a
+    formation slot following its measured leader, known only as the run goes) is left out.
+    """
+    t = np.linspace(0.0, float(duration), int(samples))
+    tracks = {}
+    for reference, index in references:
+        if not getattr(reference, "precomputable", True):
+            continue
+        index = np.atleast_1d(index)
+        poses = np.asarray(reference.sample(t), dtype=float).reshape(len(t), len(index), 3, 3)
+        for column, i in enumerate(index):
+            tracks[names[i]] = poses[:, column, 0, :2].copy()
+    return tracks
