@@ -1,12 +1,14 @@
-"""Formation geometry (usv_mj/formation.py): shapes, slot references and their derivatives, the
+"""Formation geometry (usv_mj/formation/): shapes, slot references and their derivatives, the
 measured-leader reference, the formation error. Pure numpy: no MuJoCo."""
 import numpy as np
 import pytest
 from scipy.spatial.distance import pdist
 
 from usv_mj import formation as fm
+from usv_mj.formation_metrics import formation_error
 from usv_mj import scenario as sc
 from usv_mj.guidance import Circle, Lemniscate, Line, Offset, make_reference
+from usv_mj.specs import SpecError
 
 NAMED = [s for s in fm.SHAPES if s != "custom"]
 SIZES = (1, 2, 3, 4, 7, 24, 99)
@@ -147,7 +149,7 @@ def test_measured_slots_share_one_observed_leader():
 
 @pytest.mark.parametrize("formation, match", [
     ('leader = "usv0"\nshape = "custom"\noffsets = { usv1 = [1.0, 2.0] }', "no offset for 'usv2'"),
-    ('leader = "usv0"\nshape = "custom"\noffsets = { usv1 = [1.0, 2.0], usv2 = [1.0], usv9 = [0, 0] }',
+    ('leader = "usv0"\nshape = "custom"\noffsets = { usv1 = [1.0, 2.0], usv2 = [1.0, 1.0], usv9 = [0, 0] }',
      "offsets.usv9: not a follower"),
     ('leader = "usv0"\nshape = "custom"\noffsets = { usv1 = [1.0, 2.0], usv2 = [1.0] }', r"offsets.usv2 = \[1.0\]"),
     ('leader = "usv0"\nshape = "v"\nframe = "body"', "formation.frame = 'body'"),
@@ -157,18 +159,18 @@ def test_measured_slots_share_one_observed_leader():
     ('leader = "usv0"\nshape = "v"\nspacing = "3"', "formation.spacing = '3'"),
 ])
 def test_formation_errors_name_the_key(formation, match):
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(SpecError, match=match):
         fm.build_formation(_scenario(formation), make_reference)
 
 
 def test_leader_without_reference_is_an_error():
     s = _scenario('leader = "usv1"\nshape = "v"')
-    with pytest.raises(ValueError, match="formation.leader = 'usv1': the leader needs a reference"):
+    with pytest.raises(SpecError, match="formation.leader = 'usv1': expected a vessel with a reference"):
         fm.build_formation(s, make_reference)
 
 
 def test_too_many_followers():
-    with pytest.raises(ValueError, match="101 followers; expected at most 100"):
+    with pytest.raises(SpecError, match="formation: 101 followers; expected at most 100"):
         fm.build_formation(_scenario('leader = "usv0"\nshape = "grid"', n_followers=101), make_reference)
 
 
@@ -245,9 +247,9 @@ def test_formation_error_against_the_actual_leader(frame):
     moved = fm.FormationReference(_Fixed(t, lead), offsets, frame).sample(t)[:, :, 0]
     eta = np.concatenate([lead[:, None], moved], axis=1)
     f = fm.Formation(0, np.array([1, 2]), slots, "reference")
-    np.testing.assert_allclose(fm.formation_error(eta, f), 0.0, atol=1e-12)
+    np.testing.assert_allclose(formation_error(eta, f), 0.0, atol=1e-12)
     eta[:, 2, :2] += [0.3, 0.4]
-    np.testing.assert_allclose(fm.formation_error(eta, f), [[0.0, 0.5]] * len(t), atol=1e-12)
+    np.testing.assert_allclose(formation_error(eta, f), [[0.0, 0.5]] * len(t), atol=1e-12)
 
 
 class _Fixed:
