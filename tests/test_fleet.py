@@ -86,7 +86,7 @@ def test_followers_converge_to_their_offsets(frame):
 def test_measured_source_follows_the_actual_leader():
     result = _MeasuredHook(_triangle(source="measured")).run()
     assert result.diverged is None
-    report = formation_metrics(result, settle_after=10.0)
+    report = formation_metrics(result, result.simulation.formation, settle_after=10.0)
     assert report["source"] == "measured"
     finals = [v["formation_final_error"] for v in report["followers"].values()]
     assert max(finals) < _MEASURED_FINAL_ERROR
@@ -147,7 +147,7 @@ def test_paper_formation_converges_80s():
     result, err = _paper_errors(80.0)
     t = result.arrays["t"]
     assert err[t >= 30.0].max() < _PAPER_ERROR_LATE
-    report = formation_metrics(result, settle_after=10.0)
+    report = formation_metrics(result, result.simulation.formation, settle_after=10.0)
     for name in ("usv1", "usv2"):
         assert report["followers"][name]["formation_settling_time"] < 25.0
 
@@ -164,7 +164,7 @@ def test_fleet_runs_to_the_end_without_collisions(name, spacing):
     eta, t = result.arrays["eta"], result.arrays["t"]
     assert min_separation(eta)[0] >= spacing - 1.0
     assert min_separation(eta[t >= 10.0])[0] > 0.99 * spacing
-    report = formation_metrics(result, settle_after=s.simulation["settle_after"])
+    report = formation_metrics(result, result.simulation.formation, settle_after=s.simulation["settle_after"])
     assert max(v["formation_final_error"] for v in report["followers"].values()) < 0.05 * spacing
 
 

@@ -23,7 +23,7 @@ import numpy as np
 from usv_mj import hydrodynamics as hd
 from usv_mj.coupling import HydroCoupling
 from usv_mj.environment import Environment, build_environment
-from usv_mj.formation import build_references
+from usv_mj.formation import Formation, build_formation, reference_pairs
 from usv_mj.registry import ACTUATORS, CONTROLLERS, OBSERVERS, REFERENCES, SENSORS
 from usv_mj.scenario import Scenario
 from usv_mj.scene import Obstacle, SceneVessel, build_scene, vessel_actuators
@@ -96,6 +96,7 @@ class Composition:
     timing: Timing
     plant: Plant
     environment: Environment
+    formation: Formation | None
     references: list[tuple[object, np.ndarray]]  # (reference, vessel indices)
     groups: list[Group]
     generalized: np.ndarray                       # vessel indices on generalized-force motors
@@ -117,9 +118,14 @@ def compose(scenario: Scenario, overrides: Overrides | None = None) -> Compositi
     plant.coupling.set_disturbance(environment.harmonic)
     generalized = np.array([i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"],
                            dtype=np.int64)
+    own = [None if v.reference is None else REFERENCES.build(v.reference) for v in scenario.vessels]
+    vessels = scenario.vessels
+    formation = build_formation(scenario.formation, scenario.vessel_names, own, eta0=[v.eta0 for v in vessels],
+                                nu0=[v.nu0 for v in vessels], hulls=[v.hull for v in vessels])
     return Composition(
         scenario=scenario, seed=seed, rng=rng, timing=timing, plant=plant, environment=environment,
-        references=_references(scenario, overrides), groups=_groups(scenario, overrides, timing),
+        formation=formation, references=_shifted(reference_pairs(own, formation), scenario.vessel_names, overrides),
+        groups=_groups(scenario, overrides, timing),
         generalized=generalized, generalized_limits=_limits(scenario, generalized),
         thrusters=_thrusters(scenario, plant), sensors=_sensors(scenario, rng))
 
@@ -141,11 +147,11 @@ def _plant(scenario: Scenario) -> Plant:
     return Plant(model, mujoco.MjData(model), coupling, [v.name for v in vessels], hulls, actuators)
 
 
-def _references(scenario: Scenario, overrides: Overrides) -> list[tuple[object, np.ndarray]]:
-    own = [None if v.reference is None else REFERENCES.build(v.reference) for v in scenario.vessels]
-    names, shift = scenario.vessel_names, overrides.time_shift
+def _shifted(pairs, names, overrides: Overrides) -> list[tuple[object, np.ndarray]]:
+    """The (reference, vessel indices) pairs with ``overrides.time_shift`` applied."""
+    shift = overrides.time_shift
     return [(TimeShifted(ref, shift[names[index[0]]]) if names[index[0]] in shift else ref, index)
-            for ref, index in build_references(scenario.formation, names, own)]
+            for ref, index in pairs]
 
 
 def _groups(scenario: Scenario, overrides: Overrides, timing: Timing) -> list[Group]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from usv_mj.analysis import SETTLING_BAND, settling_time
-from usv_mj.formation import Formation, build_formation
+from usv_mj.formation import Formation
 from usv_mj.formation.shapes import rotate
 
 __all__ = ["formation_error", "formation_metrics"]
@@ -24,16 +24,13 @@ def formation_error(eta: np.ndarray, formation: Formation) -> np.ndarray:
     return np.linalg.norm(eta[:, formation.followers, :2] - slots, axis=-1)
 
 
-def formation_metrics(result, *, settle_after: float, band: float | None = None,
-                      formation: Formation | None = None) -> dict | None:
+def formation_metrics(result, formation: Formation | None, *, settle_after: float,
+                      band: float | None = None) -> dict | None:
     """Per follower: RMS formation error after ``settle_after`` [m], its settling time to
     ``band`` [m] (default analysis.SETTLING_BAND) [s] and final value [m]; None without a
     formation. ``result``: a :class:`usv_mj.sim.RunResult`; ``formation``: the run's
-    :class:`Formation` (default: built again from ``result.simulation.scenario``)."""
+    :class:`Formation` (``result.simulation.formation``)."""
     sim = result.simulation
-    if formation is None:
-        from usv_mj.guidance import make_reference  # shim: removed when the composition root lands
-        formation = build_formation(sim.scenario, make_reference)
     if formation is None:
         return None
     t, eta = result.arrays["t"], result.arrays["eta"]

@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 
 from usv_mj.analysis import tracking_metrics
-from usv_mj.formation import formation_metrics
+from usv_mj.formation_metrics import formation_metrics
 
 _MAX_SEPARATION_SAMPLES = 2000  # min_separation looks at about this many instants of a run
 
@@ -76,7 +76,7 @@ def run_metrics(result, *, settle_after: float) -> dict:
                   "min_separation_time": float(t[k]) if len(t) else None,
                   "collisions": len(sim.contacts.events), "contact_events": sim.contacts.events},
     }
-    formation = formation_metrics(result, settle_after=settle_after)
+    formation = formation_metrics(result, result.simulation.formation, settle_after=settle_after)
     if formation is not None:
         report["formation"] = formation
     return report

@@ -238,7 +238,7 @@ def _scenario(path: str, text: str, raw: dict) -> Scenario:
     formation = None
     if "formation" in raw:
         formation = parse_spec(FormationSpec, raw["formation"], "formation")
-        check_formation(formation, names)
+        check_formation(formation, names, [v.reference is not None for v in vessels])
     _check_references(vessels, formation)
     obstacles = _obstacles(raw.get("obstacles", []), names)
     video = parse_spec(VideoSpec, raw.get("video", {}), "video")

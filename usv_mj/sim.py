@@ -76,6 +76,7 @@ class Simulation:
         self.actuator_ids, self.bmat = self.coupling.actuator_ids, self.coupling.bmat
         self.qidx = self.coupling.dof[:, None] + np.arange(3)
         self.references, self.environment, self.groups = parts.references, parts.environment, parts.groups
+        self.formation = parts.formation
         self.generalized, self.generalized_limits = parts.generalized, parts.generalized_limits
         self.thrusters, self.sensors = parts.thrusters, parts.sensors
         self._observed_refs = [r for r, _ in self.references if hasattr(r, "observe")]

@@ -27,18 +27,12 @@ the fleet), :mod:`.build` (spec + the vessels' references -> the slots' referenc
 """
 from __future__ import annotations
 
-from usv_mj.formation.build import Formation, build_formation, build_references, follower_offsets
+from usv_mj.formation.build import Formation, build_formation, build_references, follower_offsets, reference_pairs
 from usv_mj.formation.shapes import SHAPES, shape_offsets
 from usv_mj.formation.slots import FRAMES, FormationReference, MeasuredLeader, MeasuredSlot, Slot
 from usv_mj.formation.spec import MAX_FOLLOWERS, SOURCES, FormationSpec, check_formation
 
 __all__ = ["SHAPES", "FRAMES", "SOURCES", "MAX_FOLLOWERS", "shape_offsets", "follower_offsets",
            "FormationReference", "MeasuredLeader", "Slot", "MeasuredSlot", "Formation", "FormationSpec",
-           "check_formation", "build_formation", "build_references"]
+           "check_formation", "build_formation", "build_references", "reference_pairs"]
 
-
-def __getattr__(name: str):
-    if name in ("formation_error", "formation_metrics"):  # shim: removed when the composition root lands
-        from usv_mj import formation_metrics as metrics
-        return getattr(metrics, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -10,7 +10,6 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.formation.shapes import rotate, shape_offsets
 from usv_mj.formation.slots import FormationReference, MeasuredLeader, MeasuredSlot, Slot
 from usv_mj.formation.spec import FormationSpec, check_formation, followers_of
-from usv_mj.specs import parse
 
 __all__ = ["Formation", "follower_offsets", "build_formation", "build_references"]
 
@@ -49,11 +48,7 @@ def build_formation(formation: FormationSpec | None, names: Sequence[str], refer
     ``names``: the vessels' names; ``references``: per vessel its own built reference or None
     (followers are the vessels other than the leader with None). A ``source = "measured"`` formation
     also needs the vessels' initial ``eta0``, ``nu0`` (n, 3) and hull parameters ``hulls`` (n).
-    (Shim: ``build_formation(scenario, make_reference)`` still works.)
     """
-    if formation is not None and not isinstance(formation, FormationSpec):
-        spec, names, references, inputs = _from_scenario(formation, names)  # shim: removed when the composition root lands
-        return build_formation(spec, names, references, **inputs)
     if formation is None:
         return None
     names, has_reference = list(names), [r is not None for r in references]
@@ -75,34 +70,21 @@ def build_formation(formation: FormationSpec | None, names: Sequence[str], refer
     return Formation(leader, followers, FormationReference(base, offsets, formation.frame), formation.source)
 
 
-def build_references(formation: FormationSpec | None, names: Sequence[str], references=None, *,
+def build_references(formation: FormationSpec | None, names: Sequence[str], references, *,
                      eta0=None, nu0=None, hulls=None) -> list[tuple[object, np.ndarray]]:
+    """:func:`reference_pairs` of the :func:`build_formation` of the same arguments."""
+    references = list(references)
+    return reference_pairs(references, build_formation(formation, names, references, eta0=eta0, nu0=nu0, hulls=hulls))
+
+
+def reference_pairs(references, formation: Formation | None) -> list[tuple[object, np.ndarray]]:
     """(reference, vessel indices) pairs: each vessel's own reference (in vessel order), then each
     follower's formation :class:`Slot` (sharing one vectorized :class:`FormationReference`; the
     first slot of a measured-leader formation is the :class:`MeasuredSlot` that takes the fleet's
-    measured state). Arguments as :func:`build_formation`.
-    (Shim: ``build_references(scenario, make_reference)`` still works.)
-    """
-    if formation is not None and not isinstance(formation, FormationSpec):
-        spec, names, references, inputs = _from_scenario(formation, names)  # shim: removed when the composition root lands
-        return build_references(spec, names, references, **inputs)
-    references = list(references)
-    built = build_formation(formation, names, references, eta0=eta0, nu0=nu0, hulls=hulls)
+    measured state)."""
     pairs = [(r, np.array([i])) for i, r in enumerate(references) if r is not None]
-    if built is not None:
-        for j, i in enumerate(built.followers):
-            cls = MeasuredSlot if (j == 0 and built.source == "measured") else Slot
-            pairs.append((cls(built.reference, j), np.array([i])))
+    if formation is not None:
+        for j, i in enumerate(formation.followers):
+            cls = MeasuredSlot if (j == 0 and formation.source == "measured") else Slot
+            pairs.append((cls(formation.reference, j), np.array([i])))
     return pairs
-
-
-def _from_scenario(scenario, make_reference) -> tuple:
-    """The typed builders' arguments from an untyped :class:`usv_mj.scenario.Scenario`."""
-    # shim: removed when the composition root lands
-    vessels = scenario.vessels
-    spec = None if scenario.formation is None else parse(FormationSpec, scenario.formation, "formation")
-    references = [None if v["reference"] is None else make_reference(v["reference"]) for v in vessels]
-    measured = spec is not None and spec.source == "measured"
-    hulls = [scenario.hull_params(v) for v in vessels] if measured else None
-    inputs = dict(eta0=[v["eta0"] for v in vessels], nu0=[v["nu0"] for v in vessels], hulls=hulls)
-    return spec, scenario.vessel_names, references, inputs
