@@ -138,7 +138,7 @@ def _plant(scenario: Scenario) -> Plant:
                           yaw=np.deg2rad(o.yaw_deg)) for o in scenario.obstacles]
     sim = scenario.simulation
     model = build_scene(vessels, obstacles, timestep=sim.timestep, integrator=sim.integrator)
-    actuators = [vessel_actuators(model, v) for v in vessels]
+    actuators = [vessel_actuators(model, v.name, v.actuators) for v in vessels]
     hulls = [v.hull for v in scenario.vessels]
     coupling = HydroCoupling(model, [v.name for v in vessels], hulls, actuators)
     generalized = [i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"]

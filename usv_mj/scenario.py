@@ -51,7 +51,7 @@ if not SCENARIOS_DIR.is_dir():  # running from a source checkout
 MAX_VESSELS = 1000     # vessels in one scenario
 MAX_OBSTACLES = 500    # static obstacles in one scene
 MAX_NESTING = 64       # tables/arrays inside each other
-_DEFAULT_MODEL = vessel_registry.BUNDLED[0]
+_DEFAULT_MODEL = vessel_registry.DEFAULT
 
 
 class ScenarioError(ValueError):

@@ -100,7 +100,7 @@ def _add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle) -> None:
         body.quat = [c, 0, 0, s]
 
 
-def vessel_actuators(model: mujoco.MjModel, vessel: SceneVessel) -> list[str]:
-    """Names of a vessel's actuators in the scene, in model order."""
-    keep = {f"{vessel.name}_{a}" for a in vessel.actuators}
+def vessel_actuators(model: mujoco.MjModel, vessel: str, actuators: tuple[str, ...]) -> list[str]:
+    """The scene names of ``vessel``'s motors ``actuators`` (unprefixed MJCF names), in model order."""
+    keep = {f"{vessel}_{a}" for a in actuators}
     return [model.actuator(i).name for i in range(model.nu) if model.actuator(i).name in keep]

@@ -28,13 +28,14 @@ from usv_mj.environment.wind import WindLoadParams
 from usv_mj.registry import VESSELS, Kind
 from usv_mj.specs import SpecError, field, join, parse, spec
 
-__all__ = ["VesselDefinition", "Geometry", "load", "register_folder", "get", "names", "MODELS_DIR", "BUNDLED"]
+__all__ = ["VesselDefinition", "Geometry", "load", "register_folder", "get", "names", "MODELS_DIR", "BUNDLED", "DEFAULT"]
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 if not MODELS_DIR.is_dir():  # running from a source checkout
     MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
 BUNDLED = ("cybership2",)  # folders of MODELS_DIR registered on import
+DEFAULT = BUNDLED[0]       # a scenario vessel's ``model`` when it names none; the suite's hulls
 DYNAMICS = ("planar_3dof",)
 
 

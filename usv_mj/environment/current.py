@@ -79,6 +79,8 @@ class CurrentParams:
 class Current:
     """The current field; ``velocity(t, xy)`` is read-only, ``step(dt)`` advances V(t), beta(t)."""
 
+    effect = "current"  # how it acts (usv_mj.environment.Environment): the relative velocity
+
     def __init__(self, params: CurrentParams, rng: np.random.Generator | None = None):
         self.params = params
         self._dv = 0.0

@@ -111,6 +111,8 @@ class Waves:
     ``n_directions`` N_theta; ``first_order``, ``drift`` switch the two load parts.
     """
 
+    effect = "force"  # how it acts (usv_mj.environment.Environment): a body force held over a control period
+
     def __init__(self, *, spectrum: WaveSpectrum, hull, direction: float = 0.0, spreading: str = "cos2s",
                  s: float = 10.0, n_frequencies: int = 50, n_directions: int = 5,
                  first_order: bool = True, drift: bool = True, rng: np.random.Generator | None = None):

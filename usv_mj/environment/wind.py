@@ -109,6 +109,8 @@ class Wind:
     and ``gust_sigma`` sigma_g [m/s] (Gauss-Markov).
     """
 
+    effect = "force"  # how it acts (usv_mj.environment.Environment): a body force held over a control period
+
     def __init__(self, *, speed, direction, hull, gusts="none", n_harmonics=200,
                  frequency_band=(1e-3, 2.0), height=10.0, time_constant=10.0, gust_sigma=None,
                  rng=None):

@@ -17,9 +17,11 @@ from dm_control.suite import base
 from dm_control.utils import rewards
 from dm_env import specs
 
-from usv_mj import guidance
+from usv_mj import guidance, vessels
 from usv_mj import hydrodynamics as hd
-from usv_mj.observers import make_observer
+from usv_mj.environment import Environment
+from usv_mj.reference_table import ReferenceTable
+from usv_mj.registry import OBSERVERS
 
 _PREVIEW = (1.0, 2.0, 3.0)  # s ahead of the reference preview points
 _REWARD_RGBA = np.array([0.2, 0.8, 0.3, 1.0])  # hull colour at reward 1 (visualize_reward)
@@ -31,8 +33,8 @@ FTDO_10HZ = {"kind": "ftdo", "alpha1": 1.0, "alpha2": 1.0, "alpha3": 4.0, "gamma
 
 def ftdo(n_agents: int, control_timestep: float):
     """The FT-DO (buildable, :data:`FTDO_10HZ` gains) for ``n_agents`` CyberShip II hulls."""
-    fleet = hd.FleetParams(tuple(hd.HullParams.cybership2() for _ in range(n_agents)))
-    return make_observer(FTDO_10HZ, dt=control_timestep, params=fleet, n=n_agents)
+    fleet = hd.FleetParams(tuple(vessels.get(vessels.DEFAULT).hull for _ in range(n_agents)))
+    return OBSERVERS.build(OBSERVERS.parse(FTDO_10HZ, "ftdo"), dt=control_timestep, params=fleet, n=n_agents)
 
 
 def wrap(angle):
@@ -66,6 +68,7 @@ class VesselTask(base.Task):
         self._ahead = (0, *(round(p / control_timestep) for p in _PREVIEW))
         self._scale = None
         self._control_dt = None
+        self._held = None  # the environment as the simulation holds it (built with the physics)
 
     @property
     def references(self) -> list:
@@ -74,7 +77,8 @@ class VesselTask(base.Task):
     @references.setter
     def references(self, references) -> None:
         self._references = list(references)
-        self._table = np.zeros((len(self._references), 0, 3, 3))
+        pairs = [(r, np.array([i])) for i, r in enumerate(self._references)]
+        self._table = ReferenceTable(pairs, len(self._references), self.control_timestep, block=512)
 
     def action_spec(self, physics):
         return specs.BoundedArray((3 * len(self.agents),), np.float64, -1.0, 1.0, name="thrust")
@@ -90,13 +94,9 @@ class VesselTask(base.Task):
         k = t / self.control_timestep
         step = round(k)
         if abs(k - step) > 1e-6:
-            times = t + np.asarray(ahead) * self.control_timestep
-            return np.stack([r.sample(times) for r in self.references])
-        steps = [step + a for a in ahead]
-        if steps[-1] >= self._table.shape[1]:
-            grid = np.arange(max(2 * self._table.shape[1], steps[-1] + 1, 512)) * self.control_timestep
-            self._table = np.stack([r.sample(grid) for r in self.references])
-        return self._table[:, steps]
+            return np.swapaxes(self._table.direct(t + np.asarray(ahead) * self.control_timestep), 0, 1)
+        rows = self._table.rows(step, ahead[-1] + 1)
+        return np.swapaxes(rows[list(ahead)], 0, 1)
 
     def initialize_episode(self, physics):
         rng = np.random.default_rng(self.random.randint(2 ** 31))
@@ -135,19 +135,16 @@ class VesselTask(base.Task):
         colors[names] = (1.0 - blend) * self._hull_rgba + blend * _REWARD_RGBA
 
     def _hold_environment(self, physics, dt):
-        """Wind/wave forces and current at the start of a control step, held over it."""
+        """Wind/wave forces and current at the start of a control step, held over it: the
+        simulation's own :meth:`usv_mj.environment.Environment.update`."""
         if not self.environment:
             return
-        t = physics.data.time
         eta, nu = physics.fleet_state(physics.vessels)
-        force, current = np.zeros((len(eta), 3)), np.zeros((len(eta), 2))
-        for model in self.environment:
-            model.step(dt)
-            if hasattr(model, "force"):
-                force += model.force(t, eta, nu)
-            else:
-                current += model.velocity(t, eta[:, :2])
-        physics.set_held_inputs(force, current)
+        if self._held is None:
+            every = np.arange(len(eta))
+            self._held = Environment(harmonic=[], currents=[(m, every) for m in self.environment if m.effect == "current"],
+                                     forces=[(m, every) for m in self.environment if m.effect == "force"])
+        self._held.update(physics.data.time, dt, eta, nu, physics.coupling)
 
     def get_observation(self, physics):
         t = physics.data.time

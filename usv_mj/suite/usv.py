@@ -22,9 +22,10 @@ from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco import wrapper
 
 from usv_mj import hydrodynamics as hd
-from usv_mj import scene
+from usv_mj import scene, vessels
 from usv_mj.actuation import ThrustAllocator
 from usv_mj.coupling import HydroCoupling
+from usv_mj.fastloop import read_state
 
 _PHYSICS_TIMESTEP = 0.01  # s, RK4 (exact coupling per stage): < 2e-8 from a 0.001 s step over 40 s of random thrust
 _CHASE_PITCH = np.deg2rad(25.0)  # rad, chase camera looks down by this much
@@ -35,10 +36,18 @@ _CHASE_PITCH = np.deg2rad(25.0)  # rad, chase camera looks down by this much
 _COUPLINGS: "weakref.WeakValueDictionary[int, HydroCoupling]" = weakref.WeakValueDictionary()
 
 
+def _vessel():
+    """The suite's vessel (:data:`usv_mj.vessels.DEFAULT`) and the motors of its thrusters."""
+    definition = vessels.get(vessels.DEFAULT)
+    return definition, definition.actuator_names("thrusters")
+
+
 def make_model(n_vessels: int, *, timestep: float | None = None) -> mujoco.MjModel:
     """The scene of ``usv0 .. usv{n-1}`` with thrusters, and a ``chase`` camera behind ``usv0``."""
-    vessels = [scene.VesselSpec(name=f"usv{i}", actuators="thrusters") for i in range(n_vessels)]
-    spec = _scene_spec(vessels, timestep or _PHYSICS_TIMESTEP)
+    definition, actuators = _vessel()
+    fleet = [scene.SceneVessel(name=f"usv{i}", definition=definition, params=definition.hull, actuators=actuators)
+             for i in range(n_vessels)]
+    spec = _scene_spec(fleet, timestep or _PHYSICS_TIMESTEP)
     c, s = np.cos(_CHASE_PITCH), np.sin(_CHASE_PITCH)
     frame = np.array([[0.0, s, -c], [-1.0, 0.0, 0.0], [0.0, c, s]])  # columns: camera x, y, z
     quat = np.zeros(4)
@@ -80,8 +89,9 @@ class Physics(dm_mujoco.Physics):
         coupling = _COUPLINGS.get(model._address)
         if coupling is None or coupling.model is not model:
             names = vessel_names(model)
-            hulls = list(self._hulls or [hd.HullParams.cybership2()] * len(names))
-            coupling = HydroCoupling(model, names, hulls, [scene.vessel_actuators(model, v) for v in names])
+            definition, actuators = _vessel()
+            hulls = list(self._hulls or [definition.hull] * len(names))
+            coupling = HydroCoupling(model, names, hulls, [scene.vessel_actuators(model, v, actuators) for v in names])
             coupling.harmonics = [None] * len(names)
             _COUPLINGS[model._address] = coupling
         self.coupling = coupling
@@ -93,6 +103,7 @@ class Physics(dm_mujoco.Physics):
         self._bmat = {v: coupling.bmat[i] for i, v in enumerate(coupling.vessels)}
         self._ctrl_range = {v: model.actuator_ctrlrange[ids] for v, ids in self._actuators.items()}
         self._allocators = {}
+        self._fleet_dof = {}
 
     def copy(self, share_model=False):
         cls = type(self)
@@ -165,11 +176,13 @@ class Physics(dm_mujoco.Physics):
         return self._allocators[vessel]
 
     def fleet_state(self, vessels) -> tuple[np.ndarray, np.ndarray]:
-        """(eta, nu), each (len(vessels), 3)."""
-        eta = np.stack([self.eta(v) for v in vessels])
-        eta_dot = np.stack([self.eta_dot(v) for v in vessels])
-        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-        nu = np.stack([c * eta_dot[:, 0] + s * eta_dot[:, 1], c * eta_dot[:, 1] - s * eta_dot[:, 0], eta_dot[:, 2]], -1)
+        """(eta, nu), each (len(vessels), 3), by the simulation's own state reader."""
+        key = tuple(vessels)
+        dof = self._fleet_dof.get(key)
+        if dof is None:
+            dof = self._fleet_dof[key] = np.array([self._dof[v][0] for v in key], dtype=np.int64)
+        eta, nu = np.empty((len(key), 3)), np.empty((len(key), 3))
+        read_state(self.data.qpos, self.data.qvel, dof, eta, nu)
         return eta, nu
 
     # --- writers ---------------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """One run of a sweep: its draws, its scenario, its simulation and its row of results."""
 from __future__ import annotations
 
-import copy
+import dataclasses
 import json
 import os
 import shlex
@@ -12,9 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
+from usv_mj.compare import variant
+from usv_mj.compose import Overrides
+from usv_mj.metrics import run_metrics
+from usv_mj.registry import DISTURBANCES
+from usv_mj.run import record
 from usv_mj.scenario import Scenario
+from usv_mj.sim import Simulation
 from usv_mj.sweep.spec import (_DISTURBANCE_TARGETS, _RUN_TARGETS, _STATE_TARGETS, _VARY_STREAM, ADDED_MASS, AXES,
-                               DAMPING, FAULT_ENV, SCALAR_METRICS, VECTOR_METRICS, SweepSpec, _disturbances)
+                               DAMPING, FAULT_ENV, SCALAR_METRICS, VECTOR_METRICS, SweepSpec, is_analytic)
 
 
 # --- one run --------------------------------------------------------------------------------
@@ -39,30 +45,35 @@ def draw(spec: SweepSpec, seed: int) -> dict[str, float]:
 
 
 def varied_scenario(spec: SweepSpec, item: RunItem, values: dict[str, float]) -> Scenario:
-    """The scenario of one run: its controller/observer and the data-level variations applied."""
-    from usv_mj.compare import variant
+    """The scenario of one run: its controller/observer and the data-level variations applied
+    (a new typed scenario; the sweep's base scenario is left as it is)."""
     c, o = spec.controllers[item.controller], spec.observers[item.observer]
-    scenario = variant(spec.scenario, c.kind, o.kind)
-    for v in scenario.vessels:
-        if c.spec is not None and v["controller"]["kind"] != "open_loop":
-            v["controller"] = copy.deepcopy(c.spec)
+    base = variant(spec.scenario, c.kind, o.kind)
+    vessels = {v.name: v for v in base.vessels}
+    for name, v in vessels.items():
+        changes = {}
+        if c.spec is not None and v.controller.kind != "open_loop":
+            changes["controller"] = c.spec
         if o.spec is not None:
-            v["observer"] = copy.deepcopy(o.spec)
-    by_name = {v["name"]: v for v in scenario.vessels}
+            changes["observer"] = o.spec
+        vessels[name] = v.replace(**changes)
     for column, value in values.items():
-        name, target = split_column(column, by_name)
+        name, target = split_column(column, vessels)
         if target in _STATE_TARGETS:
-            by_name[name][target[:-3]][int(target[-2])] = value
+            key, k = target[:-3], int(target[-2])
+            vector = list(getattr(vessels[name], key))
+            vector[k] = value
+            vessels[name] = vessels[name].replace(**{key: tuple(vector)})
         elif target in _RUN_TARGETS:
-            for vessel in scenario.vessels:
-                for s in _disturbances(vessel):
-                    if s.get("kind") == "waves":
-                        s[target.split(".")[1]] = value
-    for name, vessel in by_name.items():
+            for n, v in vessels.items():
+                vessels[n] = v.replace(disturbance=tuple(
+                    dataclasses.replace(s, **{target.split(".")[1]: value}) if s.kind == "waves" else s
+                    for s in v.disturbance))
+    for name, v in vessels.items():
         tweak = {t: values[f"{name}.{t}"] for t in _DISTURBANCE_TARGETS if f"{name}.{t}" in values}
         if tweak:
-            vessel["disturbance"] = [_reshaped(s, **tweak) for s in _disturbances(vessel)]
-    return scenario
+            vessels[name] = v.replace(disturbance=tuple(_reshaped(s, **tweak) for s in v.disturbance))
+    return base.with_vessels(vessels.values())
 
 
 def split_column(column: str, vessel_names) -> tuple[str | None, str]:
@@ -71,18 +82,18 @@ def split_column(column: str, vessel_names) -> tuple[str | None, str]:
     return (name, target) if name in vessel_names else (None, column)
 
 
-def _reshaped(spec: dict, **tweak) -> dict:
+def _reshaped(spec, **tweak):
     """An analytic disturbance as an explicit sinusoids spec, scaled/phased/time-shifted:
     s d(t + t_s) with every harmonic's phase advanced by phi."""
-    from usv_mj.environment import ANALYTIC_KINDS, analytic_disturbance
-    if spec.get("kind") not in ANALYTIC_KINDS or spec["kind"] == "none":
+    if not is_analytic(spec) or spec.kind == "none":
         return spec
-    h = analytic_disturbance(spec, "disturbance")
+    h = DISTURBANCES.build(spec, n=1, rng=None, hulls=None)
     s, phi, ts = tweak.get("disturbance.scale", 1.0), tweak.get("disturbance.phase", 0.0), \
         tweak.get("disturbance.time_shift", 0.0)
-    return {"kind": "sinusoids", "amplitude": (s * h.amplitude).tolist(), "omega": h.omega.tolist(),
-            "phase": (h.phase + phi + h.omega * ts).tolist(), "offset": (s * (h.offset + h.ramp * ts)).tolist(),
-            "ramp": (s * h.ramp).tolist()}
+    return DISTURBANCES.parse({"kind": "sinusoids", "amplitude": (s * h.amplitude).tolist(), "omega": h.omega.tolist(),
+                               "phase": (h.phase + phi + h.omega * ts).tolist(),
+                               "offset": (s * (h.offset + h.ramp * ts)).tolist(), "ramp": (s * h.ramp).tolist()},
+                              "disturbance")
 
 
 def law_params_factors(spec: SweepSpec, values: dict[str, float]) -> dict[str, dict[str, float]]:
@@ -100,46 +111,17 @@ def law_params_factors(spec: SweepSpec, values: dict[str, float]) -> dict[str, d
     return out
 
 
-class _TimeShifted:
-    """A reference sampled ``shift`` seconds ahead: eta_d(t + shift)."""
-
-    def __init__(self, inner, shift: float):
-        if not getattr(inner, "precomputable", True):
-            raise ValueError("reference.time_shift: a measured (formation) reference cannot be shifted in time")
-        self.inner, self.shift, self.precomputable = inner, shift, True
-
-    def sample(self, t):
-        return self.inner.sample(t + self.shift)
-
-
-def build_simulation(spec: SweepSpec, item: RunItem, values: dict[str, float]):
-    """The run's Simulation: the varied scenario, its seed, and the law-side variations.
-
-    The plant keeps the true hull parameters; the observers and controllers are rebuilt with the
-    perturbed ones (``model.*``), and references are shifted in time (``reference.time_shift``).
-    """
-    from usv_mj import hydrodynamics as hd
-    from usv_mj.controllers import make_controller
-    from usv_mj.observers import make_observer
-    from usv_mj.sim import Simulation
+def build_simulation(spec: SweepSpec, item: RunItem, values: dict[str, float]) -> Simulation:
+    """The run's Simulation: the varied scenario, its seed, and the law-side variations as
+    :class:`~usv_mj.compose.Overrides` (the plant keeps the true hull parameters; the observers and
+    controllers assume the perturbed ones, ``model.*``; references shift, ``reference.time_shift``)."""
     scenario = varied_scenario(spec, item, values)
-    sim = Simulation(scenario, seed=item.seed)
     factors = law_params_factors(spec, values)
-    shifts = {name: values[f"{name}.reference.time_shift"] for name in sim.names
+    law_hulls = {v.name: v.hull.replace(**{p: getattr(v.hull, p) * f for p, f in factors[v.name].items()})
+                 for v in scenario.vessels if v.name in factors}
+    shifts = {name: values[f"{name}.reference.time_shift"] for name in scenario.vessel_names
               if f"{name}.reference.time_shift" in values}
-    if not factors and not shifts:
-        return sim
-    hulls = [h.replace(**{p: getattr(h, p) * f for p, f in factors.get(name, {}).items()})
-             for name, h in zip(sim.names, sim.hulls)]
-    for g in sim.groups:
-        if any(sim.names[i] in factors for i in g.index):
-            v = scenario.vessels[g.index[0]]
-            kw = dict(dt=sim.control_dt, params=hd.FleetParams(tuple(hulls[i] for i in g.index)), n=len(g.index))
-            g.observer, g.controller = make_observer(v["observer"], **kw), make_controller(v["controller"], **kw)
-    sim.references = [(_TimeShifted(ref, shifts[sim.names[index[0]]]) if sim.names[index[0]] in shifts else ref, index)
-                      for ref, index in sim.references]
-    sim.reset()
-    return sim
+    return Simulation(scenario, seed=item.seed, overrides=Overrides(law_hulls=law_hulls, time_shift=shifts))
 
 
 def run_one(spec: SweepSpec, item: RunItem, log_dir: str | None = None, out_dir: str = "DIR") -> dict:
@@ -156,7 +138,7 @@ def run_one(spec: SweepSpec, item: RunItem, log_dir: str | None = None, out_dir:
             warnings.simplefilter("ignore", RuntimeWarning)
             sim = build_simulation(spec, item, values)
             result = _run_logged(sim, spec, row, log_dir) if log_dir else sim.run()
-            row.update(_metric_cells(result, sim.scenario.simulation["settle_after"]))
+            row.update(_metric_cells(result, sim.scenario.simulation.settle_after))
     except Exception as exc:  # noqa: BLE001 - a failing run is a row, not a crashed sweep
         row.update(status="error", error=f"{type(exc).__name__}: {exc}".replace("\n", " "))
     row["wall_time"] = time.perf_counter() - started
@@ -164,7 +146,6 @@ def run_one(spec: SweepSpec, item: RunItem, log_dir: str | None = None, out_dir:
 
 
 def _metric_cells(result, settle_after: float) -> dict:
-    from usv_mj.metrics import run_metrics
     report = run_metrics(result, settle_after=settle_after)
     cells = {"status": result.status, "diverged_at": report["diverged_at"]}
     for name, m in report["vessels"].items():
@@ -181,27 +162,16 @@ def _metric_cells(result, settle_after: float) -> dict:
 
 def _run_logged(sim, spec: SweepSpec, row: dict, log_dir: str):
     """Run into ``log_dir/<run_id>.mcap`` through a temporary name, renamed once complete."""
-    from usv_mj import recording
-    from usv_mj.scene import hull_dimensions
     final = Path(log_dir) / f"{row['run_id']}.mcap"
     tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
     meta = {"seed": row["seed"], "scenario": sim.scenario.path, "command": row["command"],
             "sweep": spec.path, "varied": json.dumps({k: row[k] for k in spec.varied_columns})}
     try:
-        with recording.Recorder(tmp, vessels=sim.names, scenario_text=sim.scenario.text,
-                                scenario_name=Path(sim.scenario.path).name, metadata=meta) as rec:
-            rec.write_scene(0.0, hulls={n: hull_dimensions(sim.model, n) for n in sim.names},
-                            references=_reference_tracks(sim), obstacles=sim.scenario.obstacles)
-            result = sim.run(recorder=rec)
+        result = record(sim, tmp, meta)
         os.replace(tmp, final)
     finally:
         tmp.unlink(missing_ok=True)
     return result
-
-
-def _reference_tracks(sim) -> dict:
-    t = np.linspace(0.0, sim.scenario.simulation["duration"], 400)
-    return {sim.names[i]: np.array([ref.sample(ti)[0, :2] for ti in t]) for ref, index in sim.references for i in index}
 
 
 def run_batch(spec: SweepSpec, items: list[RunItem], log_dir: str | None, out_dir: str) -> list[dict]:
@@ -226,7 +196,6 @@ def _warm_up(spec: SweepSpec) -> None:
     if key in _WARM:
         return
     _WARM.add(key)
-    from usv_mj.sim import Simulation
     try:
         sim = Simulation(spec.scenario, seed=0)
         sim.run(duration=sim.control_dt)

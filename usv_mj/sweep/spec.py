@@ -1,6 +1,8 @@
 """The sweep file: what varies, over which controller x observer grid (docs/sweep.md)."""
 from __future__ import annotations
 
+import dataclasses
+
 import hashlib
 import math
 import tomllib
@@ -9,7 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
-from usv_mj.scenario import Scenario, ScenarioError
+from usv_mj.registry import CONTROLLERS, OBSERVERS
+from usv_mj.scenario import Scenario, ScenarioError, SimulationSpec
+from usv_mj.specs import SpecError, parse as parse_spec
+
+
+def is_analytic(spec) -> bool:
+    """A disturbance evaluated as d(t) inside the callback (usv_mj.environment)."""
+    return getattr(type(spec), "effect", None) == "analytic"
 
 
 RESULTS_NAME = "results.csv"
@@ -66,7 +75,7 @@ class Law:
 
     label: str
     kind: str | None = None     # replace the kind, keep tau_max, default gains (compare.variant)
-    spec: dict | None = None    # replace the whole spec (gains included)
+    spec: object | None = None  # replace the whole spec (gains included): a typed spec of the family
 
 
 @dataclass
@@ -155,26 +164,27 @@ def _table(path, key, value) -> dict:
 
 
 def _simulation_overrides(path, base: Scenario, overrides) -> Scenario:
-    overrides = dict(_table(path, "sweep.simulation", overrides))
+    overrides = _table(path, "sweep.simulation", overrides)
     sim = base.simulation
-    for key in overrides:
-        if key not in sim:
-            raise ScenarioError(f"{path}: sweep.simulation.{key}: unknown key; "
-                                f"expected one of {', '.join(sorted(sim))}")
-    # A control rate left at its default (the physics rate) follows a new timestep.
-    if "timestep" in overrides and "control_rate" not in overrides \
-            and abs(sim["control_rate"] * sim["timestep"] - 1.0) < 1e-9:
-        overrides["control_rate"] = 1.0 / overrides["timestep"]
+    # A control rate at the physics rate follows a new timestep.
+    if "timestep" in overrides and "control_rate" not in overrides and abs(sim.control_hz * sim.timestep - 1.0) < 1e-9:
+        overrides = {**overrides, "control_rate": None}
     try:
-        return base.with_overrides(**overrides)
-    except ScenarioError as exc:
-        raise ScenarioError(f"{path}: sweep.simulation: {exc}") from None
+        merged = {f.name: getattr(sim, f.name) for f in dataclasses.fields(sim)}
+        return dataclasses.replace(base, simulation=parse_spec(SimulationSpec, {**_set(merged), **overrides},
+                                                               "sweep.simulation"))
+    except SpecError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
+
+
+def _set(values: dict) -> dict:
+    """Spec values as a table (fields left at None dropped)."""
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in values.items() if v is not None}
 
 
 def _grid(path, key, value, scenario: Scenario) -> list[Law]:
-    from usv_mj.controllers import CONTROLLER_KINDS
-    from usv_mj.observers import OBSERVER_KINDS
-    kinds = CONTROLLER_KINDS if key == "controllers" else OBSERVER_KINDS
+    registry = CONTROLLERS if key == "controllers" else OBSERVERS
+    kinds = registry.names()
     if value is None:
         return [Law(label=_own_label(scenario, key[:-1]))]
     if not isinstance(value, list) or not value:
@@ -186,7 +196,10 @@ def _grid(path, key, value, scenario: Scenario) -> list[Law]:
             raise ScenarioError(f"{path}: sweep.{key}[{i}] = {entry!r}: expected one of {', '.join(kinds)} "
                                 f"or a table with such a 'kind'")
         if isinstance(entry, dict):
-            spec = {k: v for k, v in entry.items() if k != "label"}
+            try:
+                spec = registry.parse({k: v for k, v in entry.items() if k != "label"}, f"sweep.{key}[{i}]")
+            except SpecError as exc:
+                raise ScenarioError(f"{path}: {exc}") from None
             laws.append(Law(label=str(entry.get("label", kind)), spec=spec))
         else:
             laws.append(Law(label=kind, kind=kind))
@@ -199,11 +212,11 @@ def _grid(path, key, value, scenario: Scenario) -> list[Law]:
 
 
 def _closed_loop(scenario: Scenario) -> list[dict]:
-    return [v for v in scenario.vessels if v["controller"]["kind"] != "open_loop"] or scenario.vessels
+    return [v for v in scenario.vessels if v.controller.kind != "open_loop"] or list(scenario.vessels)
 
 
 def _own_label(scenario: Scenario, key: str) -> str:
-    kinds = {v[key]["kind"] for v in _closed_loop(scenario)}
+    kinds = {getattr(v, key).kind for v in _closed_loop(scenario)}
     return kinds.pop() if len(kinds) == 1 else "scenario"
 
 
@@ -229,7 +242,7 @@ def _variation(path, target, value, scenario: Scenario) -> Variation:
     if target in _RUN_TARGETS:
         if "vessels" in value:
             raise ScenarioError(f"{path}: {where}.vessels: {target} is one sea for the whole fleet; drop 'vessels'")
-        if not any(s.get("kind") == "waves" for v in scenario.vessels for s in _disturbances(v)):
+        if not any(s.kind == "waves" for v in scenario.vessels for s in v.disturbance):
             raise ScenarioError(f"{path}: {where}: the scenario has no waves disturbance to vary")
         return Variation(target, dist, tuple(float(a) for a in args), None)
     if target not in vessel_targets:
@@ -241,7 +254,6 @@ def _variation(path, target, value, scenario: Scenario) -> Variation:
 
 
 def _vessels(path, where, chosen, scenario: Scenario, target: str) -> tuple[str, ...]:
-    from usv_mj.environment import ANALYTIC_KINDS
     names = scenario.vessel_names
     if chosen is None:
         chosen = names
@@ -250,14 +262,9 @@ def _vessels(path, where, chosen, scenario: Scenario, target: str) -> tuple[str,
     for name in chosen:
         v = scenario.vessels[names.index(name)]
         if target.startswith("disturbance.") and not any(
-                s.get("kind") in ANALYTIC_KINDS and s.get("kind") != "none" for s in _disturbances(v)):
+                is_analytic(s) and s.kind != "none" for s in v.disturbance):
             raise ScenarioError(f"{path}: {where}: vessel {name!r} has no analytic disturbance "
                                 f"(paper_leader, paper_follower, constant, sinusoids) to vary")
-        if target == "reference.time_shift" and v["reference"] is None:
+        if target == "reference.time_shift" and v.reference is None:
             raise ScenarioError(f"{path}: {where}: vessel {name!r} has no reference to shift")
     return tuple(chosen)
-
-
-def _disturbances(vessel: dict) -> list[dict]:
-    d = vessel["disturbance"]
-    return d if isinstance(d, list) else [d]
