@@ -5,12 +5,14 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from closed_loop import fleet, simulate
-from usv_mj.controllers import (CONTROLLER_KINDS, FTFISMGains, make_controller, sig)
+from usv_mj.controllers import FTFISMGains, make_controller, sig
 from usv_mj.controllers.ftfism import mu
 from usv_mj.environment.analytic import paper_leader
 from usv_mj.guidance import Circle, PaperTD1, PaperTD2
 from usv_mj.hydrodynamics import acceleration, mass_matrix, rotation
 from usv_mj.observers import lumped_disturbance, make_observer
+from usv_mj.registry import CONTROLLERS
+from usv_mj.specs import SpecError
 
 _ATOL_IDENTITY = 1e-9  # closed-form identities, float64 with |terms| < ~1e3
 
@@ -165,18 +167,20 @@ def test_open_loop_and_table2_preset():
 
 
 @pytest.mark.parametrize("spec, match", [
-    ({"kind": "lqr"}, r"controller.kind: 'lqr', expected one of " + ", ".join(CONTROLLER_KINDS)),
-    ({"kind": "ftfism", "m": 4}, r"FTFISMGains.m = 4: expected a positive odd integer"),
-    ({"kind": "ftfism", "m": 9}, r"m = 9 must be < n = 7"),
-    ({"kind": "ftfism", "theta2": 0.9}, r"FTFISMGains.theta2 = 0.9"),
+    ({"kind": "lqr"}, r"controller.kind = 'lqr': unknown controller kind; expected one of "
+                      + ", ".join(CONTROLLERS.names())),
+    ({"kind": "ftfism", "m": 4}, r"controller.m = 4: expected an odd integer > 0"),
+    ({"kind": "ftfism", "m": 9}, r"controller.m = 9: expected an odd integer < n = 7"),
+    ({"kind": "ftfism", "theta2": 0.9}, r"controller.theta2 = 0.9: expected a number > 1 and < 2"),
     ({"kind": "ftfism", "gain": 1.0}, r"controller.gain: unknown key"),
-    ({"kind": "tsm", "p": 7}, r"p/q = 7/3"),
-    ({"kind": "backstepping", "k1": 0.0}, r"BacksteppingGains.k1 = 0.0"),
-    ({"kind": "pid", "tau_max": [1.0, -1.0, 1.0]}, r"tau_max"),
+    ({"kind": "tsm", "p": 7}, r"controller.p = 7: expected an odd integer < 2 q = 6"),
+    ({"kind": "backstepping", "k1": 0.0}, r"controller.k1 = 0.0: expected a number > 0"),
+    ({"kind": "pid", "tau_max": [1.0, -1.0, 1.0]}, r"controller.tau_max\[1\] = -1.0"),
     ({"kind": "open_loop"}, r"controller.tau: missing"),
 ])
 def test_bad_specs_quote_the_value(spec, match):
-    with pytest.raises(ValueError, match=match):
+    """The shim's errors (more cases, with the whole key path, in test_law_specs.py)."""
+    with pytest.raises(SpecError, match=match):
         make_controller(spec, dt=0.01, params=fleet(1), n=1)
 
 

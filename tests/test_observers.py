@@ -10,6 +10,7 @@ from usv_mj.environment.analytic import constant, paper_leader
 from usv_mj.guidance import Line, PaperTD1
 from usv_mj.hydrodynamics import acceleration, mass_matrix, rotation
 from usv_mj.observers import OBSERVER_KINDS, FTDOGains, lumped_disturbance, make_observer
+from usv_mj.specs import SpecError
 
 _REL_RMS_DEFAULT = 0.10  # issue 3: default ftdo tracks d_leader to < 10 % of RMS |Delta|
 _REL_RMS_PAPER_MIN = 0.20  # the paper's gains lag: an independent build saw 20-40 %
@@ -123,15 +124,17 @@ def test_oracle_refuses_to_run_without_the_truth():
 
 
 @pytest.mark.parametrize("spec, match", [
-    ({"kind": "kalman"}, r"observer.kind: 'kalman', expected one of " + ", ".join(OBSERVER_KINDS)),
+    ({"kind": "kalman"}, r"observer.kind = 'kalman': unknown observer kind; expected one of "
+                         + ", ".join(OBSERVER_KINDS)),
     ({"kind": "ftdo", "alpha": 1.0}, r"observer.alpha: unknown key"),
-    ({"kind": "ftdo", "beta1": 1.2}, r"FTDOGains.beta1 = 1.2"),
-    ({"kind": "ftdo_paper", "alpha1": -0.1}, r"FTDOGains.alpha1 = -0.1"),
-    ({"kind": "eso", "omega0": 0.0}, r"ESOGains.omega0 = 0.0"),
+    ({"kind": "ftdo", "beta1": 1.2}, r"observer.beta1 = 1.2: expected a number > 0.5 and < 1"),
+    ({"kind": "ftdo_paper", "alpha1": -0.1}, r"observer.alpha1 = -0.1: expected a number > 0"),
+    ({"kind": "eso", "omega0": 0.0}, r"observer.omega0 = 0.0: expected a number > 0"),
     ({"kind": "none", "lam": 1.0}, r"observer.lam: unknown key"),
 ])
 def test_bad_specs_quote_the_value(spec, match):
-    with pytest.raises(ValueError, match=match):
+    """The shim's errors (more cases, with the whole key path, in test_law_specs.py)."""
+    with pytest.raises(SpecError, match=match):
         make_observer(spec, dt=0.01, params=fleet(1), n=1)
 
 

@@ -102,6 +102,8 @@ def spec(cls=None, /):
 def _post_init(self) -> None:
     for f, hint in _fields(type(self)):
         value = getattr(self, f.name)
+        if get_origin(hint) is Literal and value not in get_args(hint):
+            raise SpecError(f.name, value, f"expected {describe(hint)}")
         if not (f.metadata.get("spec", {}).get("family") or _is_spec(hint)):
             _check_bounds(f.name, value, _meta(f), _innermost(hint))
     check = getattr(self, "check", None)

@@ -15,28 +15,30 @@ so that V = (z1^T z1 + z2^T z2)/2 has V' = -z1^T K1 z1 - z2^T K2 z2 + z2^T (Delt
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numba
 import numpy as np
 
-from usv_mj.controllers.common import (Controller, check_controller_shapes, check_positive, errors_row,
-                                       force_row, saturate, tracking_errors)
+from usv_mj.controllers.common import (Controller, TrackingSpec, check_controller_shapes, errors_row, force_row,
+                                       saturate, tracking_errors)
+from usv_mj.registry import CONTROLLERS
+from usv_mj.specs import field, spec
 
-__all__ = ["BacksteppingGains", "Backstepping"]
+__all__ = ["BacksteppingSpec", "BacksteppingGains", "Backstepping"]
 
 
-@dataclass(frozen=True, kw_only=True)
-class BacksteppingGains:
-    """Diagonal gains K1 = k1 I [1/s] and K2 = k2 I [1/s] (not in the paper; chosen so the
-    error poles of the undisturbed loop, roots of s^2 + (k1 + k2) s + (1 + k1 k2), sit near
-    the FTFISM's linear part: k1 = 1, k2 = 2 gives s = -1.5 +- 1.32 j)."""
+@CONTROLLERS.register("backstepping",
+                      build=lambda s, *, dt, params, n: Backstepping(s, dt=dt, params=params, n=n))
+@spec
+class BacksteppingSpec(TrackingSpec):
+    """Diagonal gains K1 = k1 I and K2 = k2 I (not in the paper; chosen so the error poles of
+    the undisturbed loop, roots of s^2 + (k1 + k2) s + (1 + k1 k2), sit near the FTFISM's
+    linear part: k1 = 1, k2 = 2 gives s = -1.5 +- 1.32 j)."""
 
-    k1: float = 1.0
-    k2: float = 2.0
+    k1: float = field(1.0, unit="1/s", gt=0, doc="virtual-control gain, alpha = eta_d' - k1 z1")
+    k2: float = field(2.0, unit="1/s", gt=0, doc="gain on z2 = x_e2 + k1 z1")
 
-    def __post_init__(self):
-        check_positive(self, "k1", "k2")
+
+BacksteppingGains = BacksteppingSpec  # the former name
 
 
 class Backstepping(Controller):
@@ -45,13 +47,12 @@ class Backstepping(Controller):
 
     name = "backstepping"
 
-    def __init__(self, gains: BacksteppingGains = BacksteppingGains(), *, dt, params, n,
-                 tau_max=None, wrap_heading=True):
-        super().__init__(dt=dt, params=params, n=n, tau_max=tau_max)
-        self.gains, self.wrap_heading = gains, wrap_heading
+    def __init__(self, spec: BacksteppingSpec = BacksteppingSpec(), *, dt, params, n):
+        super().__init__(dt=dt, params=params, n=n, tau_max=spec.tau_max)
+        self.gains, self.wrap_heading = spec, spec.wrap_heading
         self.z2 = np.zeros((n, 3))
         self.internals = {"z2": self.z2}
-        self._state = (self._packed(float(wrap_heading), gains.k1, gains.k2), self.input_map.mass, self.z2)
+        self._state = (self._packed(float(spec.wrap_heading), spec.k1, spec.k2), self.input_map.mass, self.z2)
 
     def compute(self, t, eta, nu, ref, delta_hat):
         return self._run(backstepping_kernel, eta, nu, ref, delta_hat)

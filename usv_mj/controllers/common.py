@@ -10,17 +10,15 @@ see docs/paper.md, eq. 30).
 """
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import fields
-
 import numba
 import numpy as np
 from numba.core.errors import NumbaError
 
 from usv_mj.hydrodynamics import mass_matrix
+from usv_mj.specs import field, spec
 
-__all__ = ["sig", "wrap_angle", "rotate", "tracking_errors", "InputMap", "check_positive", "check_range",
-           "check_odd_pair", "Controller", "saturate", "as_fleet_arrays"]
+__all__ = ["sig", "wrap_angle", "rotate", "tracking_errors", "InputMap", "SaturationSpec", "TrackingSpec",
+           "Controller", "saturate", "as_fleet_arrays"]
 
 
 def sig(x, p):
@@ -83,42 +81,19 @@ def saturate(tau, tau_max):
     return np.clip(tau, -tau_max, tau_max, out=tau)
 
 
-def check_positive(obj, *names, allow_zero=False):
-    for name in names:
-        value = getattr(obj, name)
-        ok = value >= 0 if allow_zero else value > 0
-        if not (np.isfinite(value) and ok):
-            raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: expected a "
-                             f"{'non-negative' if allow_zero else 'positive'} finite number")
+@spec
+class SaturationSpec:
+    """What every controller spec carries: the per-axis actuator limit."""
+
+    tau_max: tuple[float, float, float] | None = field(
+        None, unit="N, N, N m", gt=0, doc="per-axis limit |tau_i| <= tau_max_i on X, Y, N (none: ideal actuators)")
 
 
-def check_range(obj, name, lo, hi):
-    value = getattr(obj, name)
-    if not (lo < value < hi):
-        raise ValueError(f"{type(obj).__name__}.{name} = {value!r}: expected {lo} < {name} < {hi}")
+@spec
+class TrackingSpec(SaturationSpec):
+    """What every tracking law's spec carries: the limit and the heading-error convention."""
 
-
-def check_odd_pair(obj, p_name, q_name, *, p_less=True):
-    p, q = getattr(obj, p_name), getattr(obj, q_name)
-    for name, v in ((p_name, p), (q_name, q)):
-        if not (isinstance(v, int) and v > 0 and v % 2 == 1):
-            raise ValueError(f"{type(obj).__name__}.{name} = {v!r}: expected a positive odd integer")
-    if p_less and not p < q:
-        raise ValueError(f"{type(obj).__name__}: {p_name} = {p} must be < {q_name} = {q}")
-
-
-def gains_from_spec(base, spec: dict, *, allowed=(), where="controller"):
-    """``base`` (a gains dataclass) with the fields named in ``spec`` overridden.
-
-    Keys that are neither gain fields nor in ``allowed`` are refused, naming the key.
-    """
-    names = [f.name for f in fields(base)]
-    unknown = sorted(set(spec) - set(names) - set(allowed) - {"kind"})
-    if unknown:
-        raise ValueError(f"{where}.{unknown[0]}: unknown key; expected one of "
-                         f"{', '.join(sorted(set(names) | set(allowed)))}")
-    over = {k: spec[k] for k in spec if k in names}
-    return dataclasses.replace(base, **over) if over else base
+    wrap_heading: bool = field(True, doc="wrap the yaw error to [-pi, pi) (track an unwrapped psi_d modulo 2 pi)")
 
 
 class Controller:
@@ -146,6 +121,9 @@ class Controller:
     ``reset`` writes into the same arrays, so a spec taken once stays valid. The state tuple
     holds arrays only (gains, tau_max and flags are packed in a float64 vector), hence a
     compiled caller types it once per law. Shapes are checked (``ValueError``), dtypes are not.
+
+    A law is built from its kind's spec, ``Law(spec, *, dt, params, n)`` (the registry's
+    builder convention); the spec (a :class:`SaturationSpec`) has checked every gain.
     """
 
     name = "controller"
@@ -157,9 +135,7 @@ class Controller:
             raise ValueError(f"controller: params describe {len(params)} vessels, n = {n}")
         self.dt, self.n = float(dt), int(n)
         self.input_map = InputMap(params)
-        self.tau_max = None if tau_max is None else np.broadcast_to(np.asarray(tau_max, float), (3,)).copy()
-        if self.tau_max is not None and not np.all(self.tau_max > 0):
-            raise ValueError(f"controller tau_max = {tau_max!r}: expected positive limits [N, N, N m]")
+        self.tau_max = None if tau_max is None else np.array(tau_max, dtype=float)  # checked by the spec
         self.internals: dict[str, np.ndarray] = {}
         self._tau = np.zeros((n, 3))
 

@@ -15,23 +15,22 @@ which gives S' = -l0 S - l1 sig^(2-m/n)(S) - l2 sig^(m/n)(S) + (Delta - Delta_ha
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Literal
 
 import numba
 import numpy as np
 
-from usv_mj.controllers.common import (Controller, check_controller_shapes, check_odd_pair, check_positive,
-                                       check_range, saturate, tracking_errors)
+from usv_mj.controllers.common import Controller, TrackingSpec, check_controller_shapes, saturate, tracking_errors
+from usv_mj.registry import CONTROLLERS
+from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["FTFISMGains", "FTFISM"]
+__all__ = ["FTFISMSpec", "FTFISMGains", "FTFISM"]
 
 
-@dataclass(frozen=True, kw_only=True)
-class FTFISMGains:
-    """Gains of eqs. 28-30 (Table 2). ``k_s`` [-]; ``a1..a3`` act on the position error
-    (units 1/s^2 on m^(1-theta)); ``b1..b3`` on the velocity error (1/s); ``theta1, theta3`` in
-    (0, 1), ``theta2, theta4`` in (1, 2); ``l0`` [1/s], ``l1``, ``l2`` reaching gains;
-    ``m < n`` positive odd integers (the reaching exponents m/n and 2 - m/n).
+@CONTROLLERS.register("ftfism", build=lambda s, *, dt, params, n: FTFISM(s, dt=dt, params=params, n=n))
+@spec
+class FTFISMSpec(TrackingSpec):
+    """The FTFISM-TTC law (eqs. 28-30); the defaults are Table 2 of Li et al. (2023).
 
     ``integral_init``: ``"zero"`` (I(0) = 0, the paper: S(0) = x_e2(0)) or ``"sliding"``
     (I(0) = -x_e2(0)/k_s so S(0) = 0, the classical ISM choice, no reaching phase).
@@ -41,43 +40,37 @@ class FTFISMGains:
     actuators wind the integral up and S grows without bound.
     """
 
-    k_s: float = 1.0
-    a1: float = 4.0
-    a2: float = 4.0
-    a3: float = 4.0
-    b1: float = 4.0
-    b2: float = 4.0
-    b3: float = 4.0
-    theta1: float = 0.3
-    theta2: float = 1.3
-    theta3: float = 0.3
-    theta4: float = 1.3
-    l0: float = 0.1
-    l1: float = 0.7
-    l2: float = 0.5
-    m: int = 5
-    n: int = 7
-    integral_init: str = "zero"
-    anti_windup: str = "none"
+    k_s: float = field(1.0, unit="-", gt=0, doc="weight of the integral in S = x_e2 + k_s I (eq. 28)")
+    a1: float = field(4.0, unit="m^(1-theta1)/s^2", gt=0, doc="gain of sig^theta1(x_e1) in mu(x_e1)")
+    a2: float = field(4.0, unit="1/s^2", gt=0, doc="gain of x_e1 in mu(x_e1)")
+    a3: float = field(4.0, unit="m^(1-theta2)/s^2", gt=0, doc="gain of sig^theta2(x_e1) in mu(x_e1)")
+    b1: float = field(4.0, unit="(m/s)^(1-theta3)/s", gt=0, doc="gain of sig^theta3(x_e2) in mu(x_e2)")
+    b2: float = field(4.0, unit="1/s", gt=0, doc="gain of x_e2 in mu(x_e2)")
+    b3: float = field(4.0, unit="(m/s)^(1-theta4)/s", gt=0, doc="gain of sig^theta4(x_e2) in mu(x_e2)")
+    theta1: float = field(0.3, unit="-", gt=0, lt=1, doc="low exponent on the position error")
+    theta2: float = field(1.3, unit="-", gt=1, lt=2, doc="high exponent on the position error")
+    theta3: float = field(0.3, unit="-", gt=0, lt=1, doc="low exponent on the velocity error")
+    theta4: float = field(1.3, unit="-", gt=1, lt=2, doc="high exponent on the velocity error")
+    l0: float = field(0.1, unit="1/s", ge=0, doc="linear reaching gain (eq. 30)")
+    l1: float = field(0.7, unit="(m/s)^(m/n-1)/s", gt=0, doc="gain of sig^(2-m/n)(S), the fast reaching term")
+    l2: float = field(0.5, unit="(m/s)^(1-m/n)/s", gt=0, doc="gain of sig^(m/n)(S), the near-surface term")
+    m: int = field(5, unit="-", gt=0, odd=True, doc="numerator of the reaching exponent m/n (odd, m < n)")
+    n: int = field(7, unit="-", gt=0, odd=True, doc="denominator of the reaching exponent m/n (odd)")
+    integral_init: Literal["zero", "sliding"] = field("zero", doc="I(0): zero (the paper) or on the surface")
+    anti_windup: Literal["none", "conditional"] = field("none", doc="hold the integral while tau saturates")
 
-    def __post_init__(self):
-        check_positive(self, "k_s", "a1", "a2", "a3", "b1", "b2", "b3", "l1", "l2")
-        check_positive(self, "l0", allow_zero=True)
-        for name in ("theta1", "theta3"):
-            check_range(self, name, 0.0, 1.0)
-        for name in ("theta2", "theta4"):
-            check_range(self, name, 1.0, 2.0)
-        check_odd_pair(self, "m", "n")
-        if self.integral_init not in ("zero", "sliding"):
-            raise ValueError(f"FTFISMGains.integral_init = {self.integral_init!r}: expected 'zero' or 'sliding'")
-        if self.anti_windup not in ("none", "conditional"):
-            raise ValueError(f"FTFISMGains.anti_windup = {self.anti_windup!r}: expected 'none' or 'conditional'")
+    def check(self):
+        if not self.m < self.n:
+            raise SpecError("m", self.m, f"expected an odd integer < n = {self.n}")
 
     @classmethod
-    def paper(cls) -> "FTFISMGains":
+    def paper(cls) -> "FTFISMSpec":
         """Table 2 of Li et al. (2023): k_s = 1, a_i = b_i = 4, theta = 0.3/1.3/0.3/1.3,
         l0 = 0.1, l1 = 0.7, l2 = 0.5, m = 5, n = 7 (the default)."""
         return cls()
+
+
+FTFISMGains = FTFISMSpec  # the former name (compare.py, analysis.py and tests import it)
 
 
 def mu(e, c1, c2, c3, p_low, p_high):
@@ -95,18 +88,16 @@ class FTFISM(Controller):
 
     name = "ftfism"
 
-    def __init__(self, gains: FTFISMGains = FTFISMGains(), *, dt, params, n, tau_max=None,
-                 wrap_heading=True):
-        super().__init__(dt=dt, params=params, n=n, tau_max=tau_max)
-        self.gains = gains
-        self.wrap_heading = wrap_heading
+    def __init__(self, spec: FTFISMSpec = FTFISMSpec(), *, dt, params, n):
+        super().__init__(dt=dt, params=params, n=n, tau_max=spec.tau_max)
+        self.gains = g = spec
+        self.wrap_heading = spec.wrap_heading
         self.integral = np.zeros((n, 3))
         self.s = np.zeros((n, 3))
         self.internals = {"s": self.s, "integral": self.integral}
         self._integral_prev = np.zeros((n, 3))
-        g = gains
-        hold = tau_max is not None and g.anti_windup == "conditional"
-        self._state = (self._packed(float(wrap_heading), float(hold), g.k_s, g.a1, g.a2, g.a3, g.b1, g.b2, g.b3,
+        hold = g.tau_max is not None and g.anti_windup == "conditional"
+        self._state = (self._packed(float(g.wrap_heading), float(hold), g.k_s, g.a1, g.a2, g.a3, g.b1, g.b2, g.b3,
                                     g.theta1, g.theta2, g.theta3, g.theta4, g.l0, g.l1, g.l2, g.m / g.n),
                        self.input_map.mass, self.integral, self.s, self._integral_prev)
 

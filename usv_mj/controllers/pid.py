@@ -3,34 +3,33 @@
     eta''_cmd = ff * eta_d'' - Delta_hat - Kp x_e1 - Ki int(x_e1) - Kd x_e2,   tau = M R^T eta''_cmd
 
 (Fossen 2021, sec. 15.1, PID with acceleration feedforward; gains per unit mass, so the same
-numbers suit any hull). ``open_loop`` applies a constant body force.
+numbers suit any hull).
 """
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from usv_mj.controllers.common import (Controller, check_controller_shapes, check_positive, errors_row,
-                                       force_row, saturate, tracking_errors)
+from usv_mj.controllers.common import (Controller, TrackingSpec, check_controller_shapes, errors_row, force_row,
+                                       saturate, tracking_errors)
+from usv_mj.registry import CONTROLLERS
+from usv_mj.specs import field, spec
 
-__all__ = ["PIDGains", "PID", "OpenLoop"]
+__all__ = ["PIDSpec", "PIDGains", "PID"]
 
 
-@dataclass(frozen=True, kw_only=True)
-class PIDGains:
-    """``kp`` [1/s^2], ``ki`` [1/s^3], ``kd`` [1/s]; default: the triple pole s = -1 rad/s
-    (kp = 3, ki = 1, kd = 3). ``feedforward``: include eta_d''."""
+@CONTROLLERS.register("pid", build=lambda s, *, dt, params, n: PID(s, dt=dt, params=params, n=n))
+@spec
+class PIDSpec(TrackingSpec):
+    """PID gains per unit mass; default: the triple pole s = -1 rad/s (kp = 3, ki = 1, kd = 3)."""
 
-    kp: float = 3.0
-    ki: float = 1.0
-    kd: float = 3.0
-    feedforward: bool = True
+    kp: float = field(3.0, unit="1/s^2", gt=0, doc="proportional gain on x_e1")
+    ki: float = field(1.0, unit="1/s^3", ge=0, doc="integral gain on int(x_e1)")
+    kd: float = field(3.0, unit="1/s", gt=0, doc="derivative gain on x_e2")
+    feedforward: bool = field(True, doc="add the reference acceleration eta_d''")
 
-    def __post_init__(self):
-        check_positive(self, "kp", "kd")
-        check_positive(self, "ki", allow_zero=True)
+
+PIDGains = PIDSpec  # the former name
 
 
 class PID(Controller):
@@ -39,13 +38,13 @@ class PID(Controller):
 
     name = "pid"
 
-    def __init__(self, gains: PIDGains = PIDGains(), *, dt, params, n, tau_max=None, wrap_heading=True):
-        super().__init__(dt=dt, params=params, n=n, tau_max=tau_max)
-        self.gains, self.wrap_heading = gains, wrap_heading
+    def __init__(self, spec: PIDSpec = PIDSpec(), *, dt, params, n):
+        super().__init__(dt=dt, params=params, n=n, tau_max=spec.tau_max)
+        self.gains = g = spec
+        self.wrap_heading = spec.wrap_heading
         self.integral = np.zeros((n, 3))
         self.internals = {"integral": self.integral}
-        g = gains
-        self._state = (self._packed(float(wrap_heading), g.kp, g.ki, g.kd, float(g.feedforward)),
+        self._state = (self._packed(float(g.wrap_heading), g.kp, g.ki, g.kd, float(g.feedforward)),
                        self.input_map.mass, self.integral)
 
     def reset(self, t, eta, nu, ref):
@@ -81,36 +80,3 @@ def pid_kernel(eta, nu, ref, delta_hat, dt, tau_out, p, mass, integral):
         integral[i, 1] += dt * e11
         integral[i, 2] += dt * e12
         force_row(mass, i, c, s, a0, a1, a2, p, tau_out)
-
-
-class OpenLoop(Controller):
-    """tau = constant ``tau`` [N, N, N m] (broadcast to ``(n, 3)``), ignoring the reference.
-    ``compute`` stays numpy (it is a saturated copy and accepts ``None`` inputs); the compiled
-    form is :func:`open_loop_kernel`."""
-
-    name = "open_loop"
-
-    def __init__(self, tau, *, dt, params, n, tau_max=None):
-        super().__init__(dt=dt, params=params, n=n, tau_max=tau_max)
-        tau = np.asarray(tau, dtype=float)
-        if tau.shape not in ((3,), (n, 3)) or not np.all(np.isfinite(tau)):
-            raise ValueError(f"controller.tau = {tau.tolist()!r}: expected 3 finite numbers or an (n, 3) array")
-        self.tau = np.broadcast_to(tau, (n, 3)).copy()
-        self._state = (self._packed(), self.tau)
-
-    def compute(self, t, eta, nu, ref, delta_hat):
-        return saturate(self.tau.copy(), self.tau_max)
-
-    def kernel_spec(self):
-        """``(open_loop_kernel, (packed tau_max, tau (n, 3)))``; see :class:`Controller`."""
-        return open_loop_kernel, self._state
-
-
-@numba.njit(cache=True)
-def open_loop_kernel(eta, nu, ref, delta_hat, dt, tau_out, p, tau):
-    """tau_out = tau clipped to +-p[0:3]; the measured state and reference are ignored."""
-    if tau_out.shape[0] != tau.shape[0] or tau_out.shape[1] != 3:
-        raise ValueError("open_loop kernel: expected tau_out (n, 3)")
-    for i in range(tau.shape[0]):
-        for j in range(3):
-            tau_out[i, j] = min(max(tau[i, j], -p[j]), p[j])

@@ -13,35 +13,38 @@ proportional reaching term. No singularity: 2 - p/q > 0.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numba
 import numpy as np
 
-from usv_mj.controllers.common import (Controller, check_controller_shapes, check_odd_pair, check_positive,
-                                       errors_row, force_row, saturate, sig, spow, tracking_errors)
+from usv_mj.controllers.common import (Controller, TrackingSpec, check_controller_shapes, errors_row, force_row,
+                                       saturate, sig, spow, tracking_errors)
+from usv_mj.registry import CONTROLLERS
+from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["TSMGains", "TSM"]
+__all__ = ["TSMSpec", "TSMGains", "TSM"]
 
 
-@dataclass(frozen=True, kw_only=True)
-class TSMGains:
-    """``beta`` [s^(p/q - 1)... per unit], ``p, q`` odd with 1 < p/q < 2 (Feng et al.: 5/3),
-    ``k_lin`` [1/s], ``k_sw`` [m/s^2], ``phi`` boundary-layer width [m]."""
+@CONTROLLERS.register("tsm", build=lambda s, *, dt, params, n: TSM(s, dt=dt, params=params, n=n))
+@spec
+class TSMSpec(TrackingSpec):
+    """Feng et al.'s surface and law with a boundary layer; ``p, q`` odd with 1 < p/q < 2
+    (Feng et al.: 5/3)."""
 
-    beta: float = 1.0
-    p: int = 5
-    q: int = 3
-    k_lin: float = 1.0
-    k_sw: float = 0.5
-    phi: float = 0.05
+    beta: float = field(1.0, unit="(m/s)^(p/q)/m", gt=0, doc="surface weight, s = x_e1 + sig^(p/q)(x_e2)/beta")
+    p: int = field(5, unit="-", gt=0, odd=True, doc="numerator of the velocity exponent p/q (odd, q < p < 2 q)")
+    q: int = field(3, unit="-", gt=0, odd=True, doc="denominator of the velocity exponent p/q (odd)")
+    k_lin: float = field(1.0, unit="1/s", gt=0, doc="proportional reaching gain on s")
+    k_sw: float = field(0.5, unit="m/s^2", ge=0, doc="switching gain on sat(s/phi)")
+    phi: float = field(0.05, unit="m", gt=0, doc="boundary-layer width of sat(s/phi)")
 
-    def __post_init__(self):
-        check_positive(self, "beta", "k_lin", "phi")
-        check_positive(self, "k_sw", allow_zero=True)
-        check_odd_pair(self, "q", "p")
+    def check(self):
+        if not self.q < self.p:
+            raise SpecError("q", self.q, f"expected an odd integer < p = {self.p} (p/q > 1)")
         if not self.p < 2 * self.q:
-            raise ValueError(f"TSMGains: p/q = {self.p}/{self.q}: expected 1 < p/q < 2")
+            raise SpecError("p", self.p, f"expected an odd integer < 2 q = {2 * self.q} (p/q < 2)")
+
+
+TSMGains = TSMSpec  # the former name
 
 
 class TSM(Controller):
@@ -50,13 +53,13 @@ class TSM(Controller):
 
     name = "tsm"
 
-    def __init__(self, gains: TSMGains = TSMGains(), *, dt, params, n, tau_max=None, wrap_heading=True):
-        super().__init__(dt=dt, params=params, n=n, tau_max=tau_max)
-        self.gains, self.wrap_heading = gains, wrap_heading
+    def __init__(self, spec: TSMSpec = TSMSpec(), *, dt, params, n):
+        super().__init__(dt=dt, params=params, n=n, tau_max=spec.tau_max)
+        self.gains = g = spec
+        self.wrap_heading = spec.wrap_heading
         self.s = np.zeros((n, 3))
         self.internals = {"s": self.s}
-        g = gains
-        self._state = (self._packed(float(wrap_heading), g.beta, g.p / g.q, g.k_lin, g.k_sw, g.phi),
+        self._state = (self._packed(float(g.wrap_heading), g.beta, g.p / g.q, g.k_lin, g.k_sw, g.phi),
                        self.input_map.mass, self.s)
 
     def compute(self, t, eta, nu, ref, delta_hat):
