@@ -25,7 +25,7 @@ def digest(name: str, *, compiled: bool = True) -> dict[str, str]:
     """sha256 of each logged field's float64 bytes (and one over all of them)."""
     from usv_mj import scenario, sim
     sc = scenario.load(name)
-    result = sim.Simulation(sc, compiled=compiled).run(duration=min(DURATION, sc.simulation["duration"]))
+    result = sim.Simulation(sc, compiled=compiled).run(duration=min(DURATION, sc.simulation.duration))
     return _hash_arrays(result.arrays)
 
 

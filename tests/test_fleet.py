@@ -158,13 +158,13 @@ def test_fleet_runs_to_the_end_without_collisions(name, spacing):
     s = sc.load(name)
     result = Simulation(s).run()
     assert result.diverged is None
-    assert result.arrays["t"][-1] == pytest.approx(s.simulation["duration"])
+    assert result.arrays["t"][-1] == pytest.approx(s.simulation.duration)
     assert result.simulation.contacts.events == []
     # they start up to 0.5 m off their slots (so >= spacing - 1 m apart), then hold the slots
     eta, t = result.arrays["eta"], result.arrays["t"]
     assert min_separation(eta)[0] >= spacing - 1.0
     assert min_separation(eta[t >= 10.0])[0] > 0.99 * spacing
-    report = formation_metrics(result, result.simulation.formation, settle_after=s.simulation["settle_after"])
+    report = formation_metrics(result, result.simulation.formation, settle_after=s.simulation.settle_after)
     assert max(v["formation_final_error"] for v in report["followers"].values()) < 0.05 * spacing
 
 

@@ -83,7 +83,7 @@ def test_a_scenario_may_carry_its_own_sweep_table(tmp_path):
     assert [law.label for law in spec.observers] == ["ftdo", "eso"]
     assert [it.run_id(spec) for it in sweep.plan(spec)] == [
         "00000-ftfism-ftdo", "00000-ftfism-eso", "00001-ftfism-ftdo", "00001-ftfism-eso"]
-    assert spec.scenario.simulation["duration"] == 80.0
+    assert spec.scenario.simulation.duration == 80.0
 
 
 @pytest.mark.parametrize("vary, message", [

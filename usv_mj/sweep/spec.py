@@ -138,7 +138,7 @@ def _spec(path: str, text: str, base: Scenario, table: dict) -> SweepSpec:
             raise ScenarioError(f"{path}: sweep.{key}: unknown key; expected one of "
                                 f"{', '.join(sorted(_SWEEP_KEYS - {'scenario'}))}")
     runs = _int(path, "sweep.runs", table.get("runs"), 1)
-    seed = _int(path, "sweep.seed", table.get("seed", base.simulation["seed"]), 0)
+    seed = _int(path, "sweep.seed", table.get("seed", base.simulation.seed), 0)
     per_task = table.get("runs_per_task")
     if per_task is not None:
         per_task = _int(path, "sweep.runs_per_task", per_task, 1)
