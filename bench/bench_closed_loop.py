@@ -18,10 +18,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from usv_mj import hydrodynamics as hd
-from usv_mj.controllers import make_controller
+from usv_mj.registry import CONTROLLERS, OBSERVERS
 from usv_mj.environment.analytic import paper_leader
 from usv_mj.guidance import PaperTD2
-from usv_mj.observers import make_observer
 from usv_mj.recording import Recorder
 from usv_mj.scenario import load
 from usv_mj.sim import Simulation
@@ -32,8 +31,8 @@ def solve_ivp_loop(seconds: float, dt: float = 0.001) -> float:
     fleet = hd.FleetParams((params,))
     mass = hd.mass_matrix(params)
     dist, ref = paper_leader(), PaperTD2()
-    obs = make_observer({"kind": "ftdo"}, dt=dt, params=fleet, n=1)
-    ctl = make_controller({"kind": "ftfism"}, dt=dt, params=fleet, n=1)
+    obs = OBSERVERS.build(OBSERVERS.parse({"kind": "ftdo"}, "observer"), dt=dt, params=fleet, n=1)
+    ctl = CONTROLLERS.build(CONTROLLERS.parse({"kind": "ftfism"}, "controller"), dt=dt, params=fleet, n=1)
     x = np.array([0.0, 2.0, 0.0, 0.0, 0.0, 0.0])
     obs.reset(0.0, x[None, :3], x[None, 3:])
     ctl.reset(0.0, x[None, :3], x[None, 3:], ref.sample(0.0)[None])

@@ -18,8 +18,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from closed_loop import fleet  # noqa: E402
 
-from usv_mj.controllers import make_controller  # noqa: E402
-from usv_mj.observers import make_observer  # noqa: E402
+from usv_mj.registry import CONTROLLERS, OBSERVERS  # noqa: E402
 
 _CONTROLLERS = [{"kind": "ftfism"}, {"kind": "ftfism", "tau_max": [3.9, 0.17, 0.6], "anti_windup": "conditional"},
                 {"kind": "backstepping"}, {"kind": "tsm"}, {"kind": "pid"}, {"kind": "open_loop", "tau": [1, 0, 0]}]
@@ -51,13 +50,13 @@ def main(argv=None):
             refs = rng.normal(size=(n, 3, 3))
             number = max(200, 20000 // n)
             if is_ctrl:
-                law = make_controller(spec, dt=1e-3, params=p, n=n)
+                law = CONTROLLERS.build(CONTROLLERS.parse(spec, 'controller'), dt=1e-3, params=p, n=n)
                 law.reset(0.0, eta, nu, refs)
                 fast.append(_per_call(lambda: law.compute(0.0, eta, nu, refs, dh), number))
                 if args.numpy and hasattr(law, "compute_numpy"):
                     ref.append(_per_call(lambda: law.compute_numpy(0.0, eta, nu, refs, dh), number))
             else:
-                law = make_observer(spec, dt=1e-3, params=p, n=n)
+                law = OBSERVERS.build(OBSERVERS.parse(spec, 'observer'), dt=1e-3, params=p, n=n)
                 law.reset(0.0, eta, nu)
 
                 def call(law=law):

@@ -84,9 +84,9 @@ def encode(arrays: dict[str, np.ndarray]) -> dict[str, str]:
 
 
 def record() -> dict:
-    from usv_mj.controllers import make_controller
+    from kinds import make_controller
     from usv_mj.hydrodynamics import FleetParams, HullParams
-    from usv_mj.observers import make_observer
+    from kinds import make_observer
     params = FleetParams((HullParams.cybership2(),) * N)
     kw = dict(dt=DT, params=params, n=N)
     return {"controllers": {case_id(c): encode(run_controller(make_controller(c, **kw))) for c in CONTROLLER_CASES},

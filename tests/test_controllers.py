@@ -5,12 +5,14 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from closed_loop import fleet, simulate
-from usv_mj.controllers import FTFISMGains, make_controller, sig
+from usv_mj.controllers import FTFISMGains, sig
+from kinds import make_controller
 from usv_mj.controllers.ftfism import mu
 from usv_mj.environment.analytic import paper_leader
 from usv_mj.guidance import Circle, PaperTD1, PaperTD2
 from usv_mj.hydrodynamics import acceleration, mass_matrix, rotation
-from usv_mj.observers import lumped_disturbance, make_observer
+from usv_mj.observers import lumped_disturbance
+from kinds import make_observer
 from usv_mj.registry import CONTROLLERS
 from usv_mj.specs import SpecError
 

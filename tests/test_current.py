@@ -6,7 +6,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from usv_mj import hydrodynamics as hd
-from usv_mj.environment.current import Current, CurrentParams, make_disturbance
+from usv_mj.environment.current import Current, CurrentParams
+from kinds import make_current
 
 _ATOL_VEL = 1e-12          # closed-form velocities, float round-off only
 _RTOL_VAR = 0.10           # GM variance from 20 000 samples spaced 0.25 T_c apart (~7 % 3-sigma)
@@ -14,7 +15,7 @@ _ATOL_DRIFT = 1e-4         # [m/s] after 300 s; surge decays with (m - X_udot)/-
 
 
 def test_constant_current_points_where_the_water_goes():
-    cur = make_disturbance({"kind": "current", "speed": 0.1, "direction_deg": 45}, 3, np.random.default_rng(0))
+    cur = make_current({"kind": "current", "speed": 0.1, "direction_deg": 45}, 3, np.random.default_rng(0))
     v = cur.velocity(0.0, np.zeros((3, 2)))
     np.testing.assert_allclose(v, np.tile([0.1 / math.sqrt(2)] * 2, (3, 1)), rtol=0, atol=_ATOL_VEL)
     cur.step(1.0)  # constant: step is a no-op
@@ -22,7 +23,7 @@ def test_constant_current_points_where_the_water_goes():
 
 
 def test_linear_field_and_body_frame_velocity():
-    cur = make_disturbance({"speed": 0.2, "direction_deg": 0, "gradient": [[0.0, 0.01], [0.01, 0.0]],
+    cur = make_current({"speed": 0.2, "direction_deg": 0, "gradient": [[0.0, 0.01], [0.01, 0.0]],
                             "origin": [1.0, 0.0]}, 2, np.random.default_rng(0))
     xy = np.array([[1.0, 0.0], [3.0, 10.0]])
     np.testing.assert_allclose(cur.velocity(0.0, xy), [[0.2, 0.0], [0.3, 0.02]], rtol=0, atol=_ATOL_VEL)
@@ -72,7 +73,7 @@ def test_same_seed_same_current():
             "direction_sigma_deg": 5.0}
     runs = []
     for seed in (42, 42, 43):
-        cur = make_disturbance(spec, 1, np.random.default_rng(seed))
+        cur = make_current(spec, 1, np.random.default_rng(seed))
         record = []
         for _ in range(50):
             cur.step(0.1)
@@ -91,14 +92,14 @@ def test_same_seed_same_current():
 ])
 def test_factory_errors_name_key_value_and_expectation(spec, match):
     with pytest.raises(ValueError, match=match):
-        make_disturbance(spec, 1, np.random.default_rng(0))
+        make_current(spec, 1, np.random.default_rng(0))
 
 
 def test_unpowered_hull_drifts_with_the_current():
     """M nu_r' + C(nu_r) nu_r + D(nu_r) nu_r = 0, nu = nu_r + R^T [V_c, 0], eta' = R nu (Fossen 2021,
     Sec. 10.3, irrotational constant current): from rest the hull ends up moving with the water."""
     hull = hd.HullParams.cybership2()
-    cur = make_disturbance({"speed": 0.15, "direction_deg": 120}, 1, np.random.default_rng(0))
+    cur = make_current({"speed": 0.15, "direction_deg": 120}, 1, np.random.default_rng(0))
 
     def rhs(t, x):
         eta, nu_r = x[:3], x[3:]

@@ -222,18 +222,6 @@ def test_a_vessels_analytic_disturbances_are_summed():
     np.testing.assert_allclose(env.harmonic[0].acceleration(t), total, rtol=1e-13, atol=1e-13)
 
 
-def test_the_shim_is_the_new_path():
-    vessels = [{"disturbance": [_CURRENT, _WIND, _WAVES]}, {"disturbance": {"kind": "paper_follower"}},
-               {"disturbance": [_WIND]}]
-    old = environment.build(vessels, None, np.random.default_rng(9))
-    new = build_environment([_specs(_CURRENT, _WIND, _WAVES), _specs({"kind": "paper_follower"}), _specs(_WIND)],
-                            [_CS2] * 3, np.random.default_rng(9))
-    for (a, ia), (b, ib) in zip(old.forces + old.currents, new.forces + new.currents):
-        np.testing.assert_array_equal(ia, ib)
-        assert type(a) is type(b)
-    _same_forces(old.forces[0][0], new.forces[0][0], 2)
-
-
 _OTHER = HullGeometry(wind=WindLoadParams(A_F=0.3, A_L=1.1, L_oa=2.0), waves=BoxHull(L=2.0, B=1.08, T=0.25))
 
 

@@ -14,10 +14,12 @@ import pytest
 from closed_loop import fleet, simulate
 from usv_mj.analysis import (ftdo_bound_correct, ftdo_bound_printed, ftdo_settling_time,
                              reaching_bound, reaching_time)
-from usv_mj.controllers import FTFISM, FTFISMGains, make_controller
+from usv_mj.controllers import FTFISM, FTFISMGains
+from kinds import make_controller
 from usv_mj.environment.analytic import paper_leader
 from usv_mj.guidance import Line, PaperTD1
-from usv_mj.observers import FTDO, FTDOGains, FTDOOracle, make_observer
+from usv_mj.observers import FTDO, FTDOGains, FTDOOracle
+from kinds import make_observer
 
 E0 = np.array([0.1, 1.0, 10.0, 100.0, 1000.0])  # initial errors (issue 3, item 8)
 _DT_FAST = 1e-3

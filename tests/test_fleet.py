@@ -5,7 +5,7 @@ import pytest
 
 from usv_mj import scenario as sc
 from usv_mj.formation import build_formation, formation_error, formation_metrics
-from usv_mj.guidance import make_reference
+from kinds import make_reference
 from usv_mj.metrics import min_separation
 from usv_mj.sim import Simulation
 

@@ -7,7 +7,8 @@ from scipy.spatial.distance import pdist
 from usv_mj import formation as fm
 from usv_mj.formation_metrics import formation_error
 from usv_mj import scenario as sc
-from usv_mj.guidance import Circle, Lemniscate, Line, Offset, make_reference
+from usv_mj.guidance import Circle, Lemniscate, Line, Offset
+from kinds import make_reference
 from usv_mj.specs import SpecError
 
 NAMED = [s for s in fm.SHAPES if s != "custom"]

@@ -10,8 +10,10 @@ import pytest
 
 import law_presets
 from closed_loop import fleet
-from usv_mj.controllers import FTFISM, FTFISMSpec, OpenLoopSpec, TSMSpec, make_controller
-from usv_mj.observers import FTDOGains, FTDOOracleSpec, FTDOPaperSpec, FTDOSpec, make_observer
+from usv_mj.controllers import FTFISM, FTFISMSpec, OpenLoopSpec, TSMSpec
+from kinds import make_controller
+from usv_mj.observers import FTDOGains, FTDOOracleSpec, FTDOPaperSpec, FTDOSpec
+from kinds import make_observer
 from usv_mj.observers.ftdo import TABLE2
 from usv_mj.registry import CONTROLLERS, OBSERVERS
 from usv_mj.specs import SpecError, parse, to_table

@@ -5,11 +5,12 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from closed_loop import fleet, simulate
-from usv_mj.controllers import make_controller
+from kinds import make_controller
 from usv_mj.environment.analytic import constant, paper_leader
 from usv_mj.guidance import Line, PaperTD1
 from usv_mj.hydrodynamics import acceleration, mass_matrix, rotation
-from usv_mj.observers import OBSERVER_KINDS, FTDOGains, lumped_disturbance, make_observer
+from usv_mj.observers import FTDOGains, lumped_disturbance
+from kinds import OBSERVER_KINDS, make_observer
 from usv_mj.specs import SpecError
 
 _REL_RMS_DEFAULT = 0.10  # issue 3: default ftdo tracks d_leader to < 10 % of RMS |Delta|

@@ -61,7 +61,6 @@ def test_spec_builds_the_old_reference_bit_for_bit(table):
     np.testing.assert_array_equal(new.sample(_T), old.sample(_T))
     for t in (0.0, 7.3, 55.0):
         np.testing.assert_array_equal(new.sample(t), old.sample(t))
-    np.testing.assert_array_equal(gd.make_reference(table).sample(_T), old.sample(_T))  # the shim
 
 
 @pytest.mark.parametrize("table", TABLES, ids=_label)
@@ -245,11 +244,9 @@ def _scenario(name):
 
 
 def _typed_pairs(s):
-    refs = [None if v["reference"] is None else REFERENCES.build(REFERENCES.parse(v["reference"], f"vessels[{i}]"))
-            for i, v in enumerate(s.vessels)]
-    return build_references(parse(FormationSpec, s.formation, "formation"), s.vessel_names, refs,
-                            eta0=[v["eta0"] for v in s.vessels], nu0=[v["nu0"] for v in s.vessels],
-                            hulls=[s.hull_params(v) for v in s.vessels])
+    refs = [None if v.reference is None else REFERENCES.build(v.reference) for v in s.vessels]
+    return build_references(s.formation, s.vessel_names, refs, eta0=[v.eta0 for v in s.vessels],
+                            nu0=[v.nu0 for v in s.vessels], hulls=[v.hull for v in s.vessels])
 
 
 def _slots_digest(pairs, n, use_tau):
@@ -283,18 +280,15 @@ def test_typed_formation_builder_reproduces_the_old_slots(case):
     s = _scenario(name)
     pairs = _typed_pairs(s)
     assert _slots_digest(pairs, len(s.vessels), bool(tau)) == _RECORDED[case]
-    shim = build_references(s, gd.make_reference)  # the old signature, kept for now
-    assert [type(r) for r, _ in shim] == [type(r) for r, _ in pairs]
-    assert _slots_digest(shim, len(s.vessels), bool(tau)) == _RECORDED[case]
 
 
 def test_measured_formation_has_one_observing_slot_and_needs_the_initial_state():
     s = _scenario("paper_measured_world")
     pairs = _typed_pairs(s)
     assert [type(r) for r, _ in pairs].count(MeasuredSlot) == 1
-    refs = [gd.make_reference(v["reference"]) if v["reference"] else None for v in s.vessels]
+    refs = [REFERENCES.build(v.reference) if v.reference else None for v in s.vessels]
     with pytest.raises(ValueError, match="needs eta0, nu0 and hulls"):
-        build_references(parse(FormationSpec, s.formation, "formation"), s.vessel_names, refs)
+        build_references(s.formation, s.vessel_names, refs)
 
 
 def test_no_formation_gives_the_vessels_own_references():

@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from usv_mj.sensors import SensorParams, Sensors, make_sensors
+from usv_mj.sensors import SensorParams, Sensors
+from kinds import make_sensors
 
 _RTOL_STD = 0.03     # sample std from 20 000 x 4 draws: ~0.4 % std of the estimate, generous margin
 

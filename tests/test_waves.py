@@ -7,7 +7,8 @@ from hypothesis import given, settings, strategies as st
 from scipy.optimize import minimize_scalar
 from scipy.signal import welch
 
-from usv_mj.environment.waves import BoxHull, Waves, WaveSpectrum, make_disturbance
+from usv_mj.environment.waves import BoxHull, Waves, WaveSpectrum
+from kinds import make_waves
 
 _RTOL_SEA = 0.05        # the criterion; measured |dHs| <= 1.8 %, |dTp| <= 1.2 % over 12 seeds
 _DT_RECORD = 0.05       # [s] record sampling (Tp / 24)
@@ -41,7 +42,7 @@ def test_spectrum_moments_and_peak(kind, gamma):
 @pytest.mark.parametrize("kind", ["jonswap", "pm"])
 def test_long_record_recovers_hs_and_tp(kind):
     spec = {"kind": "waves", "spectrum": kind, "hs": 0.05, "tp": 1.2, "direction_deg": 90}
-    waves = make_disturbance(spec, 1, np.random.default_rng(5))
+    waves = make_waves(spec, 1, np.random.default_rng(5))
     z = waves.elevation(np.arange(0.0, _DURATION, _DT_RECORD), np.array([0.4, -1.3]))
     hs = 4 * z.std()
     assert hs == pytest.approx(0.05, rel=_RTOL_SEA)
@@ -132,7 +133,7 @@ def test_mean_drift_of_a_long_crested_sea_pushes_along_it(psi, direction):
 
 
 def test_surface_mesh_is_the_elevation_on_a_grid():
-    waves = make_disturbance({"hs": 0.05, "tp": 1.2}, 1, np.random.default_rng(2))
+    waves = make_waves({"hs": 0.05, "tp": 1.2}, 1, np.random.default_rng(2))
     X, Y, Z = waves.surface_mesh(1.5, (-2.0, 2.0, -1.0, 1.0), (9, 5))
     assert X.shape == Y.shape == Z.shape == (5, 9)
     assert X[0, 0] == -2.0 and Y[-1, -1] == 1.0
@@ -142,10 +143,10 @@ def test_surface_mesh_is_the_elevation_on_a_grid():
 def test_same_seed_same_sea_and_loads():
     spec = {"kind": "waves", "spectrum": "jonswap", "hs": 0.05, "tp": 1.2, "direction_deg": 90}
     eta = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 1.0]])
-    a, b = (make_disturbance(spec, 2, np.random.default_rng(9)) for _ in range(2))
+    a, b = (make_waves(spec, 2, np.random.default_rng(9)) for _ in range(2))
     np.testing.assert_array_equal(a.force(2.5, eta, None), b.force(2.5, eta, None))
     np.testing.assert_array_equal(a.elevation(2.5, eta[:, :2]), b.elevation(2.5, eta[:, :2]))
-    c = make_disturbance(spec, 2, np.random.default_rng(10))
+    c = make_waves(spec, 2, np.random.default_rng(10))
     assert not np.array_equal(a.force(2.5, eta, None), c.force(2.5, eta, None))
 
 
@@ -159,4 +160,4 @@ def test_same_seed_same_sea_and_loads():
 ])
 def test_factory_errors_name_key_value_and_expectation(spec, match):
     with pytest.raises(ValueError, match=match):
-        make_disturbance(spec, 1, np.random.default_rng(0))
+        make_waves(spec, 1, np.random.default_rng(0))

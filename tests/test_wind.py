@@ -8,7 +8,8 @@ from scipy.integrate import quad
 from scipy.signal import welch
 from scipy.special import gamma
 
-from usv_mj.environment.wind import Wind, WindLoadParams, harris_spectrum, make_disturbance
+from usv_mj.environment.wind import Wind, WindLoadParams, harris_spectrum
+from kinds import make_wind
 
 _BAND = (0.005, 2.0)       # [Hz] sampled band in the statistics tests (record 20 000 s, 0.2 s)
 _RTOL_VAR = 0.03           # record variance vs int S: measured <= 0.3 % over 3 seeds
@@ -69,7 +70,7 @@ def test_still_air_drag_closed_form():
 
 
 def test_wind_pushes_downwind():
-    wind = make_disturbance({"kind": "wind", "speed": 5.0, "direction_deg": 90}, 2, np.random.default_rng(0))
+    wind = make_wind({"kind": "wind", "speed": 5.0, "direction_deg": 90}, 2, np.random.default_rng(0))
     # Heading 0: wind towards +y (to port) -> sway force to port; heading 90 deg: from astern -> surge ahead.
     tau = wind.force(0.0, np.array([[0.0, 0.0, 0.0], [0.0, 0.0, math.pi / 2]]), np.zeros((2, 3)))
     assert tau[0, 1] > 0 and abs(tau[0, 0]) < 1e-12 and abs(tau[0, 2]) < 1e-12
@@ -97,10 +98,10 @@ def test_load_is_invariant_to_rotating_the_world(rot, psi, u, v):
 def test_same_seed_same_wind():
     spec = {"kind": "wind", "speed": 5.0, "direction_deg": 180, "gusts": "harris"}
     eta, nu = np.zeros((3, 3)), np.tile([0.5, 0.0, 0.0], (3, 1))
-    a = [make_disturbance(spec, 3, np.random.default_rng(11)).force(t, eta, nu) for t in (0.0, 1.7)]
-    b = [make_disturbance(spec, 3, np.random.default_rng(11)).force(t, eta, nu) for t in (0.0, 1.7)]
+    a = [make_wind(spec, 3, np.random.default_rng(11)).force(t, eta, nu) for t in (0.0, 1.7)]
+    b = [make_wind(spec, 3, np.random.default_rng(11)).force(t, eta, nu) for t in (0.0, 1.7)]
     np.testing.assert_array_equal(np.array(a), np.array(b))
-    c = make_disturbance(spec, 3, np.random.default_rng(12)).force(1.7, eta, nu)
+    c = make_wind(spec, 3, np.random.default_rng(12)).force(1.7, eta, nu)
     assert not np.array_equal(c, a[1])
 
 
@@ -113,4 +114,4 @@ def test_same_seed_same_wind():
 ])
 def test_factory_errors_name_key_value_and_expectation(spec, match):
     with pytest.raises(ValueError, match=match):
-        make_disturbance(spec, 1, np.random.default_rng(0))
+        make_wind(spec, 1, np.random.default_rng(0))

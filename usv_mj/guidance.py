@@ -23,7 +23,7 @@ from usv_mj.specs import SpecError, field, spec
 
 __all__ = ["Reference", "PaperTD1", "PaperTD2", "Circle", "Lemniscate", "Line", "Waypoints", "Offset",
            "PaperTD1Spec", "PaperTD2Spec", "CircleSpec", "LemniscateSpec", "LineSpec", "WaypointsSpec",
-           "OffsetSpec", "make_reference", "reference_tracks"]
+           "OffsetSpec", "reference_tracks"]
 
 
 class Reference:
@@ -299,13 +299,6 @@ class OffsetSpec:
                 and isinstance(self.reference, REFERENCES.get(kind).spec)):
             raise SpecError("reference", self.reference,
                             f"expected a reference spec (one of {', '.join(REFERENCES.names())})")
-
-
-def make_reference(spec: dict, *, where="reference") -> Reference:
-    """A reference from a plain table: ``{"kind": "paper_td2"}``, ``{"kind": "circle", "radius": 5.0,
-    "speed": 0.5, "center": [0, 0]}``, ``{"kind": "offset", "reference": {...}, "offset": [dx, dy]}``."""
-    # shim: removed when the composition root lands
-    return REFERENCES.build(REFERENCES.parse(spec, where))
 
 
 # --- scene tracks ---------------------------------------------------------------------------------

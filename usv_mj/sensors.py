@@ -28,7 +28,7 @@ import numpy as np
 from usv_mj.registry import SENSORS
 from usv_mj.specs import field, spec
 
-__all__ = ["SensorParams", "Sensors", "NavigationSensorsSpec", "make_sensors", "MAX_BUFFER", "DEFAULT_KIND"]
+__all__ = ["SensorParams", "Sensors", "NavigationSensorsSpec", "MAX_BUFFER", "DEFAULT_KIND"]
 
 DEFAULT_KIND = "navigation"  # the kind of a scenario's ``sensors`` table, which names none
 MAX_BUFFER = 100_000  # ring-buffer entries per vessel (each holds 6 floats; scanned at every call)
@@ -152,10 +152,3 @@ class NavigationSensorsSpec:
     buffer: int = field(256, ge=2, le=MAX_BUFFER,
                         doc="ring-buffer entries kept for the latency (>= latency / control period + 1)")
     wrap_heading: bool = field(False, doc="return psi in (-pi, pi] instead of continuous")
-
-
-def make_sensors(spec: dict, n: int, rng: np.random.Generator) -> Sensors:
-    """Sensors from ``{"gnss_sigma": 0.02, "compass_sigma_deg": 0.5, "gyro_sigma": 0.001,
-    "latency": 0.05}`` (keys: :class:`NavigationSensorsSpec`); an empty spec gives perfect sensors."""
-    # shim: removed when the composition root lands
-    return SENSORS.build(SENSORS.parse(spec, "sensors", default_kind=DEFAULT_KIND), n=n, rng=rng)

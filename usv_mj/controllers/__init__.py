@@ -14,20 +14,7 @@ from usv_mj.controllers.ftfism import FTFISM, FTFISMGains, FTFISMSpec
 from usv_mj.controllers.open_loop import OpenLoop, OpenLoopSpec
 from usv_mj.controllers.pid import PID, PIDGains, PIDSpec
 from usv_mj.controllers.tsm import TSM, TSMGains, TSMSpec
-from usv_mj.registry import CONTROLLERS
 
 __all__ = ["Controller", "SaturationSpec", "TrackingSpec", "FTFISM", "FTFISMSpec", "FTFISMGains", "Backstepping",
            "BacksteppingSpec", "BacksteppingGains", "TSM", "TSMSpec", "TSMGains", "PID", "PIDSpec", "PIDGains",
-           "OpenLoop", "OpenLoopSpec", "make_controller", "CONTROLLER_KINDS", "sig"]
-
-
-def make_controller(spec: dict, *, dt: float, params, n: int) -> Controller:
-    """The law of a table ``{"kind": ..., <field>: value, ...}`` (fields: the kind's spec)."""
-    # shim: removed when the composition root lands
-    return CONTROLLERS.build(CONTROLLERS.parse(spec, "controller"), dt=dt, params=params, n=n)
-
-
-def __getattr__(name):
-    if name == "CONTROLLER_KINDS":  # shim: removed when the composition root lands (sweep.py reads it)
-        return tuple(CONTROLLERS.names())
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+           "OpenLoop", "OpenLoopSpec", "sig"]

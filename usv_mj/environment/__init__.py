@@ -19,7 +19,7 @@ import numpy as np
 from usv_mj.environment import analytic
 from usv_mj.environment.hulls import HullGeometry
 from usv_mj.registry import DISTURBANCES
-from usv_mj.specs import SpecError
+
 
 __all__ = ["Environment", "HullGeometry", "build_environment", "parse_disturbances", "build"]
 
@@ -99,42 +99,3 @@ def build_environment(specs_per_vessel: Sequence[tuple], hulls: Sequence, rng: n
         model = DISTURBANCES.build(spec, n=len(members), rng=rng, hulls=[hulls[i] for i in members])
         (env.currents if _effect(spec) == "current" else env.forces).append((model, np.array(members)))
     return env
-
-
-# -- shims: removed when the composition root lands ------------------------------------------------
-def build(vessels: list[dict], fleet, rng: np.random.Generator) -> Environment:
-    """The environment of a scenario's vessel tables, every vessel a CyberShip II hull."""
-    # shim: removed when the composition root lands
-    specs = [parse_disturbances(v["disturbance"], f"vessels[{i}].disturbance") for i, v in enumerate(vessels)]
-    return build_environment(specs, [HullGeometry.cybership2()] * len(vessels), rng)
-
-
-def analytic_disturbance(spec: dict, where: str) -> analytic.HarmonicDisturbance | None:
-    """The :class:`HarmonicDisturbance` of one analytic disturbance table (None for ``none``)."""
-    # shim: removed when the composition root lands
-    parsed = DISTURBANCES.parse(spec, where)
-    if _effect(parsed) != "analytic":
-        raise SpecError(f"{where}.kind", parsed.kind, f"expected an analytic kind ({', '.join(_kinds('analytic'))})")
-    return DISTURBANCES.build(parsed, n=1, rng=None, hulls=())
-
-
-def make_field(kind: str, table: dict, n: int, rng: np.random.Generator):
-    """A field model of ``kind`` on n CyberShip II hulls from a table whose ``kind`` may be left out."""
-    # shim: removed when the composition root lands
-    if table.get("kind", kind) != kind:
-        raise SpecError(f"{kind}.kind", table["kind"], f"expected {kind!r}")
-    spec = DISTURBANCES.parse({**table, "kind": kind}, kind)
-    return DISTURBANCES.build(spec, n=n, rng=rng, hulls=[HullGeometry.cybership2()] * n)
-
-
-def _kinds(effect: str) -> tuple[str, ...]:
-    return tuple(k for k in DISTURBANCES.names() if DISTURBANCES.get(k).spec.effect == effect)
-
-
-def __getattr__(name: str):
-    # shim: removed when the composition root lands (sweep.py asks "is this kind analytic?")
-    if name == "ANALYTIC_KINDS":
-        return _kinds("analytic")
-    if name == "FIELD_KINDS":
-        return _kinds("current") + _kinds("force")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -29,7 +29,7 @@ import numpy as np
 from usv_mj.registry import DISTURBANCES
 from usv_mj.specs import SpecError, field as spec_field, spec
 
-__all__ = ["CurrentParams", "Current", "CurrentSpec", "make_disturbance"]
+__all__ = ["CurrentParams", "Current", "CurrentSpec"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -177,11 +177,3 @@ class CurrentSpec:
             raise SpecError("speed_min", self.speed_min, f"expected a number <= speed = {self.speed:g}")
         if not self.speed_max >= self.speed:
             raise SpecError("speed_max", self.speed_max, f"expected a number >= speed = {self.speed:g}")
-
-
-def make_disturbance(spec: dict, n: int, rng: np.random.Generator) -> Current:
-    """A :class:`Current` from a table, e.g. ``{kind="current", speed=0.1, direction_deg=45}``
-    (keys: :class:`CurrentSpec`)."""
-    # shim: removed when the composition root lands
-    from usv_mj.environment import make_field
-    return make_field("current", spec, n, rng)

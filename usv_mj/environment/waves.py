@@ -50,7 +50,7 @@ from usv_mj.environment.wave_spectrum import G, SPREADINGS, WaveSpectrum, sample
 from usv_mj.registry import DISTURBANCES
 from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["WaveSpectrum", "BoxHull", "Waves", "WavesSpec", "make_disturbance", "SPREADINGS", "G"]
+__all__ = ["WaveSpectrum", "BoxHull", "Waves", "WavesSpec", "SPREADINGS", "G"]
 
 MAX_FREQUENCIES = 1000   # N_omega of one sea
 MAX_DIRECTIONS = 360     # N_theta of one sea
@@ -282,10 +282,3 @@ class WavesSpec:
             raise SpecError("n_directions", self.n_directions,
                             f"expected n_frequencies x n_directions <= {MAX_COMPONENTS} components "
                             f"(n_frequencies = {self.n_frequencies})")
-
-
-def make_disturbance(spec: dict, n: int, rng: np.random.Generator) -> Waves:
-    """:class:`Waves` on n CyberShip II hulls from a table (keys: :class:`WavesSpec`)."""
-    # shim: removed when the composition root lands
-    from usv_mj.environment import make_field
-    return make_field("waves", spec, n, rng)

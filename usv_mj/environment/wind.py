@@ -44,8 +44,7 @@ from usv_mj.environment.hulls import by_hull, per_hull
 from usv_mj.registry import DISTURBANCES
 from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["WindLoadParams", "harris_spectrum", "norsok_spectrum", "Wind", "WindSpec", "make_disturbance",
-           "GUST_MODELS"]
+__all__ = ["WindLoadParams", "harris_spectrum", "norsok_spectrum", "Wind", "WindSpec", "GUST_MODELS"]
 
 GustModel = Literal["none", "harris", "norsok", "gauss_markov"]
 GUST_MODELS = get_args(GustModel)
@@ -252,10 +251,3 @@ class WindSpec:
             return base
         source = "scenario" if {"A_F", "A_L", "L_oa"} & set(overrides) else base.source
         return dataclasses.replace(base, **overrides, source=source)
-
-
-def make_disturbance(spec: dict, n: int, rng: np.random.Generator) -> Wind:
-    """A :class:`Wind` on n CyberShip II hulls from a table (keys: :class:`WindSpec`)."""
-    # shim: removed when the composition root lands
-    from usv_mj.environment import make_field
-    return make_field("wind", spec, n, rng)

@@ -18,20 +18,6 @@ from usv_mj.observers.eso import ESO, ESOGains, ESOSpec
 from usv_mj.observers.ftdo import FTDO, FTDOGains, FTDOPaperSpec, FTDOSpec
 from usv_mj.observers.none import NoObserver, NoObserverSpec
 from usv_mj.observers.oracle import FTDOOracle, FTDOOracleSpec
-from usv_mj.registry import OBSERVERS
 
 __all__ = ["Observer", "FTDO", "FTDOSpec", "FTDOPaperSpec", "FTDOGains", "FTDOOracle", "FTDOOracleSpec", "ESO",
-           "ESOSpec", "ESOGains", "NoObserver", "NoObserverSpec", "make_observer", "OBSERVER_KINDS",
-           "lumped_disturbance", "injection"]
-
-
-def make_observer(spec: dict, *, dt: float, params, n: int) -> Observer:
-    """The observer of a table ``{"kind": ..., <field>: value, ...}`` (fields: the kind's spec)."""
-    # shim: removed when the composition root lands
-    return OBSERVERS.build(OBSERVERS.parse(spec, "observer"), dt=dt, params=params, n=n)
-
-
-def __getattr__(name):
-    if name == "OBSERVER_KINDS":  # shim: removed when the composition root lands (sweep.py reads it)
-        return tuple(OBSERVERS.names())
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+           "ESOSpec", "ESOGains", "NoObserver", "NoObserverSpec", "lumped_disturbance", "injection"]

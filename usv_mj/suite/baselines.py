@@ -20,24 +20,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from usv_mj import hydrodynamics as hd
-from usv_mj.controllers import make_controller
-from usv_mj.observers import make_observer
+from usv_mj.registry import CONTROLLERS, OBSERVERS
 from usv_mj.suite import common, usv
 
 __all__ = ["LawPolicy", "RandomPolicy", "POLICIES", "make"]
 
 
 class LawPolicy:
-    """``controller`` (+ ``observer``) specs for ``make_controller`` / ``make_observer``."""
+    """A ``controller`` (+ ``observer``) table, built by the registries, as a policy."""
 
     def __init__(self, env, controller: dict, observer: dict | None = None):
         self.env = env
         agents = env.task.agents
-        fleet = hd.FleetParams(tuple(hd.HullParams.cybership2() for _ in agents))
-        kw = dict(dt=env.control_timestep(), params=fleet, n=len(agents))
-        self.controller = make_controller(controller, **kw)
-        self.observer = make_observer(observer or {"kind": "none"}, **kw)
+        kw = dict(dt=env.control_timestep(), n=len(agents))
+        self.controller = common.build_law(CONTROLLERS, controller, **kw)
+        self.observer = common.build_law(OBSERVERS, observer or {"kind": "none"}, **kw)
 
     def __call__(self, time_step) -> np.ndarray:
         physics, task = self.env.physics, self.env.task

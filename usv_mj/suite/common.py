@@ -31,10 +31,15 @@ FTDO_10HZ = {"kind": "ftdo", "alpha1": 1.0, "alpha2": 1.0, "alpha3": 4.0, "gamma
              "gamma3": 4.0}
 
 
+def build_law(family, table: dict, *, dt: float, n: int):
+    """A controller or observer (``family``: its registry) from a table, for ``n`` of the suite's hulls."""
+    fleet = hd.FleetParams(tuple(vessels.get(vessels.DEFAULT).hull for _ in range(n)))
+    return family.build(family.parse(table, family.name[:-1]), dt=dt, params=fleet, n=n)
+
+
 def ftdo(n_agents: int, control_timestep: float):
-    """The FT-DO (buildable, :data:`FTDO_10HZ` gains) for ``n_agents`` CyberShip II hulls."""
-    fleet = hd.FleetParams(tuple(vessels.get(vessels.DEFAULT).hull for _ in range(n_agents)))
-    return OBSERVERS.build(OBSERVERS.parse(FTDO_10HZ, "ftdo"), dt=control_timestep, params=fleet, n=n_agents)
+    """The FT-DO (buildable, :data:`FTDO_10HZ` gains) for ``n_agents`` of the suite's hulls."""
+    return build_law(OBSERVERS, FTDO_10HZ, dt=control_timestep, n=n_agents)
 
 
 def wrap(angle):
@@ -54,7 +59,7 @@ class VesselTask(base.Task):
 
     ``agents``: the vessels the action drives (3 thrusters each); ``environment``: models with
     ``reset(rng)``, ``step(dt)`` and ``force(t, eta, nu)`` (wind, waves) or ``velocity(t, xy)``
-    (current), sampled once per control step; ``estimator``: an observer (``make_observer``)
+    (current), sampled once per control step; ``estimator``: an observer (:func:`build_law`)
     whose Delta_hat is observed as ``disturbance``.
     """
 

@@ -18,7 +18,7 @@ from dm_control.utils import containers
 
 from usv_mj import guidance
 from usv_mj import hydrodynamics as hd
-from usv_mj.controllers import make_controller
+from usv_mj.registry import CONTROLLERS
 from usv_mj.environment import analytic
 from usv_mj.formation import shape_offsets
 from usv_mj.suite import common, usv
@@ -45,8 +45,7 @@ class Formation(common.VesselTask):
 
     def __init__(self, *, estimator=None, random=None):
         super().__init__(["usv1", "usv2"], control_timestep=_CONTROL_TIMESTEP, estimator=estimator, random=random)
-        fleet = hd.FleetParams((hd.HullParams.cybership2(),))
-        self.leader_controller = make_controller({"kind": "ftfism"}, dt=_CONTROL_TIMESTEP, params=fleet, n=1)
+        self.leader_controller = common.build_law(CONTROLLERS, {"kind": "ftfism"}, dt=_CONTROL_TIMESTEP, n=1)
         self.leader_observer = common.ftdo(1, _CONTROL_TIMESTEP)
         self.leader_reference = None
         self.offsets = shape_offsets("triangle", 2, _SPACING)

@@ -20,7 +20,10 @@ import numpy as np
 from dm_control.utils import containers
 
 from usv_mj import guidance
+from usv_mj import vessels
 from usv_mj.environment import analytic, current
+from usv_mj.environment.hulls import HullGeometry
+from usv_mj.registry import DISTURBANCES
 from usv_mj.suite import common, usv
 
 _DEFAULT_TIME_LIMIT = 30.0  # s
@@ -30,18 +33,19 @@ _SINUSOID = np.array([0.01, 0.01, 0.005])  # m/s^2, m/s^2, rad/s^2
 
 SUITE = containers.TaggedTasks()
 
-try:
-    from usv_mj.environment import waves, wind
-except ImportError:  # pragma: no cover - the colleague's modules are optional
-    waves = wind = None
+_WIND = {"kind": "wind", "speed": 2.0, "gusts": "harris", "n_harmonics": 50}
+_WAVES = {"kind": "waves", "hs": 0.03, "tp": 1.0, "n_frequencies": 15, "n_directions": 2}
+
+
+def _field(table, rng):
+    """A current, wind or wave model on the suite's hull, built by the registry."""
+    hull = vessels.get(vessels.DEFAULT)
+    return DISTURBANCES.build(DISTURBANCES.parse(table, table["kind"]), n=1, rng=rng,
+                              hulls=[HullGeometry(wind=hull.wind, waves=hull.waves)])
 
 
 def _sea(rng):
-    if wind is None or waves is None:
-        return []
-    return [wind.make_disturbance({"kind": "wind", "speed": 2.0, "gusts": "harris", "n_harmonics": 50}, 1, rng),
-            waves.make_disturbance({"kind": "waves", "hs": 0.03, "tp": 1.0, "n_frequencies": 15,
-                                    "n_directions": 2}, 1, rng)]
+    return [_field(_WIND, rng), _field(_WAVES, rng)]
 
 
 def _make(rough, time_limit, random, environment_kwargs, disturbance_estimate):
@@ -69,7 +73,7 @@ class StationKeeping(common.VesselTask):
 
     def __init__(self, *, rough=False, estimator=None, random=None):
         rng = np.random.default_rng(0)  # replaced per episode in initialize_episode
-        self._current = current.make_disturbance({"kind": "current"}, 1, rng)
+        self._current = _field({"kind": "current"}, rng)
         sea = _sea(rng) if rough else []
         super().__init__(["usv0"], control_timestep=_CONTROL_TIMESTEP, environment=[self._current, *sea], estimator=estimator, random=random)
         self._sea = sea

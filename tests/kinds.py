@@ -1,0 +1,44 @@
+"""Tests' shorthand for building components from plain tables, through the registries exactly as
+the composition root does (``FAMILY.build(FAMILY.parse(table, where), ...)``)."""
+from usv_mj import vessels
+from usv_mj.environment.hulls import HullGeometry
+from usv_mj.registry import CONTROLLERS, DISTURBANCES, OBSERVERS, REFERENCES, SENSORS
+from usv_mj.sensors import DEFAULT_KIND
+
+CS2 = vessels.get(vessels.DEFAULT)
+
+
+def make_controller(table, *, dt, params, n, where="controller"):
+    return CONTROLLERS.build(CONTROLLERS.parse(table, where), dt=dt, params=params, n=n)
+
+
+def make_observer(table, *, dt, params, n, where="observer"):
+    return OBSERVERS.build(OBSERVERS.parse(table, where), dt=dt, params=params, n=n)
+
+
+def make_reference(table, *, where="reference"):
+    return REFERENCES.build(REFERENCES.parse(table, where))
+
+
+def make_disturbance(table, n, rng, *, where="disturbance", hull=None):
+    """A disturbance model for ``n`` hulls (default: the default vessel's geometry)."""
+    geometry = hull or HullGeometry(wind=CS2.wind, waves=CS2.waves)
+    return DISTURBANCES.build(DISTURBANCES.parse(table, where), n=n, rng=rng, hulls=[geometry] * n)
+
+
+def make_sensors(table, n, rng, *, where="sensors"):
+    return SENSORS.build(SENSORS.parse(table, where, default_kind=DEFAULT_KIND), n=n, rng=rng)
+
+
+CONTROLLER_KINDS = tuple(CONTROLLERS.names())
+OBSERVER_KINDS = tuple(OBSERVERS.names())
+
+
+def _field(kind):
+    def make(table, n, rng, *, hull=None):
+        """A ``%s`` model from a table whose ``kind`` may be left out.""" % kind
+        return make_disturbance({"kind": kind, **table}, n, rng, where=kind, hull=hull)
+    return make
+
+
+make_current, make_wind, make_waves = _field("current"), _field("wind"), _field("waves")
