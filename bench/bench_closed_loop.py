@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from usv_mj import hydrodynamics as hd
+from usv_mj import hydrodynamics as hd, vessels
 from usv_mj.registry import CONTROLLERS, OBSERVERS
 from usv_mj.environment.analytic import paper_leader
 from usv_mj.guidance import PaperTD2
@@ -27,7 +27,7 @@ from usv_mj.sim import Simulation
 
 
 def solve_ivp_loop(seconds: float, dt: float = 0.001) -> float:
-    params = hd.HullParams.cybership2()
+    params = vessels.get("cybership2").hull
     fleet = hd.FleetParams((params,))
     mass = hd.mass_matrix(params)
     dist, ref = paper_leader(), PaperTD2()

@@ -31,7 +31,7 @@ SWEEP = Path(__file__).resolve().parent.parent / "scenarios" / "sweep_paper_sing
 def bench_spec(runs: int, seconds: float) -> sweep.SweepSpec:
     spec = sweep.load_sweep(SWEEP)
     return dataclasses.replace(spec, runs=runs, controllers=spec.controllers[:1], observers=spec.observers[:1],
-                               scenario=spec.scenario.with_overrides(duration=seconds,
+                               scenario=spec.scenario.with_simulation(duration=seconds,
                                                                      settle_after=min(10.0, seconds / 2)))
 
 

@@ -32,8 +32,11 @@ _CALIBRATION_REFERENCE_MS = 12.0  # the brief's measurement of _CALIBRATION_XML 
 
 
 def _model(n: int) -> mujoco.MjModel:
-    from usv_mj.scene import VesselSpec, build_scene
-    return build_scene([VesselSpec(name=f"usv{i}") for i in range(n)])
+    from usv_mj import vessels
+    from usv_mj.scene import SceneVessel, build_scene
+    cs2 = vessels.get("cybership2")
+    return build_scene([SceneVessel(name=f"usv{i}", definition=cs2, params=cs2.hull,
+                                    actuators=cs2.actuator_names("generalized")) for i in range(n)])
 
 
 def _history(model: mujoco.MjModel, n: int, seconds: float):

@@ -14,10 +14,11 @@ import numpy as np
 from usv_mj.environment.analytic import NONE
 from usv_mj.hydrodynamics import PARAM_NAMES, FleetParams, HullParams, dynamics, mass_matrix, rotation
 from usv_mj.observers import lumped_disturbance
+from kinds import CS2
 
 
 def fleet(n=1, hull=None) -> FleetParams:
-    return FleetParams((hull or HullParams.cybership2(),) * n)
+    return FleetParams((hull or CS2.hull,) * n)
 
 
 def _arrays(params: FleetParams):

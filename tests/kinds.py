@@ -42,3 +42,15 @@ def _field(kind):
 
 
 make_current, make_wind, make_waves = _field("current"), _field("wind"), _field("waves")
+
+
+def scene_vessel(name, *, params=None, actuators="generalized"):
+    """A :class:`usv_mj.scene.SceneVessel` of the default vessel (hull ``params``, actuation mode)."""
+    from usv_mj.scene import SceneVessel
+    return SceneVessel(name=name, definition=CS2, params=params or CS2.hull, actuators=CS2.actuator_names(actuators))
+
+
+def actuators_of(model, vessel):
+    """The scene names of a :func:`scene_vessel`'s motors."""
+    from usv_mj.scene import vessel_actuators
+    return vessel_actuators(model, vessel.name, vessel.actuators)

@@ -84,10 +84,10 @@ def encode(arrays: dict[str, np.ndarray]) -> dict[str, str]:
 
 
 def record() -> dict:
-    from kinds import make_controller
+    from kinds import CS2, make_controller
     from usv_mj.hydrodynamics import FleetParams, HullParams
     from kinds import make_observer
-    params = FleetParams((HullParams.cybership2(),) * N)
+    params = FleetParams((CS2.hull,) * N)
     kw = dict(dt=DT, params=params, n=N)
     return {"controllers": {case_id(c): encode(run_controller(make_controller(c, **kw))) for c in CONTROLLER_CASES},
             "observers": {case_id(o): encode(run_observer(make_observer(o, **kw))) for o in OBSERVER_CASES}}

@@ -10,7 +10,8 @@ from scipy.integrate import solve_ivp
 
 from usv_mj import hydrodynamics as hd
 from usv_mj.coupling import HydroCoupling
-from usv_mj.scene import VesselSpec, build_scene, vessel_actuators
+from usv_mj.scene import build_scene
+from kinds import actuators_of, scene_vessel
 
 RTOL = ATOL = 1e-12
 
@@ -29,10 +30,11 @@ def reference_trajectory(params, x0, segments, delta=None):
 
 def mujoco_fleet(params_list, *, timestep=0.001, integrator="RK4"):
     names = [f"usv{i}" for i in range(len(params_list))]
-    model = build_scene([VesselSpec(name=n, params=p) for n, p in zip(names, params_list)],
+    fleet = [scene_vessel(n, params=p) for n, p in zip(names, params_list)]
+    model = build_scene(fleet,
                         timestep=timestep, integrator=integrator)
     data = mujoco.MjData(model)
-    coupling = HydroCoupling(model, names, list(params_list), [vessel_actuators(model, n) for n in names])
+    coupling = HydroCoupling(model, names, list(params_list), [actuators_of(model, v) for v in fleet])
     return model, data, coupling
 
 

@@ -54,7 +54,7 @@ def test_plot_and_replay_from_an_earlier_log(tmp_path, capsys):
 def test_bounds_report_shows_only_the_bounds_of_the_configured_laws():
     from usv_mj.compare import bounds_report, variant
     from usv_mj.scenario import load
-    paper = load("paper_fig10_12_tsm").with_overrides(duration=4.0)
+    paper = load("paper_fig10_12_tsm").with_simulation(duration=4.0)
     report = bounds_report(paper)
     assert "| bound: ftdo_eq20_printed | 0.6676 |" in report  # default FT-DO gains, eq. 20 as printed
     assert "| bound: reaching_eq36 | 9.293 |" in report        # Table 2, eq. 36

@@ -6,6 +6,7 @@ import pytest
 from physics_reference import THRUST_AND_TURN, ZIGZAG, mujoco_fleet, mujoco_trajectory, reference_trajectory
 from usv_mj import hydrodynamics as hd
 from usv_mj.environment.analytic import HarmonicDisturbance
+from kinds import CS2
 
 # RK4 at the default 1 ms step over 60 s: the issue's acceptance bounds.
 _ATOL_POS = 1e-3      # m
@@ -15,7 +16,7 @@ X0 = np.zeros(6)
 
 @pytest.mark.parametrize("segments", [THRUST_AND_TURN, ZIGZAG], ids=["thrust_and_turn", "zigzag"])
 def test_mujoco_matches_independent_integration(segments):
-    params = hd.HullParams.cybership2()
+    params = CS2.hull
     ref = reference_trajectory(params, X0, segments)
     got = mujoco_trajectory(*mujoco_fleet([params]), X0, segments)[:, 0]
     assert ref[-1, 2] > 1.0, "the manoeuvre must actually turn"
@@ -26,7 +27,7 @@ def test_mujoco_matches_independent_integration(segments):
 
 
 def _errors(x0, segments, steps, integrator="RK4"):
-    params = hd.HullParams.cybership2()
+    params = CS2.hull
     ref = reference_trajectory(params, x0, segments)[-1]
     return np.array([np.abs(mujoco_trajectory(*mujoco_fleet([params], timestep=dt, integrator=integrator),
                                               x0, segments)[-1, 0, :3] - ref[:3]).max() for dt in steps])
@@ -59,8 +60,8 @@ def test_euler_is_first_order():
 
 
 def test_fleet_of_different_hulls_each_follows_its_own_model():
-    hulls = [hd.HullParams.cybership2(), hd.HullParams.cybership2().replace(Y_vv=-20.0, N_r=-1.0),
-             hd.HullParams.cybership2().replace(m=30.0, I_z=2.2, X_udot=-3.0)]
+    hulls = [CS2.hull, CS2.hull.replace(Y_vv=-20.0, N_r=-1.0),
+             CS2.hull.replace(m=30.0, I_z=2.2, X_udot=-3.0)]
     # 40 m apart, so the hulls never touch (contacts are real MuJoCo contacts).
     x0 = np.zeros((3, 6))
     x0[:, 1] = [0.0, 40.0, 80.0]
@@ -73,7 +74,7 @@ def test_fleet_of_different_hulls_each_follows_its_own_model():
 
 def test_time_varying_disturbance_is_exact_at_every_stage():
     """A harmonic disturbance d(t) evaluated inside the callback keeps RK4's accuracy."""
-    params = hd.HullParams.cybership2()
+    params = CS2.hull
     dist = HarmonicDisturbance(offset=[0.05, 0.0, 0.0], ramp=[0.0, 0.002, 0.0],
                                amplitude=[[0.1], [0.05], [0.02]], omega=[[1.3], [0.7], [2.0]],
                                phase=[[0.1], [0.2], [0.3]])
@@ -89,7 +90,7 @@ def test_time_varying_disturbance_is_exact_at_every_stage():
 
 
 def test_unpowered_hull_drifts_with_the_current():
-    params = hd.HullParams.cybership2()
+    params = CS2.hull
     model, data, coupling = mujoco_fleet([params])
     current = np.array([0.12, -0.05])
     coupling.current[:] = current
@@ -99,7 +100,7 @@ def test_unpowered_hull_drifts_with_the_current():
 
 
 def test_energy_decays_monotonically_without_input():
-    params = hd.HullParams.cybership2()
+    params = CS2.hull
     model, data, coupling = mujoco_fleet([params])
     x0 = np.array([0, 0, 0.3, 0.8, -0.3, 0.5])
     traj = mujoco_trajectory(model, data, coupling, x0, [(0.1, [0, 0, 0])] * 300)[:, 0]
@@ -109,7 +110,7 @@ def test_energy_decays_monotonically_without_input():
 
 
 def test_callback_ignores_other_models_and_copies_keep_physics():
-    params = hd.HullParams.cybership2()
+    params = CS2.hull
     model, data, coupling = mujoco_fleet([params])
     # Compiling and stepping an unrelated model while the callback is installed works, untouched.
     other = mujoco.MjModel.from_xml_string(
@@ -130,7 +131,7 @@ def test_callback_ignores_other_models_and_copies_keep_physics():
 
 
 def test_deregistered_model_loses_hydrodynamics():
-    model, data, coupling = mujoco_fleet([hd.HullParams.cybership2()])
+    model, data, coupling = mujoco_fleet([CS2.hull])
     coupling.close()
     data.qvel[0] = 0.5
     mujoco.mj_step(model, data, nstep=100)
@@ -139,12 +140,14 @@ def test_deregistered_model_loses_hydrodynamics():
 
 def test_saturated_thrusters_are_clamped_like_mujoco():
     """Beyond ctrlrange MuJoCo applies the clamped thrust; the added-mass correction must agree."""
-    from usv_mj.scene import VesselSpec, build_scene, vessel_actuators
+    from usv_mj.scene import build_scene
+    from kinds import actuators_of, scene_vessel
     from usv_mj.coupling import HydroCoupling
-    params = hd.HullParams.cybership2()
-    model = build_scene([VesselSpec(name="usv0", actuators="thrusters")])
+    params = CS2.hull
+    vessel = scene_vessel("usv0", actuators="thrusters")
+    model = build_scene([vessel])
     data = mujoco.MjData(model)
-    coupling = HydroCoupling(model, ["usv0"], [params], [vessel_actuators(model, "usv0")])
+    coupling = HydroCoupling(model, ["usv0"], [params], [actuators_of(model, vessel)])
     data.ctrl[:] = [50.0, -50.0, 9.0]  # far beyond every range
     mujoco.mj_step(model, data, nstep=20000)
     lo, hi = model.actuator_ctrlrange.T

@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 
 from usv_mj import hydrodynamics as hd
 from usv_mj.environment.current import Current, CurrentParams
-from kinds import make_current
+from kinds import CS2, make_current
 
 _ATOL_VEL = 1e-12          # closed-form velocities, float round-off only
 _RTOL_VAR = 0.10           # GM variance from 20 000 samples spaced 0.25 T_c apart (~7 % 3-sigma)
@@ -98,7 +98,7 @@ def test_factory_errors_name_key_value_and_expectation(spec, match):
 def test_unpowered_hull_drifts_with_the_current():
     """M nu_r' + C(nu_r) nu_r + D(nu_r) nu_r = 0, nu = nu_r + R^T [V_c, 0], eta' = R nu (Fossen 2021,
     Sec. 10.3, irrotational constant current): from rest the hull ends up moving with the water."""
-    hull = hd.HullParams.cybership2()
+    hull = CS2.hull
     cur = make_current({"speed": 0.15, "direction_deg": 120}, 1, np.random.default_rng(0))
 
     def rhs(t, x):

@@ -19,8 +19,9 @@ from usv_mj.registry import DISTURBANCES, SENSORS
 from usv_mj.scenario import SCENARIOS_DIR
 from usv_mj.sensors import DEFAULT_KIND, NavigationSensorsSpec, SensorParams, Sensors
 from usv_mj.specs import SpecError, parse, to_table
+from kinds import CS2
 
-_CS2 = HullGeometry.cybership2()
+_CS2 = HullGeometry(wind=CS2.wind, waves=CS2.waves)
 # Kinds with fields that have no default, and the least each needs (a sea needs its H_s and T_p).
 _REQUIRED = {"constant": {"vec": [0.1, -0.05, 0.01]},
              "sinusoids": {"amplitude": [0.1, 0.1, 0.01], "omega": 0.5},
@@ -147,14 +148,14 @@ def test_current_equals_the_old_factory():
      dict(speed=1.5, direction=0.0, gusts="gauss_markov", gust_sigma=0.3, time_constant=4.0)),
 ])
 def test_wind_equals_the_old_factory(table, kwargs):
-    old = Wind(hull=WindLoadParams.cybership2(), rng=np.random.default_rng(5), **kwargs)
+    old = Wind(hull=CS2.wind, rng=np.random.default_rng(5), **kwargs)
     _same_forces(_build(table, 3, 5), old, 3)
 
 
 def test_wind_hull_overrides_are_kept():
     wind = _build({"kind": "wind", "speed": 4.0, "A_F": 0.05, "c_x": 0.6}, 2, 0)
-    assert wind.hull == dataclasses.replace(WindLoadParams.cybership2(), A_F=0.05, c_x=0.6, source="scenario")
-    assert _build({"kind": "wind", "speed": 4.0, "c_n": 0.2}, 1, 0).hull.source == WindLoadParams.cybership2().source
+    assert wind.hull == dataclasses.replace(CS2.wind, A_F=0.05, c_x=0.6, source="scenario")
+    assert _build({"kind": "wind", "speed": 4.0, "c_n": 0.2}, 1, 0).hull.source == CS2.wind.source
 
 
 @pytest.mark.parametrize("table, kwargs", [
@@ -167,7 +168,7 @@ def test_wind_hull_overrides_are_kept():
      dict(spectrum=WaveSpectrum(hs=0.02, tp=0.9, gamma=2.0), spreading="none", first_order=False)),
 ])
 def test_waves_equal_the_old_factory(table, kwargs):
-    old = Waves(hull=BoxHull.cybership2(), rng=np.random.default_rng(6), **kwargs)
+    old = Waves(hull=CS2.waves, rng=np.random.default_rng(6), **kwargs)
     _same_forces(_build(table, 2, 6), old, 2)
 
 
@@ -200,8 +201,8 @@ def test_equal_field_specs_share_one_model_built_in_order_of_first_occurrence():
     assert [m.tolist() for _, m in env.forces] == [[0, 1], [1, 2]] and [m.tolist() for _, m in env.currents] == [[2]]
     # The same draws as building the three models one after the other from one generator.
     rng = np.random.default_rng(8)
-    wind = Wind(hull=WindLoadParams.cybership2(), speed=2.0, direction=math.radians(200), gusts="harris", rng=rng)
-    waves = Waves(hull=BoxHull.cybership2(), spectrum=WaveSpectrum(hs=0.015, tp=0.8), direction=math.radians(120),
+    wind = Wind(hull=CS2.wind, speed=2.0, direction=math.radians(200), gusts="harris", rng=rng)
+    waves = Waves(hull=CS2.waves, spectrum=WaveSpectrum(hs=0.015, tp=0.8), direction=math.radians(120),
                   rng=rng)
     current = Current(CurrentParams(speed=0.03, direction=math.radians(45), time_constant=10.0, speed_sigma=0.01), rng)
     _same_forces(env.forces[0][0], wind, 2)

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from usv_mj import scenario as sc
-from usv_mj.formation import build_formation, formation_error, formation_metrics
-from kinds import make_reference
+from usv_mj.formation_metrics import formation_error, formation_metrics
 from usv_mj.metrics import min_separation
 from usv_mj.sim import Simulation
 
@@ -75,7 +74,7 @@ _MEASURED_FINAL_ERROR = 1e-6      # m
 def test_followers_converge_to_their_offsets(frame):
     result = Simulation(_triangle(frame=frame)).run()
     assert result.diverged is None
-    f = build_formation(result.simulation.scenario, make_reference)
+    f = result.simulation.formation
     err = formation_error(result.arrays["eta"], f)
     assert err[0].max() > 1.0                       # they start well off their slots
     assert err[-1].max() < _TRIANGLE_FINAL_ERROR
@@ -92,7 +91,7 @@ def test_measured_source_follows_the_actual_leader():
     assert max(finals) < _MEASURED_FINAL_ERROR
     # the slots were built from the leader's measured pose, not from its reference
     eta, eta_d = result.arrays["eta"], result.arrays["eta_d"]
-    f = build_formation(result.simulation.scenario, make_reference)
+    f = result.simulation.formation
     lead = eta[:, 0]
     c, s = np.cos(lead[:, 2]), np.sin(lead[:, 2])
     o = f.offsets[0]
@@ -109,7 +108,7 @@ def test_determinism_is_bit_exact():
 
 
 def test_head_on_collision_is_detected_and_stable():
-    result = Simulation(sc.load("head_on").with_overrides(duration=22.0)).run()  # contact at 18.7 s
+    result = Simulation(sc.load("head_on").with_simulation(duration=22.0)).run()  # contact at 18.7 s
     assert result.diverged is None
     events = result.simulation.contacts.events
     assert len(events) == 1
@@ -131,10 +130,10 @@ _PAPER_ERROR_LATE = 1e-6  # m, after 30 s
 
 
 def _paper_errors(duration):
-    s = sc.load("paper_fig13_15_formation").with_overrides(duration=duration)
+    s = sc.load("paper_fig13_15_formation").with_simulation(duration=duration)
     result = Simulation(s).run()
     assert result.diverged is None
-    return result, formation_error(result.arrays["eta"], build_formation(s, make_reference))
+    return result, formation_error(result.arrays["eta"], result.simulation.formation)
 
 
 def test_paper_formation_converges_short():
@@ -169,7 +168,7 @@ def test_fleet_runs_to_the_end_without_collisions(name, spacing):
 
 
 def test_fleet_v25_smoke():
-    s = sc.load("fleet_v25").with_overrides(duration=1.0)
+    s = sc.load("fleet_v25").with_simulation(duration=1.0)
     assert len(s.vessels) == 25
     result = Simulation(s).run()
     assert result.diverged is None and result.simulation.contacts.events == []

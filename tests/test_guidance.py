@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from usv_mj.guidance import (Circle, Lemniscate, Line, Offset, PaperTD1, PaperTD2, Waypoints,
-                             make_reference)
+from usv_mj.guidance import (Circle, Lemniscate, Line, Offset, PaperTD1, PaperTD2, Waypoints)
+from kinds import make_reference
 from usv_mj.specs import SpecError
 
 _H = 1e-4          # [s] central-difference step

@@ -7,8 +7,9 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from usv_mj import hydrodynamics as hd
+from kinds import CS2
 
-PRESETS = [hd.HullParams.cybership2(), hd.HullParams.cybership2().replace(m=30.0, I_z=2.4, Y_vv=-20.0)]
+PRESETS = [CS2.hull, CS2.hull.replace(m=30.0, I_z=2.4, Y_vv=-20.0)]
 speed = st.floats(-2.0, 2.0, allow_nan=False)
 rate = st.floats(-2.0, 2.0, allow_nan=False)
 nus = st.tuples(speed, speed, rate).map(np.array)
@@ -104,10 +105,15 @@ def test_unknown_and_non_numeric_parameters_are_refused():
 
 def test_published_skjetne2004_set_is_refused_as_not_passive():
     """A finding, not a tuning: the full identified set dissipates negative power at low speed."""
+    # Skjetne, Smogeli & Fossen 2004, Tables 1, 2 and 4 (the full identified set of CyberShip II).
+    skjetne2004 = dict(m=23.800, I_z=1.760, x_g=0.046, X_udot=-2.0, Y_vdot=-10.0, Y_rdot=0.0, N_vdot=0.0, N_rdot=-1.0,
+                       X_u=-0.72253, X_uu=-1.32742, X_uuu=-5.86643, Y_v=-0.88965, Y_vv=-36.47287, Y_rv=-0.805,
+                       Y_r=-7.250, Y_vr=-0.845, Y_rr=-3.450, N_v=0.03130, N_vv=3.95645, N_rv=0.130, N_r=-1.900,
+                       N_vr=0.080, N_rr=-0.750)
     with pytest.raises(hd.ParameterError, match="damping not passive"):
-        hd.HullParams.skjetne2004()
+        hd.HullParams(**skjetne2004)
     nu = np.array([0.0, -0.125, 0.25])
-    fields = {f: getattr(hd.HullParams.cybership2(), f) for f in hd.PARAM_NAMES}
+    fields = {f: getattr(CS2.hull, f) for f in hd.PARAM_NAMES}
     fields.update(Y_v=-0.88965, Y_vv=-36.47287, Y_r=-7.250, N_v=0.03130, N_vv=3.95645)
     # the raw matrices, bypassing validation:
     power = nu @ hd.damping(_Raw(**fields), nu) @ nu

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from usv_mj import hydrodynamics as hd
-from usv_mj.scene import MODELS_DIR, Obstacle, VesselSpec, build_scene
+from usv_mj.scene import Obstacle, build_scene
+from usv_mj.vessels import MODELS_DIR
+from kinds import CS2, scene_vessel
 
 MJCF = sorted(MODELS_DIR.glob("*/*.xml"))
 _NAMED = ("body", "jnt", "geom", "site", "actuator", "cam", "light", "mat", "tex")
@@ -37,7 +39,7 @@ def test_model_files_compile_step_and_name_everything(path):
 
 
 def test_composed_fleet_with_obstacles_compiles_named_and_steps():
-    vessels = [VesselSpec(name=f"usv{i}", actuators=("generalized", "thrusters")[i % 2]) for i in range(4)]
+    vessels = [scene_vessel(f"usv{i}", actuators=("generalized", "thrusters")[i % 2]) for i in range(4)]
     obstacles = [Obstacle(name="buoy", kind="cylinder", pos=(20.0, 5.0), radius=1.5),
                  Obstacle(name="quay", kind="box", pos=(-30.0, 0.0), size=(1.0, 20.0)),
                  Obstacle(name="rock", kind="sphere", pos=(0.0, 40.0), radius=2.0)]
@@ -50,8 +52,8 @@ def test_composed_fleet_with_obstacles_compiles_named_and_steps():
 
 
 def test_scene_inertia_follows_the_parameters():
-    p = hd.HullParams.cybership2().replace(m=30.0, I_z=2.5, x_g=0.05)
-    model = build_scene([VesselSpec(name="usv0", params=p)])
+    p = CS2.hull.replace(m=30.0, I_z=2.5, x_g=0.05)
+    model = build_scene([scene_vessel("usv0", params=p)])
     body = model.body("usv0")
     assert body.mass[0] == pytest.approx(30.0)
     np.testing.assert_allclose(body.ipos, [0.05, 0, 0])

@@ -22,6 +22,8 @@ from usv_mj import suite  # noqa: E402
 from usv_mj.coupling import HydroCoupling  # noqa: E402
 from usv_mj.environment import analytic  # noqa: E402
 from usv_mj.suite import baselines, usv  # noqa: E402
+import kinds  # noqa: E402
+from kinds import CS2  # noqa: E402
 
 _N_STEPS = 20          # control steps per invariant check (2 s of simulated time)
 _ATOL_MATCH = 1e-9     # m, rad: the same model stepped by the same mj_step: round-off only
@@ -130,9 +132,10 @@ def test_render_is_not_blank(rollout, camera):
 
 def _simulator_physics(timestep):
     """The simulator's physics (sim.py): build_scene, MjData, HydroCoupling, mj_step(nstep)."""
-    model = scene.build_scene([scene.VesselSpec(name="usv0", actuators="thrusters")], timestep=timestep)
+    vessel = kinds.scene_vessel("usv0", actuators="thrusters")
+    model = scene.build_scene([vessel], timestep=timestep)
     data = mujoco.MjData(model)
-    coupling = HydroCoupling(model, ["usv0"], [hd.HullParams.cybership2()], [scene.vessel_actuators(model, "usv0")])
+    coupling = HydroCoupling(model, ["usv0"], [CS2.hull], [kinds.actuators_of(model, vessel)])
     return model, data, coupling
 
 

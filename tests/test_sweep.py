@@ -16,6 +16,7 @@ import pytest
 
 from usv_mj import sweep
 from usv_mj.scenario import ScenarioError
+from kinds import CS2
 
 _VARIED = """
 [sweep.vary]
@@ -123,7 +124,7 @@ def test_model_errors_reach_the_laws_and_not_the_plant(tmp_path):
     spec = sweep.load_sweep(write_sweep(tmp_path, vary='[sweep.vary]\n"model.added_mass" = { choice = [0.2] }'))
     item = sweep.plan(spec)[0]
     sim = sweep.build_simulation(spec, item, sweep.draw(spec, item.seed))
-    true = hd.HullParams.cybership2()
+    true = CS2.hull
     assert sim.hulls[0] == true                                         # the plant
     law_mass = sim.groups[0].controller.input_map.mass[0]
     expected = hd.mass_matrix(hd.FleetParams((true.replace(**{p: 1.2 * getattr(true, p) for p in sweep.ADDED_MASS}),)))
@@ -184,6 +185,7 @@ def test_resume_after_an_interrupted_sweep_gives_the_same_rows(tmp_path, referen
 _CHILD = """
 import argparse, sys
 from usv_mj import sweep
+from kinds import CS2
 parser = argparse.ArgumentParser()
 sweep.add_subcommands(parser.add_subparsers())
 args = parser.parse_args(sys.argv[1:])

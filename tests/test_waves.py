@@ -8,13 +8,13 @@ from scipy.optimize import minimize_scalar
 from scipy.signal import welch
 
 from usv_mj.environment.waves import BoxHull, Waves, WaveSpectrum
-from kinds import make_waves
+from kinds import CS2, make_waves
 
 _RTOL_SEA = 0.05        # the criterion; measured |dHs| <= 1.8 %, |dTp| <= 1.2 % over 12 seeds
 _DT_RECORD = 0.05       # [s] record sampling (Tp / 24)
 _DURATION = 3600.0      # [s] record length (3000 peak periods)
 _RTOL_FK = 1e-8         # closed form vs 48-point Gauss-Legendre quadrature on each wall
-_HULL = BoxHull.cybership2()   # a concrete hull: the loads need one
+_HULL = CS2.waves   # a concrete hull: the loads need one
 
 
 def _fit_tp(record, kind, hs):
@@ -101,7 +101,7 @@ def test_froude_krylov_closed_form_matches_pressure_quadrature(k, theta, psi, ph
 
 def test_long_wave_surge_force_is_inertia_of_displaced_fluid_plus_added_mass():
     # kL -> 0: X -> -(rho V + A_11) a omega^2 sin(omega t) (fluid acceleration at the origin).
-    hull = BoxHull.cybership2()
+    hull = CS2.waves
     waves = Waves(spectrum=WaveSpectrum(hs=0.05, tp=1.2), hull=hull, drift=False)
     omega = 0.2
     waves.set_components(omega, 0.0, 0.0, 0.01)
@@ -111,7 +111,7 @@ def test_long_wave_surge_force_is_inertia_of_displaced_fluid_plus_added_mass():
 
 
 def test_mean_drift_short_wave_limit_and_direction():
-    hull = BoxHull.cybership2()
+    hull = CS2.waves
     waves = Waves(spectrum=WaveSpectrum(hs=0.05, tp=1.2), hull=hull, first_order=False)
     waves.set_components(math.sqrt(hull.g * 400.0), math.pi / 2, 0.0, 0.005)   # kT = 26: full reflection
     f = waves.force(0.0, np.zeros((1, 3)))[0]

@@ -9,13 +9,13 @@ from scipy.signal import welch
 from scipy.special import gamma
 
 from usv_mj.environment.wind import Wind, WindLoadParams, harris_spectrum
-from kinds import make_wind
+from kinds import CS2, make_wind
 
 _BAND = (0.005, 2.0)       # [Hz] sampled band in the statistics tests (record 20 000 s, 0.2 s)
 _RTOL_VAR = 0.03           # record variance vs int S: measured <= 0.3 % over 3 seeds
 _RTOL_PSD = 0.06           # Welch band power vs int S over half-decade bands: measured <= 3 %
 _RTOL_LOAD = 1e-12
-_HULL = WindLoadParams.cybership2()   # a concrete hull: the loads need one
+_HULL = CS2.wind   # a concrete hull: the loads need one
 
 
 def _record(wind, duration=20_000.0, dt=0.2):

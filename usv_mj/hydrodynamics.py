@@ -1,4 +1,4 @@
-"""The 3-DOF CyberShip II manoeuvring model, in pure numpy (never imports MuJoCo).
+"""The 3-DOF manoeuvring model of a surface vessel, in pure numpy (never imports MuJoCo).
 
     eta' = R(psi) nu
     M nu' + C(nu) nu + D(nu) nu = tau + delta                 (paper eq. 6; Fossen 2021, eq. 6.117)
@@ -80,44 +80,6 @@ class HullParams:
                 raise ParameterError(f"hull parameter {f.name} = {value!r}: expected a finite number")
         validate(self)
 
-    @classmethod
-    def cybership2(cls) -> "HullParams":
-        """The paper's Table 3, completed and corrected (the default preset).
-
-        Table 3 of Li et al. (2023) gives m, I_z, x_g, the added mass, X_u..X_uuu, Y_v, Y_vv, Y_r,
-        N_v, N_vv. It omits N_r and every cross-coupled term; those come from Skjetne, Smogeli &
-        Fossen (2004), Table 4 (Y_|r|v, Y_|v|r, Y_|r|r, N_|r|v, N_r, N_|v|r, N_|r|r). Table 3 prints
-        x_g = 0.460 m, which makes M indefinite (m23^2 > m22 m33); the literature value 0.046 m is
-        used (see models/cybership2/README.md).
-        """
-        return cls(
-            m=23.800, I_z=1.760, x_g=0.046,
-            X_udot=-2.0, Y_vdot=-10.0, Y_rdot=0.0, N_vdot=0.0, N_rdot=-1.0,
-            X_u=-0.7225, X_uu=-1.3274, X_uuu=-5.8664,
-            Y_v=-0.8612, Y_vv=-36.2823, Y_rv=-0.805, Y_r=0.1079, Y_vr=-0.845, Y_rr=-3.450,
-            N_v=0.1052, N_vv=5.0437, N_rv=0.130, N_r=-1.900, N_vr=0.080, N_rr=-0.750,
-            source="Li et al. 2023 Table 3 (x_g corrected to 0.046 m) + Skjetne et al. 2004 Table 4",
-        )
-
-    @classmethod
-    def skjetne2004(cls) -> "HullParams":
-        """The full identified set of Skjetne, Smogeli & Fossen (2004), Tables 1, 2 and 4.
-
-        Refused by validation: its sway-yaw coupling (Y_r = -7.25 against N_v = 0.0313) makes
-        nu^T D nu negative at low speed (e.g. nu = [0, -0.125, 0.25]: -0.021 W), so the identified
-        polynomial is not dissipative there. The paper's Table 3 values (Y_r = 0.1079,
-        N_v = 0.1052) are, which is one more reason they are the default.
-        """
-        return cls(
-            m=23.800, I_z=1.760, x_g=0.046,
-            X_udot=-2.0, Y_vdot=-10.0, Y_rdot=0.0, N_vdot=0.0, N_rdot=-1.0,
-            X_u=-0.72253, X_uu=-1.32742, X_uuu=-5.86643,
-            Y_v=-0.88965, Y_vv=-36.47287, Y_rv=-0.805, Y_r=-7.250, Y_vr=-0.845, Y_rr=-3.450,
-            N_v=0.03130, N_vv=3.95645, N_rv=0.130, N_r=-1.900, N_vr=0.080, N_rr=-0.750,
-            source="Skjetne, Smogeli & Fossen 2004, Modeling, identification and adaptive "
-                   "maneuvering of CyberShip II, Tables 1, 2, 4",
-        )
-
     def replace(self, **overrides) -> "HullParams":
         """A copy with some parameters changed (re-validated)."""
         unknown = sorted(set(overrides) - set(PARAM_NAMES))
@@ -131,7 +93,6 @@ class HullParams:
 
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(HullParams) if f.name != "source")
 
-PRESETS = {"cybership2": HullParams.cybership2}
 
 
 @dataclass(frozen=True)

@@ -22,12 +22,6 @@ class HullGeometry:
     wind: Any   # WindLoadParams
     waves: Any  # BoxHull
 
-    @classmethod
-    def cybership2(cls) -> "HullGeometry":  # moves to the vessel folder
-        from usv_mj.environment.waves import BoxHull
-        from usv_mj.environment.wind import WindLoadParams
-        return cls(wind=WindLoadParams.cybership2(), waves=BoxHull.cybership2())
-
 
 def by_hull(hulls, single: type) -> tuple[tuple[Any, ...], tuple[np.ndarray | None, ...]]:
     """The distinct hulls of ``hulls`` (one ``single`` instance, or one per vessel) in order of

@@ -73,22 +73,6 @@ class BoxHull:
         if not isinstance(self.diffraction, tuple):
             raise SpecError("diffraction", self.diffraction, "expected a tuple of 3 numbers (c_1, c_2, c_6)")
 
-    @classmethod
-    def cybership2(cls) -> "BoxHull":  # moves to the vessel folder
-        """CyberShip II as a box of its L = 1.255 m, B = 0.29 m and displacement (fresh water).
-
-        T = m / (rho L B) = 23.8 / (1000 * 1.255 * 0.29) = 0.0654 m keeps rho V = m = 23.8 kg.
-        Diffraction factors from the added mass of :meth:`HullParams.cybership2`.
-        """
-        from usv_mj.hydrodynamics import HullParams
-        hull = HullParams.cybership2()
-        L, B, rho = 1.255, 0.29, 1000.0
-        T = hull.m / (rho * L * B)
-        inertia = hull.m * (L * L + B * B) / 12.0
-        c = (1.0 - hull.X_udot / hull.m, 1.0 - hull.Y_vdot / hull.m, 1.0 - hull.N_rdot / inertia)
-        return cls(L=L, B=B, T=T, rho=rho, diffraction=c,
-                   source="box of CyberShip II L, B, displacement; long-wave correction 1 + A_ii/(rho V)")
-
 
 def _sinc_j(u):
     """sin(u)/u and j(u) = (sin u - u cos u)/u^2, with their series for |u| < 1e-2."""

@@ -64,19 +64,6 @@ class WindLoadParams:
     rho_air: float = field(1.225, unit="kg/m^3", ge=0, doc="air density")
     source: str = field("", doc="where the numbers come from")
 
-    @classmethod
-    def cybership2(cls) -> "WindLoadParams":  # moves to the vessel folder
-        """CyberShip II (L = 1.255 m, B = 0.29 m), areas *estimated* from the hull.
-
-        Assumed freeboard 0.05 m over the whole hull plus a bridge house 0.25 m long, 0.20 m wide,
-        0.10 m high (from photographs of the model; no published value found):
-        A_F = 0.29 * 0.05 + 0.20 * 0.10 = 0.0345 m^2, A_L = 1.255 * 0.05 + 0.25 * 0.10 = 0.0878 m^2.
-        c_x, c_y, c_n are mid-range small-craft values of Fossen 2021, Sec. 10.1.2.
-        """
-        return cls(A_F=0.0345, A_L=0.0878, L_oa=1.255, c_x=0.70, c_y=0.80, c_n=0.10,
-                   source="areas estimated (freeboard 0.05 m + bridge 0.25x0.20x0.10 m); "
-                          "coefficients Fossen 2021 Sec. 10.1.2 mid-range")
-
 
 def harris_spectrum(f, mean_speed, length=1800.0, kappa=0.0026) -> np.ndarray:
     """Harris gust spectrum S(f) [m^2/s^2/Hz] at frequency ``f`` [Hz] (Fossen 2021, Sec. 10.1.1)."""
