@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
-from usv_mj.analysis import (ftdo_bound_correct, ftdo_bound_printed, ftdo_settling_time,
-                             paper_figures, reaching_bound, reaching_time, settling_time,
-                             theoretical_bounds, tracking_metrics)
+from usv_mj.analysis import (bounds_report, bounds_rows, eq20_numbers, ftdo_bound_correct,
+                             ftdo_bound_printed, ftdo_exceedance_threshold, ftdo_settling_time,
+                             ftdo_sup_without_alpha3, gains_label, paper_figures, reaching_bound,
+                             reaching_time, settling_time, theoretical_bounds, tracking_metrics)
 from usv_mj.controllers import FTFISMGains
 from usv_mj.observers import FTDOGains
 
@@ -61,6 +62,43 @@ def test_bounds_closed_forms():
     b = theoretical_bounds()
     assert b["ftdo_eq20_printed"] < b["ftdo_exact_sup"] < b["ftdo_correct"]
     assert b["reaching_exact_sup"] < b["reaching_eq36"]
+
+
+@pytest.mark.parametrize("a1, a2, b1, b2", [(0.3, 2.0, 0.55, 1.4), (5.0, 0.2, 0.9, 1.05), (1.0, 1.0, 0.99, 1.9)])
+def test_sup_without_alpha3_closed_form_matches_quadrature(a1, a2, b1, b2):
+    """The Mellin closed form of int_0^inf de / (a1 e^b1 + a2 e^b2) for asymmetric gains and
+    exponents, against the quadrature (power-law tails beyond 1e-200 and 1e200)."""
+    g = FTDOGains(alpha1=a1, alpha2=a2, alpha3=1.0, beta1=b1, beta2=b2)
+    assert ftdo_sup_without_alpha3(g) == pytest.approx(ftdo_settling_time(g, with_alpha3=False), rel=1e-9)
+
+
+def test_eq20_numbers_of_the_project_gains():
+    """The project's `ftdo` gains: 0.6676 s printed, 1.333 s Lemma 3, 0.5069 s sup with a3 (the
+    numbers `usv-mj bounds` printed unlabelled), 1.047 s without a3; with a3 the supremum is
+    below eq. 20, so no e0 exceeds it (inf)."""
+    n = eq20_numbers(FTDOGains.default())
+    assert n["eq20_printed"] == pytest.approx(0.66757, abs=1e-5)
+    assert n["lemma3_per_axis"] == pytest.approx(4 / 3, rel=1e-12)
+    assert n["sup_with_alpha3"] == pytest.approx(0.50690, abs=1e-5)
+    assert n["sup_without_alpha3"] == pytest.approx(np.pi / (0.3 * 10), rel=1e-12)
+    assert n["e0_exceeds_eq20_with_alpha3"] == np.inf
+    assert ftdo_settling_time(FTDOGains.default(), 1e100) < n["eq20_printed"]
+    with pytest.raises(ValueError, match="bound = 0.0"):
+        ftdo_exceedance_threshold(FTDOGains.paper(), bound=0.0)
+
+
+def test_bounds_report_labels_every_row_with_its_gains():
+    report = bounds_report(FTDOGains.default(), FTFISMGains.paper())
+    rows = [line for line in report.splitlines() if line.startswith("| ") and not line.startswith("| quantity")]
+    assert len(rows) == 2 * 7 + 2  # Table 2's FT-DO and FTFISM rows, then the project ftdo's (FTFISM: same)
+    assert all(("| Table 2 (" in r) or ("| project `ftdo` default (" in r) for r in rows)
+    for text in ("| eq. 20 as printed (Theorem 1) | Table 2 (alpha = 0.15, 0.15, 0.15; beta = 0.85, 1.15) | 44.50 s |",
+                 "| 53.74 s |", "| 69.81 s |", "| 19.56 m/s |", "| 1.568e+04 m/s |", "| 13.10 s |",
+                 "| 9.293 s |", "| 0.6676 s |", "| 1.333 s |", "| 0.5069 s |"):
+        assert text in report
+    assert "gamma = 50, 50, 400 ignored" in gains_label(FTDOGains.default())
+    assert gains_label(FTDOGains(alpha1=1.0)).startswith("configured FT-DO (alpha = 1, 10, 40")
+    assert bounds_rows() == [] and bounds_report() == bounds_report(FTDOGains.paper(), FTFISMGains.paper())
 
 
 def test_paper_figures_writes_pngs(tmp_path):

@@ -1,19 +1,23 @@
 """The paper's fixed-time claims (issue 3, item 8), tested for what is true.
 
 (a) FT-DO: the oracle observer's error obeys e' = -iota(e) (eq. 21); its settling time is
-    bounded over e0 by sup_e0 T(e0) = int_0^inf de/iota(e) (53.7 s for Table 2), which exceeds
-    the printed eq. 20 bound (44.5 s) but respects the corrected one (88.9 s). Within
-    e0 in [0.1, 1000] the printed bound is not violated (the missing tail is above 1000).
+    bounded over e0 by sup_e0 T(e0) = int_0^inf de/iota(e) (53.74 s for Table 2; 69.81 s for
+    eq. 23's system without a3), which exceeds the printed eq. 20 bound (44.50 s) but respects
+    the Lemma 3 one (88.89 s). The printed bound fails from e0 = 1.57e4 (19.6 without a3): in
+    e0 in [0.1, 1000] it is not violated (13.10 s of the supremum lie above 1000).
 (b) FTFISM reaching phase: ends within eq. 36 (9.29 s) for any S(0) -- true, per axis.
 (c) Sliding phase: the paper claims fixed time (Lemma 3); the settling time in fact grows like
     log(e0) (about 2.1 s per decade of initial position error): not fixed-time.
 """
+import dataclasses
+
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 from closed_loop import fleet, simulate
-from usv_mj.analysis import (ftdo_bound_correct, ftdo_bound_printed, ftdo_settling_time,
-                             reaching_bound, reaching_time)
+from usv_mj.analysis import (eq20_numbers, ftdo_bound_printed, ftdo_exceedance_threshold,
+                             ftdo_settling_time, ftdo_sup_without_alpha3, reaching_bound, reaching_time)
 from usv_mj.controllers import FTFISM, FTFISMGains, make_controller
 from usv_mj.environment.analytic import paper_leader
 from usv_mj.guidance import Line, PaperTD1
@@ -54,13 +58,88 @@ def _run_observer_still(obs_cls, gains, e0, t_end, dt=_DT_FAST):
     return (np.arange(steps) + 1) * dt, err
 
 
-def test_eq20_printed_bound_is_half_the_lyapunov_bound_and_below_the_true_supremum():
+def _ode_time(g, e0, *, with_alpha3=True):
+    """Time for e' = -(a1 e^b1 + a2 e^b2 + a3 e) to reach e = 0 from e0, by time-stepping (DOP853),
+    independent of analysis._integral (quadrature). In w = e^(1 - b1) the right-hand side,
+    w' = -(1 - b1)(a1 + a2 e^(b2 - b1) + a3 e^(1 - b1)), is finite at e = 0 and w reaches 0
+    linearly, so the finite settling time is a terminal event."""
+    p, a3 = 1.0 - g.beta1, g.alpha3 if with_alpha3 else 0.0
+
+    def rate(_, w):
+        e = max(w[0], 0.0) ** (1.0 / p)
+        return [-p * (g.alpha1 + g.alpha2 * e ** (g.beta2 - g.beta1) + a3 * e ** p)]
+
+    hit_zero = lambda _, w: w[0]  # noqa: E731
+    hit_zero.terminal, hit_zero.direction = True, -1
+    sol = solve_ivp(rate, (0.0, 1e3), [e0 ** p], method="DOP853", events=hit_zero, rtol=1e-12, atol=1e-14)
+    return float(sol.t_events[0][0])
+
+
+def _tail(g, e0):
+    """Time above e0 for e0 so large that only a2 e^b2 matters: e0^(1 - b2) / (a2 (b2 - 1))."""
+    return e0 ** (1.0 - g.beta2) / (g.alpha2 * (g.beta2 - 1.0))
+
+
+_E0_HUGE = 1e30   # [m/s] the tail above it is 1.4e-3 s for Table 2, added in closed form
+_ATOL_ODE = 1e-6  # [s] DOP853 at rtol 1e-12 against quadrature: measured agreement ~2e-9 s
+
+
+def test_eq20_printed_bound_is_below_the_supremum_of_both_systems():
+    """44.50 s (eq. 20 as printed) < 53.74 s (sup with a3, eq. 21) < 69.81 s (sup of eq. 23's
+    system, a3 dropped) <= 88.89 s (Lemma 3 per axis, a valid bound for that system). The
+    suprema are time-stepped from e0 = 1e30 (plus the closed-form tail) and must agree with
+    the quadrature and the closed form."""
     g = FTDOGains.paper()
-    printed, correct, sup = ftdo_bound_printed(g), ftdo_bound_correct(g), ftdo_settling_time(g)
-    assert printed == pytest.approx(44.5045, abs=1e-3)
-    assert correct == pytest.approx(2 / (0.15 * 0.15), rel=1e-12)  # 88.9 s
-    assert sup == pytest.approx(53.742, abs=1e-2)
-    assert printed < sup <= correct  # eq. 20 is not a bound; the corrected one is
+    n = eq20_numbers(g)
+    assert n["eq20_printed"] == pytest.approx(44.5045, abs=1e-4)
+    for key, with_alpha3, expected in (("sup_with_alpha3", True, 53.7422), ("sup_without_alpha3", False, 69.8132)):
+        stepped = _ode_time(g, _E0_HUGE, with_alpha3=with_alpha3) + _tail(g, _E0_HUGE)
+        assert stepped == pytest.approx(n[key], abs=_ATOL_ODE)
+        assert stepped == pytest.approx(expected, abs=1e-4)
+        assert stepped == pytest.approx(ftdo_settling_time(g, with_alpha3=with_alpha3), abs=_ATOL_ODE)
+    assert n["eq20_printed"] < n["sup_with_alpha3"] < n["sup_without_alpha3"] < n["lemma3_per_axis"]
+
+
+def test_supremum_without_alpha3_is_the_alpha3_to_zero_limit_of_the_supremum():
+    """sup_e0 T -> pi / ((b2 - b1) a1) (Table 2: a1 = a2, b1 + b2 = 2) as a3 -> 0, linearly:
+    measured sup_0 - sup(a3) = 144 a3 at a3 = 1e-2, 148 a3 below 1e-3."""
+    g = FTDOGains.paper()
+    closed = np.pi / ((g.beta2 - g.beta1) * g.alpha1)
+    assert ftdo_sup_without_alpha3(g) == pytest.approx(closed, rel=1e-14)
+    gaps = []
+    for a3 in (1e-2, 1e-4, 1e-6, 1e-8):
+        gap = closed - ftdo_settling_time(dataclasses.replace(g, alpha3=a3))
+        assert 140 * a3 < gap < 150 * a3
+        gaps.append(gap)
+    assert gaps[-1] < 2e-6
+
+
+def test_eq20_exceedance_thresholds_bisected_on_the_time_stepped_ode():
+    """The e0 above which the exact time to 0 exceeds 44.50 s: 19.557 without a3, 1.5685e4
+    with it; found again by bisecting the time-stepped ODE (not the quadrature)."""
+    g = FTDOGains.paper()
+    bound = ftdo_bound_printed(g)
+    for with_alpha3, expected in ((False, 19.5567), (True, 1.56847e4)):
+        lo, hi = 0.0, 10.0  # log10 e0
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _ode_time(g, 10 ** mid, with_alpha3=with_alpha3) < bound else (lo, mid)
+        threshold = ftdo_exceedance_threshold(g, with_alpha3=with_alpha3)
+        assert threshold == pytest.approx(10 ** lo, rel=1e-6)
+        assert threshold == pytest.approx(expected, rel=1e-5)
+    # alpha1 = alpha2 scaled together scales eq. 20 and the a3-free time alike: same threshold
+    faster = dataclasses.replace(g, alpha1=10 * g.alpha1, alpha2=10 * g.alpha2)
+    assert ftdo_exceedance_threshold(faster, with_alpha3=False) == pytest.approx(19.5567, rel=1e-5)
+
+
+def test_time_spent_above_e0_1000():
+    """Of the 53.74 s supremum, 13.10 s are spent above e0 = 1000 m/s (the range [0.1, 1000]
+    of issue 3 sees the rest: T(1000 -> 0) = 40.64 s < 44.50 s)."""
+    g = FTDOGains.paper()
+    above = _ode_time(g, _E0_HUGE) + _tail(g, _E0_HUGE) - _ode_time(g, 1e3)
+    assert above == pytest.approx(eq20_numbers(g)["time_above_e0_split_with_alpha3"], abs=_ATOL_ODE)
+    assert above == pytest.approx(13.1012, abs=1e-4)
+    assert _ode_time(g, 1e3) == pytest.approx(40.6410, abs=1e-4)
 
 
 def test_oracle_ftdo_error_follows_eq21_and_settles_within_the_bound_for_every_initial_error():
@@ -70,8 +149,9 @@ def test_oracle_ftdo_error_follows_eq21_and_settles_within_the_bound_for_every_i
     measured = _settle(t, err, band)
     exact = np.array([ftdo_settling_time(g, e, band / g.lam) for e in E0])
     np.testing.assert_allclose(measured, exact, rtol=_RTOL_EULER, atol=_ATOL_EULER)
-    assert np.all(measured <= ftdo_settling_time(g)) and np.all(measured <= ftdo_bound_correct(g))
-    assert np.all(np.diff(measured) > 0)  # grows with e0, but stays under the supremum
+    assert np.all(np.diff(measured) > 0)  # grows with e0
+    # why no e0 here can exceed eq. 20: the range lies below the threshold (1.57e4) above which it fails
+    assert E0.max() < ftdo_exceedance_threshold(g)
     print("oracle FT-DO settling to 0.01 [s] for e0 =", E0, ":", measured.round(2))
 
 
@@ -104,18 +184,27 @@ def test_printed_bound_is_exceeded_for_a_huge_initial_error():
     print(f"oracle FT-DO from 1e9 to 1e-9: {measured:.2f} s > eq. 20 bound {ftdo_bound_printed(g):.2f} s")
 
 
-def test_buildable_ftdo_settling_time_is_bounded_over_initial_errors():
-    """Default gains: the estimate settles to 0.01 m/s^2 within 2 s for e0 from 0.1 to 1e6
-    (measured 0.29 s at 0.1 to 1.62 s at 1e6). The linear terms dominate below ~1e4, so in
-    that range the time grows ~0.23 s per decade; beyond, the beta2 terms slow the growth
-    (fixed time is reached only asymptotically, as beta2 = 1.15 is close to 1)."""
+_BUILDABLE_SETTLE = [0.285, 0.500, 0.731, 0.965, 1.186, 1.378, 1.624]  # [s] measured, dt = 1 ms
+_ATOL_BUILDABLE = 0.01  # [s] ten steps: the run is deterministic, the slack is for the band crossing
+
+
+def test_buildable_ftdo_settling_time_grows_per_decade_and_exceeds_the_eq21_numbers():
+    """Default gains, |Delta~| to 0.01 m/s^2 from e0 = 0.1 ... 1e6: 0.29 ... 1.62 s. While the
+    linear part dominates (e0 < 1e3) the time grows 0.21-0.24 s per decade of e0; beyond 1e4 the
+    beta2 terms take over and the growth slows to 0.12 s per decade (still growing at 1e6: no
+    bound seen). From e0 = 10 on it exceeds 0.5069 s, the sup of eq. 21's first-order error at
+    these alpha, beta that `usv-mj bounds` prints for `ftdo`: that number is not its bound."""
     g = FTDOGains.default()
     e0 = np.concatenate([E0, [1e4, 1e6]])
     t, err = _run_observer_still(FTDO, g, e0, t_end=3.0)
     measured = _settle(t, err, 1e-2)
-    assert np.all(np.isfinite(measured)) and measured.max() < 2.0
+    np.testing.assert_allclose(measured, _BUILDABLE_SETTLE, atol=_ATOL_BUILDABLE)
     per_decade = np.diff(measured) / np.diff(np.log10(e0))
-    assert per_decade[-1] < per_decade[:3].max()  # the growth slows down at large e0
+    assert np.all((per_decade[:4] > 0.20) & (per_decade[:4] < 0.25))
+    assert 0.10 < per_decade[-1] < 0.15
+    first_order_sup = ftdo_settling_time(g)
+    assert first_order_sup == pytest.approx(0.5069, abs=1e-4)
+    assert measured[1] < first_order_sup < measured[2]
     print("buildable FT-DO settling to 0.01 [s] for e0 =", e0, ":", measured.round(3))
 
 
