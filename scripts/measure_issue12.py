@@ -4,9 +4,12 @@
     MUJOCO_GL=egl PYTHONPATH=. /work/main/.venv/bin/python scripts/measure_issue12.py [--only NAME ...] [--log-rate HZ]
 
 Item 1: `paper_fig13_15_formation` with every `tau_max` removed (the paper's law as printed),
-with mirrored offsets and as a 10 m triangle, beside the bundled saturated variant (1000 N).
+with mirrored offsets and as a 10 m triangle, beside the bundled saturated variant (1000 N), its
+mirrored and 10 m variants with and without FTFISM's conditional anti-windup, and other limits
+(X = Y = 300 ... 5000 N, N = X/5 N m as in the bundled 1000/200).
 Item 2: the far start eta0 = [100, -60, 0] of `paper_fig07_09_backstepping` (ftdo + ftfism on
 T_D1, no disturbance) with the runaway guard as it is (`sim._RUNAWAY_SPEED`) and lifted.
+Item 6: T_D1 / T_D2 read as the input tau_d of eq. 16 (case `eq16_td_as_tau_d`, no MuJoCo).
 
 The variants are text edits of the bundled scenarios written to a temporary file and run through
 `sim.Simulation(scenario.load(path)).run()` (`usv_mj/reproduction.py`). Logging at the control
@@ -57,6 +60,8 @@ def _print_formation(name, result, wall):
         settle = m["formation_settling_time"]
         print(f"  {v}: formation settling (5 cm) {'never' if settle is None else f'{settle:.3f}'} s, "
               f"final formation error {m['formation_final_error']:.3g} m, RMS after 10 s {m['formation_rms_error']:.3g} m")
+    print("  sec. 3.3's Delta_1 = Delta_2: max |Delta_1 - Delta_2| [m/s^2] "
+          + "; ".join(f"t in [{lo:g}, {hi:g}): {g:.3g}" for (lo, hi), g in s["delta_gap"].items()))
     print(f"  collisions {len(s['collisions'])}, min separation {s['min_separation']:.3g} m at {s['min_separation_time']:.2f} s"
           + "".join(f"\n    contact {e}" for e in s["collisions"]))
 
@@ -67,6 +72,18 @@ def _print_far(name, result, wall):
     print(f"  |p - p_d| at 0 s: {s['error0']:.4g} m; "
           + "; ".join(f"at {t:g} s: {e:.3g} m" for t, e in s["error_at"].items() if np.isfinite(e)))
     print(f"  {_peaks(s, 0)}; top speed at {s['top_speed_time']:.3f} s")
+
+
+def _print_eq16():
+    """Issue 12 item 6: T_D1 / T_D2 read as eq. 16's tau_d, from Table 5's eta_d(0) at rest."""
+    from usv_mj.guidance import PaperTD1, PaperTD2
+    print("## eq16_td_as_tau_d: eq. 16 driven by tau_d = T_D(t) [N, N, N m], CyberShip II as M_d, C, D, 80 s")
+    for name, ref, eta_d0 in (("T_D1", PaperTD1(), (0.0, 10.0, 0.0)), ("T_D2", PaperTD2(), (4.0, 0.0, 0.0))):
+        for zero_sway in (False, True):
+            s = rp.eq16_track(ref, eta_d0, zero_sway=zero_sway)
+            print(f"  {name} from eta_d(0) = {list(eta_d0)}{', sway zeroed' if zero_sway else ''}: peak |u_d|, |v_d|, |r_d| "
+                  + ", ".join(f"{v:.3g}" for v in s["peak_nu"]) + f"; psi_d(80) = {s['eta_end'][2]:.1f} rad; "
+                  f"x in [{s['x_range'][0]:.2f}, {s['x_range'][1]:.2f}], y in [{s['y_range'][0]:.2f}, {s['y_range'][1]:.2f}] m")
 
 
 def main(argv=None) -> int:
@@ -83,11 +100,24 @@ def main(argv=None) -> int:
                                        _GUARD, _print_formation),
         "formation_nolimit_10m": (lambda: rp.formation_text(offsets=rp.TEN_METRE_OFFSETS, log_rate=hz),
                                   _GUARD, _print_formation),
-        "formation_bundled_1000N": (lambda: rp.formation_text(force_limit=True, log_rate=hz), _GUARD, _print_formation),
+        "formation_bundled_1000N": (lambda: rp.formation_text(tau_max="bundled", log_rate=hz), _GUARD, _print_formation),
+    }
+    for shape, offsets in (("mirrored", rp.MIRRORED_OFFSETS), ("10m", rp.TEN_METRE_OFFSETS)):
+        for aw in (None, "conditional"):
+            cases[f"formation_1000N_{shape}" + ("_antiwindup" if aw else "")] = (
+                lambda o=offsets, a=aw: rp.formation_text(tau_max="bundled", anti_windup=a, offsets=o, log_rate=hz),
+                _GUARD, _print_formation)
+    for limit in (300.0, 500.0, 2000.0, 5000.0):
+        cases[f"formation_{limit:g}N"] = (lambda x=limit: rp.formation_text(tau_max=(x, x, x / 5), log_rate=hz),
+                                          _GUARD, _print_formation)
+    cases |= {
         "far_start_guarded": (lambda: rp.far_start_text(log_rate=hz), _GUARD, _print_far),
         "far_start_unguarded": (lambda: rp.far_start_text(log_rate=hz), inf, _print_far),
     }
-    for name in args.only or cases:
+    for name in args.only or [*cases, "eq16_td_as_tau_d"]:
+        if name == "eq16_td_as_tau_d":
+            _print_eq16()
+            continue
         make, guard, show = cases[name]
         result, wall = _run(make(), guard)
         show(name, result, wall)

@@ -185,6 +185,7 @@ def test_printed_bound_is_exceeded_for_a_huge_initial_error():
 
 
 _BUILDABLE_SETTLE = [0.285, 0.500, 0.731, 0.965, 1.186, 1.378, 1.624]  # [s] measured, dt = 1 ms
+_LINEAR_SETTLE = [0.342, 0.483, 0.618, 0.751, 0.884, 1.015, 1.279]  # [s] the linear part only
 _ATOL_BUILDABLE = 0.01  # [s] ten steps: the run is deterministic, the slack is for the band crossing
 
 
@@ -193,7 +194,8 @@ def test_buildable_ftdo_settling_time_grows_per_decade_and_exceeds_the_eq21_numb
     linear part dominates (e0 < 1e3) the time grows 0.21-0.24 s per decade of e0; beyond 1e4 the
     beta2 terms take over and the growth slows to 0.12 s per decade (still growing at 1e6: no
     bound seen). From e0 = 10 on it exceeds 0.5069 s, the sup of eq. 21's first-order error at
-    these alpha, beta that `usv-mj bounds` prints for `ftdo`: that number is not its bound."""
+    these alpha, beta that `usv-mj bounds` prints for `ftdo`: that number is not its bound.
+    The linear part alone settles in 0.34 ... 1.28 s: the beta2 terms slow the large-e0 case."""
     g = FTDOGains.default()
     e0 = np.concatenate([E0, [1e4, 1e6]])
     t, err = _run_observer_still(FTDO, g, e0, t_end=3.0)
@@ -205,7 +207,13 @@ def test_buildable_ftdo_settling_time_grows_per_decade_and_exceeds_the_eq21_numb
     first_order_sup = ftdo_settling_time(g)
     assert first_order_sup == pytest.approx(0.5069, abs=1e-4)
     assert measured[1] < first_order_sup < measured[2]
-    print("buildable FT-DO settling to 0.01 [s] for e0 =", e0, ":", measured.round(3))
+    # the linear part alone (s + 20)^2: slower near 0 (no beta1 terms), faster from 1e6 (no beta2)
+    linear = FTDOGains(alpha1=1e-9, alpha2=1e-9, gamma1=1e-9, gamma2=1e-9)
+    t, err = _run_observer_still(FTDO, linear, e0, t_end=3.0)
+    lin = _settle(t, err, 1e-2)
+    np.testing.assert_allclose(lin, _LINEAR_SETTLE, atol=_ATOL_BUILDABLE)
+    assert lin[0] > measured[0] and lin[-1] < measured[-1]
+    print("buildable FT-DO settling to 0.01 [s] for e0 =", e0, ":", measured.round(3), "linear part only:", lin)
 
 
 # --- FTFISM: reaching and sliding phases on the ideal loop ----------------------------------

@@ -205,11 +205,12 @@ def eq20_numbers(g=None) -> dict[str, float]:
     [m/s] (units of the observer error Phi~_e). docs/paper.md, "Theorem 1's time bound"."""
     from usv_mj.observers import FTDOGains
     g = g or FTDOGains.paper()
+    b = theoretical_bounds(g)
     return {
-        "eq20_printed": ftdo_bound_printed(g),
-        "lemma3_per_axis": ftdo_bound_correct(g),
+        "eq20_printed": b["ftdo_eq20_printed"],
+        "lemma3_per_axis": b["ftdo_correct"],
         "sup_without_alpha3": ftdo_sup_without_alpha3(g),
-        "sup_with_alpha3": ftdo_settling_time(g),
+        "sup_with_alpha3": b["ftdo_exact_sup"],
         "e0_exceeds_eq20_without_alpha3": ftdo_exceedance_threshold(g, with_alpha3=False),
         "e0_exceeds_eq20_with_alpha3": ftdo_exceedance_threshold(g),
         "time_above_e0_split_with_alpha3": ftdo_settling_time(g, np.inf, E0_SPLIT),

@@ -11,6 +11,8 @@ A variant is the bundled scenario's TOML text edited in a few named places (no n
 :func:`run_text` runs a text through ``scenario.load`` and ``sim.Simulation`` (the public path),
 and :func:`formation_summary` / :func:`tracking_summary` reduce a result to plain numbers (peak
 force and speed at the logging rate: log at the control rate for the loop's own peaks).
+:func:`eq16_track` tests a reading of the paper (issue 12 item 6): T_D1/T_D2 as the input tau_d
+of eq. 16's desired-trajectory model rather than as eta_d itself.
 ``scripts/measure_issue12.py`` prints them; ``tests/test_reproduction_claims.py`` pins them.
 """
 from __future__ import annotations
@@ -22,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["formation_text", "far_start_text", "run_text", "formation_summary", "tracking_summary",
-           "MIRRORED_OFFSETS", "TEN_METRE_OFFSETS"]
+           "eq16_track", "MIRRORED_OFFSETS", "TEN_METRE_OFFSETS"]
 
 _SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 _TAU_MAX = re.compile(r",\s*tau_max\s*=\s*\[[^\]]*\]")
@@ -46,14 +48,21 @@ def _simulation(text: str, log_rate=None, duration=None) -> str:
     return text
 
 
-def formation_text(*, force_limit: bool = False, offsets=None, log_rate=None, duration=None) -> str:
-    """`paper_fig13_15_formation.toml` without every `tau_max` unless ``force_limit``; ``offsets``
-    {"usv1": (dx, dy), "usv2": ...} [m, world frame] replaces the custom slots."""
+def formation_text(*, tau_max=None, anti_windup=None, offsets=None, log_rate=None, duration=None) -> str:
+    """`paper_fig13_15_formation.toml` with every vessel's `tau_max` removed (``None``, the paper's
+    law), kept (``"bundled"``: 1000 N, 1000 N, 200 N m) or replaced by ``(X, Y, N)`` [N, N, N m];
+    ``anti_windup`` (e.g. ``"conditional"``) set on every FTFISM; ``offsets`` {"usv1": (dx, dy),
+    "usv2": ...} [m, world frame] replaces the custom slots."""
     text = (_SCENARIOS / "paper_fig13_15_formation.toml").read_text(encoding="utf-8")
-    if not force_limit:
+    if tau_max != "bundled":
         text = _TAU_MAX.sub("", text)
         if "tau_max" in text:
             raise ValueError("reproduction: a tau_max survived the edit of paper_fig13_15_formation.toml")
+        if tau_max is not None:
+            limit = ", ".join(repr(float(v)) for v in tau_max)
+            text = _set(text, r'(controller = \{ kind = "ftfism")', rf"\1, tau_max = [{limit}]")
+    if anti_windup is not None:
+        text = _set(text, r'(controller = \{ kind = "ftfism")', rf'\1, anti_windup = "{anti_windup}"')
     if offsets is not None:
         table = ", ".join(f"{k} = [{float(x)!r}, {float(y)!r}]" for k, (x, y) in offsets.items())
         text = _set(text, r"^offsets = .*$", f"offsets = {{ {table} }}")
@@ -96,7 +105,21 @@ def formation_summary(result) -> dict:
     return {"status": result.status, "diverged_at": result.diverged.time if result.diverged else None,
             "t_end": float(a["t"][-1]), "names": list(s.names), **_peaks(a),
             "followers": fm["followers"], "collisions": list(s.contacts.events),
-            "min_separation": sep, "min_separation_time": float(a["t"][k])}
+            "min_separation": sep, "min_separation_time": float(a["t"][k]),
+            "delta_gap": _delta_gap(a, [i for i, v in enumerate(s.names) if v in fm["followers"]])}
+
+
+def _delta_gap(a, followers, edges=(0.0, 5.0, 10.0)) -> dict:
+    """Sec. 3.3 assumes Delta_1 = Delta_2: max over follower pairs of |Delta_i - Delta_j| [m/s^2]
+    per time window [edges[k], edges[k + 1]) (the last to the end), keyed by the window."""
+    t, d = a["t"], a["delta"]
+    gap = np.zeros(len(t))
+    for x, i in enumerate(followers):
+        for j in followers[x + 1:]:
+            gap = np.maximum(gap, np.linalg.norm(d[:, i] - d[:, j], axis=-1))
+    bounds = [*edges, np.inf]
+    return {(lo, hi): float(gap[(t >= lo) & (t < hi)].max()) for lo, hi in zip(bounds[:-1], bounds[1:])
+            if np.any((t >= lo) & (t < hi))}
 
 
 def tracking_summary(result, times=(10.0, 25.0)) -> dict:
@@ -113,3 +136,26 @@ def tracking_summary(result, times=(10.0, 25.0)) -> dict:
     return {"status": result.status, "diverged_at": result.diverged.time if result.diverged else None,
             "t_end": float(t[-1]), "error0": float(e[0]), "error_at": at,
             "top_speed_time": float(t[np.argmax(speed)]), **_peaks(a)}
+
+
+def eq16_track(reference, eta_d0, *, zero_sway=False, t_end=80.0, params=None) -> dict:
+    """Eq. 16, eta_d' = R(psi_d) nu_d, M nu_d' + C(nu_d) nu_d + D(nu_d) nu_d = tau_d, driven by
+    tau_d(t) = ``reference.sample(t)[0]`` read as [X, Y, N] (sway zeroed if ``zero_sway``: the
+    printed tau_d = [tau_d1, 0, tau_d3]), from eta_d0 at rest (Tables 5/6: nu_d(0) = 0), with
+    CyberShip II as M_d, C, D (the paper names no other). Returns the peak |nu_d| per axis,
+    eta_d(t_end) and the x, y extent of the path [m]."""
+    from scipy.integrate import solve_ivp
+    from usv_mj.hydrodynamics import HullParams, dynamics
+    p = HullParams.cybership2() if params is None else params
+
+    def rate(t, x):
+        tau = np.array(reference.sample(t)[0], dtype=float)
+        if zero_sway:
+            tau[1] = 0.0
+        return dynamics(t, x, tau, p)
+
+    sol = solve_ivp(rate, (0.0, t_end), np.r_[np.asarray(eta_d0, float), 0.0, 0.0, 0.0],
+                    max_step=0.01, rtol=1e-8, atol=1e-10)
+    x = sol.y
+    return {"peak_nu": np.abs(x[3:6]).max(axis=1), "eta_end": x[:3, -1],
+            "x_range": (float(x[0].min()), float(x[0].max())), "y_range": (float(x[1].min()), float(x[1].max()))}
