@@ -54,3 +54,24 @@ def actuators_of(model, vessel):
     """The scene names of a :func:`scene_vessel`'s motors."""
     from usv_mj.scene import vessel_actuators
     return vessel_actuators(model, vessel.name, vessel.actuators)
+
+
+def formation_inputs(scenario):
+    """The built references and initial states :func:`usv_mj.formation.build_formation` takes, as
+    :func:`usv_mj.compose.compose` passes them."""
+    refs = [None if v.reference is None else REFERENCES.build(v.reference) for v in scenario.vessels]
+    return (scenario.formation, scenario.vessel_names, refs), dict(
+        eta0=[v.eta0 for v in scenario.vessels], nu0=[v.nu0 for v in scenario.vessels],
+        hulls=[v.hull for v in scenario.vessels])
+
+
+def formation_of(scenario):
+    from usv_mj.formation import build_formation
+    args, kw = formation_inputs(scenario)
+    return build_formation(*args, **kw)
+
+
+def references_of(scenario):
+    from usv_mj.formation import build_references
+    args, kw = formation_inputs(scenario)
+    return build_references(*args, **kw)

@@ -63,7 +63,7 @@ CASES = [
      "vessels[0].disturbance.kind = 'tsunami': unknown disturbance kind; expected one of"),
     ("negative wave height", one('disturbance = [{ kind = "none" }, { kind = "waves", hs = -1.0 }]'),
      "vessels[0].disturbance[1].hs = -1.0: expected"),
-    ("too many wave components", one('disturbance = { kind = "waves", n_frequencies = 100000 }'),
+    ("too many wave components", one('disturbance = { kind = "waves", hs = 0.5, tp = 3.0, n_frequencies = 100000 }'),
      "vessels[0].disturbance.n_frequencies = 100000: expected"),
     ("huge sensor buffer", one("sensors = { buffer = 1e12 }"), "vessels[0].sensors.buffer = 1000000000000.0: expected"),
     ("unknown actuator kind", one('actuators = { kind = "azimuth" }'),

@@ -45,8 +45,6 @@ def _required(cls):
 def test_the_kinds_and_their_effects():
     assert {k: DISTURBANCES.get(k).spec.effect for k in DISTURBANCES.names()} == _EFFECTS
     assert SENSORS.names() == [DEFAULT_KIND] == ["navigation"]
-    assert environment.ANALYTIC_KINDS == ("constant", "none", "paper_follower", "paper_leader", "sinusoids")
-    assert set(environment.FIELD_KINDS) == {"current", "wind", "waves"}
 
 
 @pytest.mark.parametrize("family, kind", [(DISTURBANCES, k) for k in _EFFECTS] + [(SENSORS, "navigation")])

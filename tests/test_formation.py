@@ -8,7 +8,7 @@ from usv_mj import formation as fm
 from usv_mj.formation_metrics import formation_error
 from usv_mj import scenario as sc
 from usv_mj.guidance import Circle, Lemniscate, Line, Offset
-from kinds import make_reference
+from kinds import formation_of, references_of
 from usv_mj.specs import SpecError
 
 NAMED = [s for s in fm.SHAPES if s != "custom"]
@@ -114,7 +114,7 @@ def _scenario(formation: str, n_followers=2, leader_ref='{ kind = "line", headin
 
 def test_world_frame_named_shape_faces_the_initial_heading():
     s = _scenario('leader = "usv0"\nshape = "triangle"\nspacing = 4.0')
-    f = fm.build_formation(s, make_reference)
+    f = formation_of(s)
     psi0 = 1.5
     c, si = np.cos(psi0), np.sin(psi0)
     body = fm.shape_offsets("triangle", 2, 4.0)
@@ -124,9 +124,9 @@ def test_world_frame_named_shape_faces_the_initial_heading():
 
 def test_custom_offsets_are_taken_as_given():
     s = _scenario('leader = "usv0"\nshape = "custom"\noffsets = { usv1 = [-5.0, -5.0], usv2 = [5.0, -5.0] }')
-    f = fm.build_formation(s, make_reference)
+    f = formation_of(s)
     np.testing.assert_array_equal(f.offsets, [[-5.0, -5.0], [5.0, -5.0]])
-    pairs = fm.build_references(s, make_reference)
+    pairs = references_of(s)
     assert [index.tolist() for _, index in pairs] == [[0], [1], [2]]
     lead = Line(heading=1.5, speed=1.0).sample(2.0)
     for (ref, _), o in zip(pairs[1:], [[-5.0, -5.0], [5.0, -5.0]]):
@@ -137,7 +137,7 @@ def test_custom_offsets_are_taken_as_given():
 
 def test_measured_slots_share_one_observed_leader():
     s = _scenario('leader = "usv0"\nshape = "column"\nspacing = 3.0\nsource = "measured"\nframe = "leader"')
-    pairs = fm.build_references(s, make_reference)
+    pairs = references_of(s)
     observers = [ref for ref, _ in pairs if hasattr(ref, "observe")]
     assert len(observers) == 1 and not any(getattr(ref, "precomputable", True) for ref, _ in pairs[1:])
     eta, nu = np.array([[1.0, 2.0, 0.5], [0, 0, 0], [0, 0, 0]]), np.zeros((3, 3))
@@ -160,19 +160,18 @@ def test_measured_slots_share_one_observed_leader():
     ('leader = "usv0"\nshape = "v"\nspacing = "3"', "formation.spacing = '3'"),
 ])
 def test_formation_errors_name_the_key(formation, match):
-    with pytest.raises(SpecError, match=match):
-        fm.build_formation(_scenario(formation), make_reference)
+    with pytest.raises(sc.ScenarioError, match=match):  # refused at load, before anything is built
+        _scenario(formation)
 
 
 def test_leader_without_reference_is_an_error():
-    s = _scenario('leader = "usv1"\nshape = "v"')
-    with pytest.raises(SpecError, match="formation.leader = 'usv1': expected a vessel with a reference"):
-        fm.build_formation(s, make_reference)
+    with pytest.raises(sc.ScenarioError, match="formation.leader = 'usv1': expected a vessel with a reference"):
+        _scenario('leader = "usv1"\nshape = "v"')
 
 
 def test_too_many_followers():
-    with pytest.raises(SpecError, match="formation: 101 followers; expected at most 100"):
-        fm.build_formation(_scenario('leader = "usv0"\nshape = "grid"', n_followers=101), make_reference)
+    with pytest.raises(sc.ScenarioError, match="formation: 101 followers; expected at most 100"):
+        _scenario('leader = "usv0"\nshape = "grid"', n_followers=101)
 
 
 # --- measured leader ----------------------------------------------------------------------------
@@ -230,7 +229,7 @@ def test_measured_leader_not_observed_raises():
 
 def test_measured_source_builds_a_measured_leader():
     s = _scenario('leader = "usv0"\nshape = "column"\nspacing = 3.0\nsource = "measured"\nframe = "leader"')
-    f = fm.build_formation(s, make_reference)
+    f = formation_of(s)
     assert isinstance(f.reference.leader, fm.MeasuredLeader) and f.source == "measured"
     np.testing.assert_array_equal(f.reference.sample(0.0)[:, 0, :2], [[-3.0, 0.0], [-6.0, 0.0]])
 

@@ -148,7 +148,7 @@ _BAD_OBSERVERS = [
     ({"kind": "ftdo", "beta2": 1.0}, "beta2 = 1.0: expected a number > 1"),
     ({"kind": "ftdo_paper", "alpha1": -0.1}, "alpha1 = -0.1: expected a number > 0"),
     ({"kind": "ftdo", "gamma3": -1.0}, "gamma3 = -1.0: expected a number >= 0"),
-    ({"kind": "ftdo_oracle", "lam": -1}, "lam = -1.0: expected a number > 0"),
+    ({"kind": "ftdo_oracle", "lam": -1}, "lam = -1: expected a number > 0"),
     ({"kind": "ftdo", "alpha": 1.0}, "alpha: unknown key; expected one of lam, alpha1, alpha2, alpha3, beta1, beta2, "
                                      "gamma1, gamma2, gamma3, phi_tilde0"),
     *[({"kind": "ftdo", "phi_tilde0": bad}, f"phi_tilde0 = {bad!r}: expected a finite number or a list of at least 1 "

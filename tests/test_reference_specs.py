@@ -100,7 +100,7 @@ _V = "vessels[1].reference"
 _VR = re.escape(_V)
 BAD_REFERENCES = [
     ({"kind": "circle", "radius": "big"}, rf"^{_VR}\.radius = 'big': expected a number > 0$"),
-    ({"kind": "circle", "radius": 0}, rf"^{_VR}\.radius = 0.0: expected a number > 0$"),
+    ({"kind": "circle", "radius": 0}, rf"^{_VR}\.radius = 0: expected a number > 0$"),
     ({"kind": "circle", "center": {"x": 1}}, rf"^{_VR}\.center = \{{'x': 1\}}: expected a list of 2 finite numbers$"),
     ({"kind": "circle", "speed": 0.0}, rf"^{_VR}\.speed = 0.0: expected a non-zero number"),
     ({"kind": "circle", "speed": float("inf")}, rf"^{_VR}\.speed = inf: expected a finite number$"),
@@ -123,7 +123,7 @@ BAD_REFERENCES = [
     ("circle", rf"^{_VR} = 'circle': expected a table with a 'kind'"),
     ({"kind": "offset", "reference": {"kind": "nope"}, "offset": [1, 0]}, rf"^{_VR}\.reference\.kind = 'nope': unknown"),
     ({"kind": "offset", "reference": {"kind": "circle", "radius": -2}, "offset": [1, 0]},
-     rf"^{_VR}\.reference\.radius = -2.0: expected a number > 0$"),
+     rf"^{_VR}\.reference\.radius = -2: expected a number > 0$"),
     ({"kind": "offset", "reference": {"kind": "line"}, "offset": [1, 0], "frame": "body"},
      rf"^{_VR}\.frame = 'body': expected one of 'world', 'heading'$"),
     ({"kind": "offset", "reference": {"kind": "line"}}, rf"^{_VR}\.offset: missing; expected a list of 2 finite numbers"),
@@ -139,10 +139,10 @@ def test_bad_reference_tables_name_the_key_path(table, match):
 _NAMES = ["usv0", "usv1", "usv2"]
 BAD_FORMATIONS = [
     ({"spacing": -1.0}, r"^formation\.spacing = -1.0: expected a number > 0$"),
-    ({"spacing": 0}, r"^formation\.spacing = 0.0: expected a number > 0$"),
+    ({"spacing": 0}, r"^formation\.spacing = 0: expected a number > 0$"),
     ({"spacing": "x"}, r"^formation\.spacing = 'x': expected a number > 0$"),
     ({"spacing": float("nan")}, r"^formation\.spacing = nan: expected a number > 0$"),
-    ({"filter_time": -1}, r"^formation\.filter_time = -1.0: expected a number > 0$"),
+    ({"filter_time": -1}, r"^formation\.filter_time = -1: expected a number > 0$"),
     ({"shape": "star"}, r"^formation\.shape = 'star': expected one of 'triangle', 'line_abreast', 'column', 'v', "
                         r"'diamond', 'grid', 'custom'$"),
     ({"frame": "body"}, r"^formation\.frame = 'body': expected one of 'world', 'leader'$"),

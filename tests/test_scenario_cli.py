@@ -32,14 +32,14 @@ def _write(tmp_path, text, name="s.toml"):
 
 
 @pytest.mark.parametrize("edit, match", [
-    (("eta0 = [0.0, 0.0, 0.0]", "eta0 = [0.0, 0.0]"), r"vessels\[0\]\.eta0 = \[0\.0, 0\.0\]: expected a list of 3 numbers"),
-    (("eta0 = [0.0, 0.0, 0.0]", "eta0 = 'here'"), r"vessels\[0\]\.eta0 = 'here': expected a list of 3 numbers"),
-    (("timestep = 0.001", "timestep = -0.001"), r"simulation\.timestep = -0\.001: expected a positive number"),
+    (("eta0 = [0.0, 0.0, 0.0]", "eta0 = [0.0, 0.0]"), r"vessels\[0\]\.eta0 = \[0\.0, 0\.0\]: expected a list of 3 finite numbers"),
+    (("eta0 = [0.0, 0.0, 0.0]", "eta0 = 'here'"), r"vessels\[0\]\.eta0 = 'here': expected a list of 3 finite numbers"),
+    (("timestep = 0.001", "timestep = -0.001"), r"simulation\.timestep = -0\.001: expected a number >= 1e-05"),
     (("log_rate = 100.0", "log_rate = 100.0\nfoo = 1"), r"simulation\.foo: unknown key"),
-    (('name = "usv0"', 'name = "usv0"\nmodel = "titanic"'), r"vessels\[0\]\.model = 'titanic': unknown model; expected one of \['cybership2'\]"),
-    (('name = "usv0"', 'name = "usv0"\nparams = { X_vv = 1.0 }'), r"vessels\[0\]\.params\.X_vv: unknown hydrodynamic parameter"),
+    (('name = "usv0"', 'name = "usv0"\nmodel = "titanic"'), r"vessels\[0\]\.model = 'titanic': unknown vessel kind; expected one of cybership2"),
+    (('name = "usv0"', 'name = "usv0"\nparams = { X_vv = 1.0 }'), r"vessels\[0\]\.params\.X_vv: unknown hull parameter"),
     (('name = "usv0"', 'name = "usv0"\nparams = { x_g = 0.46 }'), r"vessels\[0\]\.params: mass matrix not positive definite"),
-    (("duration = 0.5", "duration = 'long'"), r"simulation\.duration = 'long': expected a finite number"),
+    (("duration = 0.5", "duration = 'long'"), r"simulation\.duration = 'long': expected a number > 0"),
     (("log_rate = 100.0", "log_rate = 300.0"), r"simulation\.log_rate = 300\.0: expected the physics rate 1000 Hz divided by a whole number"),
 ])
 def test_bad_scenarios_name_file_key_value_and_expectation(tmp_path, edit, match):

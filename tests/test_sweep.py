@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 from usv_mj import sweep
+from usv_mj.cli import sweep_commands
+from usv_mj.registry import DISTURBANCES
 from usv_mj.scenario import ScenarioError
 from kinds import CS2
 
@@ -42,7 +44,7 @@ def write_sweep(tmp_path: Path, *, runs=3, controllers='["ftfism", "tsm"]', extr
 
 def run_cli(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="usv-mj")
-    sweep.add_subcommands(parser.add_subparsers())
+    sweep_commands.add_subcommands(parser.add_subparsers())
     args = parser.parse_args(argv)
     return args.func(args)
 
@@ -113,9 +115,10 @@ def test_unit_variations_reproduce_the_nominal_disturbance(tmp_path):
                                                        '"disturbance.phase" = { choice = [0.0] }'))
     item = sweep.plan(spec)[0]
     scenario = sweep.varied_scenario(spec, item, sweep.draw(spec, item.seed))
-    (reshaped,) = scenario.vessels[0]["disturbance"]
+    (reshaped,) = scenario.vessels[0].disturbance
+    assert reshaped.kind == "sinusoids"
     t = np.linspace(0.0, 30.0, 301)
-    explicit = analytic.sinusoids(**{k: v for k, v in reshaped.items() if k != "kind"})
+    explicit = DISTURBANCES.build(reshaped, n=1, rng=None, hulls=None)
     np.testing.assert_array_equal(explicit.acceleration(t), analytic.paper_leader().acceleration(t))
 
 
@@ -185,9 +188,9 @@ def test_resume_after_an_interrupted_sweep_gives_the_same_rows(tmp_path, referen
 _CHILD = """
 import argparse, sys
 from usv_mj import sweep
-from kinds import CS2
+from usv_mj.cli import sweep_commands
 parser = argparse.ArgumentParser()
-sweep.add_subcommands(parser.add_subparsers())
+sweep_commands.add_subcommands(parser.add_subparsers())
 args = parser.parse_args(sys.argv[1:])
 sys.exit(args.func(args))
 """
@@ -287,19 +290,9 @@ def test_report_has_plots_rates_and_worst_commands(tmp_path, reference_rows):
         assert len(list(csv.reader(f))) == len(rows) + 1
 
 
-def test_cli_errors_are_one_line_exit_2(tmp_path, monkeypatch, capsys):
-    """Through ``usv_mj.cli.main`` with the two-line hook of docs/sweep.md patched in."""
+def test_cli_errors_are_one_line_exit_2(tmp_path, capsys):
+    """Through ``usv_mj.cli.main``."""
     from usv_mj import cli
-    original = cli._parser
-
-    def parser():
-        p = original()
-        sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
-        if "sweep" not in sub.choices:
-            sweep.add_subcommands(sub)
-        return p
-
-    monkeypatch.setattr(cli, "_parser", parser)
     bad = write_sweep(tmp_path, vary='[sweep.vary]\n"eta0[9]" = { uniform = [0, 1] }')
     assert cli.main(["sweep", str(bad), "--out", str(tmp_path / "out"), "--workers", "0"]) == cli.EXIT_USAGE
     err = capsys.readouterr().err

@@ -154,7 +154,7 @@ def test_same_seed_same_sea_and_loads():
     ({"hs": 0.05}, r"waves\.tp: missing; expected a number > 0"),
     ({"hs": -0.05, "tp": 1.2}, r"waves\.hs = -0\.05: expected a number > 0"),
     ({"hs": 0.05, "tp": 1.2, "spectrum": "bretschneider"}, r"waves\.spectrum = 'bretschneider': expected one of 'jonswap', 'pm'"),
-    ({"hs": 0.05, "tp": 1.2, "gamma": 9}, r"waves\.gamma = 9\.0: expected a number >= 1 and <= 7"),
+    ({"hs": 0.05, "tp": 1.2, "gamma": 9}, r"waves\.gamma = 9: expected a number >= 1 and <= 7"),
     ({"hs": 0.05, "tp": 1.2, "spreading": "cos4"}, r"waves\.spreading = 'cos4': expected one of 'none', 'cos2', 'cos2s'"),
     ({"hs": 0.05, "tp": 1.2, "heading_deg": 3}, r"waves\.heading_deg: unknown key; expected one of hs, tp"),
 ])

@@ -108,7 +108,7 @@ def test_same_seed_same_wind():
 @pytest.mark.parametrize("spec, match", [
     ({"speed": 5.0, "gusts": "davenport"}, r"wind\.gusts = 'davenport': expected one of 'none', 'harris'"),
     ({"speed": 0.0, "gusts": "harris"}, r"wind\.speed = 0\.0: expected a number > 0 with gusts = 'harris'"),
-    ({"speed": -1}, r"wind\.speed = -1\.0: expected a number >= 0"),
+    ({"speed": -1}, r"wind\.speed = -1: expected a number >= 0"),
     ({"speed": 1, "gust": "harris"}, r"wind\.gust: unknown key; expected one of speed, direction_deg, gusts"),
     ({"speed": 1, "n_harmonics": 0}, r"wind\.n_harmonics = 0: expected an integer >= 1 and <= 10000"),
 ])
