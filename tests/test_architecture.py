@@ -20,7 +20,7 @@ LAYERS = [
     ("guidance and laws", ("guidance", "formation", "observers", "controllers", "reference_table")),
     ("scenario", ("scenario",)),
     ("engine", ("scene", "coupling", "fastloop", "compose", "sim")),
-    ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "plotting")),
+    ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
     ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction")),
     ("suite", ("suite",)),
     ("cli", ("cli",)),

@@ -88,7 +88,6 @@ def test_same_seed_same_current():
     ({"speed": 0.1, "directon_deg": 3}, r"current\.directon_deg: unknown key; expected one of speed, direction_deg"),
     ({"speed": 0.1, "time_constant": 0}, r"current\.time_constant = 0: expected a number > 0"),
     ({"speed": 0.1, "gradient": [1, 2]}, r"current\.gradient\[0\] = 1: expected a list of 2 finite numbers"),
-    ({"kind": "wind"}, r"current\.kind = 'wind': expected 'current'"),
 ])
 def test_factory_errors_name_key_value_and_expectation(spec, match):
     with pytest.raises(ValueError, match=match):

@@ -6,7 +6,6 @@ arrays. Bounds take the gain dataclasses of :mod:`usv_mj.observers` and
 """
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 from scipy.integrate import quad
@@ -15,7 +14,7 @@ from scipy.optimize import brentq
 __all__ = ["position_error", "tracking_metrics", "settling_time", "ftdo_bound_printed",
            "ftdo_bound_correct", "ftdo_settling_time", "ftdo_sup_without_alpha3",
            "ftdo_exceedance_threshold", "eq20_numbers", "gains_label", "bounds_rows", "bounds_report",
-           "reaching_bound", "reaching_time", "theoretical_bounds", "paper_figures", "SETTLING_BAND",
+           "reaching_bound", "reaching_time", "theoretical_bounds", "SETTLING_BAND",
            "E0_SPLIT"]
 
 SETTLING_BAND = 0.05  # [m] position-error band for the settling time (issue 3)
@@ -293,106 +292,3 @@ def bounds_report(observer_gains=None, controller_gains=None) -> str:
 
 
 # --- figures ---------------------------------------------------------------------------------
-
-_AXES = ("x [m]", "y [m]", "psi [rad]")
-_VEL = ("x' [m/s]", "y' [m/s]", "psi' [rad/s]")
-_DIST = ("Delta_x [m/s^2]", "Delta_y [m/s^2]", "Delta_psi [rad/s^2]")
-
-
-def paper_figures(results: dict, out_dir) -> list[Path]:
-    """PNG figures in the layout of the paper's Figs. 3-15 from logged arrays.
-
-    ``results``: run name -> dict with ``t`` (T,), ``eta``, ``nu``, ``eta_d``, ``eta_d_dot``,
-    ``tau``, ``delta``, ``delta_hat`` (T, n, 3). Draws, for every vessel j: the x-y track
-    against the reference (Figs. 7, 10, 13), position and velocity per axis against the
-    reference (Figs. 8-9, 11-12, 14-15; velocity in the world frame, eta' = R nu), the observer
-    estimate against the true lumped disturbance (Figs. 3, 5) and the norms of the tracking and
-    estimation errors (Figs. 4, 6). Returns the paths written.
-    """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from usv_mj.hydrodynamics import rotation
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    runs = {name: {k: np.asarray(v) for k, v in r.items()} for name, r in results.items()}
-    n = max(r["eta"].shape[1] for r in runs.values())
-    paths = []
-
-    def save(fig, name):
-        path = out / f"{name}.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
-
-    for j in range(n):
-        tag = f"usv{j}"
-        fig, ax = plt.subplots(figsize=(6, 5))
-        first = next(iter(runs.values()))
-        ax.plot(first["eta_d"][:, j, 0], first["eta_d"][:, j, 1], "k--", label="reference")
-        for name, r in runs.items():
-            ax.plot(r["eta"][:, j, 0], r["eta"][:, j, 1], label=name)
-        ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{tag}: trajectory", aspect="equal")
-        ax.legend()
-        save(fig, f"{tag}_track")
-
-        for kind, labels in (("position", _AXES), ("velocity", _VEL)):
-            fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-            for i, a in enumerate(axes):
-                if kind == "position":
-                    ref = first["eta_d"][:, j, i]
-                else:
-                    ref = first["eta_d_dot"][:, j, i]
-                a.plot(first["t"], ref, "k--", label="reference")
-                for name, r in runs.items():
-                    if kind == "position":
-                        y = r["eta"][:, j, i]
-                    else:
-                        y = np.einsum("tij,tj->ti", rotation(r["eta"][:, j, 2]), r["nu"][:, j])[:, i]
-                    a.plot(r["t"], y, label=name)
-                a.set_ylabel(labels[i])
-            axes[0].legend()
-            axes[-1].set_xlabel("t [s]")
-            axes[0].set_title(f"{tag}: {kind} tracking")
-            save(fig, f"{tag}_{kind}")
-
-        fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-        for i, a in enumerate(axes):
-            a.plot(first["t"], first["delta"][:, j, i], "k", label="Delta (true)")
-            for name, r in runs.items():
-                a.plot(r["t"], r["delta_hat"][:, j, i], label=f"{name}: Delta_hat")
-            a.set_ylabel(_DIST[i])
-        axes[0].legend()
-        axes[-1].set_xlabel("t [s]")
-        axes[0].set_title(f"{tag}: observer estimate")
-        save(fig, f"{tag}_observer")
-
-        fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-        for name, r in runs.items():
-            axes[0].semilogy(r["t"], np.linalg.norm(r["eta"][:, j] - r["eta_d"][:, j], axis=-1) + 1e-12, label=name)
-            axes[1].semilogy(r["t"], np.linalg.norm(r["delta"][:, j] - r["delta_hat"][:, j], axis=-1) + 1e-12, label=name)
-        axes[0].set_ylabel("|eta - eta_d|")
-        axes[1].set_ylabel("|Delta - Delta_hat|")
-        axes[1].set_xlabel("t [s]")
-        axes[0].legend()
-        axes[0].set_title(f"{tag}: error norms")
-        save(fig, f"{tag}_errors")
-    if n > 1:  # the fleet on one plot (the paper's Fig. 13), hull positions marked every 10 s
-        for name, r in runs.items():
-            fig, ax = plt.subplots(figsize=(7, 6))
-            marks = np.searchsorted(r["t"], np.arange(0.0, r["t"][-1] + 1e-9, 10.0))
-            for j in range(r["eta"].shape[1]):
-                line, = ax.plot(r["eta"][:, j, 0], r["eta"][:, j, 1], label=f"usv{j}")
-                ax.plot(r["eta_d"][:, j, 0], r["eta_d"][:, j, 1], "--", color=line.get_color(), lw=0.8)
-                ax.plot(r["eta"][marks, j, 0], r["eta"][marks, j, 1], "o", color=line.get_color(), ms=3)
-            if r["eta"].shape[1] <= 10:
-                ax.plot(r["eta"][marks][:, list(range(r["eta"].shape[1])) + [0], 0].T,
-                        r["eta"][marks][:, list(range(r["eta"].shape[1])) + [0], 1].T, "k-", lw=0.4)
-                ax.legend()
-            ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{name}: fleet (dashed: references; dots: every 10 s)",
-                   aspect="equal")
-            save(fig, f"fleet_track_{name}" if len(runs) > 1 else "fleet_track")
-    return paths

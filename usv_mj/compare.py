@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from usv_mj.analysis import paper_figures, theoretical_bounds, tracking_metrics
+from usv_mj.analysis import theoretical_bounds, tracking_metrics
+from usv_mj.figures import paper_figures
 from usv_mj.registry import CONTROLLERS, OBSERVERS
 from usv_mj.run import simulate
 from usv_mj.scenario import Scenario

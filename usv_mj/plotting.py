@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from usv_mj.analysis import paper_figures
+from usv_mj.figures import paper_figures
 from usv_mj.recording import read
 
 _FIELDS = ("eta", "nu", "tau", "eta_d", "eta_d_dot", "delta", "delta_hat")
