@@ -4,9 +4,10 @@ import pytest
 
 from usv_mj.analysis import (bounds_report, bounds_rows, eq20_numbers, ftdo_bound_correct,
                              ftdo_bound_printed, ftdo_exceedance_threshold, ftdo_settling_time,
-                             ftdo_sup_without_alpha3, gains_label, paper_figures, reaching_bound,
+                             ftdo_sup_without_alpha3, gains_label, reaching_bound,
                              reaching_time, settling_time, theoretical_bounds, tracking_metrics)
 from usv_mj.controllers import FTFISMGains
+from usv_mj.figures import paper_figures
 from usv_mj.observers import FTDOGains
 
 _DT = 1e-4
