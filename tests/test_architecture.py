@@ -15,11 +15,11 @@ ROOT = Path(usv_mj.__file__).resolve().parent
 # The layers, bottom to top (README "Architecture"): a module imports its own layer or lower ones.
 LAYERS = [
     ("foundation", ("specs", "registry")),
-    ("physics", ("hydrodynamics", "actuation", "environment", "sensors")),
+    ("physics", ("hydrodynamics", "otter_model", "actuation", "environment", "sensors")),
     ("vessels", ("vessels",)),
     ("guidance and laws", ("guidance", "formation", "observers", "controllers", "reference_table")),
     ("scenario", ("scenario",)),
-    ("engine", ("scene", "coupling", "fastloop", "compose", "sim")),
+    ("engine", ("scene", "coupling", "coupling6", "fastloop", "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
     ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction")),
     ("suite", ("suite",)),

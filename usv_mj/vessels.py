@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Literal
 
 from usv_mj import hydrodynamics as hd
+from usv_mj import otter_model as om
 from usv_mj.actuation import ThrusterLayout
 from usv_mj.environment.waves import BoxHull
 from usv_mj.environment.wind import WindLoadParams
@@ -34,9 +35,9 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 if not MODELS_DIR.is_dir():  # running from a source checkout
     MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
-BUNDLED = ("cybership2",)  # folders of MODELS_DIR registered on import
+BUNDLED = ("cybership2", "otter")  # folders of MODELS_DIR registered on import
 DEFAULT = BUNDLED[0]       # a scenario vessel's ``model`` when it names none; the suite's hulls
-DYNAMICS = ("planar_3dof",)
+DYNAMICS = ("planar_3dof", "otter_6dof")  # the vessel model the coupling applies
 
 
 @spec
@@ -94,12 +95,12 @@ class VesselDefinition:
     mjcf: Path
     scene: Path
     dynamics: str
-    hull: hd.HullParams
+    hull: hd.HullParams | om.OtterModel     # planar_3dof: HullParams; otter_6dof: the built 6-DOF model
     geometry: Geometry
-    thrusters: dict[str, ThrusterLayout]
-    wind: WindLoadParams
-    waves: BoxHull
-    generalized_actuators: tuple[str, str, str]
+    thrusters: dict[str, ThrusterLayout]     # otter_6dof: {} (its propellers are part of the model)
+    wind: WindLoadParams | None              # otter_6dof: None (not modelled yet)
+    waves: BoxHull | None
+    generalized_actuators: tuple[str, ...]
 
     @property
     def default_layout(self) -> str:
@@ -189,6 +190,8 @@ def _definition(folder: Path, table: dict) -> VesselDefinition:
     for key in ("mjcf", "scene"):
         if not (folder / getattr(header, key)).is_file():
             raise SpecError(key, getattr(header, key), f"expected a file in {folder}")
+    if header.dynamics == "otter_6dof":
+        return _otter_definition(folder, header, table)
     hull = _hull(_section(table, "hull", ""), "hull")
     wind = parse(WindLoadParams, _section(table, "wind", ""), "wind")
     return VesselDefinition(
@@ -198,6 +201,19 @@ def _definition(folder: Path, table: dict) -> VesselDefinition:
         thrusters=_layouts(_section(table, "thrusters", ""), "thrusters"), wind=wind,
         waves=wave_box(parse(_WaveBox, _section(table, "waves", ""), "waves"), hull),
         generalized_actuators=parse(_Actuators, _section(table, "actuators", ""), "actuators").generalized)
+
+
+def _otter_definition(folder: Path, header: _Header, table: dict) -> VesselDefinition:
+    """A 6-DOF Otter-type vessel: [hull] is :class:`usv_mj.otter_model.OtterParams`, plus [geometry]."""
+    for key in table:
+        if key not in ("hull", "geometry") and key not in _Header.__dataclass_fields__:
+            raise SpecError.missing(key, "unknown section; an otter_6dof vessel has [hull] and [geometry]")
+    hull = om.build(parse(om.OtterParams, _section(table, "hull", ""), "hull"))
+    return VesselDefinition(
+        name=header.name, description=header.description, folder=folder, mjcf=folder / header.mjcf,
+        scene=folder / header.scene, dynamics=header.dynamics, hull=hull,
+        geometry=parse(Geometry, _section(table, "geometry", ""), "geometry"), thrusters={}, wind=None,
+        waves=None, generalized_actuators=())
 
 
 def register_folder(folder: str | Path) -> None:

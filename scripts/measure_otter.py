@@ -1,0 +1,63 @@
+"""Print the Otter's validation numbers (README "The Otter"): model vs the independent reference,
+the MuJoCo run vs DOP853, the payload trim, and natural periods.
+
+    PYTHONPATH=. python scripts/measure_otter.py
+"""
+import dataclasses
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+import otter_reference as ref  # noqa: E402
+import test_otter as t  # noqa: E402
+from usv_mj import otter_model as om  # noqa: E402
+
+
+def main():
+    other = ref.Otter()
+    d = max(np.abs(om.dynamics(0, x, (70.0, 20.0), t.PK, c) - other.f(0, x, np.array([70.0, 20.0]), c)).max()
+            for x in t._random_states(20) for c in ((0.0, 0.0), (0.4, 1.0)))
+    print(f"derivative vs independent Fossen form, 40 states: max |diff| = {d:.2e}")
+    want = ref.trajectory(other.f, np.zeros(14), ref.SCHEDULE)
+    got = ref.trajectory(lambda s, x, u: om.dynamics(s, x, u, t.PK), np.zeros(14), ref.SCHEDULE)
+    print(f"80 s schedule, both DOP853 1e-12: max |diff| = {np.abs(got - want).max():.2e}")
+    model, data, _c = t._mujoco_otter()
+    eta, nu, R, rows = np.empty(6), np.empty(6), np.empty((3, 3)), []
+    for duration, n_cmd in ref.SCHEDULE:
+        data.ctrl[:] = n_cmd
+        t.mujoco.mj_step(model, data, nstep=int(round(duration / model.opt.timestep)))
+        t.coupling6.fossen_state(data.qpos.copy(), data.qvel.copy(), R, eta, nu)
+        rows.append(np.r_[eta, nu])
+    want[:, 5] = (want[:, 5] + math.pi) % (2 * math.pi) - math.pi
+    err = np.abs(np.array(rows) - want[:, :12])
+    print(f"MuJoCo RK4 1 ms vs DOP853 over 80 s: position {err[:, 0:3].max():.2e} m, angles {err[:, 3:6].max():.2e} rad")
+    print("  eta at 20/40/60/80 s [x y z phi theta psi]:")
+    for row in want[:, :6]:
+        print("   ", np.array2string(row, precision=5, suppress_small=True))
+    z, phi, theta, u, w = t._steady_state(t.PK)
+    print(f"payload steady state: z = {z:.5f} m, theta = {theta:.5f} rad ({math.degrees(theta):.3f} deg), "
+          f"surge drift u = {u:.4f} m/s")
+    for zeta in ((0.0, 0.0, 0.0), (0.3, 0.2, 0.4)):
+        p = dataclasses.replace(t.OTTER.params, m_p=0.0, r_g_hull=(0.0, 0.0, 0.0), LCF=0.0, zeta=zeta)
+        h = om.build(p)
+        for i, name in ((2, "heave"), (3, "roll"), (4, "pitch")):
+            wn = math.sqrt(h.G[i, i] / h.M[i, i])
+            T = 2 * math.pi / (wn * math.sqrt(1 - zeta[i - 2] ** 2))
+            got_T = t._period(h.packed(), i, 0.01)
+            print(f"decoupled hull zeta={zeta[i - 2]}: {name} period {got_T:.5f} s vs {T:.5f} s ({got_T / T - 1:+.2e})")
+    m = t.OTTER
+    A = np.zeros((12, 12))
+    A[0:6, 6:12] = np.eye(6)
+    A[6:, 0:6], A[6:, 6:] = -np.linalg.solve(m.M, m.G), -np.linalg.solve(m.M, m.D)
+    ev = np.linalg.eigvals(A)
+    periods = sorted({round(2 * math.pi / abs(e.imag), 4) for e in ev if abs(e.imag) > 1e-6})
+    decoupled = [2 * math.pi / math.sqrt(m.G[i, i] / m.M[i, i]) for i in (2, 3, 4)]
+    print(f"Otter (coupled) linearised damped periods {periods} s; 2 pi sqrt(M_ii/G_ii) heave/roll/pitch = "
+          + ", ".join(f"{v:.4f}" for v in decoupled) + " s")
+
+
+if __name__ == "__main__":
+    main()
