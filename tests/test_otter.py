@@ -47,7 +47,7 @@ def _operator(apply, *args):
 
 def test_mass_matrix_symmetric_positive_definite_and_as_fossen_forms_it():
     np.testing.assert_allclose(OTTER.M, OTTER.M.T, rtol=0, atol=1e-12)
-    assert np.linalg.eigvalsh(OTTER.M).min() > 1.0          # measured 12.9
+    assert np.linalg.eigvalsh(OTTER.M).min() > 10.0         # measured 21.4 kg (kg m^2)
     assert OTTER.m_total == 80.0 and OTTER.M[0, 0] == 80.0 + 5.5   # m + m_p + 0.1 m
     np.testing.assert_allclose(OTTER.r_g, [(55 * 0.2 + 25 * 0.05) / 80, 0, (55 * -0.2 + 25 * -0.35) / 80])
     np.testing.assert_array_equal(OTTER.M, ref.Otter().M)
