@@ -59,5 +59,24 @@ def main():
           + ", ".join(f"{v:.4f}" for v in decoupled) + " s")
 
 
+def autopilot():
+    import test_otter_laws as a
+    periods = int(60.0 / a.H)
+    want = a._closed_loop_reference(periods)
+    plant, law = a.OtterPlant(a.OTTER), a._law()
+    law.reset(0.0)
+    got = []
+    for _ in range(periods):
+        eta, nu = plant.state()
+        plant.step(law.update(eta[5], nu[5]), a.STEPS)
+        got.append(np.concatenate(plant.state()))
+    got = np.array(got)
+    print(f"heading autopilot (-30 deg, 60 s, h = 0.02 s) MuJoCo vs DOP853 closed loop: position "
+          f"{np.abs(got[:, 0:3] - want[:, 0:3]).max():.2e} m, angles {np.abs(got[:, 3:6] - want[:, 3:6]).max():.2e} rad; "
+          f"final heading error {math.degrees(a.ssa(got[-1, 5] - math.radians(-30.0))):+.4f} deg, "
+          f"max |r| {math.degrees(np.abs(got[:, 11]).max()):.3f} deg/s, max |phi| {math.degrees(np.abs(got[:, 3]).max()):.3f} deg")
+
+
 if __name__ == "__main__":
     main()
+    autopilot()

@@ -221,3 +221,31 @@ class Coupling6:
 def _deregister(model_addr: int) -> None:
     with _LOCK:
         _REGISTRY[_REGISTRY[:, _F_MODEL] == model_addr] = 0
+
+
+class OtterPlant:
+    """One 6-DOF vessel alone in its own ``scene.xml`` (no fleet composition yet): the compiled
+    model with the exact mass properties, its data and coupling, and Fossen-frame state access."""
+
+    def __init__(self, definition, *, timestep: float = 0.001, integrator: str = "RK4"):
+        spec = mujoco.MjSpec.from_file(str(definition.scene))
+        body = spec.body("vessel")
+        set_mass_properties(body, definition.hull)
+        set_propellers(spec, "", definition.hull)
+        body.name = ""  # no prefix: joint "free", actuators "thruster_port", "thruster_stbd"
+        spec.option.timestep = timestep
+        spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.coupling = Coupling6(self.model, [""], [definition.hull])
+        self._R, self._eta, self._nu = np.empty((3, 3)), np.empty(6), np.empty(6)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(eta (6,) NED, nu (6,) FRD) now."""
+        fossen_state(self.data.qpos, self.data.qvel, self._R, self._eta, self._nu)
+        return self._eta.copy(), self._nu.copy()
+
+    def step(self, n_cmd, nstep: int) -> None:
+        """Hold the shaft-speed commands ``n_cmd`` [rad/s] for ``nstep`` physics steps."""
+        self.data.ctrl[:] = n_cmd
+        mujoco.mj_step(self.model, self.data, nstep=nstep)

@@ -1,0 +1,78 @@
+"""Fossen's Otter heading autopilot: PID by pole placement with a 3rd-order reference model.
+
+As ``otter.headingAutopilot`` with ``control.PIDpolePlacement``, ``guidance.refModel3`` and
+``otter.controlAllocation`` of Fossen's PythonVehicleSimulator (Fossen 2021, Sec. 15.3 and
+12.2; eqs. 12.97-12.103 for the gains). Discrete, at the control period h:
+
+    Kp = m w_n^2 - k,  Kd = 2 zeta w_n m - d,  Ki = (w_n / 10) Kp       (m = T / K, d = 1 / K, k = 0)
+    tau_N = -Kp ssa(psi - psi_d) - Kd (r - r_d) - Ki z,    z <- z + h ssa(psi - psi_d)
+    j_d = w_d^3 (psi_ref - psi_d) - (2 zeta_d + 1) w_d^2 r_d - (2 zeta_d + 1) w_d a_d   (forward Euler,
+          then |r_d| <= r_max)
+    [n1, n2] = sign(u) sqrt(|u|),  u = B^-1 [tau_X, tau_N],  B = k_pos [[1, 1], [-l1, -l2]]
+
+Fossen's code takes psi - psi_d without ssa (its docstring writes ssa); they agree while the
+heading error stays inside (-pi, pi]. Frames: NED heading psi, FRD yaw rate r, tau_N about +z down.
+Pure numpy; the law maps one vessel's (psi, r) to the two propeller commands [rad/s].
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from usv_mj.specs import field, spec
+
+__all__ = ["HeadingAutopilotSpec", "HeadingAutopilot", "ssa"]
+
+
+@spec
+class HeadingAutopilotSpec:
+    """Fossen's Otter heading autopilot (numbers: otter.py)."""
+
+    heading_deg: float = field(unit="deg", doc="heading set-point psi_ref (NED, clockwise from north)")
+    tau_X: float = field(120.0, unit="N", doc="surge force, the pilot's input")
+    w_n: float = field(2.5, unit="rad/s", gt=0, doc="closed-loop natural frequency (pole placement)")
+    zeta: float = field(1.0, unit="-", gt=0, doc="closed-loop relative damping")
+    w_d: float = field(0.5, unit="rad/s", gt=0, doc="reference-model natural frequency")
+    zeta_d: float = field(1.0, unit="-", gt=0, doc="reference-model relative damping")
+    r_max_deg: float = field(10.0, unit="deg/s", gt=0, doc="reference-model yaw-rate limit")
+    m: float = field(41.4, unit="kg m^2", gt=0, doc="yaw inertia incl. added mass of the design model (T/K)")
+    T: float = field(1.0, unit="s", gt=0, doc="yaw time constant of the design model (d = m / T)")
+
+
+def ssa(angle: float) -> float:
+    """The smallest signed angle, in [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class HeadingAutopilot:
+    """One Otter's heading autopilot; :meth:`update` is called once per control period ``dt``."""
+
+    def __init__(self, spec: HeadingAutopilotSpec, *, dt: float, k_pos: float, l1: float, l2: float):
+        self.spec, self.dt = spec, dt
+        d = spec.m / spec.T
+        self.Kp = spec.m * spec.w_n ** 2
+        self.Kd = 2.0 * spec.zeta * spec.w_n * spec.m - d
+        self.Ki = spec.w_n / 10.0 * self.Kp
+        self.B_inv = np.linalg.inv(k_pos * np.array([[1.0, 1.0], [-l1, -l2]]))
+        self.psi_ref, self.r_max = math.radians(spec.heading_deg), math.radians(spec.r_max_deg)
+        self.reset(0.0)
+
+    def reset(self, psi0: float) -> None:
+        """Integral state zero; the reference model starts at the measured heading ``psi0``, at rest."""
+        self.z, self.psi_d, self.r_d, self.a_d = 0.0, psi0, 0.0, 0.0
+
+    def update(self, psi: float, r: float) -> np.ndarray:
+        """[n1, n2] [rad/s] from the NED heading ``psi`` [rad] and the yaw rate ``r`` [rad/s]."""
+        s, h = self.spec, self.dt
+        e_psi, e_r = ssa(psi - self.psi_d), r - self.r_d
+        tau_N = -self.Kp * e_psi - self.Kd * e_r - self.Ki * self.z
+        self.z += h * e_psi
+        j_d = (s.w_d ** 3 * (self.psi_ref - self.psi_d) - (2 * s.zeta_d + 1) * s.w_d ** 2 * self.r_d
+               - (2 * s.zeta_d + 1) * s.w_d * self.a_d)
+        self.psi_d += h * self.r_d
+        self.r_d += h * self.a_d
+        self.a_d += h * j_d
+        self.r_d = min(max(self.r_d, -self.r_max), self.r_max)
+        u = self.B_inv @ np.array([s.tau_X, tau_N])
+        return np.sign(u) * np.sqrt(np.abs(u))

@@ -1,0 +1,45 @@
+"""Open-loop propeller commands: a constant or a time schedule of shaft speeds.
+
+``propeller_speed = [[0.0, 100.0, 70.0], [40.0, 60.0, 95.0]]``: rows [t [s], n_1 [rad/s], n_2
+[rad/s], ...], times strictly increasing from 0; the command is held from each row's time to the
+next (zero-order hold), as Fossen's ``otter.stepInput``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from usv_mj.specs import SpecError, field, spec
+
+__all__ = ["PropellerScheduleSpec", "PropellerSchedule"]
+
+
+@spec
+class PropellerScheduleSpec:
+    """Rows [t, n_1, ..., n_k]: shaft-speed commands held from time t."""
+
+    propeller_speed: tuple[tuple[float, ...], ...] = field(unit="s, rad/s", min_len=1, max_len=10_000,
+                                                           doc="rows [t, n_1, ..., n_k]; t from 0, increasing")
+
+    def check(self) -> None:
+        rows = self.propeller_speed
+        width = len(rows[0])
+        for i, row in enumerate(rows):
+            if len(row) != width or width < 2:
+                raise SpecError(f"propeller_speed[{i}]", list(row), f"expected [t, n_1, ..., n_k] with {max(width, 2)} entries")
+        times = [row[0] for row in rows]
+        if times[0] != 0.0:
+            raise SpecError("propeller_speed[0][0]", times[0], "expected 0.0 (the schedule starts at t = 0)")
+        for i in range(1, len(times)):
+            if times[i] <= times[i - 1]:
+                raise SpecError(f"propeller_speed[{i}][0]", times[i], f"expected a time > {times[i - 1]}")
+
+
+class PropellerSchedule:
+    """``at(t)``: the commands of the last row whose time is <= t."""
+
+    def __init__(self, spec: PropellerScheduleSpec):
+        table = np.array(spec.propeller_speed, dtype=float)
+        self.times, self.speeds = table[:, 0].copy(), table[:, 1:].copy()
+
+    def at(self, t: float) -> np.ndarray:
+        return self.speeds[max(int(np.searchsorted(self.times, t, side="right")) - 1, 0)]
