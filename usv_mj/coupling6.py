@@ -13,8 +13,9 @@ velocity. At every RK4 stage (``mjcb_passive``) the kernel
 3. applies f = M_RB nu'* + C_RB(nu) nu (the Newton-Euler wrench of that rigid body) in the free
    joint's coordinates, plus -m_total * gravity at the CG, so MuJoCo's acceleration is nu'* exactly.
 
-One process-global callback serves both couplings: this module's compiled callback handles the
-6-DOF models registered here and hands every other model to :mod:`usv_mj.coupling`'s callback.
+One process-global callback serves both couplings: this module's compiled callback applies the
+6-DOF hulls registered here, then calls :mod:`usv_mj.coupling`'s callback for the planar hulls (of
+the same model in a mixed fleet, or of any other model).
 """
 from __future__ import annotations
 
@@ -143,8 +144,8 @@ def _passive_callback(model_addr, data_addr):
                      c3._f64(ptrs[_OFF_ACT // 8], big), c3._f64(ptrs[c3._OFF_QFRC // 8], big), n,
                      c3._i64(row[_F_QADR], n), c3._i64(row[_F_DADR], n), c3._i64(row[_F_AADR], 2 * n),
                      c3._f64(row[_F_PK], n * om.P.WIDTH), c3._f64(row[_F_CUR], 2 * n), c3._f64(row[_F_GRAV], 3))
-        return
-    _three_dof(model_addr, data_addr)
+        break
+    _three_dof(model_addr, data_addr)  # planar hulls of the same model (a mixed fleet), or of others
 
 
 _installed = False

@@ -24,7 +24,7 @@ class SceneVessel:
 
     name: str
     definition: object  # usv_mj.vessels.VesselDefinition
-    params: hd.HullParams
+    params: hd.HullParams  # otter_6dof: the usv_mj.otter_model.OtterModel
     actuators: tuple[str, ...]
 
 
@@ -73,6 +73,11 @@ def _attach_vessel(spec: mujoco.MjSpec, vessel: SceneVessel) -> None:
             child.delete(actuator)
     body = spec.worldbody.add_frame().attach_body(child.body("vessel"), f"{vessel.name}_", "")
     body.name = vessel.name
+    if vessel.definition.dynamics == "otter_6dof":  # free body: Fossen's rigid body, propeller filters
+        from usv_mj import coupling6
+        coupling6.set_mass_properties(body, vessel.params)
+        coupling6.set_propellers(spec, f"{vessel.name}_", vessel.params)
+        return
     p = vessel.params
     # MuJoCo's inertia is about the CG; Fossen's I_z is about the origin.
     body.ipos = [p.x_g, 0.0, 0.0]
