@@ -24,19 +24,23 @@ def main():
     want = ref.trajectory(other.f, np.zeros(14), ref.SCHEDULE)
     got = ref.trajectory(lambda s, x, u: om.dynamics(s, x, u, t.PK), np.zeros(14), ref.SCHEDULE)
     print(f"80 s schedule, both DOP853 1e-12: max |diff| = {np.abs(got - want).max():.2e}")
-    model, data, _c = t._mujoco_otter()
-    eta, nu, R, rows = np.empty(6), np.empty(6), np.empty((3, 3)), []
-    for duration, n_cmd in ref.SCHEDULE:
-        data.ctrl[:] = n_cmd
-        t.mujoco.mj_step(model, data, nstep=int(round(duration / model.opt.timestep)))
-        t.coupling6.fossen_state(data.qpos.copy(), data.qvel.copy(), R, eta, nu)
-        rows.append(np.r_[eta, nu])
-    want[:, 5] = (want[:, 5] + math.pi) % (2 * math.pi) - math.pi
-    err = np.abs(np.array(rows) - want[:, :12])
-    print(f"MuJoCo RK4 1 ms vs DOP853 over 80 s: position {err[:, 0:3].max():.2e} m, angles {err[:, 3:6].max():.2e} rad")
-    print("  eta at 20/40/60/80 s [x y z phi theta psi]:")
-    for row in want[:, :6]:
-        print("   ", np.array2string(row, precision=5, suppress_small=True))
+    for current in ((0.0, 0.0), (0.5, math.radians(30.0))):
+        want = ref.trajectory(lambda s, x, u: other.f(s, x, u, current), np.zeros(14), ref.SCHEDULE)
+        model, data, coupling = t._mujoco_otter()
+        coupling.current[0] = current
+        eta, nu, R, rows = np.empty(6), np.empty(6), np.empty((3, 3)), []
+        for duration, n_cmd in ref.SCHEDULE:
+            data.ctrl[:] = n_cmd
+            t.mujoco.mj_step(model, data, nstep=int(round(duration / model.opt.timestep)))
+            t.coupling6.fossen_state(data.qpos.copy(), data.qvel.copy(), R, eta, nu)
+            rows.append(np.r_[eta, nu])
+        want[:, 5] = (want[:, 5] + math.pi) % (2 * math.pi) - math.pi
+        err = np.abs(np.array(rows) - want[:, :12])
+        print(f"MuJoCo RK4 1 ms vs DOP853 over 80 s, current V_c, beta_c = {current[0]} m/s, "
+              f"{math.degrees(current[1]):.0f} deg: position {err[:, 0:3].max():.2e} m, angles {err[:, 3:6].max():.2e} rad")
+        print("  eta at 20/40/60/80 s [x y z phi theta psi]:")
+        for row in want[:, :6]:
+            print("   ", np.array2string(row, precision=5, suppress_small=True))
     z, phi, theta, u, w = t._steady_state(t.PK)
     print(f"payload steady state: z = {z:.5f} m, theta = {theta:.5f} rad ({math.degrees(theta):.3f} deg), "
           f"surge drift u = {u:.4f} m/s")

@@ -22,7 +22,8 @@ _RNG = np.random.default_rng(20210415)
 _SCALE = np.r_[5, 5, 0.1, 0.2, 0.2, 3, 1.5, 0.5, 0.2, 0.3, 0.3, 0.5]
 
 # Measured: derivatives agree to 7e-15 (values up to 1.6e3); 80 s trajectories of two DOP853 runs
-# at 1e-12 to 3.0e-9; MuJoCo RK4 at 1 ms to 8.2e-9 m and 7.7e-10 rad (scripts/measure_otter.py).
+# at 1e-12 to 3.0e-9; MuJoCo RK4 at 1 ms to 8.2e-9 m and 7.7e-10 rad (in a current: 6.5e-9 m,
+# 4.1e-10 rad; scripts/measure_otter.py).
 _ATOL_DERIV = 1e-12
 _ATOL_TRAJ = 3e-8
 _RTOL_PERIOD = 4e-8   # free decay vs the closed form (measured 4.0e-9; the issue asks 2e-2)
@@ -94,8 +95,10 @@ def _mujoco_otter():
     return model, mujoco.MjData(model), coupling6.Coupling6(model, [""], [OTTER])
 
 
-def test_mujoco_run_matches_the_dop853_reference():
-    model, data, _coupling = _mujoco_otter()
+@pytest.mark.parametrize("current", [(0.0, 0.0), (0.5, math.radians(30.0))], ids=["still", "current"])
+def test_mujoco_run_matches_the_dop853_reference(current):
+    model, data, coupling = _mujoco_otter()
+    coupling.current[0] = current          # [V_c, beta_c] in NED, read at every RK4 stage
     assert tuple(model.opt.gravity) == (0.0, 0.0, -9.81)   # cancelled by the coupling, not switched off
     steps, got = 0, []
     eta, nu, R = np.empty(6), np.empty(6), np.empty((3, 3))
@@ -105,7 +108,8 @@ def test_mujoco_run_matches_the_dop853_reference():
         mujoco.mj_step(model, data, nstep=k)
         coupling6.fossen_state(data.qpos.copy(), data.qvel.copy(), R, eta, nu)
         got.append(np.r_[eta, nu, data.act])
-    got, want = np.array(got), ref.trajectory(ref.Otter().f, np.zeros(14), ref.SCHEDULE)
+    other = ref.Otter()
+    got, want = np.array(got), ref.trajectory(lambda t, x, u: other.f(t, x, u, current), np.zeros(14), ref.SCHEDULE)
     want[:, 5] = (want[:, 5] + math.pi) % (2 * math.pi) - math.pi
     assert np.ptp(want[:, 5]) > 2.0 and np.abs(want[:, 3]).max() > 5e-3 and want[0, 2] > 0.03  # turns, rolls, heaves
     np.testing.assert_allclose(got[:, 0:3], want[:, 0:3], rtol=0, atol=_ATOL_MJ_POS)
