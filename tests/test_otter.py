@@ -180,3 +180,12 @@ def test_bad_otter_vessel_is_refused_naming_the_key(tmp_path):
     (folder / "vessel.toml").write_text(text.replace("k_pos = 0.01108", "k_pos = -0.01108"))
     with pytest.raises(SpecError, match=r"vessel.toml: hull.k_pos = -0.01108: expected a number > 0"):
         vessels.load(folder)
+
+
+def test_a_scenario_naming_the_otter_is_refused_in_one_line(tmp_path):
+    from usv_mj import scenario
+    path = tmp_path / "otter.toml"
+    path.write_text('[simulation]\nduration = 1.0\n\n[[vessels]]\nname = "usv0"\nmodel = "otter"\n')
+    with pytest.raises(scenario.ScenarioError, match=r"vessels\[0\]\.model = 'otter': expected a planar_3dof vessel; "
+                                         r"otter_6dof vessels are not wired into scenarios yet"):
+        scenario.load(path)

@@ -304,6 +304,9 @@ def _vessel(where: str, index: int, raw) -> VesselSpec:
         raise SpecError(f"{where}.name", name, "expected an identifier such as 'usv0' (at most 64 characters)")
     model = raw.get("model", _DEFAULT_MODEL)
     definition = vessel_registry.get(model, f"{where}.model")
+    if definition.dynamics != "planar_3dof":  # 6-DOF hulls run from Python (usv_mj.coupling6.OtterPlant)
+        raise SpecError(f"{where}.model", model, f"expected a planar_3dof vessel; {definition.dynamics} "
+                        "vessels are not wired into scenarios yet")
     pose = parse_spec(_Pose, {k: raw[k] for k in ("eta0", "nu0") if k in raw}, where)
     params, hull = _hull(raw.get("params", {}), definition.hull, f"{where}.params")
     actuators = ACTUATORS.parse(raw.get("actuators", {"kind": "generalized"}), f"{where}.actuators")
