@@ -181,6 +181,9 @@ def build(p: OtterParams) -> OtterModel:
     M = M_RB + M_A
     if not np.allclose(M, M.T, rtol=0, atol=1e-9) or np.linalg.eigvalsh(0.5 * (M + M.T)).min() <= 0:
         raise SpecError.missing("hull", f"M = M_RB + M_A is not symmetric positive definite (eigenvalues {np.linalg.eigvals(M)})")
+    e = np.linalg.eigvalsh(I_g)
+    if e.min() <= 0 or e[0] + e[1] < e[2]:  # a rigid body's principal inertias (MuJoCo checks the same)
+        raise SpecError.missing("hull", f"I_g has principal inertias {e} kg m^2: expected positive, a + b >= c")
     G, G_cf, T, nabla, GM_T, GM_L = _restoring(p, m_total, r_g)
     if GM_T <= 0 or GM_L <= 0:
         raise SpecError.missing("hull", f"unstable hydrostatics: GM_T = {GM_T:.4g} m, GM_L = {GM_L:.4g} m (expected > 0)")
