@@ -29,9 +29,12 @@ def _timed(fn):
     return time.perf_counter() - wall, time.process_time() - cpu
 
 
-def measure(domain: str, task: str, steps: int, repeats: int) -> dict:
+def measure(domain: str, task: str, steps: int, repeats: int, policy: str = "random") -> dict:
+    """Steps/s of one task under a random (uniform in [-1, 1]) or a zero ``policy``."""
     env = suite.load(domain, task, task_kwargs={"random": 0})
     actions = np.random.RandomState(0).uniform(-1.0, 1.0, (steps, *env.action_spec().shape))
+    if policy == "zero":
+        actions[:] = 0.0
 
     def run():
         time_step = env.reset()

@@ -1,0 +1,202 @@
+"""Every speed target of issue 17 in one run: full loop vs bare ``mj_step``, logging, suite, batches, start.
+
+    python bench/run_all.py [--seconds 2] [--repeats 3] [--quick]
+
+Prints, all measured side by side in this one process (best of ``--repeats``, interleaved):
+  * per bundled scenario: ``Simulation.run`` without a recorder (``full``), the same run logged
+    to MCAP through ``usv_mj.run.record`` (``logged``), and a bare ``mj_step(nstep=...)`` of the
+    same model and data with the hydrodynamic callback installed (``bare``); full / bare,
+    logged / bare and what logging adds;
+  * every suite task, zero action: environment steps/s against bare ``physics.step`` of its
+    substeps (``bench/bench_suite.py``, process CPU time);
+  * batches: the machine's own two-process ceiling (``bench/bench_sweep.py``) beside K copies of
+    one hull stepped by ``mujoco.rollout`` with 2 threads and by two Python threads calling
+    ``mj_step`` (which releases the GIL), each against the same work on one thread;
+  * start: ``usv-mj --help`` and a 1 s ``usv-mj run`` (``bench/bench_startup.py``);
+then every target of the issue, met or not met.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from mujoco import rollout  # noqa: E402
+
+import bench_startup  # noqa: E402
+import bench_suite  # noqa: E402
+from bench_sweep import machine_ceiling  # noqa: E402
+from usv_mj import run as usv_run  # noqa: E402
+from usv_mj.scenario import ScenarioError, bundled, load  # noqa: E402
+from usv_mj.sim import Simulation  # noqa: E402
+
+CLOSED_LOOP = ("paper_fig10_12_tsm", "paper_fig13_15_formation", "fleet_grid100")  # full/bare <= 1.15
+REALISTIC = ("realistic", "storm")  # names containing these: full/bare <= 1.3
+TARGETS = {"closed": 1.15, "realistic": 1.3, "logging": 0.05, "suite": 1.3, "batch": 0.9,
+           "help": 0.3, "run1s": 1.0}
+
+
+def _wall(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def scenario_row(name: str, seconds: float, repeats: int, tmp: Path) -> dict | None:
+    try:
+        base = load(name)
+    except ScenarioError:
+        return None  # e.g. a sweep file among the bundled scenarios
+    n = len(base.vessels)
+    sim_s = seconds if n < 50 else seconds / 10
+    sim = Simulation(base.with_simulation(duration=sim_s))
+    steps = int(round(sim_s / sim.timestep))
+    sim.run(min(sim_s, 0.1))  # numba kernels, reference tables
+    best = {"full": np.inf, "logged": np.inf, "bare": np.inf}
+
+    def full():
+        sim.reset()
+        sim.run()
+
+    def logged():
+        sim.reset()
+        usv_run.record(sim, tmp / f"{name}.mcap", {"bench": True})
+
+    def bare():
+        sim.reset()
+        mujoco.mj_step(sim.model, sim.data, nstep=steps)
+
+    for _ in range(repeats):
+        for key, fn in (("full", full), ("logged", logged), ("bare", bare)):
+            best[key] = min(best[key], _wall(fn))
+    best["bare"] -= _wall(sim.reset)  # bare() includes a reset; the others' runs do too
+    return {"name": name, "n": n, "seconds": sim_s, "steps": steps, **best}
+
+
+def scenario_table(rows: list[dict]) -> None:
+    print(f"\n{'scenario':38s} {'hulls':>5} {'full RTF':>8} {'logged':>7} {'bare':>7} {'full/bare':>9} "
+          f"{'logged/bare':>11} {'logging adds':>12} {'bare us/hull-step':>17}")
+    for r in rows:
+        rtf = lambda key: r["seconds"] / r[key]  # noqa: E731
+        print(f"{r['name']:38s} {r['n']:5d} {rtf('full'):7.1f}x {rtf('logged'):6.1f}x {rtf('bare'):6.1f}x "
+              f"{r['full'] / r['bare']:9.2f} {r['logged'] / r['bare']:11.2f} "
+              f"{r['logged'] / r['full'] - 1:+11.1%} {r['bare'] / r['steps'] / r['n'] * 1e6:17.2f}")
+
+
+def suite_table(steps: int, repeats: int) -> list[dict]:
+    rows = []
+    print(f"\n{'suite task (zero action)':30s} {'vessels':>7} {'steps/s cpu':>12} {'env/physics':>12}")
+    for domain, task in bench_suite.suite.ALL_TASKS:
+        r = bench_suite.measure(domain, task, steps, repeats, policy="zero")
+        rows.append(r)
+        print(f"{r['task']:30s} {r['vessels']:7d} {r['cpu']:12.0f} {r['ratio']:11.2f}x")
+    return rows
+
+
+def _threads(model, datas, steps: int) -> float:
+    workers = [threading.Thread(target=mujoco.mj_step, args=(model, d), kwargs={"nstep": steps}) for d in datas]
+    start = time.perf_counter()
+    for w in workers:
+        w.start()
+    for w in workers:
+        w.join()
+    return time.perf_counter() - start
+
+
+def batch_scaling(k: int, steps: int, repeats: int) -> dict:
+    """K copies of one hull (open_loop_turn's model, callback installed): 1 vs 2 threads."""
+    sim = Simulation(load("open_loop_turn"))
+    model = sim.model
+    state0 = np.zeros((k, mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
+    mujoco.mj_getState(model, sim.data, state0[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    state0[:] = state0[0]
+    ctrl = np.tile(sim.data.ctrl, (k, steps, 1))
+    one, two = [mujoco.MjData(model)], [mujoco.MjData(model) for _ in range(2)]
+    out = np.zeros((k, steps, state0.shape[1]))
+    run = lambda datas: _wall(lambda: rollout.rollout(model, datas, state0, ctrl, state=out))  # noqa: E731
+    run(two)
+    r1 = min(run(one) for _ in range(repeats))
+    ref = out.copy()
+    r2 = min(run(two) for _ in range(repeats))
+    identical = bool(np.array_equal(ref, out))
+    datas = [mujoco.MjData(model) for _ in range(2)]
+    t1 = min(_threads(model, datas[:1], steps) + _threads(model, datas[1:], steps) for _ in range(repeats))
+    t2 = min(_threads(model, datas, steps) for _ in range(repeats))
+    ceiling = machine_ceiling()
+    sim.coupling.close()
+    return {"k": k, "rollout": r1 / r2 / 2, "threads": t1 / t2 / 2, "ceiling": ceiling, "identical": identical}
+
+
+def verdict(ok: bool) -> str:
+    return "met" if ok else "NOT MET"
+
+
+def targets(rows, suite_rows, batch, start) -> None:
+    print("\ntargets (issue 17)")
+    for r in rows:
+        realistic = any(s in r["name"] for s in REALISTIC)
+        limit = TARGETS["closed"] if r["name"] in CLOSED_LOOP else TARGETS["realistic"] if realistic else None
+        if limit is not None:
+            ratio = r["logged"] / r["bare"]
+            print(f"  {r['name']}: logged/bare {ratio:.2f} <= {limit}: {verdict(ratio <= limit)}")
+    worst = max(rows, key=lambda r: r["logged"] / r["full"])
+    added = worst["logged"] / worst["full"] - 1
+    print(f"  logging adds <= 5 % to every scenario: worst {worst['name']} {added:+.1%}: "
+          f"{verdict(added <= TARGETS['logging'])}")
+    if suite_rows:
+        w = max(suite_rows, key=lambda r: r["ratio"])
+        print(f"  suite env/physics <= 1.3 on every task: worst {w['task']} {w['ratio']:.2f}: "
+              f"{verdict(w['ratio'] <= TARGETS['suite'])}")
+    if batch:
+        best = max(batch["rollout"], batch["threads"])
+        print(f"  2-thread batch >= 0.9 of the machine's ceiling: {best:.2f} / {batch['ceiling']:.2f} = "
+              f"{best / batch['ceiling']:.2f}: {verdict(best / batch['ceiling'] >= TARGETS['batch'])}")
+    if start:
+        print(f"  usv-mj --help {start['help']:.2f} s <= 0.3: {verdict(start['help'] <= TARGETS['help'])}")
+        print(f"  1 s usv-mj run, warm caches {start['run']:.2f} s <= 1.0: {verdict(start['run'] <= TARGETS['run1s'])}")
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per scenario (100 hulls: /10)")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--suite-steps", type=int, default=1000)
+    parser.add_argument("--batch", type=int, default=16, help="K copies in the batch")
+    parser.add_argument("--scenarios", nargs="*", default=None)
+    parser.add_argument("--skip", nargs="*", default=(), choices=("scenarios", "suite", "batch", "start"))
+    args = parser.parse_args(argv)
+    print(f"MuJoCo {mujoco.__version__}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}, "
+          f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; wall clock, best of {args.repeats}")
+    rows = []
+    if "scenarios" not in args.skip:
+        with tempfile.TemporaryDirectory() as tmp:
+            for name in args.scenarios or bundled():
+                row = scenario_row(name, args.seconds, args.repeats, Path(tmp))
+                if row:
+                    rows.append(row)
+        scenario_table(rows)
+    suite_rows = [] if "suite" in args.skip else suite_table(args.suite_steps, args.repeats)
+    batch = None
+    if "batch" not in args.skip:
+        batch = batch_scaling(args.batch, 2000, args.repeats)
+        print(f"\nbatch of {batch['k']} hulls x 2000 steps, efficiency of 2 threads (1.0 = twice one thread): "
+              f"mujoco.rollout {batch['rollout']:.2f} (bit-identical to 1 thread: {batch['identical']}), "
+              f"two mj_step threads {batch['threads']:.2f}; two CPU-bound processes {batch['ceiling']:.2f}")
+    start = None if "start" in args.skip else bench_startup.measure(args.repeats)
+    if start:
+        print(f"\nstart: usv-mj --help {start['help']:.2f} s, 1 s usv-mj run open_loop_turn {start['run']:.2f} s "
+              f"(best of {args.repeats}, warm caches)")
+    targets(rows, suite_rows, batch, start)
+
+
+if __name__ == "__main__":
+    main()
