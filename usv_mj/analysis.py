@@ -8,8 +8,6 @@ from __future__ import annotations
 
 
 import numpy as np
-from scipy.integrate import quad
-from scipy.optimize import brentq
 
 __all__ = ["position_error", "tracking_metrics", "settling_time", "ftdo_bound_printed",
            "ftdo_bound_correct", "ftdo_settling_time", "ftdo_sup_without_alpha3",
@@ -121,6 +119,7 @@ def ftdo_exceedance_threshold(g, bound=None, *, with_alpha3=True) -> float:
         lo -= 8.0
     while excess(hi) < 0:
         hi += 8.0
+    from scipy.optimize import brentq  # noqa: PLC0415 - scipy is slow to import; runs never need it
     return float(np.exp(brentq(excess, lo, hi, xtol=1e-13, rtol=1e-13)))
 
 
@@ -151,6 +150,7 @@ def _upper_tail(f):
 def _integral(f, lo, hi):
     """int_lo^hi f(e) de for a rate-reciprocal f: quad in log e (smooth over decades) between
     _E_TINY and the upper cut, the power-law tails beyond them in closed form."""
+    from scipy.integrate import quad  # noqa: PLC0415 - see brentq above
     total = 0.0
     if lo == 0:
         total, lo = _power_tail(f, _E_TINY, -1), _E_TINY

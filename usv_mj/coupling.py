@@ -23,9 +23,11 @@ import ctypes
 import threading
 import weakref
 
+import llvmlite.binding as llvm
 import mujoco
 import numba
 import numpy as np
+from llvmlite import ir as llvmir
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -57,8 +59,9 @@ def pack_hull(params: hd.HullParams) -> np.ndarray:
 
 
 def _candidates(struct_addr: int, value: bytes, limit: int) -> set[int]:
-    raw = ctypes.string_at(struct_addr, limit)
-    return {i for i in range(0, limit - 7, 8) if raw[i:i + 8] == value}
+    """Offsets i (multiples of 8, i + 8 <= limit) where the struct holds the 8 bytes ``value``."""
+    words = np.frombuffer(ctypes.string_at(struct_addr, limit - limit % 8), np.int64)
+    return set((np.flatnonzero(words == np.frombuffer(value, np.int64)[0]) * 8).tolist())
 
 
 _PROBES = (
@@ -80,18 +83,20 @@ def _discover_offsets() -> dict[str, int]:
     statistics arrays put qpos ~160 KiB in).
     """
     names = ("qpos", "qvel", "qacc", "qfrc_passive", "ctrl", "time")
+    probes = []
+    for xml in _PROBES:
+        model = mujoco.MjModel.from_xml_string(xml)
+        for sentinel in (1234.5678125, -8765.4321875):
+            data = mujoco.MjData(model)
+            data.time = sentinel
+            probes.append((model, data, {name: (np.array(sentinel) if name == "time" else np.array(
+                getattr(data, name).ctypes.data, np.int64)).tobytes() for name in names}))
     for limit in range(8192, 1 << 22, 8192):
         found = {name: None for name in names}
-        for xml in _PROBES:
-            model = mujoco.MjModel.from_xml_string(xml)
-            for sentinel in (1234.5678125, -8765.4321875):
-                data = mujoco.MjData(model)
-                data.time = sentinel
-                for name in names:
-                    value = (np.array(sentinel) if name == "time"
-                             else np.array(getattr(data, name).ctypes.data, np.int64)).tobytes()
-                    hits = _candidates(data._address, value, limit)
-                    found[name] = hits if found[name] is None else found[name] & hits
+        for _model, data, values in probes:
+            for name in names:
+                hits = _candidates(data._address, values[name], limit)
+                found[name] = hits if found[name] is None else found[name] & hits
         if all(found.values()):
             break
     else:
@@ -109,9 +114,8 @@ def _discover_ncon(limit: int) -> int:
     found = None
 
     def scan(data):
-        raw = ctypes.string_at(data._address, limit)
-        value = np.array(data.ncon, np.int32).tobytes()
-        return {i for i in range(0, limit - 3, 4) if raw[i:i + 4] == value}
+        words = np.frombuffer(ctypes.string_at(data._address, limit - limit % 4), np.int32)
+        return set((np.flatnonzero(words == np.int32(data.ncon)) * 4).tolist())
 
     layouts = [[(3.0 * i, 0.0) for i in range(k)] for k in (1, 2, 5)] + [[(0.0, 0.0)] * 1, [(0.0, 0.0)] * 3]
     for k, pairs in enumerate(layouts):
@@ -232,10 +236,36 @@ def hull_forces(t, qpos, qvel, qfrc, ctrl, n, ka, k, dof, act, bmat, hull, dist,
         qfrc[j + 2] += f2
 
 
-# Not cached: the registry address and mjData offsets are compile-time constants of this process.
-@numba.cfunc(types.void(types.intp, types.intp))
+# The callback is cached on disk like the kernels: the two process-specific addresses it needs
+# (the registry and the mjData field offsets of this MuJoCo build) are external symbols that
+# llvmlite resolves when the code is loaded, not constants compiled into it.
+_SYMBOLS = {"usv_mj_hydro_registry": _REGISTRY}
+_OFFSET_TABLE = np.array([_OFF_QPOS, _OFF_QVEL, _OFF_QFRC, _OFF_CTRL, _OFF_TIME], dtype=np.int64)
+_SYMBOLS["usv_mj_mjdata_offsets"] = _OFFSET_TABLE
+for _name, _array in _SYMBOLS.items():
+    llvm.add_symbol(_name, _array.ctypes.data)
+
+
+def _symbol(name: str):
+    """An intrinsic returning the address bound to the external symbol ``name``."""
+    @intrinsic
+    def address(typingctx):
+        def codegen(context, builder, signature, args):
+            var = cgutils.add_global_variable(builder.module, llvmir.IntType(8), name)
+            var.linkage = "external"
+            return builder.ptrtoint(var, cgutils.intp_t)
+        return types.intp(), codegen
+    return address
+
+
+_registry_address = _symbol("usv_mj_hydro_registry")
+_offsets_address = _symbol("usv_mj_mjdata_offsets")
+
+
+@numba.cfunc(types.void(types.intp, types.intp), cache=True)
 def _passive_callback(model_addr, data_addr):
-    registry = _i64(_REGISTRY_ADDR, _MAX_SLOTS * _REGISTRY_WIDTH)
+    registry = _i64(_registry_address(), _MAX_SLOTS * _REGISTRY_WIDTH)
+    off = _i64(_offsets_address(), 5)
     for slot in range(_MAX_SLOTS):
         row = registry[slot * _REGISTRY_WIDTH:(slot + 1) * _REGISTRY_WIDTH]
         if row[_F_MODEL] != model_addr:
@@ -244,9 +274,9 @@ def _passive_callback(model_addr, data_addr):
         # Views without bounds: the lengths only satisfy carray; indices come from the model.
         ptrs = _i64(data_addr, 1 << 20)
         big = 1 << 30
-        time = _f64(data_addr + _OFF_TIME, 1)[0]
-        hull_forces(time, _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big),
-                    _f64(ptrs[_OFF_QFRC // 8], big), _f64(ptrs[_OFF_CTRL // 8], big), n, ka, k, _i64(row[_F_DOF], n), _i64(row[_F_ACT], max(n * ka, 1)),
+        time = _f64(data_addr + off[4], 1)[0]
+        hull_forces(time, _f64(ptrs[off[0] // 8], big), _f64(ptrs[off[1] // 8], big),
+                    _f64(ptrs[off[2] // 8], big), _f64(ptrs[off[3] // 8], big), n, ka, k, _i64(row[_F_DOF], n), _i64(row[_F_ACT], max(n * ka, 1)),
                     _f64(row[_F_B], max(n * 3 * ka, 1)), _f64(row[_F_HULL], n * HULL_WIDTH),
                     _f64(row[_F_DIST], n * (6 + 9 * k)), _f64(row[_F_EXT], 3 * n), _f64(row[_F_CUR], 2 * n),
                     _f64(row[_F_RANGE], max(2 * n * ka, 1)))

@@ -16,7 +16,6 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from usv_mj.registry import REFERENCES
 from usv_mj.specs import SpecError, field, spec
@@ -155,6 +154,7 @@ class Waypoints(Reference):
         if bc not in ("clamped", "natural", "not-a-knot"):
             raise ValueError(f"reference.bc = {bc!r}: expected one of clamped, natural, not-a-knot")
         self.times = times
+        from scipy.interpolate import CubicSpline  # noqa: PLC0415 - slow import; most runs have no spline
         self.xy = CubicSpline(times, points, bc_type=bc)
         self.psi = None if headings is None else CubicSpline(times, np.unwrap(np.asarray(headings, float)), bc_type=bc)
         eps = 1e-3 * (times[-1] - times[0])

@@ -5,7 +5,6 @@ import os
 from pathlib import Path
 
 from usv_mj.cli.common import UsageError
-from usv_mj.scenario import ScenarioError
 
 
 def add_subcommands(subparsers) -> None:
@@ -38,6 +37,7 @@ def main_sweep(args) -> int:
         raise UsageError("--workers 0 runs in this process: use --backend local")
     if args.address and args.backend != "ray":
         raise UsageError("--address needs --backend ray")
+    from usv_mj.scenario import ScenarioError
     from usv_mj.sweep import load_sweep, plan, run_sweep
     try:
         spec = load_sweep(args.sweep)

@@ -8,8 +8,9 @@ does the same from an MCAP log.
 
 Backends: no GPU is needed. :func:`select_backend` picks EGL (Mesa's llvmpipe when there is no
 GPU) if a probe in a subprocess can make a context, else OSMesa; a ``MUJOCO_GL`` set by the
-user is respected. Importing this package chooses the backend before anything in it imports
-``mujoco``. Software rendering costs ~12 ms a 640x480 frame with ``<quality
+user is respected. The package's names load on first use (a run without video imports it and
+needs none of them); the first one chooses the backend, before anything in it imports ``mujoco``
+if that was not imported yet. Software rendering costs ~12 ms a 640x480 frame with ``<quality
 shadowsize="1024"/>`` and ~35 ms with MuJoCo's default 4096, so scenes meant for video should
 set it.
 
@@ -24,13 +25,21 @@ Modules, in the order a frame is made:
 - :mod:`~usv_mj.rendering.video`: :func:`render_video`, frames encoded to MP4
 - :mod:`~usv_mj.rendering.log_source`: :func:`render_log`, the same from a log
 """
-from usv_mj.rendering.backend import select_backend  # first: before mujoco is imported
-from usv_mj.rendering.label import draw_label
-from usv_mj.rendering.log_source import qpos_from_log, references_from_log, render_log
-from usv_mj.rendering.timebase import frame_times, interpolate_qpos
-from usv_mj.rendering.video import ENCODER_PARAMS, render_video
+# The rest on first use (``usv-mj run`` without --video imports this package and needs none of it).
+_LAZY = {"select_backend": "backend", "draw_label": "label", "qpos_from_log": "log_source", "references_from_log": "log_source",
+         "render_log": "log_source", "frame_times": "timebase", "interpolate_qpos": "timebase",
+         "ENCODER_PARAMS": "video", "_ENCODER_PARAMS": "video", "render_video": "video"}
 
-_ENCODER_PARAMS = ENCODER_PARAMS  # the name bench/bench_video.py reads
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'usv_mj.rendering' has no attribute {name!r}")
+    import importlib  # noqa: PLC0415
+    importlib.import_module("usv_mj.rendering.backend")  # first: chooses the backend before mujoco loads
+    value = getattr(importlib.import_module(f"usv_mj.rendering.{_LAZY[name]}"), name.lstrip("_"))
+    globals()[name] = value  # _ENCODER_PARAMS: the name bench/bench_video.py reads
+    return value
+
 
 __all__ = ["select_backend", "render_video", "render_log", "qpos_from_log",
            "references_from_log", "frame_times", "interpolate_qpos", "draw_label",

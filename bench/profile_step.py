@@ -1,0 +1,113 @@
+"""Where a bare ``mj_step`` of each bundled scenario spends its time, and what MuJoCo switches save.
+
+    python bench/profile_step.py [--steps 3000] [--scenarios NAME ...] [--flags]
+
+For each bundled scenario: MuJoCo's own timers (``data.timer``) over ``--steps`` bare steps of
+the model ``Simulation`` builds (hydrodynamic callback installed, zero control), per hull-step
+in microseconds, and the wall cost per hull-step. With ``--flags``, each candidate disable flag
+alone: its cost per hull-step beside the model as built (interleaved, best of 3) and whether the
+trajectory (qpos, qvel after ``--steps`` steps from the scenario's start, with the control the
+scenario's first control step sets) stays bit-identical.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from usv_mj.scenario import ScenarioError, bundled, load  # noqa: E402
+from usv_mj.sim import Simulation  # noqa: E402
+
+TIMERS = ("STEP", "FORWARD", "POSITION", "POS_KINEMATICS", "POS_INERTIA", "POS_COLLISION", "COL_BROAD",
+          "COL_NARROW", "POS_MAKE", "POS_PROJECT", "VELOCITY", "ACTUATION", "CONSTRAINT", "ADVANCE")
+CANDIDATES = ("MIDPHASE", "SENSOR", "CONSTRAINT", "CONTACT", "GRAVITY", "WARMSTART", "ISLAND",
+              "FILTERPARENT", "EULERDAMP", "REFSAFE", "LIMIT", "EQUALITY", "FRICTIONLOSS")
+
+
+def simulation(name: str) -> Simulation | None:
+    try:
+        return Simulation(load(name))
+    except ScenarioError:
+        return None  # a sweep file among the bundled scenarios
+
+
+def timers(sim: Simulation, steps: int) -> dict[str, float]:
+    """MuJoCo's timers per hull-step [us] over ``steps`` bare steps from the scenario's start."""
+    sim.reset()
+    sim.step_control(0.0)
+    m, d = sim.model, sim.data
+    for t in d.timer:
+        t.duration, t.number = 0.0, 0
+    start = time.perf_counter()
+    mujoco.mj_step(m, d, nstep=steps)
+    wall = time.perf_counter() - start
+    out = {name: d.timer[getattr(mujoco.mjtTimer, f"mjTIMER_{name}")].duration * 1e6 / steps / sim.n
+           for name in TIMERS}
+    out["wall"] = wall * 1e6 / steps / sim.n
+    return out
+
+
+def trajectory(sim: Simulation, steps: int) -> tuple[bytes, float]:
+    sim.reset()
+    sim.step_control(0.0)
+    start = time.perf_counter()
+    mujoco.mj_step(sim.model, sim.data, nstep=steps)
+    wall = time.perf_counter() - start
+    return sim.data.qpos.tobytes() + sim.data.qvel.tobytes(), wall * 1e6 / steps / sim.n
+
+
+def flag_table(sim: Simulation, steps: int) -> list[tuple[str, float, float, bool]]:
+    """(flag, cost with it, cost without, bit-identical) for each candidate disable flag alone."""
+    m = sim.model
+    base_flags = m.opt.disableflags
+    rows = []
+    for flag in CANDIDATES:
+        bit = int(getattr(mujoco.mjtDisableBit, f"mjDSBL_{flag}"))
+        if base_flags & bit:
+            continue
+        costs = {False: np.inf, True: np.inf}
+        states = {}
+        for _ in range(3):
+            for on in (False, True):
+                m.opt.disableflags = base_flags | bit if on else base_flags
+                states[on], cost = trajectory(sim, steps)
+                costs[on] = min(costs[on], cost)
+        m.opt.disableflags = base_flags
+        rows.append((flag, costs[True], costs[False], states[True] == states[False]))
+    return rows
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--scenarios", nargs="*", default=None)
+    parser.add_argument("--flags", action="store_true", help="also try each disable flag alone")
+    args = parser.parse_args(argv)
+    print(f"MuJoCo {mujoco.__version__}; us per hull-step, {args.steps} bare steps (callback installed)")
+    print(f"{'scenario':38s} {'n':>3} {'wall':>6} " + " ".join(f"{t.lower()[:10]:>10}" for t in TIMERS))
+    sims = {}
+    for name in args.scenarios or bundled():
+        sim = simulation(name)
+        if sim is None:
+            continue
+        sims[name] = sim
+        steps = args.steps if sim.n < 50 else args.steps // 10
+        t = timers(sim, steps)
+        m = sim.model
+        print(f"{name:38s} {sim.n:3d} {t['wall']:6.2f} " + " ".join(f"{t[k]:10.3f}" for k in TIMERS)
+              + f"   ngeom {m.ngeom} nsensor {m.nsensor} disable {m.opt.disableflags:#x}")
+    if args.flags:
+        print(f"\n{'scenario':38s} {'flag':>12} {'with':>7} {'without':>7} {'saves':>6} bit-identical")
+        for name, sim in sims.items():
+            steps = args.steps if sim.n < 50 else args.steps // 10
+            for flag, on, off, same in flag_table(sim, steps):
+                print(f"{name:38s} {flag:>12} {on:7.3f} {off:7.3f} {1 - on / off:+6.0%} {same}")
+
+
+if __name__ == "__main__":
+    main()
