@@ -44,7 +44,21 @@ class Obstacle:
 def build_scene(vessels: list[SceneVessel], obstacles: list[Obstacle] = (), *,
                 timestep: float = 0.001, integrator: str = "RK4") -> mujoco.MjModel:
     """Compile the scene; hull inertia is taken from each vessel's parameters (m, I_z, x_g)."""
-    return build_spec(vessels, obstacles, timestep=timestep, integrator=integrator).compile()
+    return switch_off_unused(build_spec(vessels, obstacles, timestep=timestep, integrator=integrator).compile())
+
+
+def switch_off_unused(model: mujoco.MjModel) -> mujoco.MjModel:
+    """Disable MuJoCo's constraint pipeline (collision detection included) on a model that can have
+    no constraint at all: at most one geom that collides, no explicit pairs, equalities, flexes,
+    limited joints or tendons, no dry friction. Nothing it skips could produce a force, so the
+    trajectory is bit-identical (tests/test_digests.py); a lone hull's RK4 step is ~20 % cheaper
+    (bench/profile_step.py). Any model that could touch something keeps the full pipeline."""
+    colliding = int(np.count_nonzero((model.geom_contype != 0) | (model.geom_conaffinity != 0)))
+    if (colliding <= 1 and model.npair == 0 and model.neq == 0 and model.nflex == 0
+            and not model.jnt_limited.any() and not model.tendon_limited.any()
+            and not (model.dof_frictionloss > 0).any() and not (model.tendon_frictionloss > 0).any()):
+        model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    return model
 
 
 def build_spec(vessels: list[SceneVessel], obstacles: list[Obstacle] = (), *,

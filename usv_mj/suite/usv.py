@@ -53,7 +53,7 @@ def make_model(n_vessels: int, *, timestep: float | None = None) -> mujoco.MjMod
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, frame.ravel())
     spec.body("usv0").add_camera(name="chase", pos=[-3.0, 0.0, 1.6], quat=quat, fovy=50.0)
-    return spec.compile()
+    return scene.switch_off_unused(spec.compile())
 
 
 def _scene_spec(vessels, timestep) -> mujoco.MjSpec:
