@@ -4,7 +4,9 @@
 
 For each bundled scenario: MuJoCo's own timers (``data.timer``) over ``--steps`` bare steps of
 the model ``Simulation`` builds (hydrodynamic callback installed, zero control), per hull-step
-in microseconds, and the wall cost per hull-step. With ``--flags``, each candidate disable flag
+in microseconds, and the wall cost per hull-step; then the CPU cost per hull-step with every
+MuJoCo stage on (``before``) and with the switches ``usv_mj.scene.switch_off_unused`` set
+(``after``), and whether the trajectory is bit-identical. With ``--flags``, each candidate disable flag
 alone: its cost per hull-step beside the model as built (interleaved, best of 3) and whether the
 trajectory (qpos, qvel after ``--steps`` steps from the scenario's start, with the control the
 scenario's first control step sets) stays bit-identical.
@@ -55,10 +57,27 @@ def timers(sim: Simulation, steps: int) -> dict[str, float]:
 def trajectory(sim: Simulation, steps: int) -> tuple[bytes, float]:
     sim.reset()
     sim.step_control(0.0)
-    start = time.perf_counter()
+    start = time.process_time()
     mujoco.mj_step(sim.model, sim.data, nstep=steps)
-    wall = time.perf_counter() - start
-    return sim.data.qpos.tobytes() + sim.data.qvel.tobytes(), wall * 1e6 / steps / sim.n
+    cpu = time.process_time() - start
+    return sim.data.qpos.tobytes() + sim.data.qvel.tobytes(), cpu * 1e6 / steps / sim.n
+
+
+def before_after(sim: Simulation, steps: int, repeats: int = 5) -> tuple[float, float, bool]:
+    """CPU us per hull-step with every MuJoCo stage on (before scene.switch_off_unused) and as built."""
+    m = sim.model
+    built, best = m.opt.disableflags, {0: np.inf, 1: np.inf}
+    states = {}
+    for _ in range(repeats):
+        for key, flags in ((0, 0), (1, built)):
+            m.opt.disableflags = flags
+            states[key], cost = trajectory(sim, steps)
+            best[key] = min(best[key], cost)
+    m.opt.disableflags = built
+    again, _ = trajectory(sim, steps)
+    if again != states[1]:
+        return best[0], best[1], None  # the bare step from a reset is not reproducible (state kept over reset)
+    return best[0], best[1], states[0] == states[1]
 
 
 def flag_table(sim: Simulation, steps: int) -> list[tuple[str, float, float, bool]]:
@@ -101,6 +120,11 @@ def main(argv=None) -> None:
         m = sim.model
         print(f"{name:38s} {sim.n:3d} {t['wall']:6.2f} " + " ".join(f"{t[k]:10.3f}" for k in TIMERS)
               + f"   ngeom {m.ngeom} nsensor {m.nsensor} disable {m.opt.disableflags:#x}")
+    print(f"\n{'scenario':38s} {'before':>7} {'after':>7} {'saves':>6} bit-identical   (CPU us per hull-step)")
+    for name, sim in sims.items():
+        before, after, same = before_after(sim, args.steps if sim.n < 50 else args.steps // 10)
+        same = "n/a: not reproducible after reset" if same is None else same
+        print(f"{name:38s} {before:7.2f} {after:7.2f} {1 - after / before:+6.0%} {same}")
     if args.flags:
         print(f"\n{'scenario':38s} {'flag':>12} {'with':>7} {'without':>7} {'saves':>6} bit-identical")
         for name, sim in sims.items():
