@@ -129,11 +129,29 @@ def batch_scaling(k: int, steps: int, repeats: int) -> dict:
     r2 = min(run(two) for _ in range(repeats))
     identical = bool(np.array_equal(ref, out))
     datas = [mujoco.MjData(model) for _ in range(2)]
-    t1 = min(_threads(model, datas[:1], steps) + _threads(model, datas[1:], steps) for _ in range(repeats))
-    t2 = min(_threads(model, datas, steps) for _ in range(repeats))
-    ceiling = machine_ceiling()
+    long = 10 * steps  # one hull per thread: 10x the steps, so each timing spans ~0.1 s
+    t1, t2, ceilings = np.inf, np.inf, []
+    for _ in range(repeats):  # interleaved with the ceiling, which drifts with the machine's load
+        t1 = min(t1, _threads(model, datas[:1], long) + _threads(model, datas[1:], long))
+        t2 = min(t2, _threads(model, datas, long))
+        ceilings.append(machine_ceiling(2 * 10**7))
+    ceiling = max(ceilings)
     sim.coupling.close()
     return {"k": k, "rollout": r1 / r2 / 2, "threads": t1 / t2 / 2, "ceiling": ceiling, "identical": identical}
+
+
+def vector_scaling(k: int, steps: int, repeats: int) -> float:
+    """Efficiency of 2 threads (1.0 = twice one thread) for K copies of track.td1 in the vector env."""
+    from usv_mj.suite.vector import ThreadedVectorEnv  # noqa: PLC0415
+    walls = {}
+    for threads in (1, 2):
+        envs = ThreadedVectorEnv("track", "td1", k, threads=threads)
+        envs.reset(seed=0)
+        zero = np.zeros(envs.action_space.shape, np.float32)
+        envs.step(zero)
+        walls[threads] = min(_wall(lambda: [envs.step(zero) for _ in range(steps)]) for _ in range(repeats))
+        envs.close()
+    return walls[1] / walls[2] / 2
 
 
 def verdict(ok: bool) -> str:
@@ -148,10 +166,11 @@ def targets(rows, suite_rows, batch, start) -> None:
         if limit is not None:
             ratio = r["logged"] / r["bare"]
             print(f"  {r['name']}: logged/bare {ratio:.2f} <= {limit}: {verdict(ratio <= limit)}")
-    worst = max(rows, key=lambda r: r["logged"] / r["full"])
-    added = worst["logged"] / worst["full"] - 1
-    print(f"  logging adds <= 5 % to every scenario: worst {worst['name']} {added:+.1%}: "
-          f"{verdict(added <= TARGETS['logging'])}")
+    if rows:
+        worst = max(rows, key=lambda r: r["logged"] / r["full"])
+        added = worst["logged"] / worst["full"] - 1
+        print(f"  logging adds <= 5 % to every scenario: worst {worst['name']} {added:+.1%}: "
+              f"{verdict(added <= TARGETS['logging'])}")
     if suite_rows:
         w = max(suite_rows, key=lambda r: r["ratio"])
         print(f"  suite env/physics <= 1.3 on every task: worst {w['task']} {w['ratio']:.2f}: "
@@ -191,6 +210,9 @@ def main(argv=None) -> None:
         print(f"\nbatch of {batch['k']} hulls x 2000 steps, efficiency of 2 threads (1.0 = twice one thread): "
               f"mujoco.rollout {batch['rollout']:.2f} (bit-identical to 1 thread: {batch['identical']}), "
               f"two mj_step threads {batch['threads']:.2f}; two CPU-bound processes {batch['ceiling']:.2f}")
+        batch["vector"] = vector_scaling(8, 100, args.repeats)
+        print(f"suite vector env (usv_mj.suite.vector), 8 copies of track.td1, 2 threads: efficiency "
+              f"{batch['vector']:.2f}")
     start = None if "start" in args.skip else bench_startup.measure(args.repeats)
     if start:
         print(f"\nstart: usv-mj --help {start['help']:.2f} s, 1 s usv-mj run open_loop_turn {start['run']:.2f} s "
