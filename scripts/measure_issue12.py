@@ -8,14 +8,13 @@ with mirrored offsets and as a 10 m triangle, beside the bundled saturated varia
 mirrored and 10 m variants with and without FTFISM's conditional anti-windup, and other limits
 (X = Y = 300 ... 5000 N, N = X/5 N m as in the bundled 1000/200).
 Item 2: the far start eta0 = [100, -60, 0] of `paper_fig07_09_backstepping` (ftdo + ftfism on
-T_D1, no disturbance) with the runaway guard as it is (`sim._RUNAWAY_SPEED`) and lifted.
+T_D1, no disturbance) under the defaults, and stopped by `[simulation] max_speed = 50`.
 Item 6: T_D1 / T_D2 read as the input tau_d of eq. 16 (case `eq16_td_as_tau_d`, no MuJoCo).
 
 The variants are text edits of the bundled scenarios written to a temporary file and run through
 `sim.Simulation(scenario.load(path)).run()` (`usv_mj/reproduction.py`). Logging at the control
 rate (1 kHz, the default here) makes peak force and speed the loop's own, not 100 Hz samples';
-the logging rate does not change the simulated state (`--check-log-rate` compares). The runaway
-guard is lifted by assigning `usv_mj.sim._RUNAWAY_SPEED = inf` here only (cases `*_unguarded`).
+the logging rate does not change the simulated state (`--check-log-rate` compares).
 """
 from __future__ import annotations
 
@@ -26,19 +25,12 @@ import time
 import numpy as np
 
 from usv_mj import reproduction as rp
-from usv_mj import sim
-
-_GUARD = sim._RUNAWAY_SPEED
 
 
-def _run(text: str, guard: float):
-    sim._RUNAWAY_SPEED = guard
-    try:
-        start = time.perf_counter()
-        result = rp.run_text(text)
-        return result, time.perf_counter() - start
-    finally:
-        sim._RUNAWAY_SPEED = _GUARD
+def _run(text: str, guard=None):
+    start = time.perf_counter()
+    result = rp.run_text(text)
+    return result, time.perf_counter() - start
 
 
 def _head(name, s, wall) -> str:
@@ -93,26 +85,26 @@ def main(argv=None) -> int:
     p.add_argument("--check-log-rate", action="store_true",
                    help="also run formation_nolimit logged at 100 Hz and compare eta at the common samples")
     args = p.parse_args(argv)
-    hz, inf = args.log_rate, float("inf")
+    hz = args.log_rate
     cases = {
-        "formation_nolimit": (lambda: rp.formation_text(log_rate=hz), _GUARD, _print_formation),
+        "formation_nolimit": (lambda: rp.formation_text(log_rate=hz), None, _print_formation),
         "formation_nolimit_mirrored": (lambda: rp.formation_text(offsets=rp.MIRRORED_OFFSETS, log_rate=hz),
-                                       _GUARD, _print_formation),
+                                       None, _print_formation),
         "formation_nolimit_10m": (lambda: rp.formation_text(offsets=rp.TEN_METRE_OFFSETS, log_rate=hz),
-                                  _GUARD, _print_formation),
-        "formation_bundled_1000N": (lambda: rp.formation_text(tau_max="bundled", log_rate=hz), _GUARD, _print_formation),
+                                  None, _print_formation),
+        "formation_bundled_1000N": (lambda: rp.formation_text(tau_max="bundled", log_rate=hz), None, _print_formation),
     }
     for shape, offsets in (("mirrored", rp.MIRRORED_OFFSETS), ("10m", rp.TEN_METRE_OFFSETS)):
         for aw in (None, "conditional"):
             cases[f"formation_1000N_{shape}" + ("_antiwindup" if aw else "")] = (
                 lambda o=offsets, a=aw: rp.formation_text(tau_max="bundled", anti_windup=a, offsets=o, log_rate=hz),
-                _GUARD, _print_formation)
+                None, _print_formation)
     for limit in (300.0, 500.0, 2000.0, 5000.0):
         cases[f"formation_{limit:g}N"] = (lambda x=limit: rp.formation_text(tau_max=(x, x, x / 5), log_rate=hz),
-                                          _GUARD, _print_formation)
+                                          None, _print_formation)
     cases |= {
-        "far_start_guarded": (lambda: rp.far_start_text(log_rate=hz), _GUARD, _print_far),
-        "far_start_unguarded": (lambda: rp.far_start_text(log_rate=hz), inf, _print_far),
+        "far_start": (lambda: rp.far_start_text(log_rate=hz), None, _print_far),
+        "far_start_max_speed_50": (lambda: rp.far_start_text(log_rate=hz, max_speed=50.0), None, _print_far),
     }
     for name in args.only or [*cases, "eq16_td_as_tau_d"]:
         if name == "eq16_td_as_tau_d":

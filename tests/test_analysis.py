@@ -4,9 +4,10 @@ import pytest
 
 from usv_mj.analysis import (bounds_report, bounds_rows, eq20_numbers, ftdo_bound_correct,
                              ftdo_bound_printed, ftdo_exceedance_threshold, ftdo_settling_time,
-                             ftdo_sup_without_alpha3, gains_label, paper_figures, reaching_bound,
+                             ftdo_sup_without_alpha3, gains_label, reaching_bound,
                              reaching_time, settling_time, theoretical_bounds, tracking_metrics)
 from usv_mj.controllers import FTFISMGains
+from usv_mj.figures import paper_figures
 from usv_mj.observers import FTDOGains
 
 _DT = 1e-4
@@ -38,7 +39,7 @@ def test_metrics_match_closed_forms():
     assert m["settling_time"][1] == t[0]  # always inside the band
     np.testing.assert_array_equal(m["peak_tau"], [[1, 0, 0], [0, 0, 0]])
     assert m["control_energy"][0] == pytest.approx(T, rel=1e-9)
-    assert m["chattering"][0, 0] == pytest.approx(2.0 * 100)  # 100 sign flips of size 2 (100001 samples)
+    assert "chattering" not in m  # measured in the loop at the control rate (tests/test_fastloop.py)
 
 
 def test_settling_time_is_inf_when_still_outside():
@@ -112,3 +113,16 @@ def test_paper_figures_writes_pngs(tmp_path):
     assert len(paths) == 5 * n
     for path in paths:
         assert path.stat().st_size > 5000 and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_fleet_figures_include_figs_14_and_15_for_every_vessel(tmp_path):
+    """A three-vessel run: five figures per vessel, then the fleet track (Fig. 13), every
+    vessel's position (Fig. 14: the leader and both followers) and velocity (Fig. 15)."""
+    t = np.linspace(0, 10, 201)
+    eta_d = np.stack([np.stack([3 * t + k, np.full_like(t, 2.0 * k), np.full_like(t, 0.1)], -1) for k in range(3)], 1)
+    run = {"t": t, "eta": eta_d + 0.1, "nu": np.ones_like(eta_d), "eta_d": eta_d,
+           "eta_d_dot": np.gradient(eta_d, t, axis=0), "tau": np.zeros_like(eta_d),
+           "delta": np.ones_like(eta_d), "delta_hat": np.ones_like(eta_d) * 0.9}
+    paths = paper_figures({"ftfism+ftdo": run}, tmp_path, names=["leader", "f1", "f2"])
+    assert [p.stem for p in paths[15:]] == ["fleet_track", "fleet_position", "fleet_velocity"]
+    assert len(paths) == 18 and all(p.stat().st_size > 5000 for p in paths)

@@ -56,7 +56,9 @@ def test_bounds_report_shows_only_the_bounds_of_the_configured_laws():
     from usv_mj.scenario import load
     paper = load("paper_fig10_12_tsm").with_simulation(duration=4.0)
     report = bounds_report(paper)
-    assert "| bound: ftdo_eq20_printed | 0.6676 |" in report  # default FT-DO gains, eq. 20 as printed
-    assert "| bound: reaching_eq36 | 9.293 |" in report        # Table 2, eq. 36
+    # every bound row names its gains: Table 2's and the scenario's own (the project `ftdo` default)
+    assert "| eq. 20 as printed (Theorem 1) | Table 2 (alpha = 0.15, 0.15, 0.15; beta = 0.85, 1.15) | 44.50 s |" in report
+    assert "| eq. 20 as printed (Theorem 1) | project `ftdo` default (alpha = 10, 10, 40;" in report
+    assert "| 0.6676 s |" in report and "| 9.293 s |" in report  # eq. 36, Table 2
     other = bounds_report(variant(paper, "backstepping", "eso"))
-    assert "bound:" not in other and "measured: position error" in other
+    assert "## bounds" not in other and "| position error < 0.05 m (and stays) |" in other

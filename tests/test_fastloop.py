@@ -25,6 +25,8 @@ def test_compiled_loop_is_bit_identical_to_the_python_loop(name):
     for key in _FIELDS:
         np.testing.assert_array_equal(a.arrays[key], b.arrays[key], err_msg=key)
     np.testing.assert_allclose(a.arrays["delta"], b.arrays["delta"], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(a.total_variation, b.total_variation)  # chattering, every control period
+    assert a.total_variation.min() > 0
 
 
 @pytest.mark.parametrize("controller", ["backstepping", "tsm", "pid"])
@@ -34,6 +36,7 @@ def test_compiled_loop_matches_for_every_law_and_observer(controller):
     a, b, _ = _pair(scenario, 1.0)
     for key in ("eta", "nu", "tau", "delta_hat"):
         np.testing.assert_array_equal(a.arrays[key], b.arrays[key], err_msg=key)
+    np.testing.assert_array_equal(a.total_variation, b.total_variation)
 
 
 def test_contacts_are_recorded_at_the_same_instants():
@@ -41,6 +44,22 @@ def test_contacts_are_recorded_at_the_same_instants():
     np.testing.assert_array_equal(a.arrays["eta"], b.arrays["eta"])
     assert fast.contacts.events, "the head-on encounter must touch"
     assert fast.contacts.events == b.simulation.contacts.events
+    np.testing.assert_array_equal(a.total_variation, b.total_variation)  # across early block returns
+
+
+def test_total_variation_is_that_of_every_control_period():
+    """The in-loop TV equals sum |tau_k - tau_k-1| over a log taken at the control rate (1 kHz),
+    and exceeds that of the 100 Hz log samples (which skip 9 of 10 periods)."""
+    scenario = load("paper_fig07_09_backstepping")
+    dense = Simulation(scenario.with_simulation(log_rate=1000.0)).run(2.0)
+    sparse = Simulation(scenario).run(2.0)
+    for a in (dense, sparse):  # the log rate changes nothing simulated
+        np.testing.assert_array_equal(a.total_variation, sparse.total_variation)
+    np.testing.assert_allclose(dense.total_variation[0], np.abs(np.diff(dense.arrays["tau"], axis=0)).sum(0),
+                               rtol=1e-12)
+    np.testing.assert_allclose(dense.total_variation[1], np.abs(np.diff(dense.arrays["tau_cmd"], axis=0)).sum(0),
+                               rtol=1e-12)
+    assert (sparse.total_variation[0] > np.abs(np.diff(sparse.arrays["tau"], axis=0)).sum(0)).all()
 
 
 def test_ncon_offset_reads_mujocos_contact_count():

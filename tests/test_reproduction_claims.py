@@ -85,8 +85,8 @@ _ATOL_SETTLE = 0.02  # [s] two log samples
 
 
 def test_paper_formation_without_a_force_limit_converges_without_contact():
-    """`paper_fig13_15_formation` without tau_max, 10 s: ok under the default runaway guard (top
-    speed 27.7 m/s < 50), formation settled at 4.18 s and 5.31 s, no contact, separation never
+    """`paper_fig13_15_formation` without tau_max, 10 s: ok (top
+    speed 27.7 m/s), formation settled at 4.18 s and 5.31 s, no contact, separation never
     below the 2.0 m of Table 6's start; peak force 2.76e4 N (usv1, sway). The docs' former claim
     (> 50 m/s within 0.06 s, needing tau_max = 1000 N) is false."""
     s = rp.formation_summary(rp.run_text(rp.formation_text(duration=10.0)))
@@ -116,14 +116,29 @@ def test_paper_formation_without_a_force_limit_full_length(offsets, settle):
         assert m["formation_final_error"] < 3e-7
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12 item 2: the runaway guard (50 m/s) stops it at 0.05 s; "
-                                       "remove this marker when the guard reports instead of stopping")
-def test_far_start_converges_under_the_defaults():
-    """eta0 = [100, -60, 0] (117.7 m off T_D1(0)), ftdo + ftfism, no disturbance: with the guard
-    lifted (scripts/measure_issue12.py) |p - p_d| = 2.51e-3 m at 10 s and 2.48e-8 m at 25 s;
-    top speed 123 m/s at 0.48 s, peak force 9.8e5 N."""
-    s = rp.tracking_summary(rp.run_text(rp.far_start_text()))
-    assert s["status"] == "ok"
+def test_far_start_converges_under_the_defaults_and_reports_the_envelope():
+    """eta0 = [100, -60, 0] (117.7 m off T_D1(0)), ftdo + ftfism, no disturbance: `ok` (a fast
+    but finite state is no divergence); |p - p_d| = 2.51e-3 m at 10 s and 2.48e-8 m at 25 s
+    (measured); top speed 123 m/s at 0.48 s, peak force 9.8e5 N (100 Hz log). The excursions
+    beyond CyberShip II's envelope (vessel.toml: 1 m/s, 8 N, 0.82 N m) are reported, first at
+    the log instant they are seen: force and moment at 0 s, speed 19.1 m/s at 0.01 s."""
+    result = rp.run_text(rp.far_start_text())
+    s = rp.tracking_summary(result)
+    assert s["status"] == "ok" and result.diverged is None and result.stopped is None
     assert s["error0"] == pytest.approx(np.hypot(100.0, 62.0), rel=1e-9)  # T_D1(0) = [0, 2]
     assert s["error_at"][10.0] == pytest.approx(2.51e-3, rel=0.05)
     assert s["error_at"][25.0] < 2.5e-7
+    first = {e["quantity"]: e for e in result.envelope_excursions}
+    assert set(first) == {"speed", "force", "moment"} and len(result.envelope_excursions) == 3
+    assert first["speed"]["envelope"] == 1.0 and first["speed"]["t"] == pytest.approx(0.01)
+    assert first["speed"]["value"] == pytest.approx(19.06, rel=1e-3)
+    assert first["force"]["t"] == 0.0 and first["force"]["envelope"] == 8.0 and first["force"]["value"] > 1e4
+
+
+def test_far_start_stops_where_the_scenario_asks():
+    """`[simulation] max_speed = 50` stops the far start (status `stopped`, not `diverged`) at the
+    first log instant with |[u, v]| above 50 m/s (0.05 s, measured), naming the vessel."""
+    result = rp.run_text(rp.far_start_text(max_speed=50.0, duration=1.0))
+    assert result.status == "stopped" and result.diverged is None
+    assert result.stopped.vessel == "usv0" and result.stopped.time == pytest.approx(0.05)
+    assert "max_speed = 50 m/s" in str(result.stopped)

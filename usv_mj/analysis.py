@@ -48,8 +48,9 @@ def settling_time(t, err, band=SETTLING_BAND) -> np.ndarray:
 def tracking_metrics(t, eta, eta_d, tau, *, t0=0.0, band=SETTLING_BAND) -> dict[str, np.ndarray]:
     """IAE, ISE, ITAE of the position error e = |p - p_d| [m s, m^2 s, m s^2], its RMS after
     ``t0`` [m], the settling time to ``band`` [s], the peak |tau| per axis (n, 3), the control
-    energy int tau^T tau dt [N^2 s, mixed units: sum over axes] and the chattering index,
-    the total variation sum_k |tau_k+1 - tau_k| per axis (n, 3)."""
+    energy int tau^T tau dt [N^2 s, mixed units: sum over axes]. Chattering (the total
+    variation of tau) is not computed here from log samples: the loop accumulates it at the
+    control rate (``RunResult.total_variation``, usv_mj/fastloop.py)."""
     t, tau = np.asarray(t, float), np.asarray(tau, float)
     e = position_error(eta, eta_d)
     late = t >= t0
@@ -61,7 +62,6 @@ def tracking_metrics(t, eta, eta_d, tau, *, t0=0.0, band=SETTLING_BAND) -> dict[
         "settling_time": settling_time(t, e, band),
         "peak_tau": np.abs(tau).max(axis=0),
         "control_energy": _trapz((tau * tau).sum(-1), t),
-        "chattering": np.abs(np.diff(tau, axis=0)).sum(axis=0),
     }
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from usv_mj.analysis import theoretical_bounds, tracking_metrics
+from usv_mj.analysis import tracking_metrics
 from usv_mj.figures import paper_figures
 from usv_mj.registry import CONTROLLERS, OBSERVERS
 from usv_mj.run import simulate
@@ -21,7 +21,7 @@ from usv_mj.specs import SpecError
 METRIC_COLUMNS = (("iae", "IAE [m s]"), ("ise", "ISE [m^2 s]"), ("itae", "ITAE [m s^2]"),
                   ("rms_after_t0", "RMS err after t0 [m]"), ("settling_time", "settling 0.05 m [s]"),
                   ("peak_tau", "peak abs(tau) X,Y,N"), ("control_energy", "energy [N^2 s]"),
-                  ("chattering", "TV(tau) X,Y,N"))
+                  ("chattering", "TV(tau) X,Y,N at the control rate"))
 
 
 def variant(scenario: Scenario, controller: str | None, observer: str | None) -> Scenario:
@@ -60,12 +60,13 @@ def run_comparison(runs: list[tuple[str, Scenario]], out_dir: Path, *, progress=
         arrays = result.arrays
         results[label] = arrays
         m = tracking_metrics(arrays["t"], arrays["eta"], arrays["eta_d"], arrays["tau"], t0=t0)
+        m["chattering"] = result.total_variation[0]  # in the loop, every control period
         for i, name in enumerate(result.simulation.names):
             rows.append({"run": label, "vessel": name, "status": report["status"],
                          **{k: np.asarray(m[k][i]).tolist() for k, _ in METRIC_COLUMNS}})
-    paper_figures(results, out_dir)
+    paper_figures(results, out_dir, names=result.simulation.names)
     (Path(out_dir) / "comparison.json").write_text(json.dumps(rows, indent=2, default=_json_float) + "\n")
-    table = markdown_table(rows, t0)
+    table = markdown_table(rows, t0) + "\n\n" + ranking_table(rows, t0)
     (Path(out_dir) / "comparison.md").write_text(table + "\n")
     table4 = table4_report(results)
     if table4:
@@ -143,34 +144,58 @@ def markdown_table(rows, t0) -> str:
     return "\n".join([head, sep, *body])
 
 
+def ranking(rows) -> dict[str, list[tuple[str, float]]]:
+    """Per observer (the part of the run label after ``+``; "scenario's" without one): the
+    controllers best first by their worst vessel's RMS position error after t0 [m]; a run that did
+    not end ok ranks last (its error is inf)."""
+    worst: dict[tuple[str, str], float] = {}
+    for r in rows:
+        controller, _, observer = r["run"].partition("+")
+        err = r["rms_after_t0"] if r["status"] == "ok" and r["rms_after_t0"] is not None else np.inf
+        key = (observer or "scenario's", controller)
+        worst[key] = max(worst.get(key, -np.inf), float(err) if np.isfinite(err) else np.inf)
+    out: dict[str, list] = {}
+    for (observer, controller), err in worst.items():
+        out.setdefault(observer, []).append((controller, err))
+    return {o: sorted(v, key=lambda cv: cv[1]) for o, v in out.items()}
+
+
+def ranking_table(rows, t0) -> str:
+    """Markdown: the ranking of :func:`ranking`, one line per observer."""
+    lines = [f"| observer | controllers, best first (worst vessel's RMS position error after {t0:g} s [m]) |",
+             "|---|---|"]
+    for observer, order in ranking(rows).items():
+        lines.append(f"| {observer} | " + " < ".join(f"{c} ({_fmt(e)})" for c, e in order) + " |")
+    return "\n".join(lines)
+
+
 def bounds_report(scenario, *, eps_observer=0.05, eps_surface=0.05) -> str:
-    """Theoretical bounds for each vessel's configured gains beside the measured times [s]."""
+    """The fixed-time bounds (:func:`usv_mj.analysis.bounds_report`: Table 2's gains and each
+    group's own, every row labelled with the gains it uses) beside the times measured in a run of
+    ``scenario`` [s]."""
+    from usv_mj.analysis import bounds_report as bounds_table
     from usv_mj.controllers import FTFISMGains
     from usv_mj.observers import FTDOGains
     from usv_mj.sim import Simulation
     sim = Simulation(scenario)
-    result = sim.run()
-    a = result.arrays
+    a = sim.run().arrays
     t = a["t"]
     lines = [f"# Fixed-time bounds and measured times: {scenario.name}", ""]
     for g in sim.groups:
-        og = getattr(g.observer, "gains", None)
-        cg = getattr(g.controller, "gains", None)
-        ftdo, ftfism = isinstance(og, FTDOGains), isinstance(cg, FTFISMGains)
-        # Only the bounds of the laws this group runs (no paper-gain FT-DO bound beside an ESO).
-        bounds = {k: v for k, v in theoretical_bounds(og if ftdo else None, cg if ftfism else None).items()
-                  if (ftdo or not k.startswith("ftdo")) and (ftfism or not k.startswith("reaching"))}
+        og, cg = getattr(g.observer, "gains", None), getattr(g.controller, "gains", None)
+        og, cg = (og if isinstance(og, FTDOGains) else None), (cg if isinstance(cg, FTFISMGains) else None)
+        if og is not None or cg is not None:  # no fixed-time bound beside an ESO and backstepping
+            lines += [f"## bounds: observer {g.observer.name}, controller {g.controller.name}", "",
+                      bounds_table(og, cg), ""]
         for i in g.index:
-            name = sim.names[i]
             est = np.linalg.norm(a["delta_hat"][:, i] - a["delta"][:, i], axis=-1)
             s = np.linalg.norm(a["s"][:, i], axis=-1) if "s" in a else np.full_like(t, np.nan)
             pos = np.linalg.norm(a["eta"][:, i, :2] - a["eta_d"][:, i, :2], axis=-1)
-            lines += [f"## {name} (observer {g.observer.name}, controller {g.controller.name})", "",
-                      "| quantity | bound / time [s] |", "|---|---|"]
-            lines += [f"| bound: {k} | {_fmt(v)} |" for k, v in bounds.items()]
-            lines += [f"| measured: observer error < {eps_observer} (and stays) | {_fmt(_settle(t, est, eps_observer))} |",
-                      f"| measured: \\|S\\| < {eps_surface} (and stays) | {_fmt(_settle(t, s, eps_surface))} |",
-                      f"| measured: position error < 0.05 m (and stays) | {_fmt(_settle(t, pos, 0.05))} |", ""]
+            lines += [f"## measured: {sim.names[i]} (observer {g.observer.name}, controller {g.controller.name})", "",
+                      "| quantity | time [s] |", "|---|---|",
+                      f"| observer error < {eps_observer} (and stays) | {_fmt(_settle(t, est, eps_observer))} |",
+                      f"| \\|S\\| < {eps_surface} (and stays) | {_fmt(_settle(t, s, eps_surface))} |",
+                      f"| position error < 0.05 m (and stays) | {_fmt(_settle(t, pos, 0.05))} |", ""]
     return "\n".join(lines)
 
 

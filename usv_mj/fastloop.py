@@ -11,6 +11,10 @@ bit-identical to the Python loop's (``tests/test_fastloop.py``).
 
 A block returns early after any physics step that leaves a contact, so that the Python side can
 record the contact event at the same instant as the Python loop would.
+
+Chattering is measured here, at the control rate: :func:`accumulate_tv` adds |tau_k - tau_k-1|
+per vessel and axis, for the applied tau = B ctrl held over period k and for the commanded tau,
+at every control period of both loops (``tv`` below; the Python loop calls the same kernel).
 """
 from __future__ import annotations
 
@@ -59,16 +63,31 @@ def applied_tau(bmat, ctrl, actuator_ids, out):
             out[i, r] = acc
 
 
+@numba.njit(cache=True)
+def accumulate_tv(tv, held, cmd, first):
+    """Total variation at one control period, in place. ``tv`` (4, n, 3): [0] sum |held_k -
+    held_k-1| (applied tau), [1] sum |cmd_k - cmd_k-1| (commanded), [2], [3] the previous held and
+    commanded tau; ``first`` (the run's first period) only stores them."""
+    for i in range(held.shape[0]):
+        for a in range(3):
+            if not first:
+                tv[0, i, a] += abs(held[i, a] - tv[2, i, a])
+                tv[1, i, a] += abs(cmd[i, a] - tv[3, i, a])
+            tv[2, i, a] = held[i, a]
+            tv[3, i, a] = cmd[i, a]
+
+
 @numba.njit
 def control_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, bmat, ctrl_index,
                   ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
-                  eta, nu, tau_applied, delta_hat, tau):
+                  eta, nu, tau_applied, delta_hat, tau, held, tv):
     """Run up to ``periods`` control periods; return how many completed.
 
     A period is: [control step] then ``substeps`` mj_step calls. With ``step_first`` the first
     period's control step was already done by the caller (at a log instant) and is skipped.
     ``ref_table[ref_row + j]`` is the reference of period j. Stops early, after the physics of a
-    period, if MuJoCo reports contacts (the caller records them, then calls again).
+    period, if MuJoCo reports contacts (the caller records them, then calls again). ``held`` (n, 3)
+    is scratch for B ctrl; ``tv`` accumulates the total variation (:func:`accumulate_tv`).
     """
     ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
     big = 1 << 30
@@ -86,6 +105,8 @@ def control_block(model_addr, data_addr, periods, substeps, step_first, dt, dof,
             for i in range(n):
                 for a in range(3):
                     ctrl[ctrl_index[i, a]] = tau[i, a]
+            applied_tau(bmat, ctrl, ctrl_index, held)
+            accumulate_tv(tv, held, tau, False)
         for _ in range(substeps):
             _mj_step(model_addr, data_addr)
         if ncon[0] > 0:

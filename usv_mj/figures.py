@@ -1,11 +1,17 @@
 """The paper's figure layouts (Li et al. 2023, Figs. 3-15) drawn from logged arrays.
 
-``results``: run name -> dict with ``t`` (T,), ``eta``, ``nu``, ``eta_d``, ``eta_d_dot``, ``tau``,
-``delta``, ``delta_hat`` (T, n, 3). For every vessel j: the x-y track against the reference
-(Figs. 7, 10, 13), position and velocity per axis against the reference (Figs. 8-9, 11-12, 14-15;
-velocity in the world frame, eta' = R nu), the observer estimate against the true lumped
-disturbance (Figs. 3, 5) and the norms of the tracking and estimation errors (Figs. 4, 6); for a
-fleet, every track on one plot (Fig. 13).
+``results``: run name (e.g. ``ftfism+ftdo``: controller and observer) -> dict with ``t`` (T,),
+``eta``, ``nu``, ``eta_d``, ``eta_d_dot``, ``tau``, ``delta``, ``delta_hat`` (T, n, 3). For every
+vessel j: the x-y track against the reference (Figs. 7, 10, 13), position and velocity per axis
+against the reference (Figs. 8-9, 11-12; velocity in the world frame, eta' = R nu), the observer
+estimate against the true lumped disturbance (Figs. 3, 5) and the norms of the tracking and
+estimation errors (Figs. 4, 6). For a fleet: every track on one plot (Fig. 13), every vessel's
+position against its slot (Fig. 14: the leader and both followers) and every vessel's velocity
+(Fig. 15: the three USVs' velocities).
+
+Every legend sits outside the axes (right of them), every axis has its unit, every legend entry
+names the vessel and the run (controller+observer), and track plots take the aspect of the track
+(equal scales, the figure sized to the data so a long straight track is not a thin line).
 """
 from __future__ import annotations
 
@@ -20,10 +26,12 @@ __all__ = ["paper_figures"]
 _AXES = ("x [m]", "y [m]", "psi [rad]")
 _VEL = ("x' [m/s]", "y' [m/s]", "psi' [rad/s]")
 _DIST = ("Delta_x [m/s^2]", "Delta_y [m/s^2]", "Delta_psi [rad/s^2]")
+_LEGEND = dict(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize="small")
 
 
-def paper_figures(results: dict, out_dir) -> list[Path]:
-    """PNG figures of ``results`` (see the module doc) into ``out_dir``; returns the paths written."""
+def paper_figures(results: dict, out_dir, names=None) -> list[Path]:
+    """PNG figures of ``results`` (see the module doc) into ``out_dir``; ``names`` the vessels'
+    names (default usv0, usv1, ...); returns the paths written."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -31,47 +39,62 @@ def paper_figures(results: dict, out_dir) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     runs = {name: {k: np.asarray(v) for k, v in r.items()} for name, r in results.items()}
+    n = max(r["eta"].shape[1] for r in runs.values())
+    names = list(names) if names is not None else [f"usv{j}" for j in range(n)]
     paths: list[Path] = []
 
     def save(fig, name):
         path = out / f"{name}.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, bbox_inches="tight")
         plt.close(fig)
         paths.append(path)
 
-    for j in range(max(r["eta"].shape[1] for r in runs.values())):
+    for j in range(n):
         for draw in (_track, _tracking("position", _AXES), _tracking("velocity", _VEL), _observer, _errors):
-            draw(plt, runs, j, save)
-    if max(r["eta"].shape[1] for r in runs.values()) > 1:
+            draw(plt, runs, j, names[j], save)
+    if n > 1:
         for name, r in runs.items():
-            _fleet(plt, name, r, save, f"fleet_track_{name}" if len(runs) > 1 else "fleet_track")
+            suffix = f"_{name}" if len(runs) > 1 else ""
+            _fleet(plt, name, r, names, save, f"fleet_track{suffix}")
+            _fleet_axes(plt, name, r, names, "position", save, f"fleet_position{suffix}")
+            _fleet_axes(plt, name, r, names, "velocity", save, f"fleet_velocity{suffix}")
     return paths
 
 
-def _track(plt, runs, j, save):
-    fig, ax = plt.subplots(figsize=(6, 5))
+def _track_figure(plt, xy: np.ndarray):
+    """A figure whose axes box has the aspect of the data ``xy`` (..., 2), within 1:4 .. 4:1."""
+    span = np.ptp(xy.reshape(-1, 2), axis=0) + 1e-9
+    ratio = float(np.clip(span[0] / span[1], 0.25, 4.0))
+    width = 7.0 if ratio >= 1 else max(3.0, 7.0 * ratio)
+    fig, ax = plt.subplots(figsize=(width + 2.5, max(2.5, width / ratio)))  # +2.5 in: the legend
+    ax.set_aspect("equal", adjustable="datalim")
+    return fig, ax
+
+
+def _track(plt, runs, j, vessel, save):
     first = next(iter(runs.values()))
-    ax.plot(first["eta_d"][:, j, 0], first["eta_d"][:, j, 1], "k--", label="reference")
+    fig, ax = _track_figure(plt, np.concatenate([r["eta"][:, j, :2] for r in runs.values()]))
+    ax.plot(first["eta_d"][:, j, 0], first["eta_d"][:, j, 1], "k--", label=f"{vessel}: reference")
     for name, r in runs.items():
-        ax.plot(r["eta"][:, j, 0], r["eta"][:, j, 1], label=name)
-    ax.set(xlabel="x [m]", ylabel="y [m]", title=f"usv{j}: trajectory", aspect="equal")
-    ax.legend()
+        ax.plot(r["eta"][:, j, 0], r["eta"][:, j, 1], label=f"{vessel}: {name}")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{vessel}: trajectory")
+    ax.legend(**_LEGEND)
     save(fig, f"usv{j}_track")
 
 
 def _tracking(kind, labels):
-    def draw(plt, runs, j, save):
+    def draw(plt, runs, j, vessel, save):
         first = next(iter(runs.values()))
-        fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+        fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
         for i, a in enumerate(axes):
-            a.plot(first["t"], first["eta_d" if kind == "position" else "eta_d_dot"][:, j, i], "k--", label="reference")
+            a.plot(first["t"], first["eta_d" if kind == "position" else "eta_d_dot"][:, j, i], "k--",
+                   label=f"{vessel}: reference")
             for name, r in runs.items():
-                a.plot(r["t"], _signal(kind, r, j)[:, i], label=name)
+                a.plot(r["t"], _signal(kind, r, j)[:, i], label=f"{vessel}: {name}")
             a.set_ylabel(labels[i])
-        axes[0].legend()
+        axes[0].legend(**_LEGEND)
         axes[-1].set_xlabel("t [s]")
-        axes[0].set_title(f"usv{j}: {kind} tracking")
+        axes[0].set_title(f"{vessel}: {kind} tracking")
         save(fig, f"usv{j}_{kind}")
     return draw
 
@@ -83,45 +106,69 @@ def _signal(kind, r, j) -> np.ndarray:
     return np.einsum("tij,tj->ti", rotation(r["eta"][:, j, 2]), r["nu"][:, j])
 
 
-def _observer(plt, runs, j, save):
+def _observer(plt, runs, j, vessel, save):
     first = next(iter(runs.values()))
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for i, a in enumerate(axes):
-        a.plot(first["t"], first["delta"][:, j, i], "k", label="Delta (true)")
+        a.plot(first["t"], first["delta"][:, j, i], "k", label=f"{vessel}: Delta (true)")
         for name, r in runs.items():
-            a.plot(r["t"], r["delta_hat"][:, j, i], label=f"{name}: Delta_hat")
+            a.plot(r["t"], r["delta_hat"][:, j, i], label=f"{vessel}: Delta_hat, {name}")
         a.set_ylabel(_DIST[i])
-    axes[0].legend()
+    axes[0].legend(**_LEGEND)
     axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(f"usv{j}: observer estimate")
+    axes[0].set_title(f"{vessel}: observer estimate")
     save(fig, f"usv{j}_observer")
 
 
-def _errors(plt, runs, j, save):
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+def _errors(plt, runs, j, vessel, save):
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     for name, r in runs.items():
-        axes[0].semilogy(r["t"], np.linalg.norm(r["eta"][:, j] - r["eta_d"][:, j], axis=-1) + 1e-12, label=name)
-        axes[1].semilogy(r["t"], np.linalg.norm(r["delta"][:, j] - r["delta_hat"][:, j], axis=-1) + 1e-12, label=name)
-    axes[0].set_ylabel("|eta - eta_d|")
-    axes[1].set_ylabel("|Delta - Delta_hat|")
+        pos = np.linalg.norm(r["eta"][:, j, :2] - r["eta_d"][:, j, :2], axis=-1)
+        axes[0].semilogy(r["t"], pos + 1e-12, label=f"{vessel}: {name}")
+        axes[1].semilogy(r["t"], np.linalg.norm(r["delta"][:, j] - r["delta_hat"][:, j], axis=-1) + 1e-12,
+                         label=f"{vessel}: {name}")
+    axes[0].set_ylabel("|p - p_d| [m]")
+    axes[1].set_ylabel("|Delta - Delta_hat|\n[m/s^2, rad/s^2]")
     axes[1].set_xlabel("t [s]")
-    axes[0].legend()
-    axes[0].set_title(f"usv{j}: error norms")
+    axes[0].legend(**_LEGEND)
+    axes[0].set_title(f"{vessel}: error norms")
     save(fig, f"usv{j}_errors")
 
 
-def _fleet(plt, name, r, save, filename):
+def _fleet(plt, name, r, names, save, filename):
     """The fleet on one plot (the paper's Fig. 13), hull positions marked every 10 s."""
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, ax = _track_figure(plt, r["eta"][:, :, :2])
     marks = np.searchsorted(r["t"], np.arange(0.0, r["t"][-1] + 1e-9, 10.0))
     n = r["eta"].shape[1]
     for j in range(n):
-        line, = ax.plot(r["eta"][:, j, 0], r["eta"][:, j, 1], label=f"usv{j}")
-        ax.plot(r["eta_d"][:, j, 0], r["eta_d"][:, j, 1], "--", color=line.get_color(), lw=0.8)
+        line, = ax.plot(r["eta"][:, j, 0], r["eta"][:, j, 1], label=f"{names[j]}: {name}")
+        ax.plot(r["eta_d"][:, j, 0], r["eta_d"][:, j, 1], "--", color=line.get_color(), lw=0.8,
+                label=f"{names[j]}: reference")
         ax.plot(r["eta"][marks, j, 0], r["eta"][marks, j, 1], "o", color=line.get_color(), ms=3)
     if n <= 10:
         ring = list(range(n)) + [0]
         ax.plot(r["eta"][marks][:, ring, 0].T, r["eta"][marks][:, ring, 1].T, "k-", lw=0.4)
-        ax.legend()
-    ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{name}: fleet (dashed: references; dots: every 10 s)", aspect="equal")
+        ax.legend(**_LEGEND)
+    ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{name}: fleet (dots and lines: every 10 s)")
+    save(fig, filename)
+
+
+def _fleet_axes(plt, name, r, names, kind, save, filename):
+    """Every vessel's position (Fig. 14) or world-frame velocity (Fig. 15) against its
+    reference (the leader's trajectory, the followers' slots), per axis."""
+    n = r["eta"].shape[1]
+    labels = _AXES if kind == "position" else _VEL
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for j in range(min(n, 10)):
+        ref = r["eta_d" if kind == "position" else "eta_d_dot"][:, j]
+        sig = _signal(kind, r, j)
+        for i, a in enumerate(axes):
+            line, = a.plot(r["t"], sig[:, i], label=f"{names[j]}: {name}")
+            a.plot(r["t"], ref[:, i], "--", color=line.get_color(), lw=0.8, label=f"{names[j]}: reference")
+    for a, label in zip(axes, labels):
+        a.set_ylabel(label)
+    axes[0].legend(**_LEGEND)
+    axes[-1].set_xlabel("t [s]")
+    fig_no = "Fig. 14" if kind == "position" else "Fig. 15"
+    axes[0].set_title(f"{name}: every vessel's {kind} ({fig_no})")
     save(fig, filename)

@@ -1,4 +1,7 @@
-"""metrics.json of a run: per-vessel tracking metrics and fleet-level separation and contacts."""
+"""metrics.json of a run: per-vessel tracking metrics and fleet-level separation and contacts;
+why a run ended early (``status`` ok / diverged / stopped, ``stop_reason``) and the first
+excursion of each vessel beyond its hull's validity envelope (``envelope_excursions``: t, vessel,
+quantity, value, envelope, unit; checked at the log rate)."""
 from __future__ import annotations
 
 import warnings
@@ -36,11 +39,13 @@ def min_separation(eta: np.ndarray) -> tuple[float, float]:
     return float(best), when
 
 
-def _vessel_metrics(arrays: dict, m: dict, i: int, closed: bool, late: np.ndarray) -> dict:
-    """Vessel ``i``'s entry: effort always; tracking if it follows a reference (``closed``);
-    the observer's error after ``settle_after`` (``late``) if it has one."""
+def _vessel_metrics(arrays: dict, m: dict, i: int, closed: bool, late: np.ndarray, tv) -> dict:
+    """Vessel ``i``'s entry: effort always (``chattering``: the total variation of the applied
+    tau per axis at the control rate, ``chattering_commanded`` that of the commanded tau; ``tv``
+    is ``RunResult.total_variation``); tracking if it follows a reference (``closed``); the
+    observer's error after ``settle_after`` (``late``) if it has one."""
     entry = {"peak_tau": _clean(m["peak_tau"][i]), "control_energy": _clean(m["control_energy"][i]),
-             "chattering": _clean(m["chattering"][i])}
+             "chattering": _clean(tv[0, i]), "chattering_commanded": _clean(tv[1, i])}
     if closed:
         final = np.linalg.norm(arrays["eta"][-1, i, :2] - arrays["eta_d"][-1, i, :2])
         entry.update({"rms_position_error": _clean(m["rms_after_t0"][i]),
@@ -64,12 +69,16 @@ def run_metrics(result, *, settle_after: float) -> dict:
         warnings.simplefilter("ignore", RuntimeWarning)
         m = tracking_metrics(t, arrays["eta"], arrays["eta_d"], arrays["tau"], t0=settle_after)
     late = t >= settle_after
-    vessels = {name: _vessel_metrics(arrays, m, i, i in closed, late)
+    vessels = {name: _vessel_metrics(arrays, m, i, i in closed, late, result.total_variation)
                for i, name in enumerate(sim.names)}
     separation, k = min_separation(arrays["eta"])
+    ended = result.diverged or result.stopped
     report = {
         "scenario": sim.scenario.name, "seed": sim.seed, "status": result.status,
         "diverged_at": result.diverged.time if result.diverged else None,
+        "stopped_at": result.stopped.time if result.stopped else None,
+        "stop_reason": str(ended) if ended else None,
+        "envelope_excursions": result.envelope_excursions,
         "duration": float(t[-1]) if len(t) else 0.0, "settle_after": settle_after,
         "vessels": vessels,
         "fleet": {"min_separation": _clean(separation),

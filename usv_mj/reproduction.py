@@ -3,8 +3,8 @@
 A variant is the bundled scenario's TOML text edited in a few named places (no new file in
 ``scenarios/``), so it follows the bundled one when that changes:
 
-* :func:`formation_text` -- `paper_fig13_15_formation`, optionally without its `tau_max` (the
-  paper's law as printed, issue 12 item 1) and with other slot offsets.
+* :func:`formation_text` -- `paper_fig13_15_formation` (the paper's law as printed, no force
+  limit, issue 12 item 1) or its saturated variant, optionally with other slot offsets.
 * :func:`far_start_text` -- `paper_fig07_09_backstepping` (ftdo + ftfism on T_D1) from a far
   initial pose and with no disturbance (issue 12 item 2).
 
@@ -49,11 +49,13 @@ def _simulation(text: str, log_rate=None, duration=None) -> str:
 
 
 def formation_text(*, tau_max=None, anti_windup=None, offsets=None, log_rate=None, duration=None) -> str:
-    """`paper_fig13_15_formation.toml` with every vessel's `tau_max` removed (``None``, the paper's
-    law), kept (``"bundled"``: 1000 N, 1000 N, 200 N m) or replaced by ``(X, Y, N)`` [N, N, N m];
+    """`paper_fig13_15_formation.toml` (the paper's law: no `tau_max`, ``None``), its saturated
+    variant `paper_fig13_15_formation_saturated.toml` (``"bundled"``: 1000 N, 1000 N, 200 N m) or
+    every vessel limited to ``(X, Y, N)`` [N, N, N m];
     ``anti_windup`` (e.g. ``"conditional"``) set on every FTFISM; ``offsets`` {"usv1": (dx, dy),
     "usv2": ...} [m, world frame] replaces the custom slots."""
-    text = (_SCENARIOS / "paper_fig13_15_formation.toml").read_text(encoding="utf-8")
+    bundled = "paper_fig13_15_formation" + ("_saturated" if tau_max == "bundled" else "")
+    text = (_SCENARIOS / f"{bundled}.toml").read_text(encoding="utf-8")
     if tau_max != "bundled":
         text = _TAU_MAX.sub("", text)
         if "tau_max" in text:
@@ -69,10 +71,13 @@ def formation_text(*, tau_max=None, anti_windup=None, offsets=None, log_rate=Non
     return _simulation(text, log_rate, duration)
 
 
-def far_start_text(eta0=(100.0, -60.0, 0.0), *, log_rate=None, duration=25.0) -> str:
+def far_start_text(eta0=(100.0, -60.0, 0.0), *, log_rate=None, duration=25.0, max_speed=None) -> str:
     """`paper_fig07_09_backstepping.toml` (ftdo + ftfism, T_D1) from ``eta0`` [m, m, rad], at
-    rest, with its disturbance removed (the default kind ``none``)."""
+    rest, with its disturbance removed (the default kind ``none``); ``max_speed`` [m/s] sets
+    ``[simulation] max_speed`` (stop the run above it)."""
     text = (_SCENARIOS / "paper_fig07_09_backstepping.toml").read_text(encoding="utf-8")
+    if max_speed is not None:
+        text = _set(text, r"^\[simulation\]\n", f"[simulation]\nmax_speed = {float(max_speed)!r}\n")
     text = _set(text, r"^eta0 = .*$", "eta0 = [" + ", ".join(repr(float(v)) for v in eta0) + "]")
     text = _set(text, r"^disturbance = .*\n", "")
     return _simulation(text, log_rate, duration)

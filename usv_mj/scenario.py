@@ -69,6 +69,8 @@ class SimulationSpec:
     seed: int = field(0, ge=0, doc="seed of every random draw (sea, sensors)")
     settle_after: float = field(10.0, unit="s", ge=0, doc="metrics such as the RMS error start here")
     integrator: Literal["RK4", "Euler", "implicitfast"] = field("RK4", doc="MuJoCo's integrator")
+    max_speed: float | None = field(None, unit="m/s", gt=0, le=1e8,
+                                    doc="stop the run (status stopped) when a hull's |[u, v]| exceeds it; none: report only")
 
     def check(self) -> None:
         physics = 1.0 / self.timestep

@@ -17,20 +17,30 @@ import numpy as np
 
 from usv_mj import hydrodynamics as hd
 from usv_mj.compose import Overrides, compose
-from usv_mj.fastloop import applied_tau as _applied_tau, read_state as _read_state
+from usv_mj.fastloop import accumulate_tv as _accumulate_tv, applied_tau as _applied_tau, read_state as _read_state
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.scenario import Scenario
 
 
-class SimulationDiverged(RuntimeError):
-    """The state became non-finite or ran away; ``time`` says when."""
+class SimulationStopped(RuntimeError):
+    """The run stopped at ``time`` because of ``vessel`` (a name, or None if MuJoCo does not say)."""
 
-    def __init__(self, time: float, reason: str):
-        super().__init__(f"simulation diverged at t = {time:.3f} s: {reason}")
-        self.time = time
+    def __init__(self, time: float, reason: str, vessel: str | None = None):
+        where = f" ({vessel})" if vessel else ""
+        super().__init__(f"simulation {self.verb} at t = {time:.3f} s{where}: {reason}")
+        self.time, self.reason, self.vessel = time, reason, vessel
+
+    verb = "stopped"
 
 
-_RUNAWAY_SPEED = 50.0  # m/s; CyberShip II's top speed is ~1 m/s, so this is a numerical blow-up
+class SimulationDiverged(SimulationStopped):
+    """The state became non-finite or numerically exploded (|q| or |q'| > ``NUMERIC_LIMIT``, or
+    MuJoCo's bad-state warnings); a fast but finite state is not a divergence."""
+
+    verb = "diverged"
+
+
+NUMERIC_LIMIT = 1e8  # [m, rad, m/s, rad/s] a generalized coordinate or velocity beyond it has exploded
 
 
 @dataclass
@@ -109,6 +119,10 @@ class Simulation:
             g.observer.reset(0.0, eta[g.index], nu[g.index])
             g.controller.reset(0.0, eta[g.index], nu[g.index], ref[g.index])
         self.contacts = ContactMonitor(self.model)
+        self.envelope = EnvelopeMonitor(self.names, [v.definition.envelope for v in self.scenario.vessels],
+                                        self.scenario.simulation.max_speed)
+        # Total variation at the control rate (fastloop.accumulate_tv): applied, commanded, previous.
+        self.tv, self._held, self._tv_first = np.zeros((4, self.n, 3)), np.zeros((self.n, 3)), True
 
     # --- per step -------------------------------------------------------------------------
     def state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -161,6 +175,9 @@ class Simulation:
         ctrl[self._generalized_ctrl] = tau.ravel()
         for k, drive in self.thrusters:
             ctrl[self.actuator_ids[k]] = drive(self.tau[k], self.control_dt)
+        _applied_tau(self.bmat, ctrl, self.actuator_ids, self._held)
+        _accumulate_tv(self.tv, self._held, self.tau, self._tv_first)
+        self._tv_first = False
         if self._has_fields:
             self.environment.update(t, self.control_dt, eta_true, nu_true, self.coupling)
         return {"eta": eta_true, "nu": nu_true, "eta_meas": eta, "nu_meas": nu, "ref": ref}
@@ -199,7 +216,7 @@ class Simulation:
         compiled = self._compiled_block()
         # Python runs every control period, or (open loop; compiled laws) only the log instants.
         stride = self.log_every if (self.static or compiled) else 1
-        diverged = None
+        stopped = None
         block = self.log_every * max(1, 2000 // self.log_every)
         table = self.reference_table
         k_done = int(round(d.time / self.control_dt))
@@ -210,8 +227,9 @@ class Simulation:
                     table.fill(k_done + k, min(block, n_control + 1 - k))
                 snapshot = self.step_control(t)
                 if k % self.log_every == 0:
-                    self._check_finite(t, snapshot)
+                    self._check_state(t)
                     record = self.log_record(t, snapshot)
+                    self.envelope.update(t, snapshot["nu"], record["tau"])
                     history.append(t, record)
                     if recorder is not None:
                         recorder.write_state(t, record)
@@ -226,9 +244,11 @@ class Simulation:
                 mujoco.mj_step(m, d, nstep=periods * self.substeps)
                 if d.ncon:
                     self.contacts.update(d, recorder)
-        except SimulationDiverged as exc:
-            diverged = exc
-        return RunResult(self, history.arrays(), diverged)
+        except SimulationStopped as exc:
+            stopped = exc
+        return RunResult(self, history.arrays(), stopped if isinstance(stopped, SimulationDiverged) else None,
+                         stopped if not isinstance(stopped, SimulationDiverged) else None,
+                         self.tv[:2].copy(), list(self.envelope.excursions))
 
     def _compiled_block(self):
         """The kernels for the compiled inner loop (usv_mj/fastloop.py), or None if it does not apply."""
@@ -256,21 +276,29 @@ class Simulation:
             done += control_block(self.model._address, self.data._address, periods - done, self.substeps,
                                   done == 0, self.control_dt, self.coupling.dof, self.bmat, self._ctrl_index,
                                   self.reference_table.table, k + done - self.reference_table.k0, obs_kernel, obs_state,
-                                  ctl_kernel, ctl_state, eta, nu, tau_applied, self.delta_hat, self.tau)
+                                  ctl_kernel, ctl_state, eta, nu, tau_applied, self.delta_hat, self.tau,
+                                  self._held, self.tv)
             if self.data.ncon:
                 self.contacts.update(self.data, recorder)
 
     _BAD = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
 
-    def _check_finite(self, t, snapshot) -> None:
-        # MuJoCo resets a state that went bad and carries on: its warning counters tell.
-        counts = self.data.warning.number
-        bad = [w for w in self._BAD if counts[int(w)]]
-        if bad or not np.all(np.isfinite(snapshot["nu"])):
-            raise SimulationDiverged(t, f"MuJoCo reported {', '.join(b.name for b in bad) or 'non-finite state'}")
-        speed = np.abs(snapshot["nu"][:, :2]).max()
-        if speed > _RUNAWAY_SPEED:
-            raise SimulationDiverged(t, f"speed {speed:.3g} m/s > {_RUNAWAY_SPEED} m/s (runaway)")
+    def _check_state(self, t) -> None:
+        """Raise SimulationDiverged on MuJoCo's bad-state warnings (it resets such a state and
+        carries on; the warning's dof names the vessel) or a non-finite or exploded q, q'."""
+        d = self.data
+        bad = [w for w in self._BAD if d.warning.number[int(w)]]
+        if bad:
+            dof = int(d.warning[int(bad[0])].lasterror)
+            owner = np.flatnonzero((self.coupling.dof <= dof) & (dof < self.coupling.dof + 3))
+            raise SimulationDiverged(t, f"MuJoCo reported {', '.join(b.name for b in bad)} (dof {dof})",
+                                     self.names[owner[0]] if owner.size else None)
+        q, v = d.qpos[self.qidx], d.qvel[self.qidx]
+        exploded = ~(np.abs(q) < NUMERIC_LIMIT).all(1) | ~(np.abs(v) < NUMERIC_LIMIT).all(1)
+        if exploded.any():
+            i = int(np.flatnonzero(exploded)[0])
+            raise SimulationDiverged(t, f"q = {q[i].tolist()}, q' = {v[i].tolist()}: non-finite or beyond "
+                                        f"{NUMERIC_LIMIT:g}", self.names[i])
 
 
 @numba.njit(cache=True)
@@ -317,15 +345,51 @@ class ContactMonitor:
             recorder.write_event(data.time, "/events/contact", event)
 
 
+class EnvelopeMonitor:
+    """Speeds and forces beyond each hull's validity envelope (``vessel.toml`` ``[envelope]``),
+    checked at every log instant: the first excursion per vessel and quantity (time, value,
+    envelope) and the peaks. Reported, never stopped, except that a speed above ``max_speed``
+    (``[simulation] max_speed``, if given) raises :class:`SimulationStopped`."""
+
+    QUANTITIES = (("speed", "m/s", "max_speed"), ("force", "N", "max_force"), ("moment", "N m", "max_moment"))
+
+    def __init__(self, names, envelopes, max_speed=None):
+        self.names, self.max_speed = list(names), max_speed
+        self.limits = np.array([[getattr(e, key) for _, _, key in self.QUANTITIES] for e in envelopes])
+        self.peaks = np.zeros_like(self.limits)
+        self._seen = np.zeros(self.limits.shape, bool)
+        self.excursions: list[dict] = []
+
+    def update(self, t: float, nu: np.ndarray, tau: np.ndarray) -> None:
+        values = np.stack([np.hypot(nu[:, 0], nu[:, 1]), np.hypot(tau[:, 0], tau[:, 1]), np.abs(tau[:, 2])], 1)
+        np.maximum(self.peaks, values, out=self.peaks)
+        for i, q in zip(*np.nonzero((values > self.limits) & ~self._seen)):
+            self._seen[i, q] = True
+            name, unit, key = self.QUANTITIES[q]
+            self.excursions.append({"t": float(t), "vessel": self.names[i], "quantity": name, "unit": unit,
+                                    "value": float(values[i, q]), "envelope": float(self.limits[i, q])})
+        if self.max_speed is not None and (values[:, 0] > self.max_speed).any():
+            i = int(np.argmax(values[:, 0]))
+            raise SimulationStopped(t, f"speed {values[i, 0]:.4g} m/s > [simulation] max_speed = {self.max_speed:g} m/s",
+                                    self.names[i])
+
+
 @dataclass
 class RunResult:
+    """A run's logged ``arrays``, why it ended early (``diverged``: numerics; ``stopped``: the
+    scenario's max_speed), the total variation of tau at the control rate ``total_variation``
+    (2, n, 3): [0] applied, [1] commanded) and the envelope excursions (:class:`EnvelopeMonitor`)."""
+
     simulation: Simulation
     arrays: dict[str, np.ndarray]
     diverged: SimulationDiverged | None = None
+    stopped: SimulationStopped | None = None
+    total_variation: np.ndarray | None = None
+    envelope_excursions: list = field(default_factory=list)
 
     @property
     def status(self) -> str:
-        return "diverged" if self.diverged else "ok"
+        return "diverged" if self.diverged else "stopped" if self.stopped else "ok"
 
     def vessel(self, name: str) -> dict[str, np.ndarray]:
         i = self.simulation.names.index(name)

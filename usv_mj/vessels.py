@@ -28,7 +28,7 @@ from usv_mj.environment.wind import WindLoadParams
 from usv_mj.registry import VESSELS, Kind
 from usv_mj.specs import SpecError, field, join, parse, spec
 
-__all__ = ["VesselDefinition", "Geometry", "load", "register_folder", "get", "names", "MODELS_DIR", "BUNDLED", "DEFAULT"]
+__all__ = ["VesselDefinition", "Geometry", "Envelope", "load", "register_folder", "get", "names", "MODELS_DIR", "BUNDLED", "DEFAULT"]
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 if not MODELS_DIR.is_dir():  # running from a source checkout
@@ -47,6 +47,18 @@ class Geometry:
     beam: float = field(unit="m", gt=0, doc="beam")
     height: float = field(unit="m", gt=0, doc="hull height drawn in logs and video")
     collision: Literal["capsule", "box"] = field(doc="shape of the MJCF collision geom")
+
+
+@spec
+class Envelope:
+    """``[envelope]``: the speeds and forces inside which the hull's model (and the vessel) is
+    valid. A run beyond them is reported (``metrics.json`` ``envelope_excursions``), not stopped;
+    a missing table means no envelope (every bound infinite)."""
+
+    max_speed: float = field(math.inf, unit="m/s", gt=0, allow_inf=True, doc="horizontal speed |[u, v]|")
+    max_force: float = field(math.inf, unit="N", gt=0, allow_inf=True, doc="horizontal force |[X, Y]| applied")
+    max_moment: float = field(math.inf, unit="N m", gt=0, allow_inf=True, doc="yaw moment |N| applied")
+    source: str = field("", doc="where the numbers come from")
 
 
 @spec
@@ -100,6 +112,7 @@ class VesselDefinition:
     wind: WindLoadParams
     waves: BoxHull
     generalized_actuators: tuple[str, str, str]
+    envelope: Envelope = Envelope()
 
     @property
     def default_layout(self) -> str:
@@ -182,7 +195,7 @@ def load(folder: str | Path) -> VesselDefinition:
 
 
 def _definition(folder: Path, table: dict) -> VesselDefinition:
-    sections = ("hull", "geometry", "thrusters", "wind", "waves", "actuators")
+    sections = ("hull", "geometry", "thrusters", "wind", "waves", "actuators", "envelope")
     header = parse(_Header, {k: v for k, v in table.items() if k not in sections})
     if header.dynamics not in DYNAMICS:
         raise SpecError("dynamics", header.dynamics, f"expected one of {', '.join(DYNAMICS)}")
@@ -197,7 +210,8 @@ def _definition(folder: Path, table: dict) -> VesselDefinition:
         geometry=parse(Geometry, _section(table, "geometry", ""), "geometry"),
         thrusters=_layouts(_section(table, "thrusters", ""), "thrusters"), wind=wind,
         waves=wave_box(parse(_WaveBox, _section(table, "waves", ""), "waves"), hull),
-        generalized_actuators=parse(_Actuators, _section(table, "actuators", ""), "actuators").generalized)
+        generalized_actuators=parse(_Actuators, _section(table, "actuators", ""), "actuators").generalized,
+        envelope=parse(Envelope, _section(table, "envelope", "") if "envelope" in table else {}, "envelope"))
 
 
 def register_folder(folder: str | Path) -> None:
