@@ -123,14 +123,16 @@ def test_head_on_collision_is_detected_and_stable():
     assert min_separation(result.arrays["eta"])[0] > 0.9 * HULL_LENGTH  # hulls do not pass through
 
 
-# The paper's triangle: measured on this code, 80 s: formation error <= 6.2e-8 m after 30 s,
-# settling (5 cm) 18.97 s (usv1) and 13.95 s (usv2); at 25 s <= 1.1e-4 m (docs/formation.md).
+# The paper's triangle saturated at 1000 N (paper_fig13_15_formation_saturated; the paper's law
+# without a limit: tests/test_reproduction_claims.py): measured on this code, 80 s: formation error
+# <= 6.2e-8 m after 30 s, settling (5 cm) 18.97 s (usv1) and 13.95 s (usv2); at 25 s <= 1.1e-4 m
+# (docs/formation.md).
 _PAPER_ERROR_25S = 1e-3   # m
 _PAPER_ERROR_LATE = 1e-6  # m, after 30 s
 
 
 def _paper_errors(duration):
-    s = sc.load("paper_fig13_15_formation").with_simulation(duration=duration)
+    s = sc.load("paper_fig13_15_formation_saturated").with_simulation(duration=duration)
     result = Simulation(s).run()
     assert result.diverged is None
     return result, formation_error(result.arrays["eta"], result.simulation.formation)

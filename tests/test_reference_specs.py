@@ -235,7 +235,7 @@ _RECORDED = {
 def _scenario(name):
     if not name.startswith("paper_measured"):
         return sc.load(name)
-    text = sc.load("paper_fig13_15_formation").text
+    text = sc.load("paper_fig13_15_formation_saturated").text  # recorded with the 1000 N limit
     assert _MEASURED[0] in text
     text = text.replace(*_MEASURED)
     if name == "paper_measured_leader":

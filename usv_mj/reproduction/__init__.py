@@ -26,7 +26,7 @@ import numpy as np
 __all__ = ["formation_text", "far_start_text", "run_text", "formation_summary", "tracking_summary",
            "eq16_track", "MIRRORED_OFFSETS", "TEN_METRE_OFFSETS"]
 
-_SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+from usv_mj.scenario import SCENARIOS_DIR as _SCENARIOS  # noqa: E402  (wheel or source checkout)
 _TAU_MAX = re.compile(r",\s*tau_max\s*=\s*\[[^\]]*\]")
 # docs/formation.md: side-5 m triangle, usv1 to starboard; mirrored (usv1 to port); side 10 m.
 MIRRORED_OFFSETS = {"usv1": (-2.5, -4.330127), "usv2": (2.5, -4.330127)}
