@@ -49,15 +49,18 @@ def paper_figures(results: dict, out_dir, names=None) -> list[Path]:
         plt.close(fig)
         paths.append(path)
 
-    for j in range(n):
-        for draw in (_track, _tracking("position", _AXES), _tracking("velocity", _VEL), _observer, _errors):
-            draw(plt, runs, j, names[j], save)
-    if n > 1:
-        for name, r in runs.items():
-            suffix = f"_{name}" if len(runs) > 1 else ""
-            _fleet(plt, name, r, names, save, f"fleet_track{suffix}")
-            _fleet_axes(plt, name, r, names, "position", save, f"fleet_position{suffix}")
-            _fleet_axes(plt, name, r, names, "velocity", save, f"fleet_velocity{suffix}")
+    # More than 10 lines on one axes: 20 colours, so no two runs share one.
+    colours = plt.get_cmap("tab20" if max(len(runs), n) > 10 else "tab10").colors
+    with plt.rc_context({"axes.prop_cycle": matplotlib.cycler(color=colours)}):
+        for j in range(n):
+            for draw in (_track, _tracking("position", _AXES), _tracking("velocity", _VEL), _observer, _errors):
+                draw(plt, runs, j, names[j], save)
+        if n > 1:
+            for name, r in runs.items():
+                suffix = f"_{name}" if len(runs) > 1 else ""
+                _fleet(plt, name, r, names, save, f"fleet_track{suffix}")
+                _fleet_axes(plt, name, r, names, "position", save, f"fleet_position{suffix}")
+                _fleet_axes(plt, name, r, names, "velocity", save, f"fleet_velocity{suffix}")
     return paths
 
 
