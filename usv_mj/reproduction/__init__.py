@@ -95,7 +95,7 @@ def run_text(text: str):
 def _peaks(a) -> dict:
     uv = a["nu"][:, :, :2]
     return {"top_speed": np.linalg.norm(uv, axis=-1).max(0),  # (n,) |[u, v]| [m/s]
-            "top_speed_component": np.abs(uv).max(axis=(0, 2)),  # (n,) max(|u|, |v|): the runaway test
+            "top_speed_component": np.abs(uv).max(axis=(0, 2)),  # (n,) max(|u|, |v|) [m/s]
             "peak_tau": np.abs(a["tau"]).max(0)}  # (n, 3) [N, N, N m]
 
 
@@ -150,8 +150,9 @@ def eq16_track(reference, eta_d0, *, zero_sway=False, t_end=80.0, params=None) -
     CyberShip II as M_d, C, D (the paper names no other). Returns the peak |nu_d| per axis,
     eta_d(t_end) and the x, y extent of the path [m]."""
     from scipy.integrate import solve_ivp
-    from usv_mj.hydrodynamics import HullParams, dynamics
-    p = HullParams.cybership2() if params is None else params
+    from usv_mj.hydrodynamics import dynamics
+    from usv_mj.vessels import get
+    p = get("cybership2").hull if params is None else params
 
     def rate(t, x):
         tau = np.array(reference.sample(t)[0], dtype=float)
