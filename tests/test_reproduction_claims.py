@@ -142,3 +142,16 @@ def test_far_start_stops_where_the_scenario_asks():
     assert result.status == "stopped" and result.diverged is None
     assert result.stopped.vessel == "usv0" and result.stopped.time == pytest.approx(0.05)
     assert "max_speed = 50 m/s" in str(result.stopped)
+
+
+def test_a_numerically_exploding_state_is_a_divergence_naming_the_vessel():
+    """A PID whose derivative gain makes the 5 ms discrete loop unstable (kd dt / m ~ 2 per step):
+    |q'| passes 1e8 (measured 9.5e17 m/s at the 0.01 s log instant) and the run ends `diverged`,
+    naming usv0 and the reason."""
+    text = (rp._SCENARIOS / "paper_fig10_12_tsm.toml").read_text(encoding="utf-8")
+    text = text.replace("timestep = 0.001", "timestep = 0.005").replace("duration = 80.0", "duration = 3.0")
+    text = text.replace('controller = { kind = "ftfism" }', 'controller = { kind = "pid", kd = 1.0e4 }')
+    result = rp.run_text(text)
+    assert result.status == "diverged" and result.stopped is None
+    assert result.diverged.vessel == "usv0" and result.diverged.time == pytest.approx(0.01)
+    assert str(result.diverged).endswith("non-finite or beyond 1e+08")
