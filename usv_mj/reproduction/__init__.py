@@ -3,8 +3,8 @@
 A variant is the bundled scenario's TOML text edited in a few named places (no new file in
 ``scenarios/``), so it follows the bundled one when that changes:
 
-* :func:`formation_text` -- `paper_fig13_15_formation`, optionally without its `tau_max` (the
-  paper's law as printed, issue 12 item 1) and with other slot offsets.
+* :func:`formation_text` -- `paper_fig13_15_formation` (the paper's law as printed, no force
+  limit, issue 12 item 1) or its saturated variant, optionally with other slot offsets.
 * :func:`far_start_text` -- `paper_fig07_09_backstepping` (ftdo + ftfism on T_D1) from a far
   initial pose and with no disturbance (issue 12 item 2).
 
@@ -26,7 +26,7 @@ import numpy as np
 __all__ = ["formation_text", "far_start_text", "run_text", "formation_summary", "tracking_summary",
            "eq16_track", "MIRRORED_OFFSETS", "TEN_METRE_OFFSETS"]
 
-_SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+from usv_mj.scenario import SCENARIOS_DIR as _SCENARIOS  # noqa: E402  (wheel or source checkout)
 _TAU_MAX = re.compile(r",\s*tau_max\s*=\s*\[[^\]]*\]")
 # docs/formation.md: side-5 m triangle, usv1 to starboard; mirrored (usv1 to port); side 10 m.
 MIRRORED_OFFSETS = {"usv1": (-2.5, -4.330127), "usv2": (2.5, -4.330127)}
@@ -49,11 +49,13 @@ def _simulation(text: str, log_rate=None, duration=None) -> str:
 
 
 def formation_text(*, tau_max=None, anti_windup=None, offsets=None, log_rate=None, duration=None) -> str:
-    """`paper_fig13_15_formation.toml` with every vessel's `tau_max` removed (``None``, the paper's
-    law), kept (``"bundled"``: 1000 N, 1000 N, 200 N m) or replaced by ``(X, Y, N)`` [N, N, N m];
+    """`paper_fig13_15_formation.toml` (the paper's law: no `tau_max`, ``None``), its saturated
+    variant `paper_fig13_15_formation_saturated.toml` (``"bundled"``: 1000 N, 1000 N, 200 N m) or
+    every vessel limited to ``(X, Y, N)`` [N, N, N m];
     ``anti_windup`` (e.g. ``"conditional"``) set on every FTFISM; ``offsets`` {"usv1": (dx, dy),
     "usv2": ...} [m, world frame] replaces the custom slots."""
-    text = (_SCENARIOS / "paper_fig13_15_formation.toml").read_text(encoding="utf-8")
+    bundled = "paper_fig13_15_formation" + ("_saturated" if tau_max == "bundled" else "")
+    text = (_SCENARIOS / f"{bundled}.toml").read_text(encoding="utf-8")
     if tau_max != "bundled":
         text = _TAU_MAX.sub("", text)
         if "tau_max" in text:
@@ -69,10 +71,13 @@ def formation_text(*, tau_max=None, anti_windup=None, offsets=None, log_rate=Non
     return _simulation(text, log_rate, duration)
 
 
-def far_start_text(eta0=(100.0, -60.0, 0.0), *, log_rate=None, duration=25.0) -> str:
+def far_start_text(eta0=(100.0, -60.0, 0.0), *, log_rate=None, duration=25.0, max_speed=None) -> str:
     """`paper_fig07_09_backstepping.toml` (ftdo + ftfism, T_D1) from ``eta0`` [m, m, rad], at
-    rest, with its disturbance removed (the default kind ``none``)."""
+    rest, with its disturbance removed (the default kind ``none``); ``max_speed`` [m/s] sets
+    ``[simulation] max_speed`` (stop the run above it)."""
     text = (_SCENARIOS / "paper_fig07_09_backstepping.toml").read_text(encoding="utf-8")
+    if max_speed is not None:
+        text = _set(text, r"^\[simulation\]\n", f"[simulation]\nmax_speed = {float(max_speed)!r}\n")
     text = _set(text, r"^eta0 = .*$", "eta0 = [" + ", ".join(repr(float(v)) for v in eta0) + "]")
     text = _set(text, r"^disturbance = .*\n", "")
     return _simulation(text, log_rate, duration)
@@ -90,7 +95,7 @@ def run_text(text: str):
 def _peaks(a) -> dict:
     uv = a["nu"][:, :, :2]
     return {"top_speed": np.linalg.norm(uv, axis=-1).max(0),  # (n,) |[u, v]| [m/s]
-            "top_speed_component": np.abs(uv).max(axis=(0, 2)),  # (n,) max(|u|, |v|): the runaway test
+            "top_speed_component": np.abs(uv).max(axis=(0, 2)),  # (n,) max(|u|, |v|) [m/s]
             "peak_tau": np.abs(a["tau"]).max(0)}  # (n, 3) [N, N, N m]
 
 
@@ -145,8 +150,9 @@ def eq16_track(reference, eta_d0, *, zero_sway=False, t_end=80.0, params=None) -
     CyberShip II as M_d, C, D (the paper names no other). Returns the peak |nu_d| per axis,
     eta_d(t_end) and the x, y extent of the path [m]."""
     from scipy.integrate import solve_ivp
-    from usv_mj.hydrodynamics import HullParams, dynamics
-    p = HullParams.cybership2() if params is None else params
+    from usv_mj.hydrodynamics import dynamics
+    from usv_mj.vessels import get
+    p = get("cybership2").hull if params is None else params
 
     def rate(t, x):
         tau = np.array(reference.sample(t)[0], dtype=float)
