@@ -100,13 +100,17 @@ def test_sigterm_mid_run_leaves_a_finished_readable_log(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "usv_mj.cli", "run", str(path), "--out", str(out), "--quiet"],
                             cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    log = out / "run.mcap"
+    log, partial = out / "run.mcap", out / "run.mcap.partial"  # the log is renamed when finished
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and (not log.exists() or log.stat().st_size < 20000):
+    while time.monotonic() < deadline and (not partial.exists() or partial.stat().st_size < 20000):
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
-    proc.wait(timeout=60)
+    _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM
+    assert err.decode().strip().splitlines() == [f"usv-mj: interrupted by SIGTERM; the log so far is kept: {log} "
+                                                 "(status interrupted)"]
+    assert recording.read_metadata(log, "usv-mj.end")["status"] == "interrupted"
+    assert not partial.exists()
     data = recording.read(log)["usv0"]
     assert len(data["t"]) > 10 and np.all(np.diff(data["t"]) > 0)
     assert log.read_bytes()[-8:] == b"\x89MCAP0\r\n"  # the footer magic: the file was finished

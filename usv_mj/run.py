@@ -14,6 +14,7 @@ from typing import Callable
 from usv_mj import metrics, recording
 from usv_mj.compose import Overrides
 from usv_mj.guidance import reference_tracks
+from usv_mj.recording.files import write_atomic
 from usv_mj.scenario import Scenario
 from usv_mj.sim import RunResult, Simulation
 
@@ -21,34 +22,109 @@ __all__ = ["simulate", "record"]
 
 
 def simulate(scenario: Scenario, out_dir: Path, *, overrides: Overrides | None = None, command: str = "",
-             progress: Callable[[float, float], None] | None = None) -> tuple[RunResult, dict]:
+             progress: Callable[[float, float], None] | None = None,
+             check: Callable[[Simulation], None] | None = None) -> tuple[RunResult, dict]:
     """Build, run and log one scenario; returns the RunResult and the metrics (also written:
-    ``out_dir/run.mcap``, ``out_dir/metrics.json``)."""
+    ``out_dir/run.mcap``, ``out_dir/metrics.json``, each complete or not at all: the log is
+    ``run.mcap.partial`` until it is finished, ``metrics.json`` is replaced atomically).
+
+    ``check(sim)`` runs after the build and before anything is written (e.g. a video camera
+    checked against the model)."""
     sim = Simulation(scenario, overrides=overrides)
+    if check is not None:
+        check(sim)
     sc = scenario.simulation
     meta = {"seed": sim.seed, "scenario": scenario.path, "command": command, "timestep": sc.timestep,
             "control_rate": sc.control_hz}
     started = time.perf_counter()
     result = record(sim, out_dir / "run.mcap", meta, progress=progress)
     wall = time.perf_counter() - started
-    report = metrics.run_metrics(result, settle_after=sc.settle_after)
+    if len(result.arrays.get("t", ())):
+        report = metrics.run_metrics(result, settle_after=sc.settle_after)
+    else:  # diverged before the first log instant: nothing to measure
+        report = {"scenario": scenario.name, "seed": sim.seed, "status": result.status,
+                  "diverged_at": result.diverged.time if result.diverged else None,
+                  "duration": 0.0, "settle_after": sc.settle_after, "vessels": {}}
+    if result.diverged is not None:
+        report["divergence"] = divergence(result)
     report["wall_time"] = wall
-    report["real_time_factor"] = float(result.arrays["t"][-1] / wall) if wall > 0 else None
-    (out_dir / "metrics.json").write_text(json.dumps(report, indent=2, allow_nan=False, default=float) + "\n")
+    t = result.arrays.get("t", ())
+    report["real_time_factor"] = float(t[-1] / wall) if len(t) and wall > 0 else None
+    text = json.dumps(report, indent=2, allow_nan=False, default=float) + "\n"
+    write_atomic(out_dir / "metrics.json", text.encode())
     return result, report
+
+
+def divergence(result: RunResult) -> dict:
+    """When, where and why a run diverged: ``{"time", "vessel", "reason"}`` (vessel may be None)."""
+    exc = result.diverged
+    reason = getattr(exc, "reason", None) or str(exc).split(": ", 1)[-1]
+    return {"time": float(exc.time), "vessel": getattr(exc, "vessel", None), "reason": reason}
 
 
 def record(sim: Simulation, path: Path, metadata: dict, *, progress=None) -> RunResult:
     """Run ``sim`` to its duration, streaming its log to ``path`` (the scene first: hulls from each
     vessel's definition, reference tracks, obstacles)."""
     scenario = sim.scenario
-    with recording.Recorder(path, vessels=sim.names, scenario_text=scenario.text,
+    with recording.Recorder(path, vessels=sim.names, scenario_text=scenario.text, partial=True,
                             scenario_name=Path(scenario.path).name, metadata=metadata) as rec:
         hulls = {v.name: _dimensions(v) for v in scenario.vessels}
         rec.write_scene(0.0, hulls=hulls,
                         references=reference_tracks(sim.references, sim.names, scenario.simulation.duration),
                         obstacles=[_obstacle_table(o) for o in scenario.obstacles])
-        return sim.run(recorder=rec, progress=progress)
+        try:
+            result = sim.run(recorder=FiniteRecords(rec, sim.names), progress=progress)
+        except KeyboardInterrupt:
+            rec.set_end("interrupted", reason="SIGINT")
+            raise
+        except SystemExit as exc:
+            rec.set_end("interrupted", reason=_signal_name(exc.code))
+            raise
+        except BaseException as exc:
+            rec.set_end("failed", reason=f"{type(exc).__name__}: {exc}")
+            raise
+        if result.diverged is not None:
+            rec.set_end("diverged", **divergence(result))
+        else:
+            rec.set_end("completed")
+        return result
+
+
+def _signal_name(code) -> str:
+    import signal
+    try:
+        return signal.Signals(int(code) - 128).name
+    except (TypeError, ValueError):
+        return f"exit {code}"
+
+
+class FiniteRecords:
+    """The recorder, refusing a record with a non-finite value in a core field: the run is
+    declared diverged there (naming field and vessel) and the record is not logged."""
+
+    CORE = ("eta", "nu", "tau", "tau_cmd", "eta_d", "eta_d_dot", "delta", "delta_hat", "ctrl")
+
+    def __init__(self, recorder, names):
+        self._rec, self._names = recorder, names
+
+    def __getattr__(self, name):
+        return getattr(self._rec, name)
+
+    def write_state(self, t, record) -> None:
+        import numpy as np
+        for key in self.CORE:
+            value = record.get(key)
+            if value is not None and not np.isfinite(value).all():
+                rows = np.nonzero(~np.isfinite(np.asarray(value, dtype=float).reshape(len(self._names), -1)).all(axis=1))[0]
+                raise _diverged(t, f"non-finite {key} of {self._names[rows[0]]}", self._names[rows[0]])
+        self._rec.write_state(t, record)
+
+
+def _diverged(t, reason, vessel):
+    from usv_mj.sim import SimulationDiverged
+    exc = SimulationDiverged(t, reason)
+    exc.vessel = vessel
+    return exc
 
 
 def _dimensions(vessel) -> tuple[float, float, float]:

@@ -8,36 +8,86 @@ from __future__ import annotations
 import argparse
 import sys
 
-from usv_mj.cli.common import EXIT_DIVERGED, EXIT_USAGE, UsageError
+from usv_mj.cli.common import EXIT_DIVERGED, EXIT_USAGE, Interrupted, UsageError, os_error_line
 
 __all__ = ["main", "UsageError", "EXIT_USAGE", "EXIT_DIVERGED"]
 
 
-def _terminate(signum, frame):
-    # SIGTERM becomes SystemExit, so every `with Recorder(...)` finishes its log on the way out.
+_SIGNALLED: list[int] = []
+
+
+def _on_signal(signum, frame):
+    # The first SIGINT/SIGTERM stops the command (SIGTERM as SystemExit(143), so every
+    # `with Recorder(...)` finishes its log on the way out); later ones are ignored, so
+    # nothing can interrupt the finishing of a log.
+    import signal
+    if _SIGNALLED:
+        return
+    _SIGNALLED.append(signum)
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise SystemExit(128 + signum)
 
 
 def main(argv: list[str] | None = None) -> int:
     import signal
-    signal.signal(signal.SIGTERM, _terminate)
+    import threading
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        _SIGNALLED.clear()
+        old = {s: signal.signal(s, _on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        return _main(argv)
+    finally:
+        from usv_mj.cli.common import release_locks
+        release_locks()
+        for signum, handler in old.items():
+            signal.signal(signum, handler)
+
+
+def _main(argv) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
     try:
-        return args.func(args) or 0
-    except UsageError as exc:
-        print(f"usv-mj: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("usv-mj: interrupted; the log written so far is kept", file=sys.stderr)
-        return 130
+        return _dispatch(args)
     except BrokenPipeError:  # e.g. `usv-mj info run.mcap | head`
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+
+
+def _dispatch(args) -> int:
+    """Run the command; every failure a user can cause becomes one line on stderr."""
+    from usv_mj.recording import LogError
+    try:
+        return args.func(args) or 0
+    except UsageError as exc:
+        return _error(str(exc), EXIT_USAGE)
+    except Interrupted as exc:
+        return _error(str(exc), exc.code, prefix="usv-mj: ")
+    except KeyboardInterrupt:
+        return _error("interrupted by SIGINT", 130, prefix="usv-mj: ")
+    except SystemExit as exc:
+        if exc.code == 143:
+            return _error("terminated by SIGTERM", 143, prefix="usv-mj: ")
+        raise
+    except LogError as exc:
+        return _error(f"{getattr(args, 'log', '')}: not a usable usv-mj log: {exc}", EXIT_USAGE)
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        return _error(os_error_line(exc), EXIT_USAGE)
+    except MemoryError:
+        return _error("out of memory (the scenario or log is too large for this machine)", EXIT_USAGE)
+
+
+def _error(message: str, code: int, prefix: str = "usv-mj: error: ") -> int:
+    line = "; ".join(part.strip() for part in message.splitlines() if part.strip())
+    print(prefix + line, file=sys.stderr)
+    return code
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -49,6 +99,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="a scenario file, or the name of a bundled scenario")
     common.run_options(run)
     run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 offscreen")
+    common.video_options(run)
     run.add_argument("--figures", action="store_true", help="also draw the paper-style figures into DIR")
     run.set_defaults(func=commands.cmd_run)
 
@@ -70,17 +121,20 @@ def _parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="draw the figures from any log")
     plot.add_argument("log")
     plot.add_argument("--out", required=True)
+    plot.add_argument("--force", action="store_true", help="overwrite figures already in --out")
     plot.set_defaults(func=logs.cmd_plot)
 
     replay = sub.add_parser("replay", help="render a video from a log without re-simulating")
     replay.add_argument("log")
     replay.add_argument("--video", required=True)
+    replay.add_argument("--force", action="store_true", help="overwrite the video if it exists")
     common.video_options(replay)
     replay.set_defaults(func=logs.cmd_replay)
 
     rec = sub.add_parser("recover", help="rewrite a truncated log (e.g. a killed run) into a valid one")
     rec.add_argument("log")
     rec.add_argument("--out", required=True)
+    rec.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     rec.set_defaults(func=logs.cmd_recover)
 
     sweep_commands.add_subcommands(sub)

@@ -5,7 +5,9 @@ import shlex
 import sys
 from pathlib import Path
 
-from usv_mj.cli.common import EXIT_DIVERGED, Progress, UsageError, load, prepare_out, video_settings
+from usv_mj.cli.common import (EXIT_DIVERGED, Interrupted, Progress, UsageError, check_camera, check_video, load, place_figures,
+                               prepare_out, video_settings)
+from usv_mj.recording.files import replacing
 
 
 def cmd_run(args) -> int:
@@ -16,40 +18,66 @@ def cmd_run(args) -> int:
     out_dir = prepare_out(args.out, outputs, args.force)
     # Rendering costs about as much as a 1 ms simulation: split the bar evenly.
     progress = Progress(args.quiet, "simulating", split=50.0 if args.video else 100.0)
+    check = (lambda sim: check_camera(video.camera, sim)) if video is not None else None
     try:
         try:
-            result, report = run.simulate(scenario, out_dir, command=shlex.join(sys.argv), progress=progress.simulation)
+            result, report = run.simulate(scenario, out_dir, command=shlex.join(sys.argv), progress=progress.simulation,
+                                          check=check)
         except ValueError as exc:
             raise UsageError(f"{scenario.path}: {exc}") from None
+        except (KeyboardInterrupt, SystemExit) as exc:
+            raise _interrupted(exc, out_dir) from None
         if video is not None:
             rendering.select_backend()
-            info = rendering.render_log(result.simulation.model, out_dir / "run.mcap", out_dir / "video.mp4",
-                                  fps=video.fps, width=video.width, height=video.height, camera=video.camera,
-                                  progress=progress.video)
+            with replacing(out_dir / "video.mp4", "part.mp4") as tmp:
+                info = rendering.render_log(result.simulation.model, out_dir / "run.mcap", tmp,
+                                            fps=video.fps, width=video.width, height=video.height,
+                                            camera=video.camera, progress=progress.video)
+                check_video(tmp, info)
     finally:
         progress.close()
     print(summary(report, out_dir))
     if args.figures:
         from usv_mj import plotting
-        for path in plotting.figures_from_log(out_dir / "run.mcap", out_dir):
+        for path in place_figures(lambda d: plotting.figures_from_log(out_dir / "run.mcap", d), out_dir, args.force):
             print(f"  figure: {path}")
     if video is not None:
         print(f"  video: {out_dir / 'video.mp4'} ({info['frames']} frames, {info['backend']})")
     return EXIT_DIVERGED if result.diverged else 0
 
 
+def _interrupted(exc: BaseException, out_dir: Path) -> Interrupted:
+    """The one line for a run stopped by a signal: what was kept, if anything."""
+    code = 130 if isinstance(exc, KeyboardInterrupt) else (exc.code if isinstance(exc.code, int) else 1)
+    name = "SIGINT" if code == 130 else ("SIGTERM" if code == 143 else f"exit {code}")
+    log = out_dir / "run.mcap"
+    if log.is_file():
+        return Interrupted(code, f"interrupted by {name}; the log so far is kept: {log} (status interrupted)")
+    return Interrupted(code, f"interrupted by {name} before the log was started; nothing was written")
+
+
 def summary(report: dict, out_dir: Path) -> str:
+    rtf = report.get("real_time_factor")
     lines = [f"wrote {out_dir / 'run.mcap'} and {out_dir / 'metrics.json'}"
-             f" ({report['real_time_factor']:.1f}x real time, status {report['status']})"]
+             f" ({f'{rtf:.1f}x real time, ' if rtf is not None else ''}status {report['status']})"]
+    d = report.get("divergence")
+    if d:
+        where = f" in {d['vessel']}" if d.get("vessel") else ""
+        lines.append(f"  diverged at t = {d['time']:.3f} s{where}: {d['reason']}")
     for name, m in report["vessels"].items():
         if "rms_position_error" not in m:
             lines.append(f"  {name}: open loop")
         elif m["rms_position_error"] is None:
-            lines.append(f"  {name}: run ends before settle_after = {report['settle_after']:g} s; "
-                         f"final position error {m['final_position_error']:.4g} m")
+            final = m.get("final_position_error")
+            lines.append(f"  {name}: no rms position error after settle_after = {report['settle_after']:g} s; "
+                         f"final position error {_number(final, ' m')}")
         else:
             lines.append(f"  {name}: rms position error {m['rms_position_error']:.4g} m after {report['settle_after']:g} s")
     return "\n".join(lines)
+
+
+def _number(value, unit: str = "") -> str:
+    return f"{value:.4g}{unit}" if isinstance(value, (int, float)) else "undefined"
 
 
 def cmd_compare(args) -> int:

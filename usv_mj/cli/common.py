@@ -13,6 +13,21 @@ class UsageError(Exception):
     """A user-facing error: printed as one line, exit code 2."""
 
 
+class Interrupted(Exception):
+    """A run stopped by SIGINT/SIGTERM: ``message`` is printed, ``code`` is the exit code."""
+
+    def __init__(self, code: int, message: str):
+        super().__init__(message)
+        self.code = code
+
+
+def os_error_line(exc: OSError) -> str:
+    """One line for an OSError: the file, the reason (ENOSPC, EROFS, ENOTDIR, EACCES, ...)."""
+    where = exc.filename if exc.filename is not None else "output"
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    return f"{where}: {reason}"
+
+
 def run_options(p) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--duration", type=float, default=None, help="override simulation.duration [s]")
@@ -55,18 +70,76 @@ def load(path: str, duration=None, seed=None):
     return scenario
 
 
+_LOCKS: list[int] = []  # output folder locks held until the process exits
+
+
 def prepare_out(out: str, names: list[str], force: bool) -> Path:
+    """The output folder, created and locked (a second concurrent command into it fails at once);
+    ``names`` that exist (symlinks included) need ``force``. A killed run's ``run.mcap.partial``
+    also needs ``force`` (it may still be recovered); with ``force`` it is removed."""
+    from usv_mj.recording.files import FolderBusy, lock_folder
     out_dir = Path(out)
     if out_dir.exists() and not out_dir.is_dir():
         raise UsageError(f"--out {out}: exists and is not a folder")
-    existing = [n for n in names if (out_dir / n).exists()]
-    if existing and not force:
-        raise UsageError(f"--out {out}: {existing[0]} already exists; pass --force to overwrite it")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
+        _LOCKS.append(lock_folder(out_dir))
+    except FolderBusy:
+        raise UsageError(f"--out {out}: another usv-mj command is writing into this folder") from None
     except OSError as exc:
-        raise UsageError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
+        raise UsageError(f"--out {out}: cannot create or lock the folder: {exc.strerror or exc}") from None
+    partials = [f"{n}.partial" for n in names if n.endswith(".mcap")]
+    existing = [n for n in names + partials if os.path.lexists(out_dir / n)]
+    if existing and not force:
+        hint = " (a killed run's log: `usv-mj recover` it)" if existing[0].endswith(".partial") else ""
+        raise UsageError(f"--out {out}: {existing[0]} already exists{hint}; pass --force to overwrite it")
+    for name in partials:
+        if os.path.lexists(out_dir / name):
+            os.unlink(out_dir / name)
     return out_dir
+
+
+def release_locks() -> None:
+    """Release the output folder locks taken by :func:`prepare_out` (at the end of a command)."""
+    while _LOCKS:
+        os.close(_LOCKS.pop())
+
+
+def place_figures(draw, out_dir: Path, force: bool) -> list[Path]:
+    """Draw figures (``draw(folder) -> [paths]``) into a temporary folder beside ``out_dir``,
+    then move them in; an existing figure needs ``force`` (then nothing is moved)."""
+    import shutil
+    import tempfile
+    tmp = Path(tempfile.mkdtemp(prefix=".figures.", dir=out_dir))
+    try:
+        drawn = [Path(p) for p in draw(tmp)]
+        targets = [out_dir / p.relative_to(tmp) for p in drawn]
+        existing = [t for t in targets if os.path.lexists(t)]
+        if existing and not force:
+            raise UsageError(f"{existing[0]}: already exists; pass --force to overwrite it")
+        for src, dst in zip(drawn, targets):
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(src, dst)
+        return targets
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def check_video(path: Path, info: dict) -> None:
+    """A video the encoder says it wrote: frames, and a non-empty file."""
+    if not info.get("frames") or not path.is_file() or path.stat().st_size == 0:
+        raise UsageError(f"{path}: the video encoder wrote no file ({info.get('frames', 0)} frames)")
+
+
+def check_camera(camera: str, sim) -> None:
+    """``--camera``: top, chase:<a vessel of the run>, or a camera of the scene's model."""
+    from usv_mj.rendering import cameras
+    if camera.startswith("chase:") and camera[6:] not in sim.names:
+        raise UsageError(f"--camera {camera}: no vessel {camera[6:]!r}; expected chase:<one of {', '.join(sim.names)}>")
+    try:
+        cameras.make_camera(sim.model, camera, cameras.vessel_body_ids(sim.model, None), 4 / 3)
+    except ValueError as exc:
+        raise UsageError(f"--camera {camera}: {exc}") from None
 
 
 def existing_log(path: str) -> Path:

@@ -31,12 +31,19 @@ Modules, in the order data flows:
 - :mod:`~usv_mj.recording.reader`: :func:`read`, :func:`read_metadata`,
   :func:`read_attachment`, :func:`info`, tolerant of truncated files
 - :mod:`~usv_mj.recording.recovery`: :func:`recover`, a truncated log made whole
+- :mod:`~usv_mj.recording.files`: atomic, exclusive output files and the output folder's lock
+
+Outputs: ``Recorder(..., partial=True)`` writes ``<path>.partial`` and renames it at close;
+the last metadata record ``usv-mj.end`` says how the run ended (``completed``,
+``interrupted``, ``diverged`` with time, vessel and reason). The reader refuses hostile files
+with :class:`LogError`: a chunk that decompresses past ``MAX_CHUNK_BYTES``, a state message
+nested too deeply, without a finite time, or not one array of numbers per field.
 """
 from usv_mj.recording.channels import STATE_SCHEMA_NAME
 from usv_mj.recording.provenance import METADATA_NAME
-from usv_mj.recording.reader import info, read, read_attachment, read_metadata
-from usv_mj.recording.recorder import FLUSH_INTERVAL_S, Recorder
+from usv_mj.recording.reader import LogError, info, read, read_attachment, read_metadata
+from usv_mj.recording.recorder import END_NAME, FLUSH_INTERVAL_S, Recorder
 from usv_mj.recording.recovery import recover
 
 __all__ = ["Recorder", "read", "info", "recover", "read_attachment", "read_metadata",
-           "METADATA_NAME", "STATE_SCHEMA_NAME", "FLUSH_INTERVAL_S"]
+           "METADATA_NAME", "STATE_SCHEMA_NAME", "FLUSH_INTERVAL_S", "END_NAME", "LogError"]

@@ -16,6 +16,8 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
                           Header, Metadata, MetadataIndex, Schema, Statistics, SummaryOffset)
 from mcap.writer import MCAP0_MAGIC
 
+from usv_mj.recording.files import open_new
+
 _OP_MESSAGE = int(Opcode.MESSAGE)
 _OP_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
@@ -28,8 +30,9 @@ class WriteThrough:
     It is deliberately not an ``io.RawIOBase``, which ``mcap.Writer`` would wrap in a buffer.
     """
 
-    def __init__(self, path):
-        self._file = open(path, "wb", buffering=0)
+    def __init__(self, path, *, exclusive: bool = False):
+        # exclusive: a new file only (O_EXCL | O_NOFOLLOW), never a symlink's target
+        self._file = open(open_new(path), "wb", buffering=0) if exclusive else open(path, "wb", buffering=0)
         self._pos = 0
 
     def write(self, data) -> int:
@@ -241,9 +244,20 @@ class FastWriter:
                 (Opcode.METADATA_INDEX, self._metadata_indexes)]
 
 
-def finish(writer: FastWriter, stream: WriteThrough) -> None:
-    """Finish the file and close it, even if finishing fails (the recorder's finalizer)."""
+def finish(writer: FastWriter, stream: WriteThrough, end: dict | None = None,
+           rename: tuple | None = None) -> None:
+    """Finish the file and close it, even if finishing fails (the recorder's finalizer).
+
+    ``end``: a metadata record ``(name, {key: str})`` written last (how the run ended);
+    ``rename``: ``(partial, final)``: the finished file is moved to its final name.
+    """
     try:
+        if end is not None:
+            writer.add_metadata(end[0], {str(k): f"{v:.9g}" if isinstance(v, float) else str(v)
+                                        for k, v in end[1].items()})
         writer.finish()
     finally:
         stream.close()
+    if rename is not None:
+        import os
+        os.replace(*rename)

@@ -5,7 +5,9 @@ reader here takes every record of every complete chunk and stops quietly at the 
 """
 from __future__ import annotations
 
+import io
 import json
+import math
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -14,13 +16,55 @@ from os import PathLike
 import numpy as np
 import zstandard
 from mcap.exceptions import McapError
-from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from usv_mj.recording.provenance import METADATA_NAME
 
 # Errors that mean "the file ends here" when a killed run left it truncated.
 _TRUNCATION_ERRORS = (McapError, struct.error, zstandard.ZstdError, ValueError, EOFError)
+# Hostile files: no chunk may decompress to more than this (ours are 32 KiB; mcap's default is
+# 1 MiB), and no record may claim more than MAX_RECORD_BYTES, whatever its header declares.
+MAX_CHUNK_BYTES = 64 * 1024 * 1024
+MAX_RECORD_BYTES = 256 * 1024 * 1024
+
+
+class LogError(ValueError):
+    """A log whose content cannot be what usv-mj wrote: a bomb, a malformed state message."""
+
+
+def _decompress(chunk: Chunk) -> bytes:
+    """The chunk's records, decompressed to at most MAX_CHUNK_BYTES (a zstd/lz4 bomb is refused)."""
+    if chunk.uncompressed_size > MAX_CHUNK_BYTES:
+        raise LogError(f"a chunk declares {chunk.uncompressed_size} uncompressed bytes "
+                       f"(more than the {MAX_CHUNK_BYTES} a reader accepts)")
+    if chunk.compression == "zstd":
+        reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data))
+        data = reader.read(MAX_CHUNK_BYTES + 1)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=MAX_CHUNK_BYTES + 1)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise LogError(f"a chunk has unknown compression {chunk.compression!r}")
+    if len(data) > MAX_CHUNK_BYTES or len(data) != chunk.uncompressed_size:
+        raise LogError(f"a chunk decompresses to {'more than ' if len(data) > MAX_CHUNK_BYTES else ''}"
+                       f"{len(data)} bytes, not the {chunk.uncompressed_size} it declares")
+    return data
+
+
+def _records(f) -> Iterator:
+    """The file's records, chunks broken up by :func:`_decompress` (capped)."""
+    for record in StreamReader(f, validate_crcs=True, emit_chunks=True,
+                               record_size_limit=MAX_RECORD_BYTES).records:
+        if isinstance(record, Chunk):
+            plain = Chunk(compression="", data=_decompress(record), message_start_time=record.message_start_time,
+                          message_end_time=record.message_end_time, uncompressed_crc=record.uncompressed_crc,
+                          uncompressed_size=record.uncompressed_size)
+            yield from breakup_chunk(plain, validate_crc=True)
+        else:
+            yield record
 
 
 @dataclass
@@ -41,12 +85,14 @@ def messages(path: str | PathLike, scan: Scan) -> Iterator[Message]:
     Stops quietly at the first truncated or corrupt record (recorded in ``scan.error``).
     """
     with open(path, "rb") as f:
-        records = StreamReader(f, validate_crcs=True).records
+        records = _records(f)
         while True:
             try:
                 record = next(records)
             except StopIteration:
                 return
+            except LogError:
+                raise
             except _TRUNCATION_ERRORS as err:
                 scan.error = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
                 return
@@ -89,16 +135,35 @@ def read(path: str | PathLike) -> dict[str, dict[str, np.ndarray]]:
         channel = scan.channels.get(message.channel_id)
         vessel = _state_topic(channel.topic) if channel else None
         if vessel is not None and channel.message_encoding == "json":
-            rows.setdefault(vessel, []).append(json.loads(message.data))
+            rows.setdefault(vessel, []).append(_state_message(message.data, channel.topic))
     out: dict[str, dict[str, np.ndarray]] = {}
     for vessel, msgs in rows.items():
         msgs.sort(key=lambda m: m["t"])
         fields = {"t": np.array([m["t"] for m in msgs], dtype=float)}
         for name in msgs[0]:
             if name != "t":
-                fields[name] = np.array([m[name] for m in msgs], dtype=float)
+                try:
+                    fields[name] = np.array([m[name] for m in msgs], dtype=float)
+                except (KeyError, TypeError, ValueError) as exc:
+                    raise LogError(f"/{vessel}/state: field {name!r} is not one array of numbers ({exc})") from None
+                if fields[name].ndim > 2:
+                    raise LogError(f"/{vessel}/state: field {name!r} is nested more than one level deep")
         out[vessel] = fields
     return out
+
+
+def _state_message(data: bytes, topic: str) -> dict:
+    """One state message: a JSON object with a finite ``t`` (deep nesting refused, not recursed)."""
+    try:
+        message = json.loads(data)
+    except RecursionError:
+        raise LogError(f"{topic}: a message nested too deeply to be a state") from None
+    except ValueError as exc:
+        raise LogError(f"{topic}: a message is not JSON ({exc})") from None
+    t = message.get("t") if isinstance(message, dict) else None
+    if not isinstance(t, (int, float)) or isinstance(t, bool) or not math.isfinite(t):
+        raise LogError(f"{topic}: a message has no finite time t (got {t!r})")
+    return message
 
 
 def read_metadata(path: str | PathLike, name: str = METADATA_NAME) -> dict[str, str]:

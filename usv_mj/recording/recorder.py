@@ -3,7 +3,9 @@ from __future__ import annotations
 
 import time
 import weakref
+from contextlib import contextmanager
 from os import PathLike
+from pathlib import Path
 
 import numpy as np
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
@@ -25,6 +27,25 @@ FLOAT_DIGITS = 12
 _CHUNK_SIZE = 32 * 1024  # uncompressed bytes: small, so that a killed run loses little
 
 
+END_NAME = "usv-mj.end"
+
+
+@contextmanager
+def _signals_held():
+    """Hold SIGINT and SIGTERM (delivered afterwards) in the main thread."""
+    import signal
+    import threading
+    held = {signal.SIGINT, signal.SIGTERM}
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
 def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
@@ -40,13 +61,20 @@ class Recorder:
             override the defaults (library versions, ``sys.argv``, vessel names, creation time).
         chunk_size: uncompressed chunk size [bytes]; small, so that a killed run loses little.
         float_digits: significant digits of the JSON state (17 round-trips a float64 exactly).
+        partial: write to the visible name ``<path>.partial`` (a new file: ``O_EXCL |
+            O_NOFOLLOW``) and rename it to ``path`` once finished, so ``path`` is always a
+            complete log; a killed run leaves a readable, recoverable ``.partial``.
 
     The file is also finished if the recorder is garbage-collected or the interpreter exits.
+    The last metadata record, ``usv-mj.end``, says how the run ended (:meth:`set_end`;
+    ``status = interrupted`` unless told otherwise); SIGINT and SIGTERM are held off while
+    the file is finished, so a second signal cannot leave it without its footer.
     """
 
     def __init__(self, path: str | PathLike, *, vessels: list[str], scenario_text: str = "",
                  scenario_name: str = "scenario.toml", metadata: dict[str, str] | None = None,
-                 chunk_size: int = _CHUNK_SIZE, float_digits: int = FLOAT_DIGITS):
+                 chunk_size: int = _CHUNK_SIZE, float_digits: int = FLOAT_DIGITS,
+                 partial: bool = False):
         if not vessels:
             raise ValueError("Recorder needs at least one vessel, got vessels=[]")
         if len(set(vessels)) != len(vessels):
@@ -54,9 +82,15 @@ class Recorder:
         self.vessels = list(vessels)
         self._n = len(self.vessels)
         self._float_fmt = f"%.{int(float_digits)}g"
-        self._stream = WriteThrough(path)
+        final = Path(path)
+        self.path = final.with_name(final.name + ".partial") if partial else final
+        self._stream = WriteThrough(self.path, exclusive=partial)
         self._writer = FastWriter(self._stream, chunk_size=chunk_size)
-        self._finalizer = weakref.finalize(self, finish, self._writer, self._stream)
+        self.last_time: float | None = None
+        self._end = {"status": "interrupted"}
+        self._finalizer = weakref.finalize(self, finish, self._writer, self._stream, (END_NAME, self._end),
+                                           (self.path, final) if partial else None)
+        self.final_path = final
         self._writer.start(profile="", library=f"usv-mj/{version('usv-mj')}")
         meta = default_metadata(self.vessels)
         meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
@@ -97,6 +131,7 @@ class Recorder:
         rows = layout.rows(state)
         t = float(t)
         ns = _ns(t)
+        self.last_time = self._end["last_logged_time"] = t
         add = self._writer.add_message
         for channel, row in zip(self._state_channels, rows):
             add(channel, ns, layout.message(t, row), ns)
@@ -148,9 +183,22 @@ class Recorder:
         self._writer.flush()
         self._last_flush = time.monotonic()
 
+    def set_end(self, status: str, **details) -> None:
+        """How the run ended, for the ``usv-mj.end`` metadata record: ``completed``,
+        ``interrupted``, ``diverged`` or ``failed``, with e.g. ``time``, ``vessel``, ``reason``."""
+        last = self._end.get("last_logged_time")
+        self._end.clear()
+        self._end.update(status=status, **{k: v for k, v in details.items() if v is not None})
+        if last is not None:
+            self._end["last_logged_time"] = last
+
     def close(self) -> None:
-        """Write the summary and footer and close the file; idempotent."""
-        self._finalizer()
+        """Write the end record, summary and footer and close the file (renaming a ``partial``
+        file into place); idempotent; SIGINT/SIGTERM wait until it is done."""
+        if not self._finalizer.alive:
+            return
+        with _signals_held():
+            self._finalizer()
 
     @property
     def closed(self) -> bool:
