@@ -42,7 +42,9 @@ def main(argv: list[str] | None = None) -> int:
         from usv_mj.cli.common import release_locks
         release_locks()
         for signum, handler in old.items():
-            signal.signal(signum, handler)
+            # After a signal, later ones are ignored until exit (SIG_IGN, which the interpreter's
+            # finalization keeps: a Python handler would be reset to the default, fatal action).
+            signal.signal(signum, signal.SIG_IGN if _SIGNALLED else handler)
 
 
 def _main(argv) -> int:
@@ -51,8 +53,15 @@ def _main(argv) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
+    import warnings
     try:
-        return _dispatch(args)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            code = _dispatch(args)
+        if code != EXIT_USAGE:  # a refused input's one line says it all: its warnings are noise
+            for w in caught:
+                warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        return code
     except BrokenPipeError:  # e.g. `usv-mj info run.mcap | head`
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

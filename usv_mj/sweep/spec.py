@@ -26,6 +26,7 @@ SPEC_NAME = "sweep.json"
 LOGS_DIR = "logs"
 MAX_RUNS_PER_TASK = 50
 TASKS_PER_WORKER = 4          # auto batch size: enough tasks to balance the workers
+MAX_RUNS = 100_000            # sweep.runs: seeds are planned up front (a resource cap, not physics)
 RAY_MAX_RETRIES = 2           # Ray re-runs a task whose worker process died
 _VARY_STREAM = 0x5EED         # mixed into each sample's seed for the variation draws
 # Test-only fault injection: "crash-once:<path>" makes the first run that sees no <path> create it
@@ -137,7 +138,7 @@ def _spec(path: str, text: str, base: Scenario, table: dict) -> SweepSpec:
         if key not in _SWEEP_KEYS - {"scenario"}:
             raise ScenarioError(f"{path}: sweep.{key}: unknown key; expected one of "
                                 f"{', '.join(sorted(_SWEEP_KEYS - {'scenario'}))}")
-    runs = _int(path, "sweep.runs", table.get("runs"), 1)
+    runs = _int(path, "sweep.runs", table.get("runs"), 1, MAX_RUNS)
     seed = _int(path, "sweep.seed", table.get("seed", base.simulation.seed), 0)
     per_task = table.get("runs_per_task")
     if per_task is not None:
@@ -151,9 +152,10 @@ def _spec(path: str, text: str, base: Scenario, table: dict) -> SweepSpec:
                      variations=variations, runs_per_task=per_task)
 
 
-def _int(path, key, value, low) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ScenarioError(f"{path}: {key} = {value!r}: expected an integer >= {low}")
+def _int(path, key, value, low, high=None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value > high):
+        bound = f" and <= {high}" if high is not None else ""
+        raise ScenarioError(f"{path}: {key} = {value!r}: expected an integer >= {low}{bound}")
     return value
 
 
