@@ -26,7 +26,7 @@ from usv_mj.environment import Environment, build_environment
 from usv_mj.formation import Formation, build_formation, reference_pairs
 from usv_mj.registry import ACTUATORS, CONTROLLERS, OBSERVERS, REFERENCES, SENSORS
 from usv_mj.scenario import Scenario
-from usv_mj.scene import Obstacle, SceneVessel, build_scene, vessel_actuators
+from usv_mj.scene import Obstacle, SceneVessel, actuator_names, build_scene, vessel_actuators
 
 __all__ = ["Overrides", "Group", "Plant", "Timing", "Composition", "compose", "TimeShifted"]
 
@@ -138,9 +138,18 @@ def _plant(scenario: Scenario) -> Plant:
                           yaw=np.deg2rad(o.yaw_deg)) for o in scenario.obstacles]
     sim = scenario.simulation
     model = build_scene(vessels, obstacles, timestep=sim.timestep, integrator=sim.integrator)
-    actuators = [vessel_actuators(model, v.name, v.actuators) for v in vessels]
+    names = actuator_names(model)
+    actuators = [vessel_actuators(model, v.name, v.actuators, names) for v in vessels]
     hulls = [v.hull for v in scenario.vessels]
-    coupling = HydroCoupling(model, [v.name for v in vessels], hulls, actuators)
+    # The coupling measures actuator transmissions on fresh MjData, every vessel at the origin:
+    # n (n - 1) hull contacts there (10^6 for 1000 vessels; MuJoCo's arena runs out) that
+    # no transmission depends on, so contacts are off while it measures.
+    flags = model.opt.disableflags
+    model.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
+    try:
+        coupling = HydroCoupling(model, [v.name for v in vessels], hulls, actuators)
+    finally:
+        model.opt.disableflags = flags
     generalized = [i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"]
     if not np.allclose(coupling.bmat[generalized], np.eye(3)):
         raise ValueError("generalized-force actuators do not map to [X, Y, N] one to one")

@@ -32,6 +32,9 @@ class ParameterError(ValueError):
 PASSIVITY_ENVELOPE = (5.0, 5.0, 5.0)  # |u| [m/s], |v| [m/s], |r| [rad/s]
 
 
+_VALIDATED: set[tuple] = set()  # hulls validate() accepted, by value
+
+
 @dataclass(frozen=True, kw_only=True)
 class HullParams:
     """Rigid-body, added-mass and damping parameters of one hull (Fossen's textbook names).
@@ -78,7 +81,13 @@ class HullParams:
             value = getattr(self, f.name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value):
                 raise ParameterError(f"hull parameter {f.name} = {value!r}: expected a finite number")
-        validate(self)
+        # validate() costs ~30 ms (a 35^3 passivity grid); a fleet repeats one hull many times.
+        key = tuple(getattr(self, f.name) for f in fields(self) if f.name != "source")
+        if key not in _VALIDATED:
+            validate(self)
+            if len(_VALIDATED) >= 4096:
+                _VALIDATED.clear()
+            _VALIDATED.add(key)
 
     def replace(self, **overrides) -> "HullParams":
         """A copy with some parameters changed (re-validated)."""

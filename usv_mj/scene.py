@@ -7,6 +7,7 @@ sky, lights and fixed cameras come from the first vessel's ``scene.xml`` with it
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import mujoco
@@ -56,8 +57,7 @@ def build_spec(vessels: list[SceneVessel], obstacles: list[Obstacle] = (), *,
     spec.delete(spec.body("vessel"))
     for actuator in list(spec.actuators):
         spec.delete(actuator)
-    for vessel in vessels:
-        _attach_vessel(spec, vessel)
+    _attach_fleet(spec, vessels)
     for obstacle in obstacles:
         _add_obstacle(spec, obstacle)
     spec.option.timestep = timestep
@@ -65,8 +65,71 @@ def build_spec(vessels: list[SceneVessel], obstacles: list[Obstacle] = (), *,
     return spec
 
 
-def _attach_vessel(spec: mujoco.MjSpec, vessel: SceneVessel) -> None:
-    child = mujoco.MjSpec.from_file(str(vessel.definition.mjcf))
+# attach_body costs time proportional to the spec attached into (~14 ms a vessel at 400), so a
+# large fleet is attached in batches: BATCH vessels into a small spec, then each batch's world
+# into the scene (bench/bench_build.py prints the build time against the fleet size).
+BATCH = 32
+_BATCH_PREFIX = "usvmjbatch"
+BATCH_FROM = 128  # smaller fleets (every bundled scenario) are attached one by one, as before
+# MuJoCo's arena (constraints, contacts) grows with the fleet: bytes per vessel beyond the
+# scene's own size ("Insufficient arena memory" from ~400 vessels otherwise).
+ARENA_BYTES_PER_VESSEL = 128 * 1024
+
+
+def _attach_fleet(spec: mujoco.MjSpec, vessels: list[SceneVessel]) -> None:
+    children: dict = {}  # one parsed MJCF per vessel definition, copied per vessel
+    if len(vessels) <= BATCH_FROM:
+        for vessel in vessels:
+            _attach_vessel(spec, vessel, children)
+        return
+    for start in range(0, len(vessels), BATCH):
+        batch = _empty_like(vessels[start], children)
+        for vessel in vessels[start:start + BATCH]:
+            _attach_vessel(batch, vessel, children)
+        # the prefix keeps each batch's copy of the assets apart; stripped from the rest below
+        spec.attach(batch, frame=spec.worldbody.add_frame(), prefix=f"{_BATCH_PREFIX}{start}_")
+    _strip_prefix(spec)
+    memory = len(vessels) * ARENA_BYTES_PER_VESSEL
+    if spec.memory < memory:
+        spec.memory = memory
+
+
+def _strip_prefix(spec: mujoco.MjSpec) -> None:
+    """Give the batches' bodies, joints, geoms, sites and motors their vessel names back."""
+    strip = re.compile(rf"^{_BATCH_PREFIX}\d+_").sub
+    for group in (spec.bodies, spec.joints, spec.geoms, spec.sites, spec.actuators, spec.sensors,
+                  spec.cameras, spec.lights):
+        for element in group:
+            if element.name.startswith(_BATCH_PREFIX):
+                element.name = strip("", element.name)
+    for element, refs in [(a, ("target", "refsite", "slidersite")) for a in spec.actuators] + \
+                         [(s, ("objname", "refname")) for s in spec.sensors]:
+        for ref in refs:
+            value = getattr(element, ref)
+            if value.startswith(_BATCH_PREFIX):
+                setattr(element, ref, strip("", value))
+
+
+def _empty_like(vessel: SceneVessel, children: dict) -> mujoco.MjSpec:
+    """A spec with ``vessel``'s MJCF options and assets but no body or motor: a batch to fill."""
+    path = str(vessel.definition.mjcf)
+    if path not in children:
+        children[path] = mujoco.MjSpec.from_file(path)
+    batch = children[path].copy()
+    batch.delete(batch.body("vessel"))
+    for actuator in list(batch.actuators):
+        batch.delete(actuator)
+    return batch
+
+
+def _attach_vessel(spec: mujoco.MjSpec, vessel: SceneVessel, children: dict | None = None) -> None:
+    path = str(vessel.definition.mjcf)
+    if children is None:
+        child = mujoco.MjSpec.from_file(path)
+    else:
+        if path not in children:
+            children[path] = mujoco.MjSpec.from_file(path)
+        child = children[path].copy()
     keep = vessel.actuators
     for actuator in list(child.actuators):
         if actuator.name not in keep:
@@ -100,7 +163,14 @@ def _add_obstacle(spec: mujoco.MjSpec, obstacle: Obstacle) -> None:
         body.quat = [c, 0, 0, s]
 
 
-def vessel_actuators(model: mujoco.MjModel, vessel: str, actuators: tuple[str, ...]) -> list[str]:
-    """The scene names of ``vessel``'s motors ``actuators`` (unprefixed MJCF names), in model order."""
+def vessel_actuators(model: mujoco.MjModel, vessel: str, actuators: tuple[str, ...],
+                     names: list[str] | None = None) -> list[str]:
+    """The scene names of ``vessel``'s motors ``actuators`` (unprefixed MJCF names), in model order;
+    ``names``: :func:`actuator_names` of the model, computed once for a whole fleet."""
     keep = {f"{vessel}_{a}" for a in actuators}
-    return [model.actuator(i).name for i in range(model.nu) if model.actuator(i).name in keep]
+    names = actuator_names(model) if names is None else names
+    return [name for name in names if name in keep]
+
+
+def actuator_names(model: mujoco.MjModel) -> list[str]:
+    return [model.actuator(i).name for i in range(model.nu)]

@@ -16,6 +16,8 @@ def cmd_run(args) -> int:
     video = video_settings(args, scenario) if args.video else None
     outputs = ["run.mcap", "metrics.json"] + (["video.mp4"] if args.video else [])
     out_dir = prepare_out(args.out, outputs, args.force)
+    if len(scenario.vessels) >= 100 and not args.quiet:  # ~5 ms a vessel (bench/bench_build.py)
+        print(f"building {len(scenario.vessels)} vessels ...", file=sys.stderr, flush=True)
     # Rendering costs about as much as a 1 ms simulation: split the bar evenly.
     progress = Progress(args.quiet, "simulating", split=50.0 if args.video else 100.0)
     check = (lambda sim: check_camera(video.camera, sim)) if video is not None else None

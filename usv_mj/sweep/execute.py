@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from usv_mj.scenario import ScenarioError
+from usv_mj.sweep import ray_watchdog
 from usv_mj.sweep.results import ResultsWriter, columns, read_results
 from usv_mj.sweep.runs import RunItem, draw, rerun_command, run_batch
 from usv_mj.sweep.spec import (LOGS_DIR, MAX_RUNS_PER_TASK, RAY_MAX_RETRIES, RESULTS_NAME, SPEC_NAME, TASKS_PER_WORKER,
@@ -187,12 +188,15 @@ def local_ray(num_cpus: int):
     from ray._private import ray_constants
     cluster = ray_constants.ENABLE_RAY_CLUSTER   # read at import: an already imported Ray needs this
     ray_constants.ENABLE_RAY_CLUSTER = False
+    watchdog = None
     try:
         ray.init(num_cpus=num_cpus, include_dashboard=False, _node_ip_address="127.0.0.1",
                  log_to_driver=False, configure_logging=False)
+        watchdog = ray_watchdog.watch(ray_watchdog.node_pids())  # a SIGKILLed driver leaves none behind
         yield ray
     finally:
         ray.shutdown()
+        ray_watchdog.release(watchdog)
         ray_constants.ENABLE_RAY_CLUSTER = cluster
         for key, value in saved.items():
             if value is None:

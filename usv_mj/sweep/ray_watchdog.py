@@ -1,0 +1,69 @@
+"""A watchdog for a local Ray instance: if the driver dies (even by SIGKILL), Ray's processes die too.
+
+``ray.init`` starts the GCS, raylet, dashboard and runtime-env agents and workers as separate
+processes; ``ray.shutdown`` stops them, but a driver killed with SIGKILL never calls it, and they
+stay alive. :func:`watch` starts a small process in its own session holding the read end of a
+pipe whose write end only the driver has: when the driver exits for any reason the pipe closes,
+and the watchdog kills the given processes and all their descendants.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+_WATCHDOG = r"""
+import os, signal, sys, time
+pids = [int(p) for p in sys.stdin.readline().split()]
+sys.stdin.read()  # EOF: the driver is gone (or done)
+def children():
+    table = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    table.setdefault(int(f.read().rsplit(")", 1)[1].split()[1]), []).append(int(entry))
+            except (OSError, IndexError, ValueError):
+                pass
+    return table
+table, todo, tree = children(), list(pids), []
+while todo:
+    pid = todo.pop()
+    tree.append(pid)
+    todo += table.get(pid, [])
+for sig in (signal.SIGTERM, signal.SIGKILL):
+    for pid in tree:
+        try:
+            os.kill(pid, sig)
+        except OSError:
+            pass
+    time.sleep(0.5)
+"""
+
+
+def node_pids() -> list[int]:
+    """PIDs of the processes of the Ray node this driver started (none if it joined a cluster)."""
+    from ray._private import worker
+    node = getattr(worker, "_global_node", None)
+    if node is None:
+        return []
+    return [info.process.pid for infos in node.all_processes.values() for info in infos
+            if getattr(info, "process", None) is not None]
+
+
+def watch(pids: list[int]):
+    """Start the watchdog for ``pids``; returns its Popen (close its stdin to release it)."""
+    if not pids or not os.path.isdir("/proc"):
+        return None
+    proc = subprocess.Popen([sys.executable, "-c", _WATCHDOG], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True, close_fds=True)
+    proc.stdin.write((" ".join(map(str, pids)) + "\n").encode())
+    proc.stdin.flush()
+    return proc
+
+
+def release(proc) -> None:
+    """After a clean ``ray.shutdown``: the watchdog sweeps up any straggler and exits."""
+    if proc is not None:
+        proc.stdin.close()
+        proc.wait(timeout=30)
