@@ -134,13 +134,16 @@ def test_a_full_disk_is_one_line_and_leaves_no_torn_output(tmpfs, tmp_path, caps
     assert _run(_scenario(tmp_path), "--out", tmpfs / "o") == 0  # the retry is not blocked
 
 
+@pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning")
 def test_a_writer_raising_enospc_is_one_line(tmp_path, capsys, monkeypatch):
     def full(self, data):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), "run.mcap.partial")
     monkeypatch.setattr(mcap_writer.WriteThrough, "write", full)
     assert _run(_scenario(tmp_path), "--out", tmp_path / "o") == 2
     assert _one_line(capsys) == "usv-mj: error: run.mcap.partial: No space left on device"
-    assert not (tmp_path / "o" / "run.mcap").exists() and not (tmp_path / "o" / "metrics.json").exists()
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == [".usv-mj.lock"]  # nothing torn left
+    import gc
+    gc.collect()  # no recorder finalizer left to fail again later
 
 
 def test_a_read_only_filesystem_is_one_line_for_run_plot_and_recover(tmpfs, tmp_path, capsys):

@@ -11,8 +11,6 @@ from pathlib import Path
 from usv_mj.cli.common import UsageError, check_camera, check_video, existing_log, place_figures, video_settings
 from usv_mj.recording.files import replacing
 
-# A replayed attachment builds a scene: at most this many vessels (the run side caps fleets too).
-MAX_REPLAY_VESSELS = 1000
 
 
 def cmd_info(args) -> int:
@@ -40,7 +38,7 @@ def cmd_plot(args) -> int:
 def _scenario_of(log: Path):
     """The scenario attached to ``log``, parsed and checked against the logged vessels."""
     from usv_mj import recording
-    from usv_mj.scenario import ScenarioError, parse
+    from usv_mj.scenario import MAX_VESSELS, ScenarioError, parse
     meta = recording.read_metadata(log)
     name = Path(meta.get("scenario", "scenario.toml")).name
     text = recording.read_attachment(log, name)
@@ -50,9 +48,9 @@ def _scenario_of(log: Path):
         scenario = parse(text.decode("utf-8"), f"{log}:{name}")
     except (ScenarioError, ValueError, UnicodeDecodeError, RecursionError) as exc:
         raise UsageError(f"{log}: its scenario attachment cannot be rebuilt: {exc}") from None
-    if len(scenario.vessels) > MAX_REPLAY_VESSELS:
+    if len(scenario.vessels) > MAX_VESSELS:  # parse refuses more; a guard should it ever change
         raise UsageError(f"{log}: its scenario attachment has {len(scenario.vessels)} vessels; "
-                         f"replay builds at most {MAX_REPLAY_VESSELS}")
+                         f"replay builds at most {MAX_VESSELS}")
     return scenario
 
 

@@ -1,6 +1,7 @@
 """The :class:`Recorder`: streams a run to an MCAP file while it runs."""
 from __future__ import annotations
 
+import os
 import time
 import weakref
 from contextlib import contextmanager
@@ -91,14 +92,14 @@ class Recorder:
         self._finalizer = weakref.finalize(self, finish, self._writer, self._stream, (END_NAME, self._end),
                                            (self.path, final) if partial else None)
         self.final_path = final
-        self._writer.start(profile="", library=f"usv-mj/{version('usv-mj')}")
-        meta = default_metadata(self.vessels)
-        meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
-        self._writer.add_metadata(METADATA_NAME, meta)
-        if scenario_text:
-            self._writer.add_attachment(create_time=time.time_ns(), log_time=0,
-                                        name=scenario_name, media_type="application/toml",
-                                        data=scenario_text.encode())
+        try:
+            self._start(metadata, scenario_text, scenario_name)
+        except BaseException:  # e.g. ENOSPC: no half-written header left behind, no finalizer
+            self._finalizer.detach()
+            self._stream.close()
+            if partial:
+                os.unlink(self.path)
+            raise
         self._channels = Channels(self._writer)
         self._state: StateLayout | None = None
         self._state_channels: list[int] = []
@@ -107,6 +108,16 @@ class Recorder:
         self._tf_channel = self._channels.proto("/tf", FrameTransforms)
         self._poses = PoseEncoder(self.vessels)
         self._last_flush = time.monotonic()
+
+    def _start(self, metadata, scenario_text: str, scenario_name: str) -> None:
+        self._writer.start(profile="", library=f"usv-mj/{version('usv-mj')}")
+        meta = default_metadata(self.vessels)
+        meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
+        self._writer.add_metadata(METADATA_NAME, meta)
+        if scenario_text:
+            self._writer.add_attachment(create_time=time.time_ns(), log_time=0,
+                                        name=scenario_name, media_type="application/toml",
+                                        data=scenario_text.encode())
 
     def _register_state(self, state: dict[str, np.ndarray]) -> StateLayout:
         layout = StateLayout(state, self._n, self._float_fmt)
