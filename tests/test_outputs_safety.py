@@ -371,3 +371,17 @@ def test_a_billion_runs_are_refused_by_the_cap(tmp_path, capsys):
     sweep.write_text('scenario = "open_loop_turn"\n[sweep]\nruns = 1000000000\n')
     assert cli.main(["sweep", str(sweep), "--out", str(tmp_path / "o")]) == 2
     assert "sweep.runs = 1000000000: expected an integer >= 1 and <= 100000" in _one_line(capsys)
+
+
+def test_a_sweep_into_a_locked_folder_fails_at_once(tmp_path, capsys):
+    from usv_mj.recording.files import lock_folder
+    sweep = tmp_path / "sw.toml"
+    sweep.write_text('scenario = "open_loop_turn"\n[sweep]\nruns = 2\nsimulation = { duration = 0.1 }\n')
+    (tmp_path / "o").mkdir()
+    held = lock_folder(tmp_path / "o")  # as another usv-mj process would hold it
+    try:
+        assert cli.main(["sweep", str(sweep), "--out", str(tmp_path / "o")]) == 2
+    finally:
+        os.close(held)
+    assert _one_line(capsys) == f"usv-mj: error: {tmp_path / 'o'}: another usv-mj command is writing into this folder"
+    assert not (tmp_path / "o" / "results.csv").exists()

@@ -80,5 +80,5 @@ def lock_folder(folder: str | os.PathLike) -> int:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         os.close(fd)
-        raise FolderBusy(errno.EBUSY, "another usv-mj run is writing into this folder", str(folder)) from None
+        raise FolderBusy(errno.EBUSY, "another usv-mj command is writing into this folder", str(folder)) from None
     return fd

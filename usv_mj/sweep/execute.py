@@ -10,6 +10,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from usv_mj.recording.files import lock_folder
 from usv_mj.scenario import ScenarioError
 from usv_mj.sweep import ray_watchdog
 from usv_mj.sweep.results import ResultsWriter, columns, read_results
@@ -67,8 +68,19 @@ class Summary:
 def run_sweep(spec: SweepSpec, out_dir: Path, *, items: list[RunItem] | None = None, workers: int = 1,
               backend: str = "local", address: str | None = None, resume: bool = False,
               keep_logs: bool = False, quiet: bool = True, out_label: str | None = None) -> Summary:
-    """Run the missing rows of ``items`` (default: the whole sweep) into ``out_dir/results.csv``."""
+    """Run the missing rows of ``items`` (default: the whole sweep) into ``out_dir/results.csv``.
+
+    ``out_dir`` is locked while the sweep runs: a second sweep into it fails at once
+    (:class:`usv_mj.recording.files.FolderBusy`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    lock = lock_folder(out_dir)
+    try:
+        return _run_sweep(spec, out_dir, items, workers, backend, address, resume, keep_logs, quiet, out_label)
+    finally:
+        os.close(lock)
+
+
+def _run_sweep(spec, out_dir, items, workers, backend, address, resume, keep_logs, quiet, out_label) -> Summary:
     items = plan(spec) if items is None else items
     fields = columns(spec)
     results = out_dir / RESULTS_NAME

@@ -161,17 +161,13 @@ def _metric_cells(result, settle_after: float) -> dict:
 
 
 def _run_logged(sim, spec: SweepSpec, row: dict, log_dir: str):
-    """Run into ``log_dir/<run_id>.mcap`` through a temporary name, renamed once complete."""
+    """Run into ``log_dir/<run_id>.mcap`` (written as ``<run_id>.mcap.partial``, renamed once complete)."""
     final = Path(log_dir) / f"{row['run_id']}.mcap"
-    tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
+    # A killed earlier attempt's partial log: the row is re-run, and the sweep holds the folder's lock.
+    final.with_name(final.name + ".partial").unlink(missing_ok=True)
     meta = {"seed": row["seed"], "scenario": sim.scenario.path, "command": row["command"],
             "sweep": spec.path, "varied": json.dumps({k: row[k] for k in spec.varied_columns})}
-    try:
-        result = record(sim, tmp, meta)
-        os.replace(tmp, final)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return result
+    return record(sim, final, meta)
 
 
 def run_batch(spec: SweepSpec, items: list[RunItem], log_dir: str | None, out_dir: str) -> list[dict]:
