@@ -134,10 +134,17 @@ def test_mutant_is_run_refused_or_diverged(tmp_path, capfd, base, text, path, wh
         assert "diverged at t = " in stdout, stdout
         end = recording.read_metadata(out / "run.mcap", recording.END_NAME)
         assert end["status"] == "diverged" and end["reason"], end
+        _assert_finite(out / "run.mcap", path)  # the record where it diverged is not logged as null
         return
     assert code == 0, (code, stdout, stderr)
     report = json.loads((out / "metrics.json").read_text(), parse_constant=lambda c: pytest.fail(c))
     assert report["status"] == "ok"
-    log = recording.read(out / "run.mcap")
-    assert all(np.isfinite(v).all() for fields in log.values() for k, v in fields.items()
-               if k in ("t", "eta", "nu", "tau")), path
+    _assert_finite(out / "run.mcap", path)
+
+
+_CORE = ("t", "eta", "nu", "tau", "tau_cmd", "eta_d", "eta_d_dot", "delta", "delta_hat", "ctrl")
+
+
+def _assert_finite(log_path, path) -> None:
+    log = recording.read(log_path)
+    assert all(np.isfinite(v).all() for fields in log.values() for k, v in fields.items() if k in _CORE), path
