@@ -39,6 +39,13 @@ def _tree(pids):
     return seen
 
 
+def _cmdline(pid) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()[:120]
+    except OSError:
+        return "?"
+
+
 def _alive(pid) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
@@ -66,4 +73,5 @@ def test_a_sigkilled_driver_leaves_no_ray_process(tmp_path):
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and any(_alive(p) for p in tree):
         time.sleep(0.2)
-    assert [p for p in tree if _alive(p)] == []
+    survivors = {p: _cmdline(p) for p in tree if _alive(p)}
+    assert survivors == {}

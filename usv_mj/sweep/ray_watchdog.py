@@ -13,30 +13,49 @@ import subprocess
 import sys
 
 _WATCHDOG = r"""
-import os, signal, sys, time
-pids = [int(p) for p in sys.stdin.readline().split()]
-sys.stdin.read()  # EOF: the driver is gone (or done)
-def children():
-    table = {}
+import os, select, signal, sys, time
+roots = [int(p) for p in sys.stdin.readline().split()]
+def table():
+    # pid -> (ppid, start time): the start time tells a reused pid from the process we saw
+    out = {}
     for entry in os.listdir("/proc"):
         if entry.isdigit():
             try:
                 with open(f"/proc/{entry}/stat") as f:
-                    table.setdefault(int(f.read().rsplit(")", 1)[1].split()[1]), []).append(int(entry))
+                    fields = f.read().rsplit(")", 1)[1].split()
+                out[int(entry)] = (int(fields[1]), fields[19])
             except (OSError, IndexError, ValueError):
                 pass
-    return table
-table, todo, tree = children(), list(pids), []
-while todo:
-    pid = todo.pop()
-    tree.append(pid)
-    todo += table.get(pid, [])
+    return out
+known = {}
+def refresh():
+    # Ray's processes may exit on their own when the driver dies, orphaning their children
+    # before we look: so the tree is noted every second while the driver lives, and kept.
+    procs = table()
+    children = {}
+    for pid, (ppid, _) in procs.items():
+        children.setdefault(ppid, []).append(pid)
+    todo = [p for p in roots + list(known) if p in procs]
+    while todo:
+        pid = todo.pop()
+        if pid not in known:
+            known[pid] = procs[pid][1]
+            todo += children.get(pid, [])
+    return procs
+refresh()
+while True:
+    ready, _, _ = select.select([sys.stdin], [], [], 1.0)
+    if ready and not os.read(sys.stdin.fileno(), 65536):
+        break  # EOF: the driver is gone (or done)
+    refresh()
 for sig in (signal.SIGTERM, signal.SIGKILL):
-    for pid in tree:
-        try:
-            os.kill(pid, sig)
-        except OSError:
-            pass
+    procs = refresh() if sig == signal.SIGTERM else table()
+    for pid, start in known.items():
+        if procs.get(pid, (None, None))[1] == start:
+            try:
+                os.kill(pid, sig)
+            except OSError:
+                pass
     time.sleep(0.5)
 """
 
