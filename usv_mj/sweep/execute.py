@@ -10,7 +10,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from usv_mj.recording.files import lock_folder
 from usv_mj.scenario import ScenarioError
+from usv_mj.sweep import ray_watchdog
 from usv_mj.sweep.results import ResultsWriter, columns, read_results
 from usv_mj.sweep.runs import RunItem, draw, rerun_command, run_batch
 from usv_mj.sweep.spec import (LOGS_DIR, MAX_RUNS_PER_TASK, RAY_MAX_RETRIES, RESULTS_NAME, SPEC_NAME, TASKS_PER_WORKER,
@@ -66,8 +68,19 @@ class Summary:
 def run_sweep(spec: SweepSpec, out_dir: Path, *, items: list[RunItem] | None = None, workers: int = 1,
               backend: str = "local", address: str | None = None, resume: bool = False,
               keep_logs: bool = False, quiet: bool = True, out_label: str | None = None) -> Summary:
-    """Run the missing rows of ``items`` (default: the whole sweep) into ``out_dir/results.csv``."""
+    """Run the missing rows of ``items`` (default: the whole sweep) into ``out_dir/results.csv``.
+
+    ``out_dir`` is locked while the sweep runs: a second sweep into it fails at once
+    (:class:`usv_mj.recording.files.FolderBusy`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    lock = lock_folder(out_dir)
+    try:
+        return _run_sweep(spec, out_dir, items, workers, backend, address, resume, keep_logs, quiet, out_label)
+    finally:
+        os.close(lock)
+
+
+def _run_sweep(spec, out_dir, items, workers, backend, address, resume, keep_logs, quiet, out_label) -> Summary:
     items = plan(spec) if items is None else items
     fields = columns(spec)
     results = out_dir / RESULTS_NAME
@@ -187,12 +200,15 @@ def local_ray(num_cpus: int):
     from ray._private import ray_constants
     cluster = ray_constants.ENABLE_RAY_CLUSTER   # read at import: an already imported Ray needs this
     ray_constants.ENABLE_RAY_CLUSTER = False
+    watchdog = None
     try:
         ray.init(num_cpus=num_cpus, include_dashboard=False, _node_ip_address="127.0.0.1",
                  log_to_driver=False, configure_logging=False)
+        watchdog = ray_watchdog.watch(ray_watchdog.node_pids())  # a SIGKILLed driver leaves none behind
         yield ray
     finally:
         ray.shutdown()
+        ray_watchdog.release(watchdog)
         ray_constants.ENABLE_RAY_CLUSTER = cluster
         for key, value in saved.items():
             if value is None:
