@@ -66,6 +66,11 @@ def summary(report: dict, out_dir: Path) -> str:
     if d:
         where = f" in {d['vessel']}" if d.get("vessel") else ""
         lines.append(f"  diverged at t = {d['time']:.3f} s{where}: {d['reason']}")
+    if report.get("status") == "stopped":
+        lines.append(f"  stopped at t = {report['stopped_at']:.3f} s: {report['stop_reason']}")
+    for e in report.get("envelope_excursions") or []:
+        lines.append(f"  {e['vessel']}: {e['quantity']} {e['value']:.4g} {e['unit']} beyond its envelope "
+                     f"{e['envelope']:g} {e['unit']} from t = {e['t']:g} s (reported, not stopped)")
     for name, m in report["vessels"].items():
         if "rms_position_error" not in m:
             lines.append(f"  {name}: open loop")
@@ -75,7 +80,21 @@ def summary(report: dict, out_dir: Path) -> str:
                          f"final position error {_number(final, ' m')}")
         else:
             lines.append(f"  {name}: rms position error {m['rms_position_error']:.4g} m after {report['settle_after']:g} s")
+    lines += _fleet_lines(report)
     return "\n".join(lines)
+
+
+def _fleet_lines(report: dict) -> list[str]:
+    """What metrics.json says of the fleet: formation errors, contacts, the closest approach."""
+    lines = []
+    for name, f in ((report.get("formation") or {}).get("followers") or {}).items():
+        lines.append(f"  {name}: formation settling {_number(f.get('formation_settling_time'), ' s')}, "
+                     f"final formation error {_number(f.get('formation_final_error'), ' m')}")
+    fleet = report.get("fleet") or {}
+    if len(report["vessels"]) > 1 and fleet:
+        lines.append(f"  fleet: {fleet.get('collisions', 0)} collisions, minimum separation "
+                     f"{_number(fleet.get('min_separation'), ' m')}")
+    return lines
 
 
 def _number(value, unit: str = "") -> str:
