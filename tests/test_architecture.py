@@ -17,11 +17,11 @@ LAYERS = [
     ("foundation", ("specs", "registry")),
     ("physics", ("hydrodynamics", "actuation", "environment", "sensors")),
     ("vessels", ("vessels",)),
-    ("guidance and laws", ("guidance", "formation", "observers", "controllers", "reference_table")),
+    ("guidance and laws", ("guidance", "los", "formation", "observers", "controllers", "reference_table")),
     ("scenario", ("scenario",)),
     ("engine", ("scene", "coupling", "fastloop", "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
-    ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction")),
+    ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials")),
     ("suite", ("suite",)),
     ("cli", ("cli",)),
 ]

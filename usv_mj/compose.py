@@ -119,6 +119,7 @@ def compose(scenario: Scenario, overrides: Overrides | None = None) -> Compositi
     generalized = np.array([i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"],
                            dtype=np.int64)
     own = [None if v.reference is None else REFERENCES.build(v.reference) for v in scenario.vessels]
+    own = [r.bind(i) if hasattr(r, "bind") else r for i, r in enumerate(own)]  # guidance of the measured vessel i
     vessels = scenario.vessels
     formation = build_formation(scenario.formation, scenario.vessel_names, own, eta0=[v.eta0 for v in vessels],
                                 nu0=[v.nu0 for v in vessels], hulls=[v.hull for v in vessels])
@@ -142,7 +143,7 @@ def _plant(scenario: Scenario) -> Plant:
     hulls = [v.hull for v in scenario.vessels]
     coupling = HydroCoupling(model, [v.name for v in vessels], hulls, actuators)
     generalized = [i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"]
-    if not np.allclose(coupling.bmat[generalized], np.eye(3)):
+    if generalized and not np.allclose(coupling.bmat[generalized][..., :3], np.eye(3)):
         raise ValueError("generalized-force actuators do not map to [X, Y, N] one to one")
     return Plant(model, mujoco.MjData(model), coupling, [v.name for v in vessels], hulls, actuators)
 

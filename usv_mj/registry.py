@@ -123,14 +123,15 @@ class Registry:
 
 
 VESSELS = Registry("vessels", ("usv_mj.vessels",))
-REFERENCES = Registry("references", ("usv_mj.guidance",))
+REFERENCES = Registry("references", ("usv_mj.guidance", "usv_mj.los"))
 DISTURBANCES = Registry("disturbances", ("usv_mj.environment.analytic", "usv_mj.environment.current",
                                          "usv_mj.environment.wind", "usv_mj.environment.waves"))
 OBSERVERS = Registry("observers", ("usv_mj.observers.ftdo", "usv_mj.observers.oracle", "usv_mj.observers.eso",
                                    "usv_mj.observers.none"))
 CONTROLLERS = Registry("controllers", ("usv_mj.controllers.ftfism", "usv_mj.controllers.backstepping",
                                        "usv_mj.controllers.tsm", "usv_mj.controllers.pid",
-                                       "usv_mj.controllers.open_loop"))
+                                       "usv_mj.controllers.open_loop", "usv_mj.controllers.autopilot",
+                                       "usv_mj.controllers.maneuver"))
 ACTUATORS = Registry("actuators", ("usv_mj.actuation",))
 SENSORS = Registry("sensors", ("usv_mj.sensors",))
 FAMILIES = {r.name: r for r in (VESSELS, REFERENCES, DISTURBANCES, OBSERVERS, CONTROLLERS, ACTUATORS, SENSORS)}

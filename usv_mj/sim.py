@@ -80,6 +80,7 @@ class Simulation:
         self.generalized, self.generalized_limits = parts.generalized, parts.generalized_limits
         self.thrusters, self.sensors = parts.thrusters, parts.sensors
         self._observed_refs = [r for r, _ in self.references if hasattr(r, "observe")]
+        self._observed_refs_internals = [(r, i) for r, i in self.references if hasattr(r, "internals")]
         self.reference_table = ReferenceTable(self.references, self.n, self.control_dt)
         self._needs_truth = any(hasattr(g.observer, "set_truth") for g in self.groups)
         self._single_group = len(self.groups) == 1
@@ -188,6 +189,10 @@ class Simulation:
                 for key, value in getattr(owner, "internals", {}).items():
                     value = np.asarray(value, dtype=float).reshape(len(g.index), -1)
                     record.setdefault(key, np.full((self.n, value.shape[1]), np.nan))[g.index] = value
+        for reference, index in self._observed_refs_internals:  # guidance signals (LOS errors)
+            for key, value in reference.internals.items():
+                value = np.asarray(value, dtype=float).reshape(len(index), -1)
+                record.setdefault(key, np.full((self.n, value.shape[1]), np.nan))[index] = value
         return record
 
     def run(self, duration: float | None = None, *, recorder=None, progress=None) -> "RunResult":
