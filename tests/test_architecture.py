@@ -21,7 +21,7 @@ LAYERS = [
     ("scenario", ("scenario",)),
     ("engine", ("scene", "coupling", "fastloop", "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
-    ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials")),
+    ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report")),
     ("suite", ("suite",)),
     ("cli", ("cli",)),
 ]

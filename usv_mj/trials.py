@@ -63,7 +63,7 @@ def _largest(allocator: ThrustAllocator, direction) -> float:
 
     def feasible(s):
         tau = s * direction
-        return np.allclose(allocator.allocate(tau)[0] @ allocator.B.T, tau, atol=1e-9)
+        return np.allclose(allocator.allocate(tau)[0] @ allocator.B.T, tau, rtol=0.0, atol=1e-9)
     lo, hi = 0.0, 1.0
     while feasible(hi) and hi < 1e6:
         lo, hi = hi, 2 * hi
@@ -94,7 +94,7 @@ def _bisect_moment(allocator, offset) -> float:
     for _ in range(80):
         mid = 0.5 * (lo + hi)
         tau = offset + [0.0, 0.0, mid]
-        ok = np.allclose(allocator.allocate(tau)[0] @ allocator.B.T, tau, atol=1e-9)
+        ok = np.allclose(allocator.allocate(tau)[0] @ allocator.B.T, tau, rtol=0.0, atol=1e-9)
         lo, hi = (mid, hi) if ok else (lo, mid)
     return lo
 

@@ -84,6 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     rec.set_defaults(func=logs.cmd_recover)
 
     sweep_commands.add_subcommands(sub)
+    __import__("usv_mj.cli.trials_commands", fromlist=["_"]).add_subcommands(sub)
     return p
 
 

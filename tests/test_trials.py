@@ -1,0 +1,68 @@
+"""Manoeuvring trials: the simulator's turning circle against an independent integration of the same
+model (scipy DOP853 on usv_mj.hydrodynamics with the same thrusts), and the trial quantities'
+definitions on closed-form signals."""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from usv_mj import hydrodynamics as hd
+from usv_mj import trials, vessels
+from usv_mj.actuation import ThrustAllocator, configuration_matrix
+
+_RTOL_TRIAL = 0.01   # the issue's bound; measured: advance 2e-5, tactical diameter 3e-5 (RK4, dt = 2 ms, 20 Hz log)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return trials.setup("cybership2", "underactuated")
+
+
+def test_setup_is_the_layouts_limits(setup):
+    layout = vessels.get("cybership2").layout("underactuated")
+    assert setup.surge_force == pytest.approx(0.5 * layout.f_max.sum(), rel=1e-9)    # X_0: half of full ahead
+    # hard over: one propeller stopped, the other at 2 X_0 / 2 ... i.e. N = X_0 * 0.078 m
+    assert setup.hard_over == pytest.approx(setup.surge_force * 0.078, rel=1e-9)
+    assert setup.astern_force == pytest.approx(layout.f_min.sum(), rel=1e-9)
+
+
+def _reference_turn(setup, duration):
+    definition = vessels.get("cybership2")
+    layout = definition.layout("underactuated")
+    f = ThrustAllocator(layout).allocate([setup.surge_force, 0.0, setup.hard_over])[0]
+    tau = configuration_matrix(layout) @ f
+    sol = solve_ivp(lambda t, x: hd.dynamics(t, x, tau, definition.hull), (0.0, duration),
+                    [0, 0, 0, setup.speed, 0, 0], method="DOP853", rtol=1e-10, atol=1e-12,
+                    t_eval=np.linspace(0.0, duration, int(duration * 200) + 1))
+    return sol.t, sol.y[:3].T, sol.y[3:].T, f
+
+
+def test_turning_circle_matches_an_independent_integration(setup):
+    duration = 40.0
+    sim = trials.run_trial(setup, duration, yaw_moment=setup.hard_over)
+    t, eta, nu, f = _reference_turn(setup, duration)
+    np.testing.assert_allclose(sim["ctrl"][5], f, rtol=1e-9)           # the same thrusts
+    ours = trials.turning_quantities(sim["t"], sim["eta"], sim["nu"], setup.speed, setup.length)
+    ref = trials.turning_quantities(t, eta, nu, setup.speed, setup.length)
+    for key in ("advance", "tactical_diameter", "transfer", "turning_radius"):
+        assert ours[key] == pytest.approx(ref[key], rel=_RTOL_TRIAL), key
+
+
+def test_zigzag_quantities_on_a_known_heading_signal():
+    t = np.linspace(0.0, 100.0, 100001)
+    psi = np.radians(15.0) * np.sin(2 * np.pi * t / 40.0)     # overshoots a 10 deg zig-zag by 5 deg
+    eta = np.stack([t, 0 * t, psi], -1)
+    q = trials.zigzag_quantities(t, eta, 10.0)
+    assert q["first_overshoot"] == pytest.approx(5.0, abs=1e-6)
+    assert q["second_overshoot"] == pytest.approx(5.0, abs=1e-6)
+    assert q["initial_turning_time"] == pytest.approx(40.0 / (2 * np.pi) * np.arcsin(10 / 15), abs=1e-4)
+
+
+def test_imo_overshoot_limits_follow_length_over_speed():
+    q = {"turning.advance_L": 4.0, "turning.tactical_diameter_L": 5.5, "zigzag10.first_overshoot": 12.0,
+         "zigzag10.second_overshoot": 30.0, "zigzag20.first_overshoot": 20.0,
+         "zigzag10.initial_turning_distance": 2.0, "crash_stop.track_reach": 10.0}
+    rows = {r[0]: r for r in trials.imo_criteria(q, length=100.0, speed=5.0)}   # L/V = 20 s
+    assert rows["advance / L"][3] and not rows["tactical diameter / L"][3]
+    assert rows["10/10 first overshoot [deg]"][2].startswith("<= 15")       # 5 + 0.5 L/V
+    assert rows["10/10 first overshoot [deg]"][3]
+    assert rows["10/10 second overshoot [deg]"][2] == "<= 32.5"             # 17.5 + 0.75 L/V
