@@ -66,3 +66,21 @@ def test_imo_overshoot_limits_follow_length_over_speed():
     assert rows["10/10 first overshoot [deg]"][2].startswith("<= 15")       # 5 + 0.5 L/V
     assert rows["10/10 first overshoot [deg]"][3]
     assert rows["10/10 second overshoot [deg]"][2] == "<= 32.5"             # 17.5 + 0.75 L/V
+
+
+def test_a_trial_log_carries_its_quantities(setup, tmp_path):
+    import json
+
+    from mcap.reader import make_reader
+    trials.run_trial(setup, 2.0, tmp_path / "turning.mcap", lambda a: {"advance": 1.25}, yaw_moment=setup.hard_over)
+    with open(tmp_path / "turning.mcap", "rb") as f:
+        events = [json.loads(m.data) for _, ch, m in make_reader(f).iter_messages() if ch.topic == "/trials/results"]
+    assert [e["advance"] for e in events] == [1.25]
+
+
+def test_cli_names_an_unknown_vessel_and_exits_2(capsys, tmp_path):
+    from usv_mj.cli import main
+    assert main(["trials", "no_such_hull", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "vessel = 'no_such_hull': expected one of" in err and "cybership2" in err
+    assert main(["trials", "cybership2", "--layout", "nope", "--out", str(tmp_path)]) == 2
