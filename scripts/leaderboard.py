@@ -22,13 +22,16 @@ import numpy as np  # noqa: E402
 from usv_mj import suite  # noqa: E402
 from usv_mj.suite import baselines  # noqa: E402
 
-_NAMES = {"ftfism_ftdo": "FTFISM + FT-DO", "backstepping": "Backstepping", "tsm": "TSM", "random": "Random"}
+_NAMES = {"ftfism_ftdo": "FTFISM + FT-DO", "backstepping": "Backstepping", "tsm": "TSM", "random": "Random",
+          "los_autopilot": "ILOS + autopilot"}
 
 
 def returns(domain: str, task: str, policy: str, seeds) -> np.ndarray:
     out = []
     for seed in seeds:
         env = suite.load(domain, task, task_kwargs={"random": seed})
+        if not baselines.applies(policy, env):  # the LOS policy needs a path task
+            return np.full(len(seeds), np.nan)
         out.append(baselines.episode_return(env, baselines.make(policy, env, seed=seed)))
     return np.array(out)
 
@@ -38,9 +41,9 @@ def table(results: dict, steps: dict, n_seeds: int) -> str:
     lines = [f"| task | steps | {' | '.join(_NAMES.get(p, p) for p in policies)} |",
              f"|---|---:|{'---:|' * len(policies)}"]
     for name, row in results.items():
-        best = max(policies, key=lambda p: row[p].mean())
-        cells = [(f"**{row[p].mean():.1f} ± {row[p].std():.1f}**" if p == best else
-                  f"{row[p].mean():.1f} ± {row[p].std():.1f}") for p in policies]
+        best = max((p for p in policies if np.isfinite(row[p].mean())), key=lambda p: row[p].mean())
+        cells = [("—" if not np.isfinite(row[p].mean()) else f"**{row[p].mean():.1f} ± {row[p].std():.1f}**"
+                  if p == best else f"{row[p].mean():.1f} ± {row[p].std():.1f}") for p in policies]
         lines.append(f"| {name} | {steps[name]} | {' | '.join(cells)} |")
     return "\n".join(lines)
 

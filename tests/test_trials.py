@@ -9,7 +9,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj import trials, vessels
 from usv_mj.actuation import ThrustAllocator, configuration_matrix
 
-_RTOL_TRIAL = 0.01   # the issue's bound; measured: advance 2e-5, tactical diameter 3e-5 (RK4, dt = 2 ms, 20 Hz log)
+_RTOL_TRIAL = 2e-5   # measured: advance 7e-7, tactical diameter 2e-6 (RK4 dt = 2 ms, 50 Hz log); the issue asks <= 1 %
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@
 
 Domains (one module each; :mod:`usv_mj.suite.usv` holds the shared Physics and Task): ``track``
 (td1, td2, circle, lemniscate), ``station_keeping`` (calm, rough), ``waypoints`` (course),
-``formation`` (triangle). Gymnasium ids ``usv_mj/<domain>-<task>-v0`` are registered on
+``formation`` (triangle), ``path`` (los_course). Gymnasium ids ``usv_mj/<domain>-<task>-v0`` are registered on
 ``import usv_mj.suite.gym``.
 """
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import collections
 import inspect
 
-from usv_mj.suite import formation, station_keeping, track, waypoints
+from usv_mj.suite import formation, path, station_keeping, track, waypoints
 
 _DOMAINS = {name: module for name, module in locals().items()
             if inspect.ismodule(module) and hasattr(module, "SUITE")}

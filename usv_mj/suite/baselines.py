@@ -14,7 +14,8 @@ and maps it to normalized thrust by least squares on the thruster configuration 
 
 Policies: ``ftfism_ftdo`` (the paper's FTFISM-TTC with FT-DO, Table 2 gains; FT-DO with
 10 Hz gains, :data:`usv_mj.suite.common.FTDO_10HZ`), ``backstepping``, ``tsm`` (their
-default gains, no observer), ``random`` (uniform in [-1, 1]).
+default gains, no observer), ``random`` (uniform in [-1, 1]), ``los_autopilot`` (path tasks: ILOS +
+heading autopilot, :class:`LOSAutopilotPolicy`).
 """
 from __future__ import annotations
 
@@ -61,12 +62,44 @@ class RandomPolicy:
         return self.random.uniform(self.spec.minimum, self.spec.maximum, self.spec.shape)
 
 
+class LOSAutopilotPolicy:
+    """Integral LOS on the task's path (:mod:`usv_mj.los`) + the heading autopilot and surge PI
+    (:mod:`usv_mj.controllers.autopilot`): tau = [X, 0, N], allocated like the other laws."""
+
+    def __init__(self, env):
+        self.env = env
+        self.autopilot = common.build_law(CONTROLLERS, {"kind": "autopilot", "layout": "full"},
+                                          dt=env.control_timestep(), n=1)
+
+    def __call__(self, time_step) -> np.ndarray:
+        from usv_mj.los import LOSGuidance  # noqa: PLC0415
+        from usv_mj.suite.path import SPEED  # noqa: PLC0415
+        physics, task = self.env.physics, self.env.task
+        t = physics.data.time
+        eta, nu = physics.fleet_state(task.agents)
+        if time_step.first():
+            self.guidance = LOSGuidance(task.path, lookahead=2.0, speed=SPEED, method="ilos", gain=0.05,
+                                        acceptance=1.0)
+        self.guidance.observe(t, eta, nu)
+        ref = self.guidance.sample(t)[None]
+        if time_step.first():
+            self.autopilot.reset(t, eta, nu, ref)
+        tau = self.autopilot.compute(t, eta, nu, ref, np.zeros((1, 3)))
+        return usv.normalized_thrust(physics, task.agents[0], tau[0])
+
+
 POLICIES = {
     "ftfism_ftdo": lambda env, seed: LawPolicy(env, {"kind": "ftfism"}, common.FTDO_10HZ),
     "backstepping": lambda env, seed: LawPolicy(env, {"kind": "backstepping"}),
     "tsm": lambda env, seed: LawPolicy(env, {"kind": "tsm"}),
     "random": lambda env, seed: RandomPolicy(env, seed),
+    "los_autopilot": lambda env, seed: LOSAutopilotPolicy(env),
 }
+
+
+def applies(name: str, env) -> bool:
+    """Whether policy ``name`` can drive ``env``'s task (the LOS policy needs a task with a ``path``)."""
+    return name != "los_autopilot" or hasattr(env.task, "path")
 
 
 def make(name: str, env, seed=None):

@@ -1,0 +1,89 @@
+"""Path following: one CyberShip II follows a waypoint path (straight legs) at a desired speed in a
+current, judged by the cross-track error, not by the time it reaches each point.
+
+``los_course``: four legs of 6 m from the origin, each turning by up to +-45 deg from the last
+(random through ``self.random``), desired speed U_d = 0.3 m/s, a constant current of 0.03-0.05
+m/s in a random direction. The time-parameterised reference of the base task (observed as
+``error``, ``preview``) is the path travelled at U_d. Extra observation ``path``: [y_e, wrap(pi_p -
+psi), distance left] (m, rad, m) against the nearest leg. Reward: tolerance(|y_e|; 1 within 0.1 m,
+0.1 at 1.1 m) x (3 + tolerance(|u - U_d|; 1 within 0.05 m/s, 0.1 at 0.35 m/s)) / 4.
+The baseline ``los_autopilot`` (:mod:`usv_mj.suite.baselines`) is integral LOS + the heading
+autopilot and surge PI, commanding no sway force.
+"""
+from __future__ import annotations
+
+import numpy as np
+from dm_control.utils import containers, rewards
+
+from usv_mj import guidance, los, vessels
+from usv_mj.environment import current
+from usv_mj.environment.hulls import HullGeometry
+from usv_mj.registry import DISTURBANCES
+from usv_mj.suite import common, usv
+
+_DEFAULT_TIME_LIMIT = 60.0  # s: 18 m of the 24 m course at U_d
+_CONTROL_TIMESTEP = 0.1     # s
+_LEGS, _LEG_LENGTH, _LEG_TURN = 4, 6.0, np.pi / 4
+SPEED = 0.3                 # m/s, U_d
+_CURRENT_SPEED = (0.03, 0.05)  # m/s
+
+SUITE = containers.TaggedTasks()
+
+
+@SUITE.add("benchmarking")
+def los_course(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=False):
+    """Four random straight legs in a current; reward on the cross-track error and speed."""
+    physics = usv.Physics.for_fleet(1)
+    task = PathFollowing(estimator=common.ftdo(1, _CONTROL_TIMESTEP) if disturbance_estimate else None,
+                         random=random)
+    return common.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
+                              environment_kwargs=environment_kwargs)
+
+
+def nearest_leg(path: los.Path, xy) -> tuple[int, float, float]:
+    """(leg, x_e, y_e) of the leg nearest ``xy`` (projection clipped to each leg)."""
+    errors = [los.path_errors(path, k, xy) for k in range(len(path.length))]
+    clipped = [np.hypot(min(max(x, 0.0), path.length[k]) - x, y) for k, (x, y) in enumerate(errors)]
+    k = int(np.argmin(clipped))
+    return k, *errors[k]
+
+
+class PathFollowing(common.VesselTask):
+    """Follow ``self.path`` with ``usv0`` at :data:`SPEED`."""
+
+    def __init__(self, *, estimator=None, random=None):
+        hull = vessels.get(vessels.DEFAULT)
+        self._current = DISTURBANCES.build(DISTURBANCES.parse({"kind": "current"}, "current"), n=1,
+                                           rng=np.random.default_rng(0),
+                                           hulls=[HullGeometry(wind=hull.wind, waves=hull.waves)])
+        super().__init__(["usv0"], control_timestep=_CONTROL_TIMESTEP, environment=[self._current],
+                         estimator=estimator, random=random)
+        self.path = los.polyline([[0.0, 0.0], [_LEG_LENGTH, 0.0]])
+
+    def initialize_episode(self, physics):
+        direction, points = 0.0, [np.zeros(2)]
+        for _ in range(_LEGS):
+            points.append(points[-1] + _LEG_LENGTH * np.array([np.cos(direction), np.sin(direction)]))
+            direction += self.random.uniform(-_LEG_TURN, _LEG_TURN)
+        self.path = los.polyline(points)
+        self.references = [guidance.Waypoints(self.path.start / SPEED, self.path.points, bc="natural")]
+        self._current.params = current.CurrentParams(speed=self.random.uniform(*_CURRENT_SPEED),
+                                                     direction=self.random.uniform(-np.pi, np.pi))
+        physics.set_disturbance([None])
+        common.start_near_reference(physics, self, np.array([0.3, 0.3, 0.2]), np.zeros(3))
+        super().initialize_episode(physics)
+
+    def get_observation(self, physics):
+        obs = super().get_observation(physics)
+        eta = physics.eta("usv0")
+        k, x_e, y_e = nearest_leg(self.path, eta[:2])
+        left = self.path.start[-1] - self.path.start[k] - x_e
+        obs["path"] = np.array([[y_e, common.wrap(self.path.angle[k] - eta[2]), left]])
+        return obs
+
+    def get_reward(self, physics):
+        eta, nu = physics.fleet_state(self.agents)
+        _, _, y_e = nearest_leg(self.path, eta[0, :2])
+        track = rewards.tolerance(abs(y_e), bounds=(0.0, 0.1), margin=1.0, value_at_margin=0.1)
+        speed = rewards.tolerance(abs(nu[0, 0] - SPEED), bounds=(0.0, 0.05), margin=0.3, value_at_margin=0.1)
+        return float(track * (3.0 + speed) / 4.0)
