@@ -72,7 +72,9 @@ def _run(kind, gain):
 def test_ilos_removes_the_cross_track_offset_plain_los_leaves_in_a_current():
     los = _run("los", None)
     ilos = _run("ilos", 0.05)
+    alos = _run("alos", 0.005)
     # measured: LOS y_e = 0.328 m steady (= Delta tan(beta), crab angle beta = 9.3 deg);
-    # ILOS max |y_e| over the last 30 s = 1e-4 m
+    # ILOS max |y_e| over the last 30 s (220-250 s) = 1.5e-3 m; ALOS 0.023 m, still decaying (gamma small)
     assert np.ptp(los) < 0.01 and 0.25 < np.mean(los) < 0.40
     assert np.max(np.abs(ilos)) < 0.01
+    assert np.max(np.abs(alos)) < 0.05

@@ -28,8 +28,6 @@ def main_trials(args) -> int:
     s = trials.setup(args.vessel, args.layout, args.thrust_fraction)
     q, runs = trials.run_all(s, out)
     path = trials_report.write_report(s, q, runs, out)
-    print(f"{s.vessel}: {s.steering()}")
-    for row in trials_report.table_rows(q):
-        print(row)
+    print(path.read_text())
     print(f"wrote {path}")
     return 0
