@@ -29,6 +29,9 @@ CONTROLLER_CASES = [
     {"kind": "pid", "feedforward": False, "ki": 0},
     {"kind": "open_loop", "tau": [9.0, -0.5, 0.2]},
     {"kind": "open_loop", "tau": [9.0, -0.5, 0.2], "tau_max": _LIMIT},
+    {"kind": "autopilot"},
+    {"kind": "autopilot", "reference_model": False, "integral": False, "speed": 0.4, "layout": "full"},
+    {"kind": "maneuver", "surge_force": 2.0, "yaw_moment": 0.1, "zigzag_deg": 10.0},
 ]
 OBSERVER_CASES = [
     {"kind": "ftdo"},

@@ -25,8 +25,13 @@ _CONTEXT = dict(dt=law_presets.DT, params=fleet(law_presets.N), n=law_presets.N)
 _OPEN_LOOP_TAU = (9.0, -0.5, 0.2)  # the recorded open_loop case (its spec has no default tau)
 
 
+_MANEUVER = {"surge_force": 2.0, "yaw_moment": 0.1, "zigzag_deg": 10.0}  # the recorded maneuver case (no default X)
+
+
 def _default_spec(family: str, kind: str):
     cls = _FAMILIES[family][0].get(kind).spec
+    if kind == "maneuver":
+        return cls(**_MANEUVER)
     return cls(tau=_OPEN_LOOP_TAU) if cls is OpenLoopSpec else cls()
 
 
@@ -36,7 +41,7 @@ def _assert_recorded(family: str, case: dict, outputs: dict) -> None:
 
 
 def test_the_registries_hold_exactly_the_built_in_kinds():
-    assert CONTROLLERS.names() == ["backstepping", "ftfism", "open_loop", "pid", "tsm"]
+    assert CONTROLLERS.names() == ["autopilot", "backstepping", "ftfism", "maneuver", "open_loop", "pid", "tsm"]
     assert OBSERVERS.names() == ["eso", "ftdo", "ftdo_oracle", "ftdo_paper", "none"]
 
 
@@ -46,7 +51,8 @@ def test_default_spec_builds_the_law_of_the_old_preset(family, kind):
     refactor (tests/data/law_presets.json) on seeded random states, reset included."""
     registry, _, run = _FAMILIES[family]
     law = registry.build(_default_spec(family, kind), **_CONTEXT)
-    case = {"kind": kind, "tau": list(_OPEN_LOOP_TAU)} if kind == "open_loop" else {"kind": kind}
+    case = ({"kind": kind, "tau": list(_OPEN_LOOP_TAU)} if kind == "open_loop" else
+            {"kind": kind, **_MANEUVER} if kind == "maneuver" else {"kind": kind})
     _assert_recorded(family, case, run(law))
     assert law.name == kind
 
@@ -136,9 +142,9 @@ _BAD_CONTROLLERS = [
     ({"kind": "open_loop", "tau": [1, 2]}, "tau = [1, 2]: expected a list of 3 finite numbers"),
     ({"kind": "open_loop", "tau": [1, 2, 3], "wrap_heading": True},
      "wrap_heading: unknown key; expected one of tau_max, tau"),
-    ({"kind": "lqr"}, "kind = 'lqr': unknown controller kind; expected one of backstepping, ftfism, open_loop, pid, "
-                      "tsm"),
-    ({}, "kind: missing; expected one of backstepping, ftfism, open_loop, pid, tsm"),
+    ({"kind": "lqr"}, "kind = 'lqr': unknown controller kind; expected one of autopilot, backstepping, ftfism, "
+                      "maneuver, open_loop, pid, tsm"),
+    ({}, "kind: missing; expected one of autopilot, backstepping, ftfism, maneuver, open_loop, pid, tsm"),
 ]
 _BAD_OBSERVERS = [
     ({"kind": "kalman"}, "kind = 'kalman': unknown observer kind; expected one of eso, ftdo, ftdo_oracle, ftdo_paper, "
@@ -172,7 +178,7 @@ def test_bad_tables_name_the_whole_key_path(family, where, table, message):
 
 def test_a_law_table_that_is_not_a_table_lists_the_kinds():
     with pytest.raises(SpecError, match=re.escape("vessels[2].controller = 'ftfism': expected a table with a 'kind' "
-                                                  "(one of backstepping, ftfism, open_loop, pid, tsm)")):
+                                                  "(one of autopilot, backstepping, ftfism, maneuver, open_loop, pid, tsm)")):
         CONTROLLERS.parse("ftfism", "vessels[2].controller")
 
 

@@ -48,8 +48,11 @@ def _label(table):
     return "-".join(f"{k}={v}" for k, v in table.items() if k in ("kind", "bc", "frame", "speed"))
 
 
+_LOS_KINDS = {"los", "ilos", "alos"}  # guidance of the measured state: tests/test_los.py
+
+
 def test_every_registered_kind_is_covered():
-    assert REFERENCES.names() == sorted({t["kind"] for t in TABLES})
+    assert REFERENCES.names() == sorted({t["kind"] for t in TABLES} | _LOS_KINDS)
 
 
 @pytest.mark.parametrize("table", TABLES, ids=_label)
@@ -117,9 +120,9 @@ BAD_REFERENCES = [
      rf"^{_VR}\.points\[1\] = \[1, 0, 2\]: expected a list of 2 finite numbers$"),
     ({**_WAYPOINTS, "headings": [0.0]}, rf"^{_VR}\.headings = \(0.0,\): expected 5 headings"),
     ({**_WAYPOINTS, "bc": "periodic"}, rf"^{_VR}\.bc = 'periodic': expected one of 'clamped', 'natural', 'not-a-knot'$"),
-    ({"kind": "spiral"}, rf"^{_VR}\.kind = 'spiral': unknown reference kind; expected one of circle, lemniscate, line, "
-                         rf"offset, paper_td1, paper_td2, waypoints$"),
-    ({"radius": 2.0}, rf"^{_VR}\.kind: missing; expected one of circle, lemniscate"),
+    ({"kind": "spiral"}, rf"^{_VR}\.kind = 'spiral': unknown reference kind; expected one of alos, circle, ilos, "
+                         rf"lemniscate, line, los, offset, paper_td1, paper_td2, waypoints$"),
+    ({"radius": 2.0}, rf"^{_VR}\.kind: missing; expected one of alos, circle, ilos, lemniscate"),
     ("circle", rf"^{_VR} = 'circle': expected a table with a 'kind'"),
     ({"kind": "offset", "reference": {"kind": "nope"}, "offset": [1, 0]}, rf"^{_VR}\.reference\.kind = 'nope': unknown"),
     ({"kind": "offset", "reference": {"kind": "circle", "radius": -2}, "offset": [1, 0]},

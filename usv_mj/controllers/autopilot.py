@@ -56,8 +56,8 @@ class AutopilotSpec:
     surge_filter: float = field(2.0, unit="s", gt=0, doc="time constant T_u of the desired-speed filter")
     speed: float | None = field(None, unit="m/s", doc="fixed desired surge speed; none: the reference's speed")
     feedforward: bool = field(True, doc="subtract the observer's Delta_hat (disturbance feed-forward)")
-    vessel: str = field("cybership2", doc="registered vessel whose thrusters allocate [X, 0, N]")
-    layout: str | None = field("underactuated", doc="its thruster layout (vessel.toml); none: its first")
+    vessel: str = field("cybership2", unit="-", doc="registered vessel whose thrusters allocate [X, 0, N]")
+    layout: str | None = field("underactuated", unit="-", doc="its thruster layout (vessel.toml); none: its first")
 
 
 def autopilot_gains(m, d, omega_n, zeta, integral=True):
