@@ -48,3 +48,36 @@ def test_a_30_deg_heading_step_overshoots_as_the_pole_placement_predicts():
     assert psi[-1] == pytest.approx(_STEP, abs=np.radians(0.1))
     assert not a["saturated"].any()
     np.testing.assert_allclose(a["tau"][:, 0, 1], 0.0, atol=1e-12)   # two aft propellers: no sway force
+
+
+def _hold_against_a_yaw_disturbance(observer: str, feedforward: bool):
+    text = f"""
+name = "hold"
+[simulation]
+duration = 60.0
+timestep = 0.001
+log_rate = 10.0
+control_rate = 100.0
+[[vessels]]
+name = "usv0"
+model = "cybership2"
+reference = {{ kind = "line", heading = 0.0, speed = 0.0 }}
+disturbance = {{ kind = "constant", vec = [0.0, 0.0, {_D_YAW}] }}
+actuators = {{ kind = "thrusters", layout = "underactuated", dynamics = false }}
+observer = {{ kind = "{observer}" }}
+controller = {{ kind = "autopilot", omega_n = {_OMEGA}, zeta = 0.8, integral = false, reference_model = false, feedforward = {str(feedforward).lower()} }}
+"""
+    r = Simulation(scenario.parse(text)).run()
+    assert r.status == "ok"
+    return r.arrays["eta"][-1, 0, 2]
+
+
+_D_YAW = 0.05  # rad/s^2, a constant yaw disturbance (0.14 N m on CyberShip II's yaw inertia)
+
+
+def test_observer_feed_forward_removes_the_offset_of_a_pd_heading_loop():
+    # without an integral a PD loop holds psi~ = d / w_n^2 = 0.2 rad; the FT-DO's Delta_hat cancels it
+    offset = _hold_against_a_yaw_disturbance("none", False)
+    assert offset == pytest.approx(_D_YAW / _OMEGA ** 2, rel=0.05)      # measured 0.2026 rad (+1.3 %)
+    held = _hold_against_a_yaw_disturbance("ftdo", True)
+    assert abs(held) < 0.10 * abs(offset)                               # measured -0.0105 rad (5 %)

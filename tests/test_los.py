@@ -78,3 +78,35 @@ def test_ilos_removes_the_cross_track_offset_plain_los_leaves_in_a_current():
     assert np.ptp(los) < 0.01 and 0.25 < np.mean(los) < 0.40
     assert np.max(np.abs(ilos)) < 0.01
     assert np.max(np.abs(alos)) < 0.05
+
+
+def test_each_vessel_is_guided_by_its_own_measured_state():
+    sc = scenario.load("cybership2_los_formation")
+    r = Simulation(sc).run(duration=1.0)
+    # every hull starts on its own lane (offsets 0, +2, -2 m): y_e = 0 for each, not the leader's error
+    np.testing.assert_allclose(r.arrays["cross_track"][0, :, 0], 0.0, atol=1e-12)
+    assert r.arrays["cross_track"].shape[1:] == (3, 1)
+
+
+@pytest.mark.parametrize("table, message", [
+    ({"lookahead": -1.0}, r"vessels\[0\]\.reference\.lookahead = -1\.0: expected a number > 0"),
+    ({"waypoints": [[0.0, 0.0], [0.0, 0.0]]}, r"vessels\[0\]\.reference\.waypoints = .*: expected no two consecutive"),
+    ({"path": "bezier"}, r"vessels\[0\]\.reference\.path = 'bezier': expected one of 'straight', 'spline'"),
+])
+def test_bad_guidance_tables_name_the_key(table, message):
+    text = scenario.load("cybership2_los_current").text
+    base = {"kind": "ilos", "waypoints": [[0.0, 0.0], [10.0, 0.0]], **table}
+    with pytest.raises(scenario.ScenarioError, match=message):
+        _parse_with(text, base)
+
+
+def _parse_with(text, table):
+    import re
+    inline = "{ " + ", ".join(f"{k} = {_toml(v)}" for k, v in table.items()) + " }"
+    return scenario.parse(re.sub(r"^reference = .*$", f"reference = {inline}", text, flags=re.M), "s.toml")
+
+
+def _toml(v):
+    if isinstance(v, str):
+        return f'"{v}"'
+    return repr(v).replace("(", "[").replace(")", "]")
