@@ -33,8 +33,8 @@ def test_cross_track_on_a_diagonal_path_and_the_los_point():
     g = LOSGuidance(path, lookahead=1.5, speed=0.3)
     _observe(g, 0.0, 1.0)
     row = g.sample(0.0)
-    # the LOS point is Delta ahead of the projection of the vessel on the path
-    assert row[0, :2] == pytest.approx(np.array([1.0, 1.0]) * (np.sqrt(0.5) + 1.5) * np.sqrt(0.5), abs=1e-12)
+    # the desired position is the vessel's projection on the path: [0.5, 0.5]
+    assert row[0, :2] == pytest.approx(np.array([0.5, 0.5]), abs=1e-12)
     assert row[0, 2] == pytest.approx(np.pi / 4 - np.arctan(np.sqrt(0.5) / 1.5), abs=_ATOL)
     assert np.hypot(*row[1, :2]) == pytest.approx(0.3)
 

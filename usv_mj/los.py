@@ -19,8 +19,9 @@ desired heading, lookahead distance Delta [m] (Fossen 2021, eqs. 12.79, 12.108, 
 Plain LOS steers the heading, not the course: a crab angle beta (current, wind) leaves a steady
 y_e = -Delta tan(beta); ILOS and ALOS integrate it away. Each guidance law is a reference kind
 whose object is not precomputable: the simulation calls ``observe(t, eta, nu, tau, delta_hat)``
-every control period, and ``sample(t)`` returns rows [x_los, y_los, psi_d], [U_d cos psi_d,
-U_d sin psi_d, 0], 0 (the LOS point Delta ahead on the path, the desired speed along psi_d).
+every control period, and ``sample(t)`` returns rows [x_p, y_p, psi_d], [U_d cos psi_d,
+U_d sin psi_d, 0], 0: the vessel's projection on the active leg (so a logged position error is
+the cross-track error) and the desired speed along psi_d.
 ``internals`` holds ``cross_track``, ``along_track`` (from the path's start) and ``los_state``.
 """
 from __future__ import annotations
@@ -114,7 +115,7 @@ class LOSGuidance:
     def reset(self) -> None:
         self.segment, self.state, self.t = 0, 0.0, None
         self.psi_d = float(self.path.angle[0])
-        self.target = self.path.points[0] + self.lookahead * np.array([np.cos(self.psi_d), np.sin(self.psi_d)])
+        self.target = self.path.points[0].copy()
         for value in self.internals.values():
             value[:] = 0.0
 
@@ -154,7 +155,7 @@ class LOSGuidance:
         self.psi_d = float(self.heading(y_e))
         pi_p = self.path.angle[self.segment]
         along = np.array([np.cos(pi_p), np.sin(pi_p)])
-        self.target = self.path.points[self.segment] + (x_e + self.lookahead) * along
+        self.target = self.path.points[self.segment] + x_e * along
         self.internals["cross_track"][0] = y_e
         self.internals["along_track"][0] = self.path.start[self.segment] + x_e
         self.internals["los_state"][0] = self.state
