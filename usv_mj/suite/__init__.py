@@ -6,7 +6,7 @@
 
 Domains (one module each; :mod:`usv_mj.suite.usv` holds the shared Physics and Task): ``track``
 (td1, td2, circle, lemniscate), ``station_keeping`` (calm, rough), ``waypoints`` (course),
-``formation`` (triangle), ``path`` (los_course). Gymnasium ids ``usv_mj/<domain>-<task>-v0`` are registered on
+``formation`` (triangle), ``path`` (los_course, harbour). Gymnasium ids ``usv_mj/<domain>-<task>-v0`` are registered on
 ``import usv_mj.suite.gym``.
 """
 from __future__ import annotations

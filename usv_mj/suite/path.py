@@ -7,6 +7,10 @@ m/s in a random direction. The time-parameterised reference of the base task (ob
 ``error``, ``preview``) is the path travelled at U_d. Extra observation ``path``: [y_e, wrap(pi_p -
 psi), distance left] (m, rad, m) against the nearest leg. Reward: tolerance(|y_e|; 1 within 0.1 m,
 0.1 at 1.1 m) x (3 + tolerance(|u - U_d|; 1 within 0.05 m/s, 0.1 at 0.35 m/s)) / 4.
+``harbour``: a fixed route of three legs (0, 0) -> (8, 0) -> (12, 4) -> (12, 12) through a 3.4 m
+channel between two piers, past a buoy outside the turn and through a 3 m gate of two buoys; a
+random 0.02-0.04 m/s current. Extra observation ``obstacles``: the nearest obstacle's centre in
+the body frame [m]. The reward is 0 while the hull touches an obstacle.
 The baseline ``los_autopilot`` (:mod:`usv_mj.suite.baselines`) is integral LOS + the heading
 autopilot and surge PI, commanding no sway force.
 """
@@ -15,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from dm_control.utils import containers, rewards
 
-from usv_mj import guidance, los, vessels
+from usv_mj import guidance, los, scene, vessels
 from usv_mj.environment import current
 from usv_mj.environment.hulls import HullGeometry
 from usv_mj.registry import DISTURBANCES
@@ -26,6 +30,14 @@ _CONTROL_TIMESTEP = 0.1     # s
 _LEGS, _LEG_LENGTH, _LEG_TURN = 4, 6.0, np.pi / 4
 SPEED = 0.3                 # m/s, U_d
 _CURRENT_SPEED = (0.03, 0.05)  # m/s
+
+_HARBOUR_ROUTE = ((0.0, 0.0), (8.0, 0.0), (12.0, 4.0), (12.0, 12.0))
+_HARBOUR = (scene.Obstacle(name="pier_north", kind="box", pos=(4.0, 2.2), size=(3.0, 0.5)),
+            scene.Obstacle(name="pier_south", kind="box", pos=(4.0, -2.2), size=(3.0, 0.5)),
+            scene.Obstacle(name="buoy_turn", kind="cylinder", pos=(10.0, -1.0), radius=0.3),
+            scene.Obstacle(name="gate_west", kind="cylinder", pos=(10.5, 8.0), radius=0.3),
+            scene.Obstacle(name="gate_east", kind="cylinder", pos=(13.5, 8.0), radius=0.3))
+_HARBOUR_CURRENT = (0.02, 0.04)  # m/s
 
 SUITE = containers.TaggedTasks()
 
@@ -40,6 +52,16 @@ def los_course(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=N
                               environment_kwargs=environment_kwargs)
 
 
+@SUITE.add("benchmarking")
+def harbour(time_limit=_DEFAULT_TIME_LIMIT, random=None, environment_kwargs=None, disturbance_estimate=False):
+    """A fixed route between piers and buoys in a current; no reward while touching an obstacle."""
+    physics = usv.Physics.for_fleet(1, obstacles=_HARBOUR)
+    task = PathFollowing(route=_HARBOUR_ROUTE, obstacles=_HARBOUR, current_speed=_HARBOUR_CURRENT,
+                         estimator=common.ftdo(1, _CONTROL_TIMESTEP) if disturbance_estimate else None, random=random)
+    return common.environment(physics, task, time_limit=time_limit, control_timestep=_CONTROL_TIMESTEP,
+                              environment_kwargs=environment_kwargs)
+
+
 def nearest_leg(path: los.Path, xy) -> tuple[int, float, float]:
     """(leg, x_e, y_e) of the leg nearest ``xy`` (projection clipped to each leg)."""
     errors = [los.path_errors(path, k, xy) for k in range(len(path.length))]
@@ -49,9 +71,11 @@ def nearest_leg(path: los.Path, xy) -> tuple[int, float, float]:
 
 
 class PathFollowing(common.VesselTask):
-    """Follow ``self.path`` with ``usv0`` at :data:`SPEED`."""
+    """Follow ``self.path`` with ``usv0`` at :data:`SPEED`: a random course, or a fixed ``route``
+    among ``obstacles``."""
 
-    def __init__(self, *, estimator=None, random=None):
+    def __init__(self, *, route=None, obstacles=(), current_speed=_CURRENT_SPEED, estimator=None, random=None):
+        self.route, self.obstacles, self.current_speed = route, tuple(obstacles), current_speed
         hull = vessels.get(vessels.DEFAULT)
         self._current = DISTURBANCES.build(DISTURBANCES.parse({"kind": "current"}, "current"), n=1,
                                            rng=np.random.default_rng(0),
@@ -60,14 +84,19 @@ class PathFollowing(common.VesselTask):
                          estimator=estimator, random=random)
         self.path = los.polyline([[0.0, 0.0], [_LEG_LENGTH, 0.0]])
 
-    def initialize_episode(self, physics):
+    def _course(self):
+        if self.route is not None:
+            return self.route
         direction, points = 0.0, [np.zeros(2)]
         for _ in range(_LEGS):
             points.append(points[-1] + _LEG_LENGTH * np.array([np.cos(direction), np.sin(direction)]))
             direction += self.random.uniform(-_LEG_TURN, _LEG_TURN)
-        self.path = los.polyline(points)
+        return points
+
+    def initialize_episode(self, physics):
+        self.path = los.polyline(self._course())
         self.references = [guidance.Waypoints(self.path.start / SPEED, self.path.points, bc="natural")]
-        self._current.params = current.CurrentParams(speed=self.random.uniform(*_CURRENT_SPEED),
+        self._current.params = current.CurrentParams(speed=self.random.uniform(*self.current_speed),
                                                      direction=self.random.uniform(-np.pi, np.pi))
         physics.set_disturbance([None])
         common.start_near_reference(physics, self, np.array([0.3, 0.3, 0.2]), np.zeros(3))
@@ -79,6 +108,10 @@ class PathFollowing(common.VesselTask):
         k, x_e, y_e = nearest_leg(self.path, eta[:2])
         left = self.path.start[-1] - self.path.start[k] - x_e
         obs["path"] = np.array([[y_e, common.wrap(self.path.angle[k] - eta[2]), left]])
+        if self.obstacles:
+            centres = np.array([[*o.pos, eta[2]] for o in self.obstacles])
+            ahead = common.body_errors(eta, centres)[:, :2]
+            obs["obstacles"] = ahead[np.argmin(np.hypot(*ahead.T))][None]
         return obs
 
     def get_reward(self, physics):
@@ -86,4 +119,5 @@ class PathFollowing(common.VesselTask):
         _, _, y_e = nearest_leg(self.path, eta[0, :2])
         track = rewards.tolerance(abs(y_e), bounds=(0.0, 0.1), margin=1.0, value_at_margin=0.1)
         speed = rewards.tolerance(abs(nu[0, 0] - SPEED), bounds=(0.0, 0.05), margin=0.3, value_at_margin=0.1)
-        return float(track * (3.0 + speed) / 4.0)
+        touching = self.obstacles and physics.data.ncon > 0   # the hull's only contacts are obstacles
+        return 0.0 if touching else float(track * (3.0 + speed) / 4.0)

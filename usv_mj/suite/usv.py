@@ -42,12 +42,13 @@ def _vessel():
     return definition, definition.actuator_names("thrusters")
 
 
-def make_model(n_vessels: int, *, timestep: float | None = None) -> mujoco.MjModel:
-    """The scene of ``usv0 .. usv{n-1}`` with thrusters, and a ``chase`` camera behind ``usv0``."""
+def make_model(n_vessels: int, *, timestep: float | None = None, obstacles=()) -> mujoco.MjModel:
+    """The scene of ``usv0 .. usv{n-1}`` with thrusters, static ``obstacles`` (:class:`usv_mj.scene.Obstacle`)
+    and a ``chase`` camera behind ``usv0``."""
     definition, actuators = _vessel()
     fleet = [scene.SceneVessel(name=f"usv{i}", definition=definition, params=definition.hull, actuators=actuators)
              for i in range(n_vessels)]
-    spec = _scene_spec(fleet, timestep or _PHYSICS_TIMESTEP)
+    spec = _scene_spec(fleet, timestep or _PHYSICS_TIMESTEP, obstacles)
     c, s = np.cos(_CHASE_PITCH), np.sin(_CHASE_PITCH)
     frame = np.array([[0.0, s, -c], [-1.0, 0.0, 0.0], [0.0, c, s]])  # columns: camera x, y, z
     quat = np.zeros(4)
@@ -56,8 +57,8 @@ def make_model(n_vessels: int, *, timestep: float | None = None) -> mujoco.MjMod
     return spec.compile()
 
 
-def _scene_spec(vessels, timestep) -> mujoco.MjSpec:
-    return scene.build_spec(vessels, timestep=timestep, integrator="RK4")
+def _scene_spec(vessels, timestep, obstacles=()) -> mujoco.MjSpec:
+    return scene.build_spec(vessels, list(obstacles), timestep=timestep, integrator="RK4")
 
 
 def vessel_names(model: mujoco.MjModel) -> list[str]:
@@ -77,10 +78,10 @@ class Physics(dm_mujoco.Physics):
     _hulls = None  # tuple of HullParams per vessel; None: CyberShip II for each
 
     @classmethod
-    def for_fleet(cls, n_vessels: int, *, hulls=None, timestep: float | None = None) -> "Physics":
+    def for_fleet(cls, n_vessels: int, *, hulls=None, timestep: float | None = None, obstacles=()) -> "Physics":
         physics = cls.__new__(cls)
         physics._hulls = None if hulls is None else tuple(hulls)
-        physics.__init__(wrapper.MjData(wrapper.MjModel(make_model(n_vessels, timestep=timestep))))
+        physics.__init__(wrapper.MjData(wrapper.MjModel(make_model(n_vessels, timestep=timestep, obstacles=obstacles))))
         return physics
 
     def _reload_from_data(self, data):
