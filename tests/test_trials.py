@@ -84,3 +84,16 @@ def test_cli_names_an_unknown_vessel_and_exits_2(capsys, tmp_path):
     err = capsys.readouterr().err
     assert "vessel = 'no_such_hull': expected one of" in err and "cybership2" in err
     assert main(["trials", "cybership2", "--layout", "nope", "--out", str(tmp_path)]) == 2
+
+
+def test_the_straight_course_eigenvalue_is_the_linear_sway_yaw_model(setup):
+    # closed form: A = M_vr^-1 (-(D_lin + C_lin)) in sway-yaw at u_0, from the hull's derivatives
+    h = vessels.get("cybership2").hull
+    u = setup.speed
+    m_rb = np.array([[h.m, h.m * h.x_g], [h.m * h.x_g, h.I_z]])
+    m_a = -np.array([[h.Y_vdot, h.Y_rdot], [h.N_vdot, h.N_rdot]])
+    # linear damping and Coriolis (rigid body + added mass) about nu = [u, 0, 0] (Fossen 2021, eq. 6.x)
+    n = np.array([[-h.Y_v, -h.Y_r + (h.m - h.X_udot) * u],
+                  [-h.N_v + (h.X_udot - h.Y_vdot) * u, -h.N_r + h.m * h.x_g * u - h.Y_rdot * u]])
+    expected = np.linalg.eigvals(-np.linalg.solve(m_rb + m_a, n)).real.max()
+    assert trials.course_eigenvalue(setup) == pytest.approx(expected, rel=1e-6)   # measured +0.817 1/s

@@ -14,7 +14,8 @@ at 90 deg heading change, tactical diameter (transfer at 180 deg), steady turnin
 and speed loss 1 - U / u_0 after 360 deg; zig-zag -- initial turning time (to the first reversal),
 first and second overshoot; stopping -- track reach of a coasting stop (to U < 0.05 u_0) and of a
 crash stop (full astern, to u = 0); pull-out -- the yaw rate left 60 s after hard over is released;
-spiral -- steady yaw rate at steering angles from hard over to 2 deg each way.
+spiral -- steady yaw rate at steering angles from hard over to 2 deg each way; the straight
+course's sway-yaw eigenvalue (directional stability).
 """
 from __future__ import annotations
 
@@ -248,7 +249,20 @@ def run_all(s: TrialSetup, out: Path | None = None) -> tuple[dict, dict]:
     q.update(_stopping(s, log, runs))
     q.update(_pull_out(s, time_360, log, runs))
     q.update(_spiral(s, time_360, runs))
+    q["straight_course.eigenvalue"] = course_eigenvalue(s)
     return q, runs
+
+
+def course_eigenvalue(s: TrialSetup) -> float:
+    """The largest real part [1/s] of the sway-yaw linearisation about the straight course at u_0
+    (central differences of :func:`usv_mj.hydrodynamics.acceleration`): > 0 directionally unstable."""
+    hull, nu0, tau = vessels.get(s.vessel).hull, np.array([s.speed, 0.0, 0.0]), np.array([s.surge_force, 0.0, 0.0])
+    jac, h = np.zeros((2, 2)), 1e-7
+    for j, k in enumerate((1, 2)):
+        d = np.zeros(3)
+        d[k] = h
+        jac[:, j] = ((hd.acceleration(hull, nu0 + d, tau) - hd.acceleration(hull, nu0 - d, tau)) / (2 * h))[[1, 2]]
+    return float(np.linalg.eigvals(jac).real.max())
 
 
 def _steady_rate_guess(s: TrialSetup) -> float:

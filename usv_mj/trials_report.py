@@ -14,7 +14,7 @@ __all__ = ["write_report", "table_rows"]
 _UNITS = {"advance": "m", "transfer": "m", "tactical_diameter": "m", "turning_radius": "m", "speed_loss": "-",
           "advance_L": "L", "tactical_diameter_L": "L", "initial_turning_time": "s", "first_overshoot": "deg",
           "second_overshoot": "deg", "initial_turning_distance": "m", "track_reach": "m", "steady_rate": "rad/s",
-          "residual_rate": "rad/s"}
+          "residual_rate": "rad/s", "eigenvalue": "1/s"}
 
 
 def _fmt(value) -> str:
