@@ -100,8 +100,8 @@ def test_heading_frame_offset_is_a_rigid_formation_slot():
 
 
 @pytest.mark.parametrize("spec, match", [
-    ({"kind": "spiral"}, r"reference.kind = 'spiral': unknown reference kind; expected one of circle, lemniscate"),
-    ({}, r"reference.kind: missing; expected one of circle"),
+    ({"kind": "spiral"}, r"reference.kind = 'spiral': unknown reference kind; expected one of alos, circle, ilos, lemniscate"),
+    ({}, r"reference.kind: missing; expected one of alos, circle"),
     ({"kind": "circle", "radius": -1.0}, r"reference.radius = -1.0"),
     ({"kind": "circle", "radius": 2.0, "sped": 1.0}, r"reference.sped: unknown key"),
     ({"kind": "waypoints", "times": [0, 0], "points": [[0, 0], [1, 1]]}, r"reference.times"),
