@@ -100,7 +100,7 @@ def _error(message: str, code: int, prefix: str = "usv-mj: error: ") -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from usv_mj.cli import commands, common, logs, reproduce_commands, sweep_commands
+    from usv_mj.cli import commands, common, logs, reproduce_commands, sweep_commands, trials_commands
     p = argparse.ArgumentParser(prog="usv-mj", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(metavar="COMMAND")
 
@@ -148,6 +148,7 @@ def _parser() -> argparse.ArgumentParser:
 
     sweep_commands.add_subcommands(sub)
     reproduce_commands.add_subcommands(sub)
+    trials_commands.add_subcommands(sub)
     return p
 
 
