@@ -294,7 +294,7 @@ class Simulation:
         d = self.data
         bad = [w for w in self._BAD if d.warning.number[int(w)]]
         if bad:
-            dof = int(d.warning[int(bad[0])].lasterror)
+            dof = int(d.warning[int(bad[0])].lastinfo)
             owner = np.flatnonzero((self.coupling.dof <= dof) & (dof < self.coupling.dof + 3))
             raise SimulationDiverged(t, f"MuJoCo reported {', '.join(b.name for b in bad)} (dof {dof})",
                                      self.names[owner[0]] if owner.size else None)
