@@ -236,8 +236,19 @@ def kinetic_energy(params, nu) -> np.ndarray:
     return 0.5 * np.einsum("...i,...ij,...j->...", nu, mass_matrix(params), nu)
 
 
+_MIN_MASS = 1e-6     # [kg] MuJoCo refuses bodies lighter than its mjMINVAL; no hull is lighter than a milligram
+_MIN_INERTIA = 1e-9  # [kg m^2] the same floor for the yaw inertia about the CG
+
+
 def validate(params: HullParams) -> None:
-    """Refuse a hull whose M is not SPD or whose damping is not passive in the envelope."""
+    """Refuse a hull without a physical rigid body, whose M is not SPD, or whose damping is not
+    passive in the envelope."""
+    if not params.m >= _MIN_MASS:
+        raise ParameterError(f"hull parameter m = {params.m!r}: expected a mass >= {_MIN_MASS:g} kg")
+    if not params.I_z - params.m * params.x_g ** 2 >= _MIN_INERTIA:
+        raise ParameterError(f"hull parameter I_z = {params.I_z!r}: expected a yaw inertia about the origin above "
+                             f"m x_g^2 = {params.m * params.x_g ** 2:.6g} kg m^2 (the inertia about the CG must be "
+                             f">= {_MIN_INERTIA:g} kg m^2)")
     mass = mass_matrix(params)
     if not np.allclose(mass, mass.T, rtol=0, atol=1e-12):
         raise ParameterError(
