@@ -245,10 +245,6 @@ def validate(params: HullParams) -> None:
     passive in the envelope."""
     if not params.m >= _MIN_MASS:
         raise ParameterError(f"hull parameter m = {params.m!r}: expected a mass >= {_MIN_MASS:g} kg")
-    if not params.I_z - params.m * params.x_g ** 2 >= _MIN_INERTIA:
-        raise ParameterError(f"hull parameter I_z = {params.I_z!r}: expected a yaw inertia about the origin above "
-                             f"m x_g^2 = {params.m * params.x_g ** 2:.6g} kg m^2 (the inertia about the CG must be "
-                             f">= {_MIN_INERTIA:g} kg m^2)")
     mass = mass_matrix(params)
     if not np.allclose(mass, mass.T, rtol=0, atol=1e-12):
         raise ParameterError(
@@ -260,6 +256,10 @@ def validate(params: HullParams) -> None:
             f"mass matrix not positive definite (eigenvalues {np.round(eig, 4).tolist()}): with "
             f"x_g = {params.x_g} m, m23^2 = {mass[1, 2] ** 2:.4g} > m22 m33 = {mass[1, 1] * mass[2, 2]:.4g}; "
             f"expected a CG offset near 0.046 m (Table 3's 0.460 m is a misprint)")
+    if not params.I_z - params.m * params.x_g ** 2 >= _MIN_INERTIA:
+        raise ParameterError(f"hull parameter I_z = {params.I_z!r}: expected a yaw inertia about the origin above "
+                             f"m x_g^2 = {params.m * params.x_g ** 2:.6g} kg m^2 (the inertia about the CG must be "
+                             f">= {_MIN_INERTIA:g} kg m^2)")
     # Dense near zero (linear damping dominates there) and out to the envelope.
     levels = np.array([0.0, 0.01, 0.03, 0.06, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0])
     grid = [np.unique(np.concatenate([-levels, levels])) * lim / levels[-1] for lim in PASSIVITY_ENVELOPE]
