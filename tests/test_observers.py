@@ -13,9 +13,8 @@ from usv_mj.observers import FTDOGains, lumped_disturbance
 from kinds import OBSERVER_KINDS, make_observer
 from usv_mj.specs import SpecError
 
-_REL_RMS_DEFAULT = 0.10  # issue 3: default ftdo tracks d_leader to < 10 % of RMS |Delta|
-_REL_RMS_PAPER_MIN = 0.20  # the paper's gains lag: an independent build saw 20-40 %
-_T_TRANSIENT = 5.0  # [s] excluded from the RMS (default ftdo settles in < 1 s)
+# The default ftdo's RMS on d_leader and the paper gains' lag: tests/test_reproduction_claims.py
+# (tolerances within ~2-3x of the measured 0.00836 and 0.645).
 
 _finite = st.floats(-2.0, 2.0)
 
@@ -45,7 +44,8 @@ def _open_loop_run(kind, t_end=10.0, dt=0.02):
                     disturbances=[constant([0.1, -0.05, 0.02])], t_end=t_end, dt=dt)
 
 
-@pytest.mark.parametrize("kind, tol", [("ftdo", 5e-3), ("eso", 2e-2), ("ftdo_oracle", 5e-3)])
+# ftdo_oracle: tests/test_reproduction_claims.py pins it at 1e-5 (measured 1.71e-6).
+@pytest.mark.parametrize("kind, tol", [("ftdo", 5e-3), ("eso", 2e-2)])
 def test_observers_converge_on_a_manoeuvring_hull(kind, tol):
     """Open-loop turn under a constant world-frame disturbance: Delta varies (Coriolis,
     damping, rotation); after 5 s the estimate is within ``tol`` [m/s^2] (dt = 20 ms). The
@@ -59,28 +59,6 @@ def test_observers_converge_on_a_manoeuvring_hull(kind, tol):
 def test_none_returns_zero():
     run = _open_loop_run("none", t_end=1.0)
     np.testing.assert_array_equal(run["delta_hat"], 0.0)
-
-
-def _leader_run(kind, t_end=25.0, dt=0.02):
-    p = fleet(1)
-    ctrl = make_controller({"kind": "ftfism"}, dt=dt, params=p, n=1)
-    obs = make_observer({"kind": kind}, dt=dt, params=p, n=1)
-    run = simulate(ctrl, obs, [PaperTD1()], params=p, eta0=[[0, 0, 0]], disturbances=[paper_leader()],
-                   t_end=t_end, dt=dt)
-    late = run["t"] > _T_TRANSIENT
-    err = run["delta"] - run["delta_hat"]
-    rel = np.sqrt((err[late] ** 2).sum(-1).mean()) / np.sqrt((run["delta"][late] ** 2).sum(-1).mean())
-    return rel, run
-
-
-def test_default_ftdo_tracks_d_leader_and_the_paper_gains_lag():
-    rel_default, run = _leader_run("ftdo")
-    rel_paper, _ = _leader_run("ftdo_paper")
-    print(f"RMS |Delta - Delta_hat| / RMS |Delta| after {_T_TRANSIENT} s, FTFISM on T_D1 with "
-          f"d_leader: default {rel_default:.4f}, paper gains {rel_paper:.4f}")
-    assert rel_default < _REL_RMS_DEFAULT
-    assert rel_paper > _REL_RMS_PAPER_MIN
-    assert np.linalg.norm(run["eta"][-1, 0, :2] - run["eta_d"][-1, 0, :2]) < 1e-3
 
 
 def test_update_is_deterministic_and_reset_restarts():

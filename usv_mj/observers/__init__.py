@@ -6,7 +6,7 @@ docs/paper.md, "FT-DO", and :mod:`usv_mj.observers.common` for the plant and Phi
 * ``ftdo`` -- buildable fixed-time observer (measured eta, nu and the applied tau only),
   :mod:`usv_mj.observers.ftdo`, :class:`FTDOSpec` (default gains).
 * ``ftdo_paper`` -- the same observer with Table 2's gains and gamma = 0, :class:`FTDOPaperSpec`.
-* ``ftdo_oracle`` -- eqs. 16-18 as printed, fed the TRUE Delta (reproduction only),
+* ``ftdo_oracle`` -- eqs. 17-19 as printed, fed the TRUE Delta (reproduction only),
   :mod:`usv_mj.observers.oracle`, :class:`FTDOOracleSpec`.
 * ``eso`` -- linear extended state observer on x2, :mod:`usv_mj.observers.eso`, :class:`ESOSpec`.
 * ``none`` -- Delta_hat = 0, :mod:`usv_mj.observers.none`, :class:`NoObserverSpec`.

@@ -37,7 +37,7 @@ def _build(s, *, dt, params, n) -> "FTDO":
 @OBSERVERS.register("ftdo", build=_build)
 @spec
 class FTDOSpec:
-    """Gains of the FT-DO (eqs. 16-18) with the buildable observer's integral gains ``gamma``
+    """Gains of the FT-DO (eqs. 17-19) with the buildable observer's integral gains ``gamma``
     (exponents 2 beta1 - 1 and 2 beta2 - 1; ``gamma = 0`` is the first-order form).
 
     Defaults: the buildable default (same exponents as Table 2): the linear part has the error

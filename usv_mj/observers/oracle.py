@@ -1,4 +1,4 @@
-"""The FT-DO as printed (``ftdo_oracle``): eqs. 16-18 fed the TRUE Delta (reproduction only).
+"""The FT-DO as printed (``ftdo_oracle``): eqs. 17-19 fed the TRUE Delta (reproduction only).
 
 Phi_e_hat' = Phi_e' + iota(e), Delta_hat = lambda Phi_e_hat + Phi_e', using the true
 Phi_e' = Delta - lambda Phi_e. Not buildable; the simulator must call ``set_truth(delta_true)``
