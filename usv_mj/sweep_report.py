@@ -1,6 +1,6 @@
 """``usv-mj sweep-report DIR``: DIR/report.md (and report.html) from a sweep's results.csv.
 
-Per controller x observer: success rates (ok / diverged / error), box plots of the RMS position
+Per controller x observer: success rates (ok / diverged / stopped / error), box plots of the RMS position
 error after ``settle_after``, the settling time, the peak thrust and the control energy (a run of
 a fleet counts its worst vessel), and the worst runs, each with the one command that reruns it.
 """
@@ -72,17 +72,17 @@ def _stats(values: list[float]) -> str:
 
 
 def _table(groups, header) -> list[str]:
-    lines = ["| controller + observer | runs | ok | diverged | error | never settled | "
+    lines = ["| controller + observer | runs | ok | diverged | stopped | error | never settled | "
              + " | ".join(f"{p[1]} median [p5, p95] [{p[3]}]" for p in PLOTS) + " |",
-             "|---|---|---|---|---|---|" + "---|" * len(PLOTS)]
+             "|---|---|---|---|---|---|---|" + "---|" * len(PLOTS)]
     for label, rows in groups.items():
         n = len(rows)
-        count = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")}
+        count = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "stopped", "error")}
         ok = [r for r in rows if r["status"] == "ok"]
         never = sum(math.isnan(worst_vessel(r, header, ("settling_time",))) for r in ok)
         cells = [_stats([worst_vessel(r, header, p[2]) for r in ok]) for p in PLOTS]
         lines.append(f"| {label} | {n} | {count['ok']} ({100 * count['ok'] / n:.0f} %) | {count['diverged']} | "
-                     f"{count['error']} | {never} | " + " | ".join(cells) + " |")
+                     f"{count['stopped']} | {count['error']} | {never} | " + " | ".join(cells) + " |")
     return lines
 
 
