@@ -75,6 +75,27 @@ def _install_gl_context(backend: str) -> None:
     classic.GLContext = cls
 
 
+def has_display() -> bool:
+    """Is there a window system to open a window on (``DISPLAY`` or ``WAYLAND_DISPLAY`` set)?"""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def ensure_headless() -> str:
+    """:func:`select_backend`, and point dm_control's renderer at the chosen backend too.
+
+    What the suite and the Gymnasium module call on import: ``dm_control`` picks its renderer
+    once, at import, from ``MUJOCO_GL`` (GLFW first when unset, which warns and fails without a
+    display); when it was imported before the backend was chosen, its ``Renderer`` is replaced.
+    """
+    backend = select_backend()
+    render = sys.modules.get("dm_control._render")
+    if render is not None and backend in BACKENDS and render.BACKEND != backend:
+        importer = {"egl": "_import_egl", "osmesa": "_import_osmesa"}[backend]
+        render.Renderer = getattr(render, importer)()
+        render.BACKEND = backend
+    return backend
+
+
 def gl_context_class(backend: str):
     """``backend``'s GL context class (``mujoco.egl.GLContext``, ...)."""
     if backend not in (*BACKENDS, "glfw"):

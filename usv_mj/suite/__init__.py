@@ -6,15 +6,24 @@
 
 Domains (one module each; :mod:`usv_mj.suite.usv` holds the shared Physics and Task): ``track``
 (td1, td2, circle, lemniscate), ``station_keeping`` (calm, rough), ``waypoints`` (course),
-``formation`` (triangle). Gymnasium ids ``usv_mj/<domain>-<task>-v0`` are registered on
-``import usv_mj.suite.gym``.
+``formation`` (triangle). Gymnasium ids ``usv_mj/<domain>-<task>-v0`` are registered through
+Gymnasium's ``gymnasium.envs`` entry point (:mod:`usv_mj.suite.gym`); the formation task is also a
+PettingZoo ``ParallelEnv`` (:mod:`usv_mj.suite.multiagent`).
+
+Headless by default: importing the suite chooses the offscreen GL backend (EGL, else OSMesa;
+a ``MUJOCO_GL`` set by the user is respected) before ``dm_control`` is imported, so
+``env.physics.render()`` works without a display (:func:`usv_mj.rendering.backend.ensure_headless`).
 """
 from __future__ import annotations
 
-import collections
-import inspect
+from usv_mj.rendering import backend as _backend
 
-from usv_mj.suite import formation, station_keeping, track, waypoints
+_backend.ensure_headless()  # before dm_control is imported: it picks its renderer on import
+
+import collections  # noqa: E402
+import inspect  # noqa: E402
+
+from usv_mj.suite import formation, station_keeping, track, waypoints  # noqa: E402
 
 _DOMAINS = {name: module for name, module in locals().items()
             if inspect.ismodule(module) and hasattr(module, "SUITE")}

@@ -175,6 +175,16 @@ class VesselTask(base.Task):
         action = np.concatenate([physics.thrust(v) for v in self.agents]) / self._thrust_scale(physics)
         return float(np.mean(tracking_reward(distance, np.abs(wrap(d[:, 2])), action)))
 
+    def agent_rewards(self, physics) -> np.ndarray:
+        """(n_agents,): each agent's :func:`tracking_reward` with its own thrusters' small_control
+        (the multi-agent reward; :meth:`get_reward` averages over all thrusters)."""
+        eta = np.stack([physics.eta(v) for v in self.agents])
+        d = eta - self.reference(physics.data.time)[:, 0, 0]
+        distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+        action = (np.concatenate([physics.thrust(v) for v in self.agents]) / self._thrust_scale(physics))
+        return np.concatenate([tracking_reward(distance[i:i + 1], np.abs(wrap(d[i:i + 1, 2])), a)
+                               for i, a in enumerate(action.reshape(len(self.agents), -1))])
+
     def _thrust_scale(self, physics):
         if self._scale is None:
             self._scale = np.concatenate([np.abs(physics.ctrl_range(v)).max(1) for v in self.agents])

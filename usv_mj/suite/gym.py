@@ -1,15 +1,27 @@
-"""Gymnasium adapter: every suite task as a ``gymnasium.Env``, registered on import.
+"""Gymnasium adapter: every suite task as a ``gymnasium.Env``.
 
     import gymnasium
-    import usv_mj.suite.gym  # registers usv_mj/<domain>-<task>-v0 for every task in ALL_TASKS
-    env = gymnasium.make("usv_mj/track-td1-v0")
+    env = gymnasium.make("usv_mj.suite.gym:usv_mj/track-td1-v0")  # imports this module itself
     observation, info = env.reset(seed=0)
 
+Registration: importing this module registers ``usv_mj/<domain>-<task>-v0`` for every task in
+``suite.ALL_TASKS`` (string entry points: nothing is built until ``make``). Gymnasium >= 1.0
+has no plugin loader any more (its ``gymnasium.envs`` entry-point group is not read), so the
+id needs either this import or Gymnasium's ``"module:id"`` form above; the package still
+declares :func:`register_all` under ``gymnasium.envs`` for tools that read the group.
+
 A native adapter (no Shimmy): observations are the task's OrderedDict flattened in key order
-into one float64 Box; actions a float32 Box [-1, 1]^k (normalized thrust). ``reset(seed=s)``
-reseeds the task's ``random``, so the episode is the same as ``suite.load(..., task_kwargs=
-{"random": s})``. The dm_control time limit ends an episode as ``truncated``; the tasks have no
-terminal states. ``render_mode="rgb_array"`` renders ``camera`` ("top" or "chase").
+into one float32 Box whose bounds are physical where they exist (wrapped angle errors in
+[-pi, pi], ``heading`` = [sin, cos] in [-1, 1], ``time_to_waypoint`` >= 0) and the largest
+float32 elsewhere (positions, speeds: the observation is clipped to it); actions a float32 Box
+[-1, 1]^k (normalized thrust). ``reset(seed=s)`` reseeds the task's ``random``, so the episode
+is the same as ``suite.load(..., task_kwargs={"random": s})``. The dm_control time limit ends
+an episode as ``truncated``; the tasks have no terminal states.
+
+Rendering: ``render_mode="rgb_array"`` renders ``camera`` ("top" or "chase") offscreen
+(headless: the suite chooses EGL/OSMesa on import); ``"human"`` shows the simulation in
+MuJoCo's passive viewer, synchronised at every step (needs a display: without one it is left
+out of ``metadata["render_modes"]`` and asking for it raises a one-line ``RuntimeError``).
 """
 from __future__ import annotations
 
@@ -18,30 +30,58 @@ import numpy as np
 from gymnasium import spaces
 
 from usv_mj import suite
+from usv_mj.rendering import backend
 
-__all__ = ["SuiteEnv", "env_id", "register_all"]
+__all__ = ["SuiteEnv", "env_id", "register_all", "observation_bounds"]
+
+_BIG = float(np.finfo(np.float32).max)  # "no physical bound": finite, so check_env accepts the Box
+_ANGLE_LAST = ("error", "preview", "leader")  # keys whose last column is a wrapped angle [rad]
 
 
 def env_id(domain_name: str, task_name: str) -> str:
     return f"usv_mj/{domain_name}-{task_name}-v0"
 
 
+def observation_bounds(observation_spec) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) float32 over the flattened observation, from each key's physical range."""
+    lows, highs = [], []
+    for key, spec in observation_spec.items():
+        low, high = np.full(spec.shape, -_BIG, np.float32), np.full(spec.shape, _BIG, np.float32)
+        if key in _ANGLE_LAST and spec.shape[-1] == 3:
+            low[..., 2], high[..., 2] = -np.pi, np.pi
+        elif key == "heading":
+            low[:], high[:] = -1.0, 1.0
+        elif key == "time_to_waypoint":
+            low[:] = 0.0
+        lows.append(low.ravel())
+        highs.append(high.ravel())
+    return np.concatenate(lows), np.concatenate(highs)
+
+
 class SuiteEnv(gymnasium.Env):
     """One suite task behind the Gymnasium API."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    # "human" is offered where it can work (a display), so check_env's render check passes headless
+    metadata = {"render_modes": ["rgb_array", "human"] if backend.has_display() else ["rgb_array"],
+                "render_fps": 10}
 
     def __init__(self, domain_name: str, task_name: str, task_kwargs=None, environment_kwargs=None,
                  render_mode=None, camera="top", width=320, height=240):
+        if render_mode not in (None, "rgb_array", "human"):
+            raise ValueError(f"render_mode={render_mode!r}: expected 'rgb_array' or 'human'")
+        if render_mode == "human" and not backend.has_display():
+            raise RuntimeError("render_mode='human' needs a display (DISPLAY is not set); "
+                               "use render_mode='rgb_array' to get frames headless")
         self._env = suite.load(domain_name, task_name, task_kwargs, environment_kwargs)
         self.render_mode, self.camera, self.width, self.height = render_mode, camera, width, height
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self._env.control_timestep())}
-        size = sum(int(np.prod(s.shape)) for s in self._env.observation_spec().values())
-        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float64)
+        low, high = observation_bounds(self._env.observation_spec())
+        self.observation_space = spaces.Box(low, high, low.shape, np.float32)
         action = self._env.action_spec()
         self.action_space = spaces.Box(action.minimum.astype(np.float32) * np.ones(action.shape, np.float32),
                                        action.maximum.astype(np.float32) * np.ones(action.shape, np.float32),
                                        action.shape, np.float32)
+        self._viewer = None
 
     @property
     def dm_env(self):
@@ -49,25 +89,41 @@ class SuiteEnv(gymnasium.Env):
         return self._env
 
     def _flatten(self, observation) -> np.ndarray:
-        return np.concatenate([np.asarray(v, dtype=np.float64).ravel() for v in observation.values()])
+        flat = np.concatenate([np.asarray(v, dtype=np.float64).ravel() for v in observation.values()])
+        return np.clip(flat, -_BIG, _BIG).astype(np.float32)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         if seed is not None:
             self._env.task._random = np.random.RandomState(seed)  # noqa: SLF001 - base.Task's random
         time_step = self._env.reset()
+        if self.render_mode == "human":
+            self.render()
         return self._flatten(time_step.observation), {}
 
     def step(self, action):
         time_step = self._env.step(np.asarray(action, dtype=np.float64))
         terminated = bool(time_step.last() and time_step.discount == 0.0)
         truncated = bool(time_step.last() and not terminated)
+        if self.render_mode == "human":
+            self.render()
         return self._flatten(time_step.observation), float(time_step.reward), terminated, truncated, {}
 
     def render(self):
         if self.render_mode == "rgb_array":
             return self._env.physics.render(self.height, self.width, camera_id=self.camera)
+        if self.render_mode == "human":
+            if self._viewer is None:
+                import mujoco.viewer
+                physics = self._env.physics
+                self._viewer = mujoco.viewer.launch_passive(physics.model.ptr, physics.data.ptr)
+            self._viewer.sync()
         return None
+
+    def close(self):
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
 
 
 def register_all() -> list[str]:
@@ -76,7 +132,7 @@ def register_all() -> list[str]:
     for domain_name, task_name in suite.ALL_TASKS:
         name = env_id(domain_name, task_name)
         if name not in gymnasium.registry:
-            gymnasium.register(name, entry_point=SuiteEnv,
+            gymnasium.register(name, entry_point="usv_mj.suite.gym:SuiteEnv",
                                kwargs={"domain_name": domain_name, "task_name": task_name})
         ids.append(name)
     return ids
