@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from usv_mj.cli import commands, common, logs, sweep_commands
+    from usv_mj.cli import commands, common, export_commands, logs, sweep_commands
     p = argparse.ArgumentParser(prog="usv-mj", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(metavar="COMMAND")
 
@@ -84,6 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     rec.set_defaults(func=logs.cmd_recover)
 
     sweep_commands.add_subcommands(sub)
+    export_commands.add_subcommands(sub)
     return p
 
 
