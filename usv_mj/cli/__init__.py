@@ -1,4 +1,4 @@
-"""``usv-mj``: run, compare, bound, inspect, plot, replay and recover runs.
+"""usv-mj: run, compare, bound, inspect, plot, replay, recover and export runs.
 
 Bad input prints one line (file, key, value, expectation) and exits 2; outputs already in the
 output folder are never overwritten without ``--force``.
@@ -41,8 +41,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from usv_mj.cli import commands, common, export_commands, logs, sweep_commands
+    from usv_mj.cli import catalog_commands, commands, common, export_commands, logs, sweep_commands
     p = argparse.ArgumentParser(prog="usv-mj", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(metavar="COMMAND")
 
     run = sub.add_parser("run", help="run a scenario: DIR/run.mcap, DIR/metrics.json (and video, figures)")
@@ -85,6 +86,16 @@ def _parser() -> argparse.ArgumentParser:
 
     sweep_commands.add_subcommands(sub)
     export_commands.add_subcommands(sub)
+    catalog_commands.add_subcommands(sub)
     return p
+
+
+def _version() -> str:
+    """The installed distribution's version (the package's own when run from a source tree)."""
+    from importlib import metadata
+    try:
+        return metadata.version("usv-mj")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed)"
 
 
