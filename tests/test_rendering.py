@@ -169,7 +169,7 @@ def test_chase_camera_and_wake(model, tmp_path):
     for wake in (0.0, 5.0):
         path = tmp_path / f"chase_{wake}.mp4"
         rendering.render_video(model, t[:101], q[:101], path, fps=_FPS, width=_W, height=_H,
-                               camera="chase:red", wake_seconds=wake)
+                               camera="chase:red", wake_seconds=wake, annotate=False)  # the key names the wake
         _, out[wake] = _frames(path)
     for frame in out[5.0][::5]:  # the chased hull stays near the lower middle of the frame
         ys, xs = np.nonzero(_mask(frame, "red"))

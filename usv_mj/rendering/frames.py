@@ -4,8 +4,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from usv_mj.rendering import annotations
 from usv_mj.rendering.backend import gl_context_class
+from usv_mj.rendering.cameras import TopCamera
 from usv_mj.rendering.overlays import Overlays
+from usv_mj.rendering.sea import Sea
 
 _EXTRA_GEOMS = 4000  # user geoms for the overlays, past the model's own
 
@@ -26,10 +29,16 @@ class FrameRenderer:
         references: name -> ``(N, 2)`` world ``x, y`` [m], drawn as lines.
         wake_frames: length of each vessel's drawn track, in frames.
         n_frames: frames to be rendered (the wake's history).
+        annotate: vessel names, a key for the line colours and (top camera) a scale bar.
+        wake_seconds: the wake's length [s], for the key.
+
+    Every frame the water plane is kept under the camera (:mod:`~usv_mj.rendering.sea`);
+    cameras that see the sky get the scene's fog as a horizon.
     """
 
     def __init__(self, model: mujoco.MjModel, backend: str, width: int, height: int, camera,
-                 bodies: list[int], fast: bool, references, wake_frames: int, n_frames: int):
+                 bodies: list[int], fast: bool, references, wake_frames: int, n_frames: int,
+                 annotate: bool = True, wake_seconds: float = 0.0):
         self.model, self.camera, self.bodies, self.fast = model, camera, bodies, fast
         self.data = mujoco.MjData(model)
         self.opt = mujoco.MjvOption()
@@ -39,7 +48,13 @@ class FrameRenderer:
             self.scn.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
             if not camera.sees_sky:  # looking straight down at the water
                 self.scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
+        if camera.sees_sky:
+            self.scn.flags[mujoco.mjtRndFlag.mjRND_FOG] = True
         self.overlays = Overlays(self.scn, references, wake_frames)
+        self.sea = Sea(model)
+        self.annotate = annotate
+        self.names = [model.body(b).name for b in bodies]
+        self.key = annotations.key_entries(bool(references), wake_seconds if wake_frames > 0 else 0.0)
         self.track = np.zeros((n_frames, len(bodies), 2))
         self.pixels = np.empty((height, width, 3), dtype=np.uint8)
         self.viewport = mujoco.MjrRect(0, 0, width, height)
@@ -83,7 +98,19 @@ class FrameRenderer:
         self.camera.update(d, self.track[k], dt)
         mujoco.mjv_updateScene(m, d, self.opt, None, self.camera.cam, mujoco.mjtCatBit.mjCAT_ALL,
                                self.scn)
+        self.sea.place(self.scn, self.camera.cam, self._size[0] / self._size[1])
         self.overlays.add(self.track, k)
+        if self.annotate:
+            annotations.add_names(self.scn, d, self.bodies, self.names)
         mujoco.mjr_render(self.viewport, self.scn, self._ctx)
+        if self.annotate:
+            self._draw_annotations()
         mujoco.mjr_readPixels(self.pixels, None, self.viewport, self._ctx)
         return self.pixels
+
+    def _draw_annotations(self) -> None:
+        """The key (bottom left) and, for the top camera, the scale bar (bottom right)."""
+        annotations.draw_key(self._ctx, self.viewport, self.key)
+        if isinstance(self.camera, TopCamera):
+            metres_per_px = 2.0 * self.camera.cam.distance * self.sea.tan_half_fovy / self._size[1]
+            annotations.draw_scale_bar(self._ctx, self.viewport, metres_per_px)

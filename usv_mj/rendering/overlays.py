@@ -10,8 +10,8 @@ import math
 import mujoco
 import numpy as np
 
-_REFERENCE_RGBA = (0.1, 0.9, 0.3, 0.9)
-_WAKE_RGBA = (0.95, 0.97, 1.0, 0.9)
+REFERENCE_RGBA = (0.1, 0.9, 0.3, 0.9)
+WAKE_RGBA = (0.95, 0.97, 1.0, 0.9)
 _REFERENCE_WIDTH_PX = 2.0
 _WAKE_WIDTH_PX = 3.0
 _REFERENCE_Z_M = 0.02
@@ -84,7 +84,7 @@ class Overlays:
         self._wake_frames = max(int(wake_frames), 0)
         self._wake_step = max(1, math.ceil(self._wake_frames / _MAX_WAKE_SEGMENTS))
         fade = np.linspace(0.0, 1.0, _MAX_WAKE_SEGMENTS + 3)[1:]
-        self._wake_rgba = [np.array([*_WAKE_RGBA[:3], _WAKE_RGBA[3] * f], dtype=np.float32)
+        self._wake_rgba = [np.array([*WAKE_RGBA[:3], WAKE_RGBA[3] * f], dtype=np.float32)
                            for f in fade]
 
     def add(self, track: np.ndarray, k: int) -> None:
@@ -103,7 +103,7 @@ class Overlays:
             self._base = scn.ngeom
             for pts in self._refs:
                 for a, b in zip(pts[:-1], pts[1:]):
-                    _add_line(scn, a, b, _REFERENCE_WIDTH_PX, _REFERENCE_RGBA)
+                    _add_line(scn, a, b, _REFERENCE_WIDTH_PX, REFERENCE_RGBA)
         else:
             scn.ngeom += self._n_ref_geoms
 

@@ -27,7 +27,7 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
                  references: dict[str, np.ndarray] | None = None, wake_seconds: float = 5.0,
                  vessel_bodies: list[str] | None = None,
                  progress: Callable[[int, int], object] | None = None,
-                 quality: str = "fast") -> dict:
+                 quality: str = "fast", annotate: bool = True) -> dict:
     """Render ``qpos`` history to an H.264 MP4 at ``fps``.
 
     Args:
@@ -47,6 +47,9 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
             costs about as much as the rest of a frame in software GL, and no skybox under the
             top camera, which cannot see it (``bench/bench_video.py`` prints both modes);
             ``"high"``: the model's own shadow, reflectance and ``vis.quality.offsamples``.
+        annotate: vessel names, a key for the line colours and, under the top camera, a scale
+            bar (:mod:`~usv_mj.rendering.annotations`). The water plane always follows the
+            camera (:mod:`~usv_mj.rendering.sea`).
 
     Returns:
         ``{"frames", "backend", "seconds_per_frame", "render_seconds_per_frame",
@@ -68,7 +71,8 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
     n_frames = len(t_frames)
     start = time.perf_counter()
     with FrameRenderer(model, backend, width, height, cam, bodies, quality == "fast",
-                       references, round(wake_seconds * fps), n_frames) as frames:
+                       references, round(wake_seconds * fps), n_frames, annotate=annotate,
+                       wake_seconds=wake_seconds) as frames:
         render_s, encode_s = _encode(frames, t_frames, q_frames, out_path, (width, height), fps,
                                      progress)
     total = time.perf_counter() - start
