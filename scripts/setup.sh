@@ -7,6 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 GL_PACKAGES=(libegl1 libopengl0 libegl-mesa0 libgl1-mesa-dri libosmesa6)
+[ "${1:-}" = "--test" ] && GL_PACKAGES+=(xvfb xauth)  # tests/test_view.py: the viewer under a virtual display
 missing=()
 for pkg in "${GL_PACKAGES[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
