@@ -2,7 +2,7 @@
 # Set up usv-mj on a fresh Debian/Ubuntu machine: the offscreen GL libraries (Mesa EGL, OSMesa
 # fallback), a virtual environment in .venv and the package with its pinned dependencies.
 #   bash scripts/setup.sh          # runtime only
-#   bash scripts/setup.sh --test   # plus the test tools and the optional Ray and RL (PettingZoo) extras (their tests run too)
+#   bash scripts/setup.sh --test   # plus the test tools and the optional Ray, RL (PettingZoo) and live (Foxglove) extras (their tests run too)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -27,6 +27,6 @@ PYTHON=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 extra=""
-[ "${1:-}" = "--test" ] && extra="[test,ray,rl]"
+[ "${1:-}" = "--test" ] && extra="[test,ray,rl,live]"
 .venv/bin/python -m pip install -q -e ".${extra}"
 echo "setup: ready ($(.venv/bin/python -c 'import mujoco, dm_control, usv_mj; print("mujoco", mujoco.__version__)'))"

@@ -41,7 +41,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from usv_mj.cli import catalog_commands, commands, common, export_commands, logs, sweep_commands, view_commands
+    from usv_mj.cli import (catalog_commands, commands, common, export_commands, live_commands, logs,
+                            sweep_commands, view_commands)
     p = argparse.ArgumentParser(prog="usv-mj", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(metavar="COMMAND")
@@ -88,6 +89,7 @@ def _parser() -> argparse.ArgumentParser:
     export_commands.add_subcommands(sub)
     catalog_commands.add_subcommands(sub)
     view_commands.add_subcommands(sub)
+    live_commands.add_subcommands(sub)
     return p
 
 
