@@ -6,6 +6,8 @@ import time
 
 from usv_mj.cli.common import UsageError, load
 
+_MAX_LAG_S = 0.5  # s behind wall-clock pacing before the clock is re-anchored
+
 
 def add_subcommands(subparsers) -> None:
     """Register ``live`` on the ``usv-mj`` sub-parsers."""
@@ -40,12 +42,18 @@ def cmd_live(args) -> int:
         publisher.write_scene(0.0, hulls={v.name: runs._dimensions(v) for v in scenario.vessels},
                               references=reference_tracks(sim.references, sim.names, scenario.simulation.duration),
                               obstacles=[runs._obstacle_table(o) for o in scenario.obstacles])
-        start = time.perf_counter()
+        clock = []  # wall time of sim time 0: set at the first log instant, re-anchored when behind
 
         def pace(t: float, duration: float) -> None:
-            ahead = t - (time.perf_counter() - start)
-            if args.realtime and ahead > 0:
+            if not clock:
+                clock.append(time.perf_counter() - t)
+            ahead = t - (time.perf_counter() - clock[0])
+            if not args.realtime:
+                return
+            if ahead > 0:
                 time.sleep(ahead)
+            elif ahead < -_MAX_LAG_S:  # fell behind (a JIT compile, a slow machine): no catch-up burst
+                clock[0] -= ahead
 
         result = sim.run(recorder=publisher, progress=pace)
     print(f"live: {scenario.name} ran {result.arrays['t'][-1]:.1f} s, status {result.status}", file=sys.stderr)

@@ -5,6 +5,8 @@ import time
 
 from usv_mj.cli.common import UsageError, load
 
+_MAX_LAG_S = 0.5  # s behind wall-clock pacing before the clock is re-anchored
+
 
 def add_subcommands(subparsers) -> None:
     """Register ``view`` on the ``usv-mj`` sub-parsers."""
@@ -29,15 +31,19 @@ def cmd_view(args) -> int:
     from usv_mj.sim import Simulation
     sim = Simulation(scenario)
     with mujoco.viewer.launch_passive(sim.model, sim.data) as viewer:
-        start = time.perf_counter()
+        clock = []  # wall time of sim time 0: set at the first log instant, re-anchored when behind
 
         def pace(t: float, duration: float) -> None:  # called at every log instant
             if not viewer.is_running():
                 raise KeyboardInterrupt
             viewer.sync()
-            ahead = t / args.speed - (time.perf_counter() - start)
+            if not clock:
+                clock.append(time.perf_counter() - t / args.speed)
+            ahead = t / args.speed - (time.perf_counter() - clock[0])
             if ahead > 0:
                 time.sleep(ahead)
+            elif ahead < -_MAX_LAG_S:  # fell behind (a JIT compile, a slow machine): no catch-up burst
+                clock[0] -= ahead
 
         try:
             result = sim.run(progress=pace)
