@@ -53,8 +53,12 @@ def test_live_server_streams_state_and_tf_to_a_websocket_client():
                     states.append((log_time, json.loads(payload)))
                 else:
                     tfs.append(FrameTransforms.FromString(payload))
-    finally:
+    except Exception as exc:
         proc.terminate()
+        raise AssertionError(f"{exc!r}; server stderr: {proc.communicate(timeout=30)[1][-2000:]}") from exc
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
         proc.wait(timeout=30)
     times = [s["t"] for _, s in states]
     assert times == sorted(times) and len(set(times)) == len(times)  # streamed as it simulates
