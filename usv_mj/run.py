@@ -18,7 +18,7 @@ from usv_mj.recording.files import write_atomic
 from usv_mj.scenario import Scenario
 from usv_mj.sim import RunResult, Simulation
 
-__all__ = ["simulate", "record"]
+__all__ = ["simulate", "record", "hull_dimensions", "obstacle_table"]
 
 
 def simulate(scenario: Scenario, out_dir: Path, *, overrides: Overrides | None = None, command: str = "",
@@ -68,10 +68,10 @@ def record(sim: Simulation, path: Path, metadata: dict, *, progress=None) -> Run
     scenario = sim.scenario
     with recording.Recorder(path, vessels=sim.names, scenario_text=scenario.text, partial=True,
                             scenario_name=Path(scenario.path).name, metadata=metadata) as rec:
-        hulls = {v.name: _dimensions(v) for v in scenario.vessels}
+        hulls = {v.name: hull_dimensions(v) for v in scenario.vessels}
         rec.write_scene(0.0, hulls=hulls,
                         references=reference_tracks(sim.references, sim.names, scenario.simulation.duration),
-                        obstacles=[_obstacle_table(o) for o in scenario.obstacles])
+                        obstacles=[obstacle_table(o) for o in scenario.obstacles])
         try:
             result = sim.run(recorder=FiniteRecords(rec, sim.names), progress=progress)
         except KeyboardInterrupt:
@@ -127,11 +127,11 @@ def _diverged(t, reason, vessel):
     return exc
 
 
-def _dimensions(vessel) -> tuple[float, float, float]:
+def hull_dimensions(vessel) -> tuple[float, float, float]:
     g = vessel.definition.geometry
     return g.length, g.beam, g.height
 
 
-def _obstacle_table(o) -> dict:
+def obstacle_table(o) -> dict:
     return {"kind": o.kind, "name": o.name, "pos": list(o.pos), "radius": o.radius, "size": list(o.size),
             "height": o.height, "yaw_deg": o.yaw_deg}

@@ -1,4 +1,4 @@
-"""``usv-mj``: run, compare, bound, inspect, plot, replay and recover runs.
+"""usv-mj: run, compare, bound, inspect, plot, replay, recover and export runs.
 
 Bad input prints one line (file, key, value, expectation) and exits 2; outputs already in the
 output folder are never overwritten without ``--force``.
@@ -100,8 +100,10 @@ def _error(message: str, code: int, prefix: str = "usv-mj: error: ") -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from usv_mj.cli import commands, common, logs, reproduce_commands, sweep_commands, trials_commands
+    from usv_mj.cli import (catalog_commands, commands, common, export_commands, live_commands, logs,
+                            reproduce_commands, sweep_commands, trials_commands, view_commands)
     p = argparse.ArgumentParser(prog="usv-mj", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = p.add_subparsers(metavar="COMMAND")
 
     run = sub.add_parser("run", help="run a scenario: DIR/run.mcap, DIR/metrics.json (and video, figures)")
@@ -149,6 +151,19 @@ def _parser() -> argparse.ArgumentParser:
     sweep_commands.add_subcommands(sub)
     reproduce_commands.add_subcommands(sub)
     trials_commands.add_subcommands(sub)
+    export_commands.add_subcommands(sub)
+    catalog_commands.add_subcommands(sub)
+    view_commands.add_subcommands(sub)
+    live_commands.add_subcommands(sub)
     return p
+
+
+def _version() -> str:
+    """The installed distribution's version (the package's own when run from a source tree)."""
+    from importlib import metadata
+    try:
+        return metadata.version("usv-mj")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed)"
 
 
