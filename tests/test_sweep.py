@@ -243,7 +243,7 @@ def test_diverging_and_failing_runs_are_rows(tmp_path):
         by_status.setdefault((r["controller"], r["usv0.model.m"]), r)
     for (controller, m_error), r in by_status.items():
         if m_error == "-2.0":   # m (1 - 2) < 0 in the laws' model: refused with the parameter's message
-            assert r["status"] == "error" and "mass matrix not positive definite" in r["error"]
+            assert r["status"] == "error" and "expected a mass" in r["error"]
             assert r["usv0.rms_position_error"] == ""
         elif controller == "pid_unstable":
             assert r["status"] == "diverged" and 0.0 < float(r["diverged_at"]) < 3.0

@@ -1,10 +1,7 @@
-"""The one simulation loop: owns MjModel/MjData and the integrator.
-
-Per control period (zero-order hold, default = the physics step): measure the state, sample the
-references, update the observers, compute the controllers, write the actuators, step MuJoCo
-(RK4 by default; the hydrodynamics run inside MuJoCo's passive callback at every stage, see
-usv_mj/coupling.py). Vessels that share an observer and controller spec are one group, so each law
-is called once per group with arrays over its vessels, whatever the fleet size.
+"""The one simulation loop, over what :func:`usv_mj.compose.compose` built. Per control period
+(zero-order hold): measure, sample the references, update observers and controllers (once per
+group of vessels sharing specs), write the actuators, step MuJoCo (RK4 by default; the
+hydrodynamics run in MuJoCo's passive callback at every stage, usv_mj/coupling.py).
 """
 from __future__ import annotations
 

@@ -68,7 +68,7 @@ class ThreadedVectorEnv(VectorEnv):
         results = self._map(one)
         obs, rewards, terminated, truncated = (np.array(x) for x in zip(*results))
         self._autoreset = terminated | truncated
-        return obs.astype(np.float64), rewards.astype(np.float64), terminated, truncated, {}
+        return obs.astype(self.single_observation_space.dtype), rewards.astype(np.float64), terminated, truncated, {}
 
     def close_extras(self, **kwargs):
         if self._pool is not None:
