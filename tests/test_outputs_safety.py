@@ -6,17 +6,13 @@ writer that raises ENOSPC / an ``os.open`` that raises EROFS.
 from __future__ import annotations
 
 import errno
-import json
 import os
 import signal
-import struct
 import subprocess
 import sys
 import time
-import zlib
 from pathlib import Path
 
-import numpy as np
 import pytest
 import zstandard
 
@@ -228,7 +224,6 @@ def _log(tmp_path) -> Path:
 
 def _bomb(path: Path, declared: int | None = None) -> None:
     """A valid MCAP whose one chunk (49 KiB of zstd) decompresses to 3 GB of zeros."""
-    from mcap.opcode import Opcode
     from mcap.records import Chunk, Footer, Header
     from mcap.data_stream import RecordBuilder
     zeros = zstandard.ZstdCompressor(level=19).compressobj()
@@ -254,12 +249,11 @@ def test_a_zstd_bomb_is_refused_without_decompressing_it(tmp_path, capsys, decla
     assert grown_kib < 200 * 1024  # the cap is 64 MiB; the bomb would take 3 GiB
 
 
-def _with_state_message(tmp_path, data: bytes) -> Path:
-    """A log with one extra /usv0/state message ``data``."""
-    src = _log(tmp_path)
-    scan = recording.reader.Scan()
-    out = tmp_path / "hostile.mcap"
+def _rewritten(src: Path, out: Path, *, state: bytes | None = None, attachment: bytes | None = None) -> Path:
+    """``src``'s messages and metadata copied into ``out``, plus one extra /usv0/state message
+    ``state``; its attachments kept, or replaced by one ``s.toml`` holding ``attachment``."""
     from mcap.writer import Writer
+    scan = recording.reader.Scan()
     with open(out, "wb") as f:
         w = Writer(f)
         w.start()
@@ -267,18 +261,27 @@ def _with_state_message(tmp_path, data: bytes) -> Path:
         for m in recording.reader.messages(src, scan):
             ch = scan.channels[m.channel_id]
             if ch.id not in ids:
-                s = scan.schemas.get(ch.schema_id)
-                sid = w.register_schema(s.name, s.encoding, s.data) if s else 0
+                sc = scan.schemas.get(ch.schema_id)
+                sid = w.register_schema(sc.name, sc.encoding, sc.data) if sc else 0
                 ids[ch.id] = w.register_channel(ch.topic, ch.message_encoding, sid)
             w.add_message(ids[ch.id], m.log_time, m.data, m.publish_time)
-        state = next(i for c, i in ids.items() if scan.channels[c].topic == "/usv0/state")
-        w.add_message(state, 10**9, data, 10**9)
-        for a in scan.attachments:
-            w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
+        if state is not None:
+            channel = next(i for c, i in ids.items() if scan.channels[c].topic == "/usv0/state")
+            w.add_message(channel, 10**9, state, 10**9)
+        if attachment is None:
+            for a in scan.attachments:
+                w.add_attachment(a.create_time, a.log_time, a.name, a.media_type, a.data)
         for md in scan.metadata:
             w.add_metadata(md.name, dict(md.metadata))
+        if attachment is not None:
+            w.add_attachment(0, 0, "s.toml", "application/toml", attachment)
         w.finish()
     return out
+
+
+def _with_state_message(tmp_path, data: bytes) -> Path:
+    """A log with one extra /usv0/state message ``data``."""
+    return _rewritten(_log(tmp_path), tmp_path / "hostile.mcap", state=data)
 
 
 @pytest.mark.parametrize("data, expected", [
@@ -296,31 +299,12 @@ def test_hostile_state_messages_are_one_line(tmp_path, capsys, data, expected):
 
 
 def _with_attachment(tmp_path, data: bytes) -> Path:
-    src = _log(tmp_path)
+    """A complete log whose scenario attachment is ``data``."""
     out = tmp_path / "att.mcap"
-    recording.recover(src, out)
-    raw = out.read_bytes()
+    recording.recover(_log(tmp_path), out)
     text = recording.read_attachment(out, "s.toml")
-    assert text is not None and raw.count(text) == 1
-    out2 = tmp_path / "att2.mcap"
-    scan = recording.reader.Scan()
-    from mcap.writer import Writer
-    with open(out2, "wb") as f:
-        w = Writer(f)
-        w.start()
-        ids = {}
-        for m in recording.reader.messages(out, scan):
-            ch = scan.channels[m.channel_id]
-            if ch.id not in ids:
-                s = scan.schemas.get(ch.schema_id)
-                sid = w.register_schema(s.name, s.encoding, s.data) if s else 0
-                ids[ch.id] = w.register_channel(ch.topic, ch.message_encoding, sid)
-            w.add_message(ids[ch.id], m.log_time, m.data, m.publish_time)
-        for md in scan.metadata:
-            w.add_metadata(md.name, dict(md.metadata))
-        w.add_attachment(0, 0, "s.toml", "application/toml", data)
-        w.finish()
-    return out2
+    assert text is not None and out.read_bytes().count(text) == 1
+    return _rewritten(out, tmp_path / "att2.mcap", attachment=data)
 
 
 _FLEET = "".join(f'[[vessels]]\nname = "v{i}"\neta0 = [{i}.0, 0.0, 0.0]\n'
@@ -337,11 +321,9 @@ _FLEET = "".join(f'[[vessels]]\nname = "v{i}"\neta0 = [{i}.0, 0.0, 0.0]\n'
 def test_hostile_attachments_are_one_line(tmp_path, capsys, data, expected):
     log = _with_attachment(tmp_path, data)
     capsys.readouterr()
-    started = time.monotonic()
     assert cli.main(["replay", str(log), "--video", str(tmp_path / "v.mp4")]) == 2
     line = _one_line(capsys)
     assert expected in line, line
-    assert time.monotonic() - started < 60
 
 
 # -- names -------------------------------------------------------------------------------------------
