@@ -7,6 +7,19 @@ from usv_mj.sensors import DEFAULT_KIND
 
 CS2 = vessels.get(vessels.DEFAULT)
 
+# A short open-loop scenario the CLI and output tests run and mutate.
+GOOD = """
+[simulation]
+duration = 0.5
+timestep = 0.001
+log_rate = 100.0
+
+[[vessels]]
+name = "usv0"
+eta0 = [0.0, 0.0, 0.0]
+controller = { kind = "open_loop", tau = [2.0, 0.5, 0.3] }
+"""
+
 
 def make_controller(table, *, dt, params, n, where="controller"):
     return CONTROLLERS.build(CONTROLLERS.parse(table, where), dt=dt, params=params, n=n)

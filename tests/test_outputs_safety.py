@@ -19,19 +19,10 @@ import zstandard
 from usv_mj import cli, recording
 from usv_mj.recording import mcap_writer
 
+from kinds import GOOD
+
 ROOT = Path(__file__).resolve().parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
-GOOD = """
-[simulation]
-duration = 0.5
-timestep = 0.001
-log_rate = 100.0
-
-[[vessels]]
-name = "usv0"
-eta0 = [0.0, 0.0, 0.0]
-controller = { kind = "open_loop", tau = [2.0, 0.5, 0.3] }
-"""
 
 
 def _scenario(tmp_path, text=GOOD, name="s.toml"):

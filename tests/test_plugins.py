@@ -51,8 +51,9 @@ def test_a_scenario_runs_with_the_plugin_controller(plugin_env, tmp_path):
     proc = _run(plugin_env, tmp_path)
     assert proc.returncode == 0, proc.stderr
     report = json.loads((tmp_path / "out" / "metrics.json").read_text())
-    # The PD law pulls the hull from 0.71 m off to the held point: it really ran.
-    assert report["vessels"]["usv0"]["final_position_error"] < 0.5
+    # The PD law (kp 2, kd 3) pulls the hull from 0.707 m off towards the held point: measured
+    # 0.1992 m at 2 s (an open-loop hull would drift; a different law ends elsewhere).
+    assert report["vessels"]["usv0"]["final_position_error"] == pytest.approx(0.1992, abs=0.01)
 
 
 def test_the_kind_is_listed_only_where_the_plugin_is_installed(plugin_env, tmp_path):

@@ -11,18 +11,9 @@ import pytest
 from usv_mj import cli, recording
 from usv_mj.scenario import ScenarioError, load, parse
 
-ROOT = Path(__file__).resolve().parent.parent
-GOOD = """
-[simulation]
-duration = 0.5
-timestep = 0.001
-log_rate = 100.0
+from kinds import GOOD
 
-[[vessels]]
-name = "usv0"
-eta0 = [0.0, 0.0, 0.0]
-controller = { kind = "open_loop", tau = [2.0, 0.5, 0.3] }
-"""
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def _write(tmp_path, text, name="s.toml"):

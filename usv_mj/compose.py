@@ -112,12 +112,12 @@ def compose(scenario: Scenario, overrides: Overrides | None = None) -> Compositi
     seed = scenario.simulation.seed if overrides.seed is None else overrides.seed
     rng = np.random.default_rng(seed)
     timing = Timing.of(scenario.simulation)
-    plant = _plant(scenario)
+    generalized = np.array([i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"],
+                           dtype=np.int64)
+    plant = _plant(scenario, generalized)
     environment = build_environment([v.disturbance for v in scenario.vessels],
                                     [v.definition for v in scenario.vessels], rng)
     plant.coupling.set_disturbance(environment.harmonic)
-    generalized = np.array([i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"],
-                           dtype=np.int64)
     own = [None if v.reference is None else REFERENCES.build(v.reference) for v in scenario.vessels]
     own = [r.bind(i) if hasattr(r, "bind") else r for i, r in enumerate(own)]  # guidance of the measured vessel i
     vessels = scenario.vessels
@@ -131,7 +131,7 @@ def compose(scenario: Scenario, overrides: Overrides | None = None) -> Compositi
         thrusters=_thrusters(scenario, plant), sensors=_sensors(scenario, rng))
 
 
-def _plant(scenario: Scenario) -> Plant:
+def _plant(scenario: Scenario, generalized: np.ndarray) -> Plant:
     vessels = [SceneVessel(name=v.name, definition=v.definition, params=v.hull,
                            actuators=v.definition.actuator_names(v.actuators.kind, getattr(v.actuators, "layout", None)))
                for v in scenario.vessels]
@@ -151,8 +151,7 @@ def _plant(scenario: Scenario) -> Plant:
         coupling = HydroCoupling(model, [v.name for v in vessels], hulls, actuators)
     finally:
         model.opt.disableflags = flags
-    generalized = [i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"]
-    if generalized and not np.allclose(coupling.bmat[generalized][..., :3], np.eye(3)):
+    if generalized.size and not np.allclose(coupling.bmat[generalized][..., :3], np.eye(3)):
         raise ValueError("generalized-force actuators do not map to [X, Y, N] one to one")
     return Plant(model, mujoco.MjData(model), coupling, [v.name for v in vessels], hulls, actuators)
 
