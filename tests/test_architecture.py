@@ -16,7 +16,7 @@ ROOT = Path(usv_mj.__file__).resolve().parent
 LAYERS = [
     ("foundation", ("specs", "registry")),
     ("physics", ("hydrodynamics", "otter_model", "actuation", "environment", "sensors")),
-    ("vessels", ("vessels",)),
+    ("vessels", ("vessels", "hull_check", "vessel_mjcf")),
     ("guidance and laws", ("guidance", "los", "formation", "observers", "controllers", "reference_table")),
     ("scenario", ("scenario",)),
     ("engine", ("scene", "coupling", "coupling6", "fastloop", "compose", "sim")),

@@ -11,7 +11,8 @@ settle_after = 10.0      # s, metrics such as the RMS error start here
 
 [[vessels]]
 name = "usv0"
-model = "cybership2"     # a vessel folder (models/<model>/, usv_mj.vessels)
+model = "cybership2"     # a registered vessel (models/<model>/), or a path to a vessel folder or
+                         # vessel .toml, relative to this file (usv_mj.vessels.get)
 eta0 = [0.0, 0.0, 0.0]   # x [m], y [m], psi [rad], world frame, z up
 nu0 = [0.0, 0.0, 0.0]    # u [m/s], v [m/s], r [rad/s], body frame
 controller = { kind = "open_loop", tau = [2.0, 0.5, 0.3] }
@@ -208,9 +209,21 @@ def parse(text: str, path: str = "<string>") -> Scenario:
         raise ScenarioError(f"{path}: not valid TOML: nested too deeply") from None
     try:
         _check_depth(raw, "", 0)
-        return _scenario(path, text, raw)
+        return _scenario(path, text, _vessel_paths(raw, Path(path).parent))
     except SpecError as exc:
         raise ScenarioError(f"{path}: {exc}") from None
+
+
+def _vessel_paths(raw: dict, base: Path) -> dict:
+    """``raw`` with each vessel's ``model`` that is a path (``usv_mj.vessels.is_path``: a vessel
+    folder or ``.toml`` file, ``model = "../examples/vessels/harbour_usv"``) made absolute from the
+    scenario file's folder ``base``; registered names are left as they are."""
+    entries = raw.get("vessels")
+    if not isinstance(entries, list):
+        return raw
+    fixed = [dict(e, model=str((base / e["model"]).absolute()))
+             if isinstance(e, dict) and vessel_registry.is_path(e.get("model")) else e for e in entries]
+    return dict(raw, vessels=fixed)
 
 
 def _check_depth(value, where: str, depth: int) -> None:

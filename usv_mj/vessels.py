@@ -22,14 +22,16 @@ from pathlib import Path
 from typing import Literal
 
 from usv_mj import hydrodynamics as hd
+from usv_mj import hull_check
 from usv_mj import otter_model as om
+from usv_mj import vessel_mjcf
 from usv_mj.actuation import ThrusterLayout
 from usv_mj.environment.waves import BoxHull
 from usv_mj.environment.wind import WindLoadParams
 from usv_mj.registry import VESSELS, Kind
 from usv_mj.specs import SpecError, field, join, parse, spec
 
-__all__ = ["VesselDefinition", "Geometry", "Envelope", "load", "register_folder", "get", "names", "MODELS_DIR", "BUNDLED", "DEFAULT"]
+__all__ = ["VesselDefinition", "Geometry", "Envelope", "load", "register_folder", "get", "is_path", "names", "MODELS_DIR", "BUNDLED", "DEFAULT"]
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 if not MODELS_DIR.is_dir():  # running from a source checkout
@@ -66,8 +68,8 @@ class Envelope:
 class _Header:
     name: str = field(doc="the vessel's name: the folder's name and the scenario's `model`")
     description: str = field("", doc="one line")
-    mjcf: str = field(doc="MJCF of the vessel alone, relative to the folder")
-    scene: str = field(doc="scene around one copy of the vessel, relative to the folder")
+    mjcf: str = field("", doc="MJCF of the vessel alone, relative to the folder; none: generated (usv_mj.vessel_mjcf)")
+    scene: str = field("", doc="scene around one copy of the vessel, relative to the folder; none: generated")
     dynamics: str = field(doc="the vessel model the coupling applies")
 
 
@@ -136,19 +138,29 @@ def _section(table: dict, key: str, where: str) -> dict:
     return value
 
 
+# [hull] of a planar_3dof vessel is HullParams in Fossen's notation, name for name: m, I_z (about the
+# body origin), x_g, the added mass X_udot, Y_vdot, Y_rdot, N_vdot, N_rdot and the linear damping
+# X_u, Y_v, Y_r, N_v, N_r are required; the nonlinear damping terms may be left out (0).
+NONLINEAR = ("X_uu", "X_uuu", "Y_vv", "Y_rv", "Y_vr", "Y_rr", "N_vv", "N_rv", "N_vr", "N_rr")
+
+
 def _hull(table: dict, where: str) -> hd.HullParams:
     for key, value in table.items():
         if key == "source":
+            if not isinstance(value, str):
+                raise SpecError(join(where, key), value, "expected a string")
             continue
         if key not in hd.PARAM_NAMES:
             raise SpecError.missing(join(where, key), f"unknown hull parameter; expected one of {', '.join(hd.PARAM_NAMES)}")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             raise SpecError(join(where, key), value, "expected a finite number")
-    missing = [k for k in hd.PARAM_NAMES if k not in table]
+    missing = [k for k in hd.PARAM_NAMES if k not in table and k not in NONLINEAR]
     if missing:
-        raise SpecError.missing(join(where, missing[0]), "missing; every hull parameter must be given")
+        raise SpecError.missing(join(where, missing[0]), "missing; m, I_z, x_g, the added mass and the linear damping must be given")
+    values = {k: float(table.get(k, 0.0)) for k in hd.PARAM_NAMES}
+    hull_check.check(values, where)
     try:
-        return hd.HullParams(**table)
+        return hd.HullParams(**values, source=table.get("source", ""))
     except hd.ParameterError as exc:
         raise SpecError.missing(where, str(exc)) from None
 
@@ -182,39 +194,70 @@ def _layouts(table: dict, where: str) -> dict[str, ThrusterLayout]:
     return out
 
 
-def load(folder: str | Path) -> VesselDefinition:
-    """The vessel of ``folder/vessel.toml``; a bad file raises :class:`SpecError` naming the file and key."""
-    folder = Path(folder)
-    path = folder / "vessel.toml"
+def load(path: str | Path) -> VesselDefinition:
+    """The vessel of ``path``: a folder holding ``vessel.toml``, or a vessel TOML file itself (its
+    ``mjcf`` and ``scene`` relative to its folder). A bad file raises :class:`SpecError` naming the
+    file and the key."""
+    path = Path(path)
+    file = path if path.suffix == ".toml" else path / "vessel.toml"
     try:
-        table = tomllib.loads(path.read_text(encoding="utf-8"))
-        return _definition(folder, table)
+        table = tomllib.loads(file.read_text(encoding="utf-8"))
+        return _definition(file.parent, table, file.name)
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise SpecError.missing(str(path), f"cannot read the vessel file: {exc}") from None
+        raise SpecError.missing(str(file), f"cannot read the vessel file: {exc}") from None
     except SpecError as exc:
-        raise SpecError(f"{path}: {exc.key}", exc.value, exc.expected) from None
+        raise SpecError(f"{file}: {exc.key}", exc.value, exc.expected) from None
 
 
-def _definition(folder: Path, table: dict) -> VesselDefinition:
-    sections = ("hull", "geometry", "thrusters", "wind", "waves", "actuators", "envelope")
-    header = parse(_Header, {k: v for k, v in table.items() if k not in sections})
+_SECTIONS = ("hull", "geometry", "thrusters", "wind", "waves", "actuators", "envelope")
+
+
+def _definition(folder: Path, table: dict, file_name: str = "vessel.toml") -> VesselDefinition:
+    header = parse(_Header, {k: v for k, v in table.items() if k not in _SECTIONS})
     if header.dynamics not in DYNAMICS:
         raise SpecError("dynamics", header.dynamics, f"expected one of {', '.join(DYNAMICS)}")
-    for key in ("mjcf", "scene"):
+    generated = header.dynamics == "planar_3dof" and not header.mjcf and not header.scene
+    for key in () if generated else ("mjcf", "scene"):
+        if not getattr(header, key):
+            raise SpecError.missing(key, "missing; give both mjcf and scene, or neither (a planar_3dof vessel's "
+                                    "MJCF is then generated from [geometry] and [thrusters])")
         if not (folder / getattr(header, key)).is_file():
             raise SpecError(key, getattr(header, key), f"expected a file in {folder}")
     if header.dynamics == "otter_6dof":
         return _otter_definition(folder, header, table)
     hull = _hull(_section(table, "hull", ""), "hull")
-    wind = parse(WindLoadParams, _section(table, "wind", ""), "wind")
+    thrusters = _layouts(_section(table, "thrusters", ""), "thrusters")
+    if generated:
+        geometry, mjcf, scene, generalized = _generated(header, table, hull, thrusters, f"{folder.name}/{file_name}")
+    else:
+        geometry = parse(Geometry, _section(table, "geometry", ""), "geometry")
+        mjcf, scene = folder / header.mjcf, folder / header.scene
+        generalized = parse(_Actuators, _section(table, "actuators", ""), "actuators").generalized
     return VesselDefinition(
-        name=header.name, description=header.description, folder=folder, mjcf=folder / header.mjcf,
-        scene=folder / header.scene, dynamics=header.dynamics, hull=hull,
-        geometry=parse(Geometry, _section(table, "geometry", ""), "geometry"),
-        thrusters=_layouts(_section(table, "thrusters", ""), "thrusters"), wind=wind,
+        name=header.name, description=header.description, folder=folder, mjcf=mjcf, scene=scene,
+        dynamics=header.dynamics, hull=hull, geometry=geometry, thrusters=thrusters,
+        wind=parse(WindLoadParams, _section(table, "wind", ""), "wind"),
         waves=wave_box(parse(_WaveBox, _section(table, "waves", ""), "waves"), hull),
-        generalized_actuators=parse(_Actuators, _section(table, "actuators", ""), "actuators").generalized,
+        generalized_actuators=generalized,
         envelope=parse(Envelope, _section(table, "envelope", "") if "envelope" in table else {}, "envelope"))
+
+
+GENERATED_ACTUATORS = ("tau_x", "tau_y", "tau_n")  # the generalized-force motors of a generated MJCF
+
+
+def _generated(header: _Header, table: dict, hull, thrusters, source: str):
+    """Geometry, MJCF and scene paths and generalized motors of a vessel whose MJCF is generated."""
+    if not header.name.isidentifier():
+        raise SpecError("name", header.name, "expected an identifier (it names the generated MJCF)")
+    shape = parse(vessel_mjcf.HullShape, _section(table, "geometry", ""), "geometry")
+    if "actuators" in table:
+        given = parse(_Actuators, _section(table, "actuators", ""), "actuators").generalized
+        if given != GENERATED_ACTUATORS:
+            raise SpecError("actuators.generalized", list(given), f"expected {list(GENERATED_ACTUATORS)} (the "
+                            "motors of the generated MJCF), or no [actuators] table")
+    mjcf, scene = vessel_mjcf.write(header.name, shape, thrusters, hull, source)
+    geometry = Geometry(length=shape.length, beam=shape.beam, height=shape.height, collision=shape.collision)
+    return geometry, mjcf, scene, GENERATED_ACTUATORS
 
 
 def _otter_definition(folder: Path, header: _Header, table: dict) -> VesselDefinition:
@@ -246,9 +289,32 @@ def _cached(folder: str) -> VesselDefinition:
     return definition
 
 
+def is_path(model) -> bool:
+    """Does a ``model`` name a vessel by path (it holds a ``/`` or ends in ``.toml``) rather than by
+    its registered name? A registered name is the folder's name, which has neither."""
+    return isinstance(model, str) and ("/" in model or "\\" in model or model.endswith(".toml"))
+
+
 def get(name: str, where: str = "model") -> VesselDefinition:
-    """The registered vessel ``name`` (``SpecError`` at ``where`` listing the valid names)."""
-    return VESSELS.get(name, where).build()
+    """The registered vessel ``name`` (``SpecError`` at ``where`` listing the valid names), or the
+    vessel at path ``name`` (:func:`is_path`: a folder holding ``vessel.toml`` or a vessel TOML file,
+    relative to the working directory; scenarios make theirs absolute). A path is never registered."""
+    if not is_path(name):
+        return VESSELS.get(name, where).build()
+    path = Path(name)
+    file = path if path.suffix == ".toml" else path / "vessel.toml"
+    if not file.is_file():
+        raise SpecError(where, name, "expected a registered vessel name, a vessel folder holding vessel.toml "
+                        "or a vessel .toml file")
+    try:
+        return _from_path(str(file.resolve()))
+    except SpecError as exc:
+        raise SpecError.missing(where, str(exc)) from None
+
+
+@functools.lru_cache(maxsize=64)
+def _from_path(file: str) -> VesselDefinition:
+    return load(file)
 
 
 def names() -> list[str]:
