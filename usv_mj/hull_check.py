@@ -40,7 +40,8 @@ def check(values: dict[str, float], where: str = "hull") -> None:
     if not v["m"] >= hd._MIN_MASS:
         raise _fail(where, "m", v, f"expected a mass >= {hd._MIN_MASS:g} kg")
     if abs(v["Y_rdot"] - v["N_vdot"]) > 1e-12:  # hydrodynamics.validate's tolerance
-        raise _fail(where, "N_vdot", v, f"M = M_RB + M_A not symmetric; expected N_vdot = Y_rdot = {v['Y_rdot']!r}")
+        key, other = ("Y_rdot", "N_vdot") if abs(v["Y_rdot"]) > abs(v["N_vdot"]) else ("N_vdot", "Y_rdot")
+        raise _fail(where, key, v, f"M = M_RB + M_A not symmetric; expected {key} = {other} = {v[other]!r}")
     mass = _mass(v)
     eig = np.linalg.eigvalsh(mass).min()
     if not eig > 0:

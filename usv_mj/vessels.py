@@ -217,10 +217,12 @@ def _definition(folder: Path, table: dict, file_name: str = "vessel.toml") -> Ve
     if header.dynamics not in DYNAMICS:
         raise SpecError("dynamics", header.dynamics, f"expected one of {', '.join(DYNAMICS)}")
     generated = header.dynamics == "planar_3dof" and not header.mjcf and not header.scene
-    for key in () if generated else ("mjcf", "scene"):
+    given = () if generated else ("mjcf", "scene")
+    for key in given:
         if not getattr(header, key):
             raise SpecError.missing(key, "missing; give both mjcf and scene, or neither (a planar_3dof vessel's "
                                     "MJCF is then generated from [geometry] and [thrusters])")
+    for key in given:
         if not (folder / getattr(header, key)).is_file():
             raise SpecError(key, getattr(header, key), f"expected a file in {folder}")
     if header.dynamics == "otter_6dof":
