@@ -184,3 +184,16 @@ def test_invariants_of_the_generated_vessel(u, v, r):
     assert abs(nu @ c @ nu) <= 1e-9 * max(1.0, float(nu @ nu)) * np.abs(mass).max()
     if np.linalg.norm(nu) > 1e-6:
         assert nu @ hd.damping(hull, nu) @ nu > 0
+
+
+def test_the_readme_example_vessel_loads_and_runs(tmp_path):
+    """README "Add a vessel in TOML alone": the complete example is a vessel that runs."""
+    readme = (ROOT / "README.md").read_text()
+    block = next(b for b in re.findall(r"```toml\n(.*?)```", readme, flags=re.S) if 'name = "my_usv"' in b)
+    (tmp_path / "boats").mkdir()
+    folder = _vessel_folder(tmp_path / "boats", re.sub(r"^  ", "", block, flags=re.M), "my_usv")
+    text = (ROOT / "scenarios" / "toml_hull.toml").read_text().replace('"../examples/vessels/harbour_usv"',
+                                                                        '"boats/my_usv/vessel.toml"')
+    sc = scenario.parse(text, str(tmp_path / "s.toml"))
+    assert sc.vessels[0].definition.folder == folder
+    assert np.all(np.isfinite(sim.Simulation(sc).run(duration=2.0).arrays["eta"]))
