@@ -15,7 +15,7 @@ ROOT = Path(usv_mj.__file__).resolve().parent
 # The layers, bottom to top (README "Architecture"): a module imports its own layer or lower ones.
 LAYERS = [
     ("foundation", ("specs", "registry")),
-    ("physics", ("hydrodynamics", "otter_model", "actuation", "environment", "sensors")),
+    ("physics", ("hydrodynamics", "otter_model", "fossen6", "actuation", "environment", "sensors")),
     ("vessels", ("vessels", "hull_check", "vessel_mjcf")),
     ("guidance and laws", ("guidance", "los", "formation", "observers", "controllers", "reference_table")),
     ("scenario", ("scenario",)),

@@ -197,3 +197,127 @@ def test_the_readme_example_vessel_loads_and_runs(tmp_path):
     sc = scenario.parse(text, str(tmp_path / "s.toml"))
     assert sc.vessels[0].definition.folder == folder
     assert np.all(np.isfinite(sim.Simulation(sc).run(duration=2.0).arrays["eta"]))
+
+
+# -- fossen_6dof: Fossen's 6-DOF matrices in TOML, run by the Otter's kernel (usv_mj/fossen6.py) --
+
+def _toml(value) -> str:
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return repr(float(value)) if isinstance(value, float) else repr(value)
+
+
+def _otter_as_fossen6(tmp_path: Path) -> Path:
+    """The bundled Otter's derived matrices written as a fossen_6dof vessel.toml (generated MJCF)."""
+    o = vessels.get("otter").hull
+    p = o.params
+    hull = dict(m=o.m_total, r_g=o.r_g, I_g=o.I_g, M_A=np.diag(o.M_A), D=np.diag(o.D), N_rr_factor=p.N_rr_factor,
+                G=o.G, Cd_2D=o.Cd_2D, draft=o.draft, n_strips=p.n_strips, m_p=p.m_p, r_p=list(p.r_p), rho=p.rho,
+                rho_crossflow=p.rho_crossflow, g=p.g)
+    props = dict(x=-1.0, y=[o.l1, o.l2], k_pos=p.k_pos, k_neg=p.k_neg, T_n=p.T_n, n_max=o.n_max, n_min=o.n_min)
+    lines = ['name = "otter6"', 'dynamics = "fossen_6dof"', "[hull]", *(f"{k} = {_toml(v)}" for k, v in hull.items()),
+             "[propellers]", *(f"{k} = {_toml(v)}" for k, v in props.items()),
+             "[geometry]", "length = 2.0", "beam = 1.08", "height = 0.6", 'collision = "box"']
+    return _vessel_folder(tmp_path, "\n".join(lines) + "\n", "otter6")
+
+
+def _plant_run(definition, schedule, seconds_each: float) -> np.ndarray:
+    from usv_mj.coupling6 import OtterPlant
+    plant = OtterPlant(definition)
+    out = []
+    for n_cmd in schedule:
+        for _ in range(int(round(seconds_each / 0.1))):
+            plant.step(n_cmd, 100)
+            out.append(np.concatenate(plant.state()))
+    return np.array(out)
+
+
+def test_the_otter_as_fossen6_matrices_packs_and_runs_bit_identically(tmp_path):
+    """Every number of the packed kernel array is the bundled Otter's, and so is the trajectory
+    through OtterPlant (propeller steps, straight and turning, heave/roll/pitch; measured: identical)."""
+    bundled, ours = vessels.get("otter"), vessels.load(_otter_as_fossen6(tmp_path))
+    assert ours.dynamics == "otter_6dof" and ours.mjcf.name == "otter6.xml"
+    np.testing.assert_array_equal(ours.hull.packed(), bundled.hull.packed())
+    schedule = [(100.0, 100.0), (60.0, 95.0), (-50.0, 80.0)]
+    np.testing.assert_array_equal(_plant_run(ours, schedule, 3.0), _plant_run(bundled, schedule, 3.0))
+
+
+_BOAT6 = """name = "boat6"
+dynamics = "fossen_6dof"
+[hull]
+m = 120.0
+r_g = [0.0, 0.0, -0.1]
+radii_of_gyration = [0.4, 0.7, 0.7]
+M_A = [12.0, 100.0, 90.0, 5.0, 40.0, 45.0]
+D = [40.0, 200.0, 300.0, 40.0, 150.0, 60.0]
+A_wp = 2.4
+GM_T = 0.5
+GM_L = 2.5
+[propellers]
+x = -1.2
+y = [-0.35, 0.35]
+k_pos = 0.012
+k_neg = 0.007
+T_n = 0.1
+n_max = 100.0
+n_min = -90.0
+[geometry]
+length = 2.6
+beam = 1.0
+height = 0.5
+collision = "box"
+"""
+
+
+def test_a_fossen6_hull_from_the_waterplane_heaves_at_its_natural_period(tmp_path):
+    """Heave decoupled (x_g = y_g = 0, LCF = 0): M33 z'' + D33 z' + G33 z = 0, G33 = rho g A_wp;
+    the damped period 2 pi / (w_n sqrt(1 - zeta^2)) of a free decay from 5 cm (0.587 s; measured error 1.6e-8)."""
+    from usv_mj.coupling6 import OtterPlant
+    definition = vessels.load(_vessel_folder(tmp_path, _BOAT6, "boat6"))
+    m = definition.hull
+    M33, D33, G33 = m.M[2, 2], m.D[2, 2], m.G[2, 2]
+    assert G33 == 1025.0 * 9.81 * 2.4
+    w_n = np.sqrt(G33 / M33)
+    zeta = D33 / (2.0 * np.sqrt(M33 * G33))
+    period = 2 * np.pi / (w_n * np.sqrt(1 - zeta ** 2))
+    plant = OtterPlant(definition)
+    plant.data.qpos[2] = -0.05  # MuJoCo z up: 5 cm down in NED
+    z = []
+    for _ in range(4000):
+        plant.step((0.0, 0.0), 1)
+        z.append(plant.state()[0][2])
+    z = np.array(z)
+    t = 0.001 * np.arange(1, z.size + 1)
+    up = np.flatnonzero((z[:-1] < 0) & (z[1:] >= 0))
+    crossings = t[up] - z[up] * 0.001 / (z[up + 1] - z[up])
+    assert crossings.size >= 2
+    measured = np.diff(crossings).mean()
+    assert abs(measured / period - 1) < _RTOL_PERIOD, (measured, period)
+
+
+_RTOL_PERIOD = 2e-7  # measured 1.6e-8: RK4 at 1 ms, zero crossings interpolated linearly
+
+
+FOSSEN6_REFUSALS = [
+    ("radii_of_gyration = [0.4, 0.7, 0.7]", "", r"hull\.radii_of_gyration: give either radii_of_gyration or I_g"),
+    ("radii_of_gyration = [0.4, 0.7, 0.7]", "radii_of_gyration = [0.1, 0.1, 0.7]",
+     r"hull\.radii_of_gyration = \[.*\]: principal inertias: expected positive, a \+ b >= c"),
+    ("D = [40.0, 200.0, 300.0, 40.0, 150.0, 60.0]", "D = [40.0, 200.0, -300.0, 40.0, 150.0, 60.0]",
+     r"hull\.D\[2\] = -300\.0: expected a number >= 0"),
+    ("GM_L = 2.5", "", r"hull\.GM_L: missing; give the restoring matrix G, or A_wp, GM_T and GM_L"),
+    ("y = [-0.35, 0.35]", "y = [0.35, -0.35]", r"propellers\.y = \[0\.35, -0\.35\]: expected \[port y < 0"),
+    ("x = -1.2", "x = -2.0", r"propellers\.x = -2\.0: expected propellers on the hull"),
+    ("y = [-0.35, 0.35]", "y = [-0.35, 0.35, 0.0]", r"propellers\.y = \[-0\.35, 0\.35, 0\.0\]: expected a list of 2"),
+    ("T_n = 0.1", "T_n = 0.1\nrpm = 3", r"propellers\.rpm: unknown key"),
+]
+
+
+@pytest.mark.parametrize("old, new, match", FOSSEN6_REFUSALS, ids=[r[2].split(":")[0].replace("\\", "") for r in FOSSEN6_REFUSALS])
+def test_a_bad_fossen6_vessel_is_refused_in_one_line_naming_the_key(tmp_path, old, new, match):
+    assert _BOAT6.count(old) == 1, old
+    folder = _vessel_folder(tmp_path, _BOAT6.replace(old, new), "boat6")
+    with pytest.raises(SpecError, match=match) as info:
+        vessels.load(folder)
+    assert str(info.value).startswith(f"{folder / 'vessel.toml'}: ") and "\n" not in str(info.value)

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Literal
 
 from usv_mj import hydrodynamics as hd
-from usv_mj import hull_check
+from usv_mj import fossen6, hull_check
 from usv_mj import otter_model as om
 from usv_mj import vessel_mjcf
 from usv_mj.actuation import ThrusterLayout
@@ -40,6 +40,8 @@ if not MODELS_DIR.is_dir():  # running from a source checkout
 BUNDLED = ("cybership2", "otter")  # folders of MODELS_DIR registered on import
 DEFAULT = BUNDLED[0]       # a scenario vessel's ``model`` when it names none; the suite's hulls
 DYNAMICS = ("planar_3dof", "otter_6dof")  # the vessel model the coupling applies
+# ``dynamics`` keys of a vessel.toml that are another [hull] form of one of DYNAMICS
+FORMS = {"fossen_6dof": "otter_6dof"}  # usv_mj.fossen6: Fossen's 6-DOF matrices, the Otter's kernel
 
 
 @spec
@@ -209,14 +211,14 @@ def load(path: str | Path) -> VesselDefinition:
         raise SpecError(f"{file}: {exc.key}", exc.value, exc.expected) from None
 
 
-_SECTIONS = ("hull", "geometry", "thrusters", "wind", "waves", "actuators", "envelope")
+_SECTIONS = ("hull", "geometry", "thrusters", "wind", "waves", "actuators", "envelope", "propellers")
 
 
 def _definition(folder: Path, table: dict, file_name: str = "vessel.toml") -> VesselDefinition:
     header = parse(_Header, {k: v for k, v in table.items() if k not in _SECTIONS})
-    if header.dynamics not in DYNAMICS:
-        raise SpecError("dynamics", header.dynamics, f"expected one of {', '.join(DYNAMICS)}")
-    generated = header.dynamics == "planar_3dof" and not header.mjcf and not header.scene
+    if header.dynamics not in DYNAMICS and header.dynamics not in FORMS:
+        raise SpecError("dynamics", header.dynamics, f"expected one of {', '.join((*DYNAMICS, *FORMS))}")
+    generated = header.dynamics != "otter_6dof" and not header.mjcf and not header.scene
     given = () if generated else ("mjcf", "scene")
     for key in given:
         if not getattr(header, key):
@@ -227,6 +229,10 @@ def _definition(folder: Path, table: dict, file_name: str = "vessel.toml") -> Ve
             raise SpecError(key, getattr(header, key), f"expected a file in {folder}")
     if header.dynamics == "otter_6dof":
         return _otter_definition(folder, header, table)
+    if header.dynamics == "fossen_6dof":
+        return _fossen6_definition(folder, header, table, generated, f"{folder.name}/{file_name}")
+    if "propellers" in table:
+        raise SpecError.missing("propellers", "unknown section of a planar_3dof vessel (its thrusters: [thrusters.<layout>])")
     hull = _hull(_section(table, "hull", ""), "hull")
     thrusters = _layouts(_section(table, "thrusters", ""), "thrusters")
     if generated:
@@ -257,7 +263,7 @@ def _generated(header: _Header, table: dict, hull, thrusters, source: str):
         if given != GENERATED_ACTUATORS:
             raise SpecError("actuators.generalized", list(given), f"expected {list(GENERATED_ACTUATORS)} (the "
                             "motors of the generated MJCF), or no [actuators] table")
-    mjcf, scene = vessel_mjcf.write(header.name, shape, thrusters, hull, source)
+    mjcf, scene = vessel_mjcf.write(header.name, vessel_mjcf.vessel_xml(header.name, shape, thrusters, hull, source))
     geometry = Geometry(length=shape.length, beam=shape.beam, height=shape.height, collision=shape.collision)
     return geometry, mjcf, scene, GENERATED_ACTUATORS
 
@@ -273,6 +279,36 @@ def _otter_definition(folder: Path, header: _Header, table: dict) -> VesselDefin
         scene=folder / header.scene, dynamics=header.dynamics, hull=hull,
         geometry=parse(Geometry, _section(table, "geometry", ""), "geometry"), thrusters={}, wind=None,
         waves=None, generalized_actuators=())
+
+
+def _fossen6_definition(folder: Path, header: _Header, table: dict, generated: bool, source: str) -> VesselDefinition:
+    """``dynamics = "fossen_6dof"``: [hull] :class:`usv_mj.fossen6.Fossen6Hull`, [propellers]
+    :class:`usv_mj.fossen6.TwinPropellers` and [geometry]; it runs as an ``otter_6dof`` vessel."""
+    for key in table:
+        if key not in ("hull", "propellers", "geometry") and key not in _Header.__dataclass_fields__:
+            raise SpecError.missing(key, "unknown section; a fossen_6dof vessel has [hull], [propellers] and [geometry]")
+    shape = parse(vessel_mjcf.HullShape, _section(table, "geometry", ""), "geometry")
+    props = parse(fossen6.TwinPropellers, _section(table, "propellers", ""), "propellers")
+    if abs(props.x) > shape.length / 2 or max(map(abs, props.y)) > shape.beam / 2:
+        raise SpecError("propellers.x" if abs(props.x) > shape.length / 2 else "propellers.y",
+                        props.x if abs(props.x) > shape.length / 2 else list(props.y),
+                        f"expected propellers on the hull, |x| <= {shape.length / 2:g} m and |y| <= {shape.beam / 2:g} m")
+    spec6 = parse(fossen6.Fossen6Hull, _section(table, "hull", ""), "hull")
+    try:
+        hull = fossen6.build(spec6, props, shape.length, shape.beam)
+    except SpecError as exc:
+        raise exc.at("hull") from None
+    if generated:
+        if not header.name.isidentifier():
+            raise SpecError("name", header.name, "expected an identifier (it names the generated MJCF)")
+        mjcf, scene = vessel_mjcf.write(header.name, vessel_mjcf.vessel6_xml(header.name, shape, props, hull, source))
+    else:
+        mjcf, scene = folder / header.mjcf, folder / header.scene
+    geometry = Geometry(length=shape.length, beam=shape.beam, height=shape.height, collision=shape.collision)
+    return VesselDefinition(
+        name=header.name, description=header.description, folder=folder, mjcf=mjcf, scene=scene,
+        dynamics=FORMS[header.dynamics], hull=hull, geometry=geometry, thrusters={}, wind=None, waves=None,
+        generalized_actuators=())
 
 
 def register_folder(folder: str | Path) -> None:
