@@ -1,5 +1,6 @@
-"""Which ``[hull]`` key makes a planar hull unphysical: the checks of
-:func:`usv_mj.hydrodynamics.validate`, each refusal naming the parameter to change.
+"""``[hull]`` of a planar vessel, parsed (:func:`parse_hull`), and which key makes it unphysical
+(:func:`check`): the checks of :func:`usv_mj.hydrodynamics.validate`, each refusal naming the
+parameter to change.
 
     M = M_RB + M_A = [[m - X_udot, 0, 0], [0, m - Y_vdot, m x_g - Y_rdot], [0, m x_g - N_vdot, I_z - N_rdot]]
     D(0) = -[[X_u, 0, 0], [0, Y_v, Y_r], [0, N_v, N_r]]        (Fossen 2021, eqs. 6.7, 6.60; Table 1)
@@ -14,12 +15,14 @@ power at the worst speed).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from usv_mj import hydrodynamics as hd
 from usv_mj.specs import SpecError, join
 
-__all__ = ["check"]
+__all__ = ["parse_hull", "check", "NONLINEAR"]
 
 _MIN_INERTIA = 1e-9  # [kg m^2] hydrodynamics.validate's floor on the yaw inertia about the CG
 
@@ -89,3 +92,31 @@ def _check_passive(v: dict, where: str) -> None:
     raise _fail(where, key, v, f"damping not passive: nu^T D(nu) nu = {power[worst]:.4g} <= 0 at nu = "
                 f"{nu[worst].tolist()}; expected dissipation for |u|, |v| <= {hd.PASSIVITY_ENVELOPE[0]:g} m/s, "
                 f"|r| <= {hd.PASSIVITY_ENVELOPE[2]:g} rad/s")
+
+
+# [hull] of a planar_3dof vessel is HullParams in Fossen's notation, name for name: m, I_z (about the
+# body origin), x_g, the added mass X_udot, Y_vdot, Y_rdot, N_vdot, N_rdot and the linear damping
+# X_u, Y_v, Y_r, N_v, N_r are required; the nonlinear damping terms may be left out (0).
+NONLINEAR = ("X_uu", "X_uuu", "Y_vv", "Y_rv", "Y_vr", "Y_rr", "N_vv", "N_rv", "N_vr", "N_rr")
+
+
+def parse_hull(table: dict, where: str = "hull") -> hd.HullParams:
+    """``[hull]`` of a planar_3dof vessel: checked key by key, then by :func:`check`, as HullParams."""
+    for key, value in table.items():
+        if key == "source":
+            if not isinstance(value, str):
+                raise SpecError(join(where, key), value, "expected a string")
+            continue
+        if key not in hd.PARAM_NAMES:
+            raise SpecError.missing(join(where, key), f"unknown hull parameter; expected one of {', '.join(hd.PARAM_NAMES)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise SpecError(join(where, key), value, "expected a finite number")
+    missing = [k for k in hd.PARAM_NAMES if k not in table and k not in NONLINEAR]
+    if missing:
+        raise SpecError.missing(join(where, missing[0]), "missing; m, I_z, x_g, the added mass and the linear damping must be given")
+    values = {k: float(table.get(k, 0.0)) for k in hd.PARAM_NAMES}
+    check(values, where)
+    try:
+        return hd.HullParams(**values, source=table.get("source", ""))
+    except hd.ParameterError as exc:
+        raise SpecError.missing(where, str(exc)) from None

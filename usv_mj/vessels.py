@@ -8,6 +8,10 @@ dimensions and collision shape, the thruster layouts, the wind-load areas and th
 file and the key path); scene composition, coupling, actuation, wind and waves read the vessel's
 definition, and nothing outside the folder names a vessel.
 
+In TOML alone: no ``mjcf``/``scene`` keys and the MJCF is generated (:mod:`usv_mj.vessel_mjcf`);
+``dynamics = "fossen_6dof"`` takes Fossen's 6-DOF matrices (:mod:`usv_mj.fossen6`); :func:`get`
+takes a registered name or a path.
+
 Bundled vessels are listed in :data:`BUNDLED` and registered in :data:`usv_mj.registry.VESSELS`;
 a plugin registers its own folder with :func:`register_folder` (entry point group
 ``usv_mj.vessels``, see :mod:`usv_mj.registry`).
@@ -21,10 +25,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from usv_mj import fossen6, hull_check, vessel_mjcf
 from usv_mj import hydrodynamics as hd
-from usv_mj import fossen6, hull_check
 from usv_mj import otter_model as om
-from usv_mj import vessel_mjcf
 from usv_mj.actuation import ThrusterLayout
 from usv_mj.environment.waves import BoxHull
 from usv_mj.environment.wind import WindLoadParams
@@ -40,8 +43,7 @@ if not MODELS_DIR.is_dir():  # running from a source checkout
 BUNDLED = ("cybership2", "otter")  # folders of MODELS_DIR registered on import
 DEFAULT = BUNDLED[0]       # a scenario vessel's ``model`` when it names none; the suite's hulls
 DYNAMICS = ("planar_3dof", "otter_6dof")  # the vessel model the coupling applies
-# ``dynamics`` keys of a vessel.toml that are another [hull] form of one of DYNAMICS
-FORMS = {"fossen_6dof": "otter_6dof"}  # usv_mj.fossen6: Fossen's 6-DOF matrices, the Otter's kernel
+FORMS = {"fossen_6dof": "otter_6dof"}  # vessel.toml dynamics that are another [hull] form of one of DYNAMICS
 
 
 @spec
@@ -72,7 +74,7 @@ class _Header:
     description: str = field("", doc="one line")
     mjcf: str = field("", doc="MJCF of the vessel alone, relative to the folder; none: generated (usv_mj.vessel_mjcf)")
     scene: str = field("", doc="scene around one copy of the vessel, relative to the folder; none: generated")
-    dynamics: str = field(doc="the vessel model the coupling applies")
+    dynamics: str = field(doc="the vessel model: planar_3dof, otter_6dof, or fossen_6dof (otter_6dof from matrices)")
 
 
 @spec
@@ -138,33 +140,6 @@ def _section(table: dict, key: str, where: str) -> dict:
     if not isinstance(value, dict):
         raise SpecError(join(where, key), value, "expected a table")
     return value
-
-
-# [hull] of a planar_3dof vessel is HullParams in Fossen's notation, name for name: m, I_z (about the
-# body origin), x_g, the added mass X_udot, Y_vdot, Y_rdot, N_vdot, N_rdot and the linear damping
-# X_u, Y_v, Y_r, N_v, N_r are required; the nonlinear damping terms may be left out (0).
-NONLINEAR = ("X_uu", "X_uuu", "Y_vv", "Y_rv", "Y_vr", "Y_rr", "N_vv", "N_rv", "N_vr", "N_rr")
-
-
-def _hull(table: dict, where: str) -> hd.HullParams:
-    for key, value in table.items():
-        if key == "source":
-            if not isinstance(value, str):
-                raise SpecError(join(where, key), value, "expected a string")
-            continue
-        if key not in hd.PARAM_NAMES:
-            raise SpecError.missing(join(where, key), f"unknown hull parameter; expected one of {', '.join(hd.PARAM_NAMES)}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise SpecError(join(where, key), value, "expected a finite number")
-    missing = [k for k in hd.PARAM_NAMES if k not in table and k not in NONLINEAR]
-    if missing:
-        raise SpecError.missing(join(where, missing[0]), "missing; m, I_z, x_g, the added mass and the linear damping must be given")
-    values = {k: float(table.get(k, 0.0)) for k in hd.PARAM_NAMES}
-    hull_check.check(values, where)
-    try:
-        return hd.HullParams(**values, source=table.get("source", ""))
-    except hd.ParameterError as exc:
-        raise SpecError.missing(where, str(exc)) from None
 
 
 def wave_box(box: _WaveBox, hull: hd.HullParams) -> BoxHull:
@@ -233,7 +208,7 @@ def _definition(folder: Path, table: dict, file_name: str = "vessel.toml") -> Ve
         return _fossen6_definition(folder, header, table, generated, f"{folder.name}/{file_name}")
     if "propellers" in table:
         raise SpecError.missing("propellers", "unknown section of a planar_3dof vessel (its thrusters: [thrusters.<layout>])")
-    hull = _hull(_section(table, "hull", ""), "hull")
+    hull = hull_check.parse_hull(_section(table, "hull", ""), "hull")
     thrusters = _layouts(_section(table, "thrusters", ""), "thrusters")
     if generated:
         geometry, mjcf, scene, generalized = _generated(header, table, hull, thrusters, f"{folder.name}/{file_name}")
@@ -289,10 +264,9 @@ def _fossen6_definition(folder: Path, header: _Header, table: dict, generated: b
             raise SpecError.missing(key, "unknown section; a fossen_6dof vessel has [hull], [propellers] and [geometry]")
     shape = parse(vessel_mjcf.HullShape, _section(table, "geometry", ""), "geometry")
     props = parse(fossen6.TwinPropellers, _section(table, "propellers", ""), "propellers")
-    if abs(props.x) > shape.length / 2 or max(map(abs, props.y)) > shape.beam / 2:
-        raise SpecError("propellers.x" if abs(props.x) > shape.length / 2 else "propellers.y",
-                        props.x if abs(props.x) > shape.length / 2 else list(props.y),
-                        f"expected propellers on the hull, |x| <= {shape.length / 2:g} m and |y| <= {shape.beam / 2:g} m")
+    for key, value, half in (("x", props.x, shape.length / 2), ("y", list(props.y), shape.beam / 2)):
+        if max(map(abs, value if key == "y" else [value])) > half:
+            raise SpecError(f"propellers.{key}", value, f"expected propellers on the hull, |{key}| <= {half:g} m")
     spec6 = parse(fossen6.Fossen6Hull, _section(table, "hull", ""), "hull")
     try:
         hull = fossen6.build(spec6, props, shape.length, shape.beam)
