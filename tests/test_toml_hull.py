@@ -244,31 +244,7 @@ def test_the_otter_as_fossen6_matrices_packs_and_runs_bit_identically(tmp_path):
     np.testing.assert_array_equal(_plant_run(ours, schedule, 3.0), _plant_run(bundled, schedule, 3.0))
 
 
-_BOAT6 = """name = "boat6"
-dynamics = "fossen_6dof"
-[hull]
-m = 120.0
-r_g = [0.0, 0.0, -0.1]
-radii_of_gyration = [0.4, 0.7, 0.7]
-M_A = [12.0, 100.0, 90.0, 5.0, 40.0, 45.0]
-D = [40.0, 200.0, 300.0, 40.0, 150.0, 60.0]
-A_wp = 2.4
-GM_T = 0.5
-GM_L = 2.5
-[propellers]
-x = -1.2
-y = [-0.35, 0.35]
-k_pos = 0.012
-k_neg = 0.007
-T_n = 0.1
-n_max = 100.0
-n_min = -90.0
-[geometry]
-length = 2.6
-beam = 1.0
-height = 0.5
-collision = "box"
-"""
+_BOAT6 = (ROOT / "examples" / "vessels" / "boat6" / "vessel.toml").read_text()
 
 
 def test_a_fossen6_hull_from_the_waterplane_heaves_at_its_natural_period(tmp_path):
