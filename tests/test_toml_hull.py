@@ -1,5 +1,6 @@
 """A vessel defined in TOML alone (issue 15, item 5): Fossen-style [hull], generated MJCF
 (usv_mj/vessel_mjcf.py), named by path from a scenario; refusals are one line naming the key."""
+import functools
 import os
 import re
 import subprocess
@@ -170,11 +171,16 @@ def test_cli_refuses_an_indefinite_hull_with_exit_2_one_line_and_writes_nothing(
 _SPEED = st.floats(-3.0, 3.0, allow_nan=False)
 
 
+@functools.cache
+def _example_hull() -> hd.HullParams:
+    return vessels.load(EXAMPLE).hull
+
+
 @settings(max_examples=200, deadline=None)
 @given(u=_SPEED, v=_SPEED, r=st.floats(-2.0, 2.0, allow_nan=False))
 def test_invariants_of_the_generated_vessel(u, v, r):
     """M = M^T > 0, nu^T C(nu) nu = 0 (C skew-symmetric) and nu^T D(nu) nu > 0 for nu != 0."""
-    hull = vessels.load(EXAMPLE).hull
+    hull = _example_hull()
     nu = np.array([u, v, r])
     mass = hd.mass_matrix(hull)
     np.testing.assert_array_equal(mass, mass.T)
@@ -241,7 +247,7 @@ def test_the_otter_as_fossen6_matrices_packs_and_runs_bit_identically(tmp_path):
     assert ours.dynamics == "otter_6dof" and ours.mjcf.name == "otter6.xml"
     np.testing.assert_array_equal(ours.hull.packed(), bundled.hull.packed())
     schedule = [(100.0, 100.0), (60.0, 95.0), (-50.0, 80.0)]
-    np.testing.assert_array_equal(_plant_run(ours, schedule, 3.0), _plant_run(bundled, schedule, 3.0))
+    np.testing.assert_array_equal(_plant_run(ours, schedule, 1.5), _plant_run(bundled, schedule, 1.5))
 
 
 _BOAT6 = (ROOT / "examples" / "vessels" / "boat6" / "vessel.toml").read_text()

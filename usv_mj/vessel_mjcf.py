@@ -316,7 +316,8 @@ def write(name: str, vessel: str) -> tuple[Path, Path]:
     try:
         return _store(cache_root(), name, digest, vessel, scene)
     except OSError:  # an unwritable cache: the system's temporary directory instead
-        return _store(Path(tempfile.gettempdir()) / f"usv_mj-{os.getuid()}" / "vessels", name, digest, vessel, scene)
+        user = getattr(os, "getuid", lambda: "user")()
+        return _store(Path(tempfile.gettempdir()) / f"usv_mj-{user}" / "vessels", name, digest, vessel, scene)
 
 
 def _store(root: Path, name: str, digest: str, vessel: str, scene: str) -> tuple[Path, Path]:
