@@ -14,6 +14,7 @@ from typing import Callable
 from usv_mj import metrics, recording
 from usv_mj.compose import Overrides
 from usv_mj.guidance import reference_tracks
+from usv_mj.recording import sea
 from usv_mj.recording.files import write_atomic
 from usv_mj.scenario import Scenario
 from usv_mj.sim import RunResult, Simulation
@@ -73,7 +74,7 @@ def record(sim: Simulation, path: Path, metadata: dict, *, progress=None) -> Run
                         references=reference_tracks(sim.references, sim.names, scenario.simulation.duration),
                         obstacles=[obstacle_table(o) for o in scenario.obstacles])
         try:
-            result = sim.run(recorder=FiniteRecords(rec, sim.names), progress=progress)
+            result = sim.run(recorder=FiniteRecords(sea.log_sea(rec, sim), sim.names), progress=progress)
         except KeyboardInterrupt:
             rec.set_end("interrupted", reason="SIGINT")
             raise

@@ -189,6 +189,21 @@ class Recorder:
         ns = _ns(float(t))
         self._writer.add_message(self._channels[channel], ns, event_payload(t, payload), ns)
 
+    def write_json(self, t: float, topic: str, data: bytes, schema_name: str, schema: bytes) -> None:
+        """Log ``data`` (JSON) on ``topic``, registered with its own JSON schema on first use
+        (e.g. ``/sea/components``, :mod:`usv_mj.recording.sea`)."""
+        if topic not in self._channels:
+            self._channels.json([topic], schema_name, schema)
+        ns = _ns(float(t))
+        self._writer.add_message(self._channels[topic], ns, data, ns)
+
+    def write_scene_update(self, t: float, topic: str, data: bytes) -> None:
+        """Log a serialised ``foxglove.SceneUpdate`` on ``topic`` (e.g. ``/sea/surface``)."""
+        if topic not in self._channels:
+            self._channels.proto(topic, SceneUpdate)
+        ns = _ns(float(t))
+        self._writer.add_message(self._channels[topic], ns, data, ns)
+
     def flush(self) -> None:
         """Cut the open chunk and hand it to the OS (done by itself every 0.5 s of wall time)."""
         self._writer.flush()

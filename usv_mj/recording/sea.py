@@ -1,0 +1,209 @@
+"""The sea channels of a log: the wave components and the sea surface the physics uses.
+
+A run with a ``waves`` disturbance logs
+
+- ``/sea/components`` (JSON, schema ``usv_mj.SeaComponents``, one message at t = 0): every
+  component of every sea, ``omega`` [rad/s], ``theta`` [rad] (direction travelled towards),
+  ``phase`` [rad], ``amplitude`` [m], gravity ``g`` [m/s^2], the spectrum spec and the vessels
+  the sea acts on. Floats are written with ``repr`` (17 digits), so they read back bit-exact and
+  the log alone reproduces the elevation field of :class:`usv_mj.environment.waves.Waves`:
+
+      zeta(t, x, y) = sum_j a_j cos(omega_j t - k_j (x cos theta_j + y sin theta_j) + phase_j),
+      k_j = omega_j^2 / g.
+
+- ``/sea/surface`` (``foxglove.SceneUpdate``, :data:`SURFACE_HZ`): the first sea's elevation on
+  a :data:`SURFACE_POINTS` square grid around the fleet, one ``TriangleListPrimitive`` (entity
+  ``sea``, frame ``world``, z up [m]) replacing the previous one; for Foxglove's 3D panel.
+
+:class:`SeaComponents` evaluates the field on a rectilinear grid in separable form,
+``Re(E_y diag(a e^{i(omega t + phase)}) E_x)`` with ``E_x = e^{-i k_x x}``: a matrix product
+instead of ``nx ny K`` cosines (a 33 x 33 grid of 250 components in ~0.2 ms instead of ~10 ms),
+equal to ``Waves.elevation`` to ~1e-15 m (``tests/test_sea_surface.py`` measures it). The video
+uses the same class, built from the components read back from the log.
+"""
+from __future__ import annotations
+
+import json
+import struct
+from dataclasses import dataclass
+from os import PathLike
+
+import numpy as np
+
+from usv_mj.environment.waves import Waves
+from usv_mj.recording.poses import WORLD_FRAME, _varint, field_bytes
+
+COMPONENTS_TOPIC = "/sea/components"
+SURFACE_TOPIC = "/sea/surface"
+COMPONENTS_SCHEMA_NAME = "usv_mj.SeaComponents"
+SURFACE_HZ = 2.0          # /sea/surface messages per second of sim time
+SURFACE_POINTS = 25       # grid points per axis (bounded: 576 vertices, 3456 indices a message)
+SURFACE_MARGIN_M = 5.0    # at least this much sea around the fleet's bounding box [m]
+SURFACE_RGBA = (0.15, 0.4, 0.6, 0.85)
+
+_ARRAY = {"type": "array", "items": {"type": "number"}}
+COMPONENTS_SCHEMA = {
+    "title": COMPONENTS_SCHEMA_NAME,
+    "description": "The wave components of every sea of the run: zeta(t, x, y) = sum_j a_j cos(omega_j t "
+                   "- k_j (x cos theta_j + y sin theta_j) + phase_j), k_j = omega_j^2 / g (deep water; "
+                   "world frame, z up, x towards y).",
+    "type": "object",
+    "properties": {
+        "t": {"type": "number", "description": "sim time of the message [s] (0)"},
+        "seas": {"type": "array", "items": {"type": "object", "properties": {
+            "vessels": {"type": "array", "items": {"type": "string"}, "description": "vessels the sea acts on"},
+            "g": {"type": "number", "description": "gravity [m/s^2] (k = omega^2 / g)"},
+            "omega": {**_ARRAY, "description": "component frequencies [rad/s]"},
+            "theta": {**_ARRAY, "description": "directions each component travels towards [rad], world"},
+            "phase": {**_ARRAY, "description": "phases [rad]"},
+            "amplitude": {**_ARRAY, "description": "amplitudes [m]"},
+            "spectrum": {"type": "object", "description": "the sampled spec: kind (jonswap/pm), hs [m], "
+                         "tp [s], gamma [-], direction [rad], spreading, s [-], n_frequencies, n_directions"},
+        }}},
+    },
+}
+
+
+@dataclass(frozen=True)
+class SeaComponents:
+    """One sea's components ``(K,)`` and gravity: the elevation field, evaluated on grids."""
+
+    omega: np.ndarray
+    theta: np.ndarray
+    phase: np.ndarray
+    amplitude: np.ndarray
+    g: float
+    spectrum: dict
+    vessels: tuple[str, ...] = ()
+
+    @classmethod
+    def of(cls, waves: Waves, vessels=()) -> SeaComponents:
+        """The components the physics model ``waves`` uses (copies)."""
+        spectrum = {"kind": waves.spectrum.kind, "hs": waves.spectrum.hs, "tp": waves.spectrum.tp,
+                    "gamma": waves.spectrum.gamma, "direction": waves.direction, "spreading": waves.spreading,
+                    "s": waves.s, "n_frequencies": waves.n_frequencies, "n_directions": waves.n_directions}
+        return cls(waves.omega.copy(), waves.theta.copy(), waves.phase.copy(), waves.amplitude.copy(),
+                   float(waves.hulls[0].g), spectrum, tuple(vessels))
+
+    def to_dict(self) -> dict:
+        return {"vessels": list(self.vessels), "g": self.g, "omega": self.omega.tolist(),
+                "theta": self.theta.tolist(), "phase": self.phase.tolist(),
+                "amplitude": self.amplitude.tolist(), "spectrum": dict(self.spectrum)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> SeaComponents:
+        arrays = [np.asarray(d[k], dtype=float) for k in ("omega", "theta", "phase", "amplitude")]
+        if len({a.shape for a in arrays}) != 1 or arrays[0].ndim != 1:
+            raise ValueError(f"{COMPONENTS_TOPIC}: omega, theta, phase, amplitude must be equal-length lists")
+        return cls(*arrays, float(d["g"]), dict(d.get("spectrum", {})), tuple(d.get("vessels", ())))
+
+    @property
+    def hs(self) -> float:
+        """The significant wave height of the components, 4 sqrt(sum a^2 / 2) [m]."""
+        return 4.0 * float(np.sqrt(0.5 * np.sum(self.amplitude ** 2)))
+
+    def grid(self, t: float, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """zeta [m] ``(len(ys), len(xs))`` at time ``t`` [s] on the grid ``xs`` x ``ys`` [m]."""
+        k = self.omega ** 2 / self.g
+        ex = np.exp(-1j * np.multiply.outer(k * np.cos(self.theta), np.asarray(xs, dtype=float)))  # (K, nx)
+        ey = np.exp(-1j * np.multiply.outer(np.asarray(ys, dtype=float), k * np.sin(self.theta)))  # (ny, K)
+        a = self.amplitude * np.exp(1j * (self.omega * float(t) + self.phase))
+        return ((ey * a) @ ex).real
+
+
+def seas(sim) -> list[SeaComponents]:
+    """The seas of a simulation: every :class:`Waves` among its environment's body forces."""
+    names = list(sim.names)
+    return [SeaComponents.of(model, [names[i] for i in index])
+            for model, index in getattr(sim.environment, "forces", ()) if isinstance(model, Waves)]
+
+
+def components_message(t: float, sea_list: list[SeaComponents]) -> bytes:
+    return json.dumps({"t": float(t), "seas": [s.to_dict() for s in sea_list]}).encode()
+
+
+def read_components(path: str | PathLike) -> list[SeaComponents]:
+    """The seas logged on ``/sea/components`` of the log ``path`` (``[]`` for a flat-sea run)."""
+    from usv_mj.recording.reader import Scan, messages  # noqa: PLC0415
+    scan = Scan()
+    for message in messages(path, scan):
+        channel = scan.channels.get(message.channel_id)
+        if channel is not None and channel.topic == COMPONENTS_TOPIC:
+            return [SeaComponents.from_dict(d) for d in json.loads(message.data)["seas"]]
+    return []
+
+
+def surface_grid(sea: SeaComponents, t: float, xy: np.ndarray, points: int = SURFACE_POINTS):
+    """``(xs, ys, zeta)``: the square grid of ``points`` per axis covering the fleet ``xy`` ``(n, 2)``
+    [m] with :data:`SURFACE_MARGIN_M` around it (centre and spacing snapped to the spacing, so the
+    grid does not slide with the fleet), and its elevation."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    half = 0.5 * float(np.max(hi - lo)) + SURFACE_MARGIN_M
+    step = 2.0 * half / (points - 1)
+    step = 2.0 ** np.ceil(np.log2(step))  # a power of two: a fleet that spreads changes it rarely
+    centre = np.round(0.5 * (lo + hi) / step) * step
+    offsets = (np.arange(points) - (points - 1) / 2) * step
+    xs, ys = centre[0] + offsets, centre[1] + offsets
+    return xs, ys, sea.grid(t, xs, ys)
+
+
+def _grid_indices(nx: int, ny: int) -> bytes:
+    """Two counter-clockwise (seen from +z) triangles per grid cell, vertex index = j nx + i."""
+    i, j = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1))
+    v = (j * nx + i).ravel()
+    tri = np.stack([v, v + 1, v + nx + 1, v, v + nx + 1, v + nx], axis=1)
+    return tri.astype("<u4").tobytes()
+
+
+_POINT = np.dtype([("tag", "u1"), ("len", "u1"), ("tx", "u1"), ("x", "<f8"), ("ty", "u1"), ("y", "<f8"),
+                   ("tz", "u1"), ("z", "<f8")])
+
+
+def surface_update(ns: int, xs: np.ndarray, ys: np.ndarray, zeta: np.ndarray) -> bytes:
+    """The serialised ``SceneUpdate`` of one surface (packed by hand: ~30x cheaper than message
+    objects; tests decode it with the official foxglove classes)."""
+    X, Y = np.meshgrid(xs, ys)
+    pts = np.zeros(X.size, dtype=_POINT)
+    pts["tag"], pts["len"], pts["tx"], pts["ty"], pts["tz"] = 0x12, 27, 0x09, 0x11, 0x19
+    pts["x"], pts["y"], pts["z"] = X.ravel(), Y.ravel(), zeta.ravel()
+    color = b"".join(struct.pack("<Bd", 0x09 + 8 * i, c) for i, c in enumerate(SURFACE_RGBA))
+    triangles = (field_bytes(1, field_bytes(2, b"\x21" + struct.pack("<d", 1.0)))  # pose: orientation w = 1
+                 + pts.tobytes() + field_bytes(3, color) + field_bytes(5, _grid_indices(len(xs), len(ys))))
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    stamp = field_bytes(1, b"\x08" + _varint(sec) + b"\x10" + _varint(nsec))  # Timestamp{seconds, nanos}
+    entity = (stamp + field_bytes(2, WORLD_FRAME.encode()) + field_bytes(3, b"sea")
+              + field_bytes(12, triangles))
+    return field_bytes(2, entity)
+
+
+class SurfaceRecords:
+    """A recorder that also logs ``/sea/surface`` every 1 / :data:`SURFACE_HZ` s of sim time, from
+    the fleet positions of the states it passes on; everything else goes to ``recorder``."""
+
+    def __init__(self, recorder, sea: SeaComponents):
+        self._rec, self._sea, self._next = recorder, sea, -np.inf
+        self.surfaces = 0
+
+    def __getattr__(self, name):
+        return getattr(self._rec, name)
+
+    def write_state(self, t, record) -> None:
+        self._rec.write_state(t, record)
+        if t >= self._next:
+            self._next = (np.floor(t * SURFACE_HZ + 1e-9) + 1.0) / SURFACE_HZ
+            eta = np.asarray(record["eta"], dtype=float)
+            xs, ys, zeta = surface_grid(self._sea, t, eta.reshape(len(eta), -1)[:, :2])
+            self._rec.write_scene_update(t, SURFACE_TOPIC, surface_update(int(round(t * 1e9)), xs, ys, zeta))
+            self.surfaces += 1
+
+
+def log_sea(recorder, sim):
+    """Log ``/sea/components`` of ``sim``'s seas and return ``recorder`` wrapped to log
+    ``/sea/surface`` of the first (``recorder`` itself on a flat sea, or if it cannot write them)."""
+    found = seas(sim)
+    if not found or not hasattr(recorder, "write_json"):
+        return recorder
+    recorder.write_json(0.0, COMPONENTS_TOPIC, components_message(0.0, found), COMPONENTS_SCHEMA_NAME,
+                        json.dumps(COMPONENTS_SCHEMA).encode())
+    return SurfaceRecords(recorder, found[0])
