@@ -103,12 +103,25 @@ class SeaComponents:
         return 4.0 * float(np.sqrt(0.5 * np.sum(self.amplitude ** 2)))
 
     def grid(self, t: float, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        """zeta [m] ``(len(ys), len(xs))`` at time ``t`` [s] on the grid ``xs`` x ``ys`` [m]."""
-        k = self.omega ** 2 / self.g
-        ex = np.exp(-1j * np.multiply.outer(k * np.cos(self.theta), np.asarray(xs, dtype=float)))  # (K, nx)
-        ey = np.exp(-1j * np.multiply.outer(np.asarray(ys, dtype=float), k * np.sin(self.theta)))  # (ny, K)
-        a = self.amplitude * np.exp(1j * (self.omega * float(t) + self.phase))
-        return ((ey * a) @ ex).real
+        """zeta [m] ``(len(ys), len(xs))`` at time ``t`` [s] on the grid ``xs`` x ``ys`` [m]:
+        ``Re(E_y diag(A) E_x)``, ``A = a e^{i(omega t + phase)}``, as two real matrix products
+        (the grid's factors are cached: a camera or fleet that keeps its grid pays only those).
+        Not thread-safe (the cache)."""
+        xs, ys = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
+        key = (xs.tobytes(), ys.tobytes())
+        if getattr(self, "_key", None) != key:
+            k = self.omega ** 2 / self.g
+            px = np.multiply.outer(k * np.cos(self.theta), xs)   # (K, nx): k_x x
+            py = np.multiply.outer(ys, k * np.sin(self.theta))   # (ny, K): k_y y
+            object.__setattr__(self, "_factors", (np.cos(px), np.sin(px), np.cos(py), np.sin(py)))
+            object.__setattr__(self, "_key", key)
+        cx, sx, cy, sy = self._factors
+        arg = self.omega * float(t) + self.phase
+        ar, ai = self.amplitude * np.cos(arg), self.amplitude * np.sin(arg)
+        # e^{-i k_y y} A e^{-i k_x x}: real part (cy - i sy)(ar + i ai)(cx - i sx)
+        br, bi = cy * ar + sy * ai, cy * ai - sy * ar     # E_y A, (ny, K)
+        # einsum, not @: BLAS threads on small matrices cost 10-50x more on a busy machine
+        return np.einsum("ik,kj->ij", br, cx) + np.einsum("ik,kj->ij", bi, sx)
 
 
 def seas(sim) -> list[SeaComponents]:
@@ -182,7 +195,7 @@ class SurfaceRecords:
     the fleet positions of the states it passes on; everything else goes to ``recorder``."""
 
     def __init__(self, recorder, sea: SeaComponents):
-        self._rec, self._sea, self._next = recorder, sea, -np.inf
+        self._rec, self._sea, self._next = recorder, sea, 0  # the next surface's index, t = k / SURFACE_HZ
         self.surfaces = 0
 
     def __getattr__(self, name):
@@ -190,8 +203,9 @@ class SurfaceRecords:
 
     def write_state(self, t, record) -> None:
         self._rec.write_state(t, record)
-        if t >= self._next:
-            self._next = (np.floor(t * SURFACE_HZ + 1e-9) + 1.0) / SURFACE_HZ
+        k = t * SURFACE_HZ
+        if k >= self._next - 1e-6:  # sim time is a sum of steps: 2.9999999999 is t = 3
+            self._next = int(np.floor(k + 1e-6)) + 1
             eta = np.asarray(record["eta"], dtype=float)
             xs, ys, zeta = surface_grid(self._sea, t, eta.reshape(len(eta), -1)[:, :2])
             self._rec.write_scene_update(t, SURFACE_TOPIC, surface_update(int(round(t * 1e9)), xs, ys, zeta))

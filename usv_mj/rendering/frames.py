@@ -33,12 +33,15 @@ class FrameRenderer:
         wake_seconds: the wake's length [s], for the key.
 
     Every frame the water plane is kept under the camera (:mod:`~usv_mj.rendering.sea`);
-    cameras that see the sky get the scene's fog as a horizon.
+    cameras that see the sky get the scene's fog as a horizon. With a ``surface``
+    (:mod:`~usv_mj.rendering.sea_surface`), the GL context is made from its render-assets
+    model, the displaced patch is refreshed at each frame's time, and the lines are lifted by
+    the sea's H_s above the crests.
     """
 
     def __init__(self, model: mujoco.MjModel, backend: str, width: int, height: int, camera,
                  bodies: list[int], fast: bool, references, wake_frames: int, n_frames: int,
-                 annotate: bool = True, wake_seconds: float = 0.0):
+                 annotate: bool = True, wake_seconds: float = 0.0, surface=None):
         self.model, self.camera, self.bodies, self.fast = model, camera, bodies, fast
         self.data = mujoco.MjData(model)
         self.opt = mujoco.MjvOption()
@@ -50,8 +53,9 @@ class FrameRenderer:
                 self.scn.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = False
         if camera.sees_sky:
             self.scn.flags[mujoco.mjtRndFlag.mjRND_FOG] = True
-        self.overlays = Overlays(self.scn, references, wake_frames)
-        self.sea = Sea(model)
+        self.sea = Sea(model, surface)
+        lift = self.sea.surface.sea.hs if self.sea.surface is not None else 0.0  # over the crests
+        self.overlays = Overlays(self.scn, references, wake_frames, lift)
         self.annotate = annotate
         self.names = [model.body(b).name for b in bodies]
         self.key = annotations.key_entries(bool(references), wake_seconds if wake_frames > 0 else 0.0)
@@ -71,7 +75,10 @@ class FrameRenderer:
         try:
             self._gl = gl_context_class(self._backend)(*self._size)
             self._gl.make_current()
-            self._ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
+            assets = self.sea.surface.assets if self.sea.surface is not None else self.model
+            assets.vis.global_.offwidth, assets.vis.global_.offheight = vis.global_.offwidth, vis.global_.offheight
+            assets.vis.quality.offsamples = vis.quality.offsamples
+            self._ctx = mujoco.MjrContext(assets, mujoco.mjtFontScale.mjFONTSCALE_100)
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         except BaseException:
             self.__exit__()
@@ -86,8 +93,9 @@ class FrameRenderer:
         vis = self.model.vis
         vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples = self._saved
 
-    def render(self, k: int, qpos: np.ndarray, dt: float) -> np.ndarray:
-        """Frame ``k`` at ``qpos``; ``dt`` [s] since the previous frame (camera smoothing)."""
+    def render(self, k: int, qpos: np.ndarray, dt: float, t: float = 0.0) -> np.ndarray:
+        """Frame ``k`` at ``qpos`` and sim time ``t`` [s] (the sea surface's); ``dt`` [s] since
+        the previous frame (camera smoothing)."""
         m, d = self.model, self.data
         d.qpos[:] = qpos
         mujoco.mj_kinematics(m, d)
@@ -98,7 +106,7 @@ class FrameRenderer:
         self.camera.update(d, self.track[k], dt)
         mujoco.mjv_updateScene(m, d, self.opt, None, self.camera.cam, mujoco.mjtCatBit.mjCAT_ALL,
                                self.scn)
-        self.sea.place(self.scn, self.camera.cam, self._size[0] / self._size[1])
+        self.sea.place(self.scn, self.camera.cam, self._size[0] / self._size[1], t, self._ctx)
         self.overlays.add(self.track, k)
         if self.annotate:
             annotations.add_names(self.scn, d, self.bodies, self.names)

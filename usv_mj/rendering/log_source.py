@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 
 from usv_mj import recording
+from usv_mj.recording.sea import read_components
 from usv_mj.rendering.video import render_video
 
 
@@ -39,10 +40,13 @@ def render_log(model: mujoco.MjModel, log_path: str | PathLike, out_path: str | 
                **options) -> dict:
     """:func:`~usv_mj.rendering.render_video` of the run logged in ``log_path``.
 
-    The references drawn are the logged ``eta_d``, the vessel bodies the logged vessels;
+    The references drawn are the logged ``eta_d``, the vessel bodies the logged vessels, the
+    sea surface the first sea of ``/sea/components`` (flat if the log has none);
     ``options`` are ``render_video``'s other keywords (``fps``, ``width``, ``camera``, ...).
     """
     data = recording.read(log_path)
     times, qpos = qpos_from_log(model, data)
+    seas = read_components(log_path)
+    options.setdefault("sea", seas[0] if seas else None)
     return render_video(model, times, qpos, out_path, references=references_from_log(data),
                         vessel_bodies=list(data), **options)

@@ -51,7 +51,7 @@ def _simplify(xy: np.ndarray, tol: float) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
-def _reference_points(xy: np.ndarray) -> np.ndarray:
+def _reference_points(xy: np.ndarray, lift: float = 0.0) -> np.ndarray:
     """A reference ``(N, 2)`` as simplified 3-D points ``(M, 3)`` at the overlay height."""
     xy = np.asarray(xy, dtype=float)
     if xy.ndim != 2 or xy.shape[1] < 2:
@@ -62,7 +62,7 @@ def _reference_points(xy: np.ndarray) -> np.ndarray:
         xy = xy[_simplify(xy, _REFERENCE_TOLERANCE * diag)]
         if len(xy) > _MAX_REFERENCE_SEGMENTS + 1:
             xy = xy[np.linspace(0, len(xy) - 1, _MAX_REFERENCE_SEGMENTS + 1).round().astype(int)]
-    return np.column_stack([xy, np.full(len(xy), _REFERENCE_Z_M)])
+    return np.column_stack([xy, np.full(len(xy), _REFERENCE_Z_M + lift)])
 
 
 class Overlays:
@@ -76,9 +76,10 @@ class Overlays:
     """
 
     def __init__(self, scn: mujoco.MjvScene, references: dict[str, np.ndarray] | None,
-                 wake_frames: int):
+                 wake_frames: int, lift: float = 0.0):
         self._scn = scn
-        self._refs = [_reference_points(xy) for xy in (references or {}).values()]
+        self._lift = float(lift)  # [m] above their flat-sea heights (over a wavy surface's crests)
+        self._refs = [_reference_points(xy, self._lift) for xy in (references or {}).values()]
         self._n_ref_geoms = sum(max(len(p) - 1, 0) for p in self._refs)
         self._base: int | None = None
         self._wake_frames = max(int(wake_frames), 0)
@@ -112,8 +113,8 @@ class Overlays:
         scn = self._scn
         n_seg = len(idx) - 1
         rgba = self._wake_rgba[max(len(self._wake_rgba) - n_seg, 0):]
-        a = np.full(3, _WAKE_Z_M)
-        b = np.full(3, _WAKE_Z_M)
+        a = np.full(3, _WAKE_Z_M + self._lift)
+        b = np.full(3, _WAKE_Z_M + self._lift)
         for v in range(track.shape[1]):
             if scn.ngeom + n_seg > scn.maxgeom:
                 return

@@ -39,28 +39,36 @@ def tile_size(model: mujoco.MjModel, geom: int) -> float:
 
 
 class Sea:
-    """Re-centre and resize the water plane's scene geom under a camera, every frame."""
+    """Re-centre and resize the water plane's scene geom under a camera, every frame; with a
+    ``surface`` (:class:`~usv_mj.rendering.sea_surface.SeaSurface`), also the displaced patch."""
 
-    def __init__(self, model: mujoco.MjModel):
+    def __init__(self, model: mujoco.MjModel, surface=None):
+        self.surface = surface if surface is not None and surface.active else None
         self.geom = water_geom(model)
         self.tile = tile_size(model, self.geom) if self.geom >= 0 else 0.0
         self.half_size = model.geom_size[self.geom, :2].copy() if self.geom >= 0 else np.zeros(2)
         self.tan_half_fovy = math.tan(math.radians(model.vis.global_.fovy) / 2)
         self._index = -1
 
-    def place(self, scn: mujoco.MjvScene, cam: mujoco.MjvCamera, aspect: float) -> None:
-        """Move the plane under ``cam.lookat`` and make it cover what a free camera sees."""
-        if self.geom < 0 or cam.type != mujoco.mjtCamera.mjCAMERA_FREE:
-            return  # a fixed camera sees what its scene's author placed it to see
-        geom = self._find(scn)
+    def place(self, scn: mujoco.MjvScene, cam: mujoco.MjvCamera, aspect: float, t: float = 0.0,
+              con: mujoco.MjrContext | None = None) -> None:
+        """Move the plane under ``cam.lookat`` and make it cover what a free camera sees; with a
+        surface, refresh its patch at time ``t`` [s] (uploaded to ``con``) under the camera."""
+        geom = self._find(scn) if self.geom >= 0 else None
         if geom is None:
             return
-        center = np.array(cam.lookat[:2], dtype=float)
-        if self.tile > 0:
-            center = np.round(center / self.tile) * self.tile
-        geom.pos[:2] = center
-        span = cam.distance * self.tan_half_fovy * max(aspect, 1.0) * math.sqrt(2.0)
-        geom.size[:2] = np.maximum(self.half_size, _COVER * span)
+        free = cam.type == mujoco.mjtCamera.mjCAMERA_FREE
+        if not free and self.surface is None:
+            return
+        look, distance = (np.array(cam.lookat[:2], dtype=float), cam.distance) if free else _gl_look(scn)
+        span = distance * self.tan_half_fovy * max(aspect, 1.0) * math.sqrt(2.0)
+        if free:  # a fixed camera sees the plane its scene's author placed for it
+            center = np.round(look / self.tile) * self.tile if self.tile > 0 else look
+            geom.pos[:2] = center
+            geom.size[:2] = np.maximum(self.half_size, _COVER * span)
+        if self.surface is not None and con is not None:
+            self.surface.update(t, look, _COVER * span, con)
+            self.surface.add_geom(scn, geom)
 
     def _find(self, scn: mujoco.MjvScene):
         """The plane's geom in ``scn`` (its index is cached: the scene's order does not change)."""
@@ -75,3 +83,14 @@ class Sea:
 
     def _is_water(self, g) -> bool:
         return g.objtype == mujoco.mjtObj.mjOBJ_GEOM and g.objid == self.geom
+
+
+def _gl_look(scn: mujoco.MjvScene) -> tuple[np.ndarray, float]:
+    """Where a (fixed) camera's view axis meets z = 0 and how far that is [m] (the camera's
+    ground point and height when it looks up or level)."""
+    gl = scn.camera[0]
+    pos, forward = np.array(gl.pos, dtype=float), np.array(gl.forward, dtype=float)
+    if forward[2] < -1e-3:
+        distance = float(pos[2] / -forward[2])
+        return pos[:2] + distance * forward[:2], distance
+    return pos[:2], max(abs(float(pos[2])), 1.0)

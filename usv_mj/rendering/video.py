@@ -25,9 +25,8 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
                  out_path: str | PathLike, *, fps: float = 30, width: int = 640,
                  height: int = 480, camera: str = "top",
                  references: dict[str, np.ndarray] | None = None, wake_seconds: float = 5.0,
-                 vessel_bodies: list[str] | None = None,
-                 progress: Callable[[int, int], object] | None = None,
-                 quality: str = "fast", annotate: bool = True) -> dict:
+                 vessel_bodies: list[str] | None = None, progress: Callable[[int, int], object] | None = None,
+                 quality: str = "fast", annotate: bool = True, sea=None) -> dict:
     """Render ``qpos`` history to an H.264 MP4 at ``fps``.
 
     Args:
@@ -50,6 +49,8 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
         annotate: vessel names, a key for the line colours and, under the top camera, a scale
             bar (:mod:`~usv_mj.rendering.annotations`). The water plane always follows the
             camera (:mod:`~usv_mj.rendering.sea`).
+        sea: the run's waves (:class:`usv_mj.recording.sea.SeaComponents`), drawn as the surface
+            of :mod:`~usv_mj.rendering.sea_surface`; ``None`` (flat sea): the plane.
 
     Returns:
         ``{"frames", "backend", "seconds_per_frame", "render_seconds_per_frame",
@@ -72,7 +73,7 @@ def render_video(model: mujoco.MjModel, times: np.ndarray, qpos: np.ndarray,
     start = time.perf_counter()
     with FrameRenderer(model, backend, width, height, cam, bodies, quality == "fast",
                        references, round(wake_seconds * fps), n_frames, annotate=annotate,
-                       wake_seconds=wake_seconds) as frames:
+                       wake_seconds=wake_seconds, surface=_surface(model, sea)) as frames:
         render_s, encode_s = _encode(frames, t_frames, q_frames, out_path, (width, height), fps,
                                      progress)
     total = time.perf_counter() - start
@@ -96,7 +97,7 @@ def _encode(frames: FrameRenderer, t_frames: np.ndarray, q_frames: np.ndarray,
         writer.send(None)
         for k in range(n_frames):
             t0 = time.perf_counter()
-            pixels = frames.render(k, q_frames[k], 1.0 / fps)
+            pixels = frames.render(k, q_frames[k], 1.0 / fps, float(t_frames[k]))
             draw_label(pixels[::-1], f"t = {t_frames[k]:.2f} s")
             t1 = time.perf_counter()
             writer.send(pixels)
@@ -109,3 +110,11 @@ def _encode(frames: FrameRenderer, t_frames: np.ndarray, q_frames: np.ndarray,
         writer.close()  # waits for ffmpeg to finish the file
         encode_s += time.perf_counter() - t2
     return render_s, encode_s
+
+
+def _surface(model: mujoco.MjModel, sea):
+    """The displaced sea surface of ``sea`` (None on a flat sea)."""
+    if sea is None:
+        return None
+    from usv_mj.rendering.sea_surface import SeaSurface  # noqa: PLC0415
+    return SeaSurface(model, sea)
