@@ -16,15 +16,19 @@ A run with a ``waves`` disturbance logs
   ``sea``, frame ``world``, z up [m]) replacing the previous one; for Foxglove's 3D panel.
 
 :class:`SeaComponents` evaluates the field on a rectilinear grid in separable form,
-``Re(E_y diag(a e^{i(omega t + phase)}) E_x)`` with ``E_x = e^{-i k_x x}``: a matrix product
-instead of ``nx ny K`` cosines (a 33 x 33 grid of 250 components in ~0.2 ms instead of ~10 ms),
+``Re(E_y diag(a e^{i(omega t + phase)}) E_x)`` with ``E_x = e^{-i k_x x}``: matrix products
+instead of ``nx ny K`` cosines (a 49 x 49 grid of 250 components: ~0.5 ms with its factors cached,
+~4 ms without, ~40 ms as cosines; ``bench/bench_sea.py``),
 equal to ``Waves.elevation`` to ~1e-15 m (``tests/test_sea_surface.py`` measures it). The video
 uses the same class, built from the components read back from the log.
 """
 from __future__ import annotations
 
+import functools
 import json
+import math
 import struct
+import time
 from dataclasses import dataclass
 from os import PathLike
 
@@ -38,8 +42,9 @@ SURFACE_TOPIC = "/sea/surface"
 COMPONENTS_SCHEMA_NAME = "usv_mj.SeaComponents"
 SURFACE_HZ = 2.0          # /sea/surface messages per second of sim time
 SURFACE_POINTS = 25       # grid points per axis (bounded: 576 vertices, 3456 indices a message)
-SURFACE_MARGIN_M = 5.0    # at least this much sea around the fleet's bounding box [m]
+SURFACE_MARGIN_WAVELENGTHS = 2.0  # sea around the fleet's bounding box, in peak wavelengths (>= 1 m)
 SURFACE_RGBA = (0.15, 0.4, 0.6, 0.85)
+_BLAS_ONE_THREAD = 1 << 18
 
 _ARRAY = {"type": "array", "items": {"type": "number"}}
 COMPONENTS_SCHEMA = {
@@ -102,26 +107,45 @@ class SeaComponents:
         """The significant wave height of the components, 4 sqrt(sum a^2 / 2) [m]."""
         return 4.0 * float(np.sqrt(0.5 * np.sum(self.amplitude ** 2)))
 
-    def grid(self, t: float, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
-        """zeta [m] ``(len(ys), len(xs))`` at time ``t`` [s] on the grid ``xs`` x ``ys`` [m]:
-        ``Re(E_y diag(A) E_x)``, ``A = a e^{i(omega t + phase)}``, as two real matrix products
-        (the grid's factors are cached: a camera or fleet that keeps its grid pays only those).
-        Not thread-safe (the cache)."""
+    @property
+    def peak_wavelength(self) -> float:
+        """g T_p^2 / (2 pi) [m] of the spectrum's peak (deep water); of the median component
+        if the spec has no ``tp``."""
+        tp = self.spectrum.get("tp") or 2.0 * math.pi / float(np.median(self.omega))
+        return self.g * float(tp) ** 2 / (2.0 * math.pi)
+
+    def grid(self, t: float, xs: np.ndarray, ys: np.ndarray, origin=(0.0, 0.0)) -> np.ndarray:
+        """zeta [m] ``(len(ys), len(xs))`` at time ``t`` [s] at the points ``(origin[0] + xs[i],
+        origin[1] + ys[j])`` [m]: ``Re(E_y diag(A) E_x)``, ``E_x = e^{-i k_x xs}``, ``A = a e^{i(omega t
+        - k_x x_0 - k_y y_0 + phase)}``, as real matrix products. The factors of ``xs`` and ``ys`` are
+        cached, the origin is folded into ``A``: a grid that moves keeps them. Not thread-safe."""
         xs, ys = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
         key = (xs.tobytes(), ys.tobytes())
+        k = self.omega ** 2 / self.g
+        kx, ky = k * np.cos(self.theta), k * np.sin(self.theta)
         if getattr(self, "_key", None) != key:
-            k = self.omega ** 2 / self.g
-            px = np.multiply.outer(k * np.cos(self.theta), xs)   # (K, nx): k_x x
-            py = np.multiply.outer(ys, k * np.sin(self.theta))   # (ny, K): k_y y
+            px, py = np.multiply.outer(kx, xs), np.multiply.outer(ys, ky)   # (K, nx), (ny, K)
             object.__setattr__(self, "_factors", (np.cos(px), np.sin(px), np.cos(py), np.sin(py)))
             object.__setattr__(self, "_key", key)
         cx, sx, cy, sy = self._factors
-        arg = self.omega * float(t) + self.phase
+        arg = self.omega * float(t) - kx * float(origin[0]) - ky * float(origin[1]) + self.phase
         ar, ai = self.amplitude * np.cos(arg), self.amplitude * np.sin(arg)
-        # e^{-i k_y y} A e^{-i k_x x}: real part (cy - i sy)(ar + i ai)(cx - i sx)
+        # e^{-i k_y y} A e^{-i k_x x}: real part of (cy - i sy)(ar + i ai)(cx - i sx)
         br, bi = cy * ar + sy * ai, cy * ai - sy * ar     # E_y A, (ny, K)
-        # einsum, not @: BLAS threads on small matrices cost 10-50x more on a busy machine
-        return np.einsum("ik,kj->ij", br, cx) + np.einsum("ik,kj->ij", bi, sx)
+        # Row blocks of <= 2^18 multiply-adds: OpenBLAS runs those on one thread; its threads on a
+        # busy machine made one 65 x 250 x 65 product 10-50x slower than the whole of this.
+        rows = max(1, _BLAS_ONE_THREAD // max(1, br.shape[1] * cx.shape[1]))
+        out = np.empty((br.shape[0], cx.shape[1]))
+        for i in range(0, br.shape[0], rows):
+            out[i:i + rows] = br[i:i + rows] @ cx + bi[i:i + rows] @ sx
+        return out
+
+    def square(self, t: float, centre, step: float, points: int):
+        """``(xs, ys, zeta)`` on the ``points`` x ``points`` grid of spacing ``step`` [m] centred
+        on ``centre`` [m] (the factors are those of the offsets: cached while ``step`` holds)."""
+        offsets = (np.arange(points) - (points - 1) / 2) * step
+        c = np.asarray(centre, dtype=float)[:2]
+        return c[0] + offsets, c[1] + offsets, self.grid(t, offsets, offsets, origin=c)
 
 
 def seas(sim) -> list[SeaComponents]:
@@ -148,19 +172,18 @@ def read_components(path: str | PathLike) -> list[SeaComponents]:
 
 def surface_grid(sea: SeaComponents, t: float, xy: np.ndarray, points: int = SURFACE_POINTS):
     """``(xs, ys, zeta)``: the square grid of ``points`` per axis covering the fleet ``xy`` ``(n, 2)``
-    [m] with :data:`SURFACE_MARGIN_M` around it (centre and spacing snapped to the spacing, so the
-    grid does not slide with the fleet), and its elevation."""
+    [m] with :data:`SURFACE_MARGIN_WAVELENGTHS` peak wavelengths around it (the spacing a power of
+    two metres, the centre snapped to it, so the grid does not slide with the fleet), and its
+    elevation. A lone hull in the storm scenario (T_p = 0.9 s): 6 m square, 0.25 m spacing."""
     xy = np.asarray(xy, dtype=float).reshape(-1, 2)
     lo, hi = xy.min(axis=0), xy.max(axis=0)
-    half = 0.5 * float(np.max(hi - lo)) + SURFACE_MARGIN_M
+    half = 0.5 * float(np.max(hi - lo)) + max(1.0, SURFACE_MARGIN_WAVELENGTHS * sea.peak_wavelength)
     step = 2.0 * half / (points - 1)
     step = 2.0 ** np.ceil(np.log2(step))  # a power of two: a fleet that spreads changes it rarely
-    centre = np.round(0.5 * (lo + hi) / step) * step
-    offsets = (np.arange(points) - (points - 1) / 2) * step
-    xs, ys = centre[0] + offsets, centre[1] + offsets
-    return xs, ys, sea.grid(t, xs, ys)
+    return sea.square(t, np.round(0.5 * (lo + hi) / step) * step, step, points)
 
 
+@functools.lru_cache(maxsize=8)
 def _grid_indices(nx: int, ny: int) -> bytes:
     """Two counter-clockwise (seen from +z) triangles per grid cell, vertex index = j nx + i."""
     i, j = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1))
@@ -196,7 +219,7 @@ class SurfaceRecords:
 
     def __init__(self, recorder, sea: SeaComponents):
         self._rec, self._sea, self._next = recorder, sea, 0  # the next surface's index, t = k / SURFACE_HZ
-        self.surfaces = 0
+        self.surfaces, self.seconds = 0, 0.0  # written so far, and the wall time they took [s]
 
     def __getattr__(self, name):
         return getattr(self._rec, name)
@@ -205,11 +228,13 @@ class SurfaceRecords:
         self._rec.write_state(t, record)
         k = t * SURFACE_HZ
         if k >= self._next - 1e-6:  # sim time is a sum of steps: 2.9999999999 is t = 3
+            started = time.perf_counter()
             self._next = int(np.floor(k + 1e-6)) + 1
             eta = np.asarray(record["eta"], dtype=float)
             xs, ys, zeta = surface_grid(self._sea, t, eta.reshape(len(eta), -1)[:, :2])
             self._rec.write_scene_update(t, SURFACE_TOPIC, surface_update(int(round(t * 1e9)), xs, ys, zeta))
             self.surfaces += 1
+            self.seconds += time.perf_counter() - started
 
 
 def log_sea(recorder, sim):

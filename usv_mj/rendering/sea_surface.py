@@ -80,8 +80,7 @@ def grid_spacing(sea: SeaComponents, half_span: float, points: int = POINTS) -> 
     """The patch's grid spacing [m]: a power of two covering ``half_span`` [m] with ``points``
     samples, but no coarser than a quarter of the peak wavelength g T_p^2 / (2 pi) (a constant:
     a camera that zooms out past it sees the far plane beyond the patch)."""
-    tp = float(sea.spectrum.get("tp") or 2 * math.pi / float(np.median(sea.omega)))
-    finest = sea.g * tp ** 2 / (2 * math.pi) / _SAMPLES_PER_WAVELENGTH
+    finest = sea.peak_wavelength / _SAMPLES_PER_WAVELENGTH
     need = max(2.0 * half_span / (points - 1), 1e-6)
     return min(2.0 ** math.ceil(math.log2(need)), finest)
 
@@ -105,10 +104,8 @@ class SeaSurface:
     def update(self, t: float, center, half_span: float, con: mujoco.MjrContext) -> None:
         """Evaluate zeta at ``t`` [s] on the patch around ``center`` [m] and upload it."""
         step = grid_spacing(self.sea, half_span, self.points)
-        offsets = (np.arange(self.points) - (self.points - 1) / 2) * step
         c = np.round(np.asarray(center, dtype=float)[:2] / step) * step
-        self.xs, self.ys = c[0] + offsets, c[1] + offsets
-        self.zeta = self.sea.grid(t, self.xs, self.ys)
+        self.xs, self.ys, self.zeta = self.sea.square(t, c, step, self.points)
         z_min, z_max = float(self.zeta.min()), float(self.zeta.max())
         span = max(z_max - z_min, 1e-9)
         m, h = self.assets, self.hfield
