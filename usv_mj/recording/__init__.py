@@ -7,6 +7,8 @@ One file holds everything needed to look at, analyse and reproduce a run:
 - ``/<vessel>/pose``: ``foxglove.PoseInFrame``, the vessel's pose in ``world``
 - ``/scene``: ``foxglove.SceneUpdate``, hulls, reference lines, obstacles
 - ``/events/...``: JSON, whatever :meth:`Recorder.write_event` is given
+- ``/sea/components``, ``/sea/surface``: a run with waves, the sea's components (JSON, once) and
+  its surface around the fleet (``foxglove.SceneUpdate``, 2 Hz) (:mod:`~usv_mj.recording.sea`)
 
 plus a metadata record ``usv-mj`` (versions, seed, command line) and the scenario file as an
 attachment. ``log_time`` and ``publish_time`` are the simulation time in nanoseconds.
@@ -26,6 +28,7 @@ Modules, in the order data flows:
 - :mod:`~usv_mj.recording.channels`: channels and schemas, the state message layout
 - :mod:`~usv_mj.recording.poses`: the per-step pose and transform messages (protobuf by hand)
 - :mod:`~usv_mj.recording.scene_update`: the ``/scene`` message
+- :mod:`~usv_mj.recording.sea`: the sea channels; the elevation field from logged components
 - :mod:`~usv_mj.recording.provenance`: versions, commit and command line in the metadata
 - :mod:`~usv_mj.recording.mcap_writer`: the MCAP file writer (chunks, indexes, summary)
 - :mod:`~usv_mj.recording.reader`: :func:`read`, :func:`read_metadata`,

@@ -20,6 +20,9 @@ Modules, in the order a frame is made:
 - :mod:`~usv_mj.rendering.timebase`: frame times, ``qpos`` interpolated to them
 - :mod:`~usv_mj.rendering.cameras`: top-down, chase and the model's cameras
 - :mod:`~usv_mj.rendering.overlays`: reference lines and wakes
+- :mod:`~usv_mj.rendering.sea`: the water plane kept under the camera
+- :mod:`~usv_mj.rendering.sea_surface`: a run with waves: the logged elevation field as a
+  height field under the camera, re-uploaded every frame
 - :mod:`~usv_mj.rendering.frames`: one GL context, ``qpos`` in, pixels out
 - :mod:`~usv_mj.rendering.label`: the sim-time label
 - :mod:`~usv_mj.rendering.video`: :func:`render_video`, frames encoded to MP4
