@@ -168,3 +168,19 @@ def test_a_sea_state_frame_shows_moving_waves_and_no_frame_is_black(storm, tmp_p
     assert moving["sea"] > 1.0 and moving["calm"] < 0.05   # measured 3.6 and 0.0
     assert vs_flat > 10.0                                   # measured 62 (plain colour vs the texture)
     assert mode < 0.5                                       # not one colour; measured 0.08
+
+
+@pytest.mark.parametrize("payload, match", [
+    (b'{"t": 0, "seas": [{"omega": [1, 2], "theta": [0], "phase": [0], "amplitude": [0], "g": 9.81}]}',
+     "equal-length"),
+    (b'{"t": 0, "seas": [{"omega": [1], "theta": [0], "phase": [0], "amplitude": [NaN], "g": 9.81}]}', "finite"),
+    (b'{"t": 0}', "KeyError"),
+    (b'[' * 100_000, "not a list of seas"),
+])
+def test_a_hostile_components_message_is_refused_in_one_line(tmp_path, payload, match):
+    from usv_mj.recording import LogError, Recorder
+    path = tmp_path / "bad.mcap"
+    with Recorder(path, vessels=["usv0"]) as rec:
+        rec.write_json(0.0, sea_log.COMPONENTS_TOPIC, payload, sea_log.COMPONENTS_SCHEMA_NAME, b"{}")
+    with pytest.raises(LogError, match=match):
+        sea_log.read_components(path)

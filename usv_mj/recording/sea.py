@@ -34,7 +34,7 @@ from os import PathLike
 
 import numpy as np
 
-from usv_mj.environment.waves import Waves
+from usv_mj.environment.waves import MAX_COMPONENTS, Waves
 from usv_mj.recording.poses import WORLD_FRAME, _varint, field_bytes
 
 COMPONENTS_TOPIC = "/sea/components"
@@ -98,9 +98,12 @@ class SeaComponents:
     @classmethod
     def from_dict(cls, d: dict) -> SeaComponents:
         arrays = [np.asarray(d[k], dtype=float) for k in ("omega", "theta", "phase", "amplitude")]
-        if len({a.shape for a in arrays}) != 1 or arrays[0].ndim != 1:
-            raise ValueError(f"{COMPONENTS_TOPIC}: omega, theta, phase, amplitude must be equal-length lists")
-        return cls(*arrays, float(d["g"]), dict(d.get("spectrum", {})), tuple(d.get("vessels", ())))
+        g = float(d["g"])
+        if (len({a.shape for a in arrays}) != 1 or arrays[0].ndim != 1 or arrays[0].size > MAX_COMPONENTS
+                or not all(np.isfinite(a).all() for a in arrays) or not (math.isfinite(g) and g > 0)):
+            raise ValueError(f"omega, theta, phase, amplitude must be equal-length lists of at most "
+                             f"{MAX_COMPONENTS} finite numbers and g > 0")
+        return cls(*arrays, g, dict(d.get("spectrum", {})), tuple(str(v) for v in d.get("vessels", ())))
 
     @property
     def hs(self) -> float:
@@ -160,13 +163,23 @@ def components_message(t: float, sea_list: list[SeaComponents]) -> bytes:
 
 
 def read_components(path: str | PathLike) -> list[SeaComponents]:
-    """The seas logged on ``/sea/components`` of the log ``path`` (``[]`` for a flat-sea run)."""
-    from usv_mj.recording.reader import Scan, messages  # noqa: PLC0415
+    """The seas logged on ``/sea/components`` of the log ``path`` (``[]`` for a flat-sea run).
+
+    The message is logged at t = 0, before the first state: the scan stops at the first later
+    message. A message that is not a list of seas of finite, equal-length components (at most
+    :data:`usv_mj.environment.waves.MAX_COMPONENTS` each) raises :class:`LogError`."""
+    from usv_mj.recording.reader import LogError, Scan, messages  # noqa: PLC0415
     scan = Scan()
     for message in messages(path, scan):
+        if message.log_time > 0:
+            break
         channel = scan.channels.get(message.channel_id)
         if channel is not None and channel.topic == COMPONENTS_TOPIC:
-            return [SeaComponents.from_dict(d) for d in json.loads(message.data)["seas"]]
+            try:
+                seas_ = [SeaComponents.from_dict(d) for d in json.loads(message.data)["seas"]]
+            except (ValueError, KeyError, TypeError, RecursionError) as exc:
+                raise LogError(f"{COMPONENTS_TOPIC}: not a list of seas ({type(exc).__name__}: {exc})") from None
+            return seas_
     return []
 
 
