@@ -210,8 +210,9 @@ _POINT = np.dtype([("tag", "u1"), ("len", "u1"), ("tx", "u1"), ("x", "<f8"), ("t
 
 
 def surface_update(ns: int, xs: np.ndarray, ys: np.ndarray, zeta: np.ndarray) -> bytes:
-    """The serialised ``SceneUpdate`` of one surface (packed by hand: ~30x cheaper than message
-    objects; tests decode it with the official foxglove classes)."""
+    """The serialised ``SceneUpdate`` of one surface, packed by hand (25 x 25: 0.03 ms, against
+    0.8 ms filling the message objects, measured once on this machine); tests decode it with the
+    official foxglove classes."""
     X, Y = np.meshgrid(xs, ys)
     pts = np.zeros(X.size, dtype=_POINT)
     pts["tag"], pts["len"], pts["tx"], pts["ty"], pts["tz"] = 0x12, 27, 0x09, 0x11, 0x19
