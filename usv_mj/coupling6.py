@@ -33,9 +33,9 @@ from usv_mj import coupling as c3
 from usv_mj import otter_model as om
 
 # Registry row (int64): model address, n vessels, then addresses of qpos adr (n), dof adr (n),
-# act adr (n, 2), packed params (n, P.WIDTH), current (n, 2), gravity (3).
-_F_MODEL, _F_N, _F_QADR, _F_DADR, _F_AADR, _F_PK, _F_CUR, _F_GRAV = range(8)
-_WIDTH, _MAX_SLOTS = 8, 256
+# act adr (n, 2), packed params (n, P.WIDTH), current (n, 2), gravity (3), external wrench (n, 6).
+_F_MODEL, _F_N, _F_QADR, _F_DADR, _F_AADR, _F_PK, _F_CUR, _F_GRAV, _F_EXT = range(9)
+_WIDTH, _MAX_SLOTS = 9, 256
 _REGISTRY = np.zeros((_MAX_SLOTS, _WIDTH), dtype=np.int64)
 _REGISTRY_ADDR = _REGISTRY.ctypes.data
 _LOCK = threading.Lock()
@@ -98,8 +98,9 @@ def fossen_state(qpos, qvel, R, eta, nu):
 
 
 @numba.njit(cache=False)
-def hull6_forces(qpos, qvel, act, qfrc, n, qadr, dadr, aadr, pk, cur, grav):
-    """Add the passive force of n 6-DOF hulls to qfrc (the kernel of the callback)."""
+def hull6_forces(qpos, qvel, act, qfrc, n, qadr, dadr, aadr, pk, cur, grav, ext):
+    """Add the passive force of n 6-DOF hulls to qfrc (the kernel of the callback); ``ext`` (n * 6):
+    each hull's external wrench tau_ext (FRD, about the CO), nu' += M^-1 tau_ext (skipped when zero)."""
     R = np.empty((3, 3))
     eta, nu, acc, f, work, nn = np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(12), np.empty(2)
     w = om.P.WIDTH
@@ -109,6 +110,7 @@ def hull6_forces(qpos, qvel, act, qfrc, n, qadr, dadr, aadr, pk, cur, grav):
         fossen_state(qpos[j:j + 7], qvel[d:d + 6], R, eta, nu)
         nn[0], nn[1] = act[aadr[2 * i]], act[aadr[2 * i + 1]]
         _acceleration(eta, nu, nn, cur[2 * i:2 * i + 2], p, acc, work)
+        _add_external(ext[6 * i:6 * i + 6], p, acc)
         _rigid_body_wrench(nu, acc, p, f, work)
         m = p[om.P.M_TOT]
         g0, g1, g2 = -m * grav[0], -m * grav[1], -m * grav[2]   # cancels MuJoCo's gravity at the CG
@@ -127,6 +129,18 @@ def hull6_forces(qpos, qvel, act, qfrc, n, qadr, dadr, aadr, pk, cur, grav):
         qfrc[d + 5] += -f[5] + r0 * b1 - r1 * b0
 
 
+@numba.njit(cache=False)
+def _add_external(tau, pk, acc):
+    """acc += M^-1 tau (Fossen's M nu' = ... + tau); nothing at all when tau is zero (bit-identical)."""
+    if tau[0] == 0.0 and tau[1] == 0.0 and tau[2] == 0.0 and tau[3] == 0.0 and tau[4] == 0.0 and tau[5] == 0.0:
+        return
+    for r in range(6):
+        a = 0.0
+        for c in range(6):
+            a += pk[om.P.MINV + 6 * r + c] * tau[c]
+        acc[r] += a
+
+
 _three_dof = ctypes.CFUNCTYPE(None, ctypes.c_ssize_t, ctypes.c_ssize_t)(c3._passive_callback.address)
 
 
@@ -143,7 +157,8 @@ def _passive_callback(model_addr, data_addr):
         hull6_forces(c3._f64(ptrs[c3._OFF_QPOS // 8], big), c3._f64(ptrs[c3._OFF_QVEL // 8], big),
                      c3._f64(ptrs[_OFF_ACT // 8], big), c3._f64(ptrs[c3._OFF_QFRC // 8], big), n,
                      c3._i64(row[_F_QADR], n), c3._i64(row[_F_DADR], n), c3._i64(row[_F_AADR], 2 * n),
-                     c3._f64(row[_F_PK], n * om.P.WIDTH), c3._f64(row[_F_CUR], 2 * n), c3._f64(row[_F_GRAV], 3))
+                     c3._f64(row[_F_PK], n * om.P.WIDTH), c3._f64(row[_F_CUR], 2 * n), c3._f64(row[_F_GRAV], 3),
+                     c3._f64(row[_F_EXT], 6 * n))
         break
     _three_dof(model_addr, data_addr)  # planar hulls of the same model (a mixed fleet), or of others
 
@@ -184,7 +199,10 @@ class Coupling6:
 
     ``vessels``: MJCF prefixes whose body ``<prefix>`` has the free joint ``<prefix>free`` and the
     actuators ``<prefix>thruster_port``, ``<prefix>thruster_stbd``. ``current`` (n, 2): [V_c [m/s],
-    beta_c [rad]] in NED (writable; read at every stage). Deregisters when collected or closed.
+    beta_c [rad]] in NED (writable; read at every stage). ``external_force`` (n, 6) float64: a wrench
+    [X, Y, Z, K, M, N] [N, N, N, N m, N m, N m] in BODY (FRD) about the CO added to Fossen's forces
+    (as tau) at every RK4 stage; write it in place (e.g. the wave wrench once per control period);
+    zeros by default. Deregisters when collected or closed.
     """
 
     def __init__(self, model: mujoco.MjModel, vessels: list[str], models: list[om.OtterModel]):
@@ -201,10 +219,12 @@ class Coupling6:
             raise ValueError("the propeller actuators need a filter state (dyntype='filter')")
         self.packed = np.ascontiguousarray(np.stack([m.packed() for m in models]))
         self.current = np.zeros((n, 2))
+        self.external_force = np.zeros((n, 6))
         self.gravity = np.array(model.opt.gravity, dtype=float)
         c3.check_layout(model)
         row = np.array([model._address, n, self.qadr.ctypes.data, self.dadr.ctypes.data, self.aadr.ctypes.data,
-                        self.packed.ctypes.data, self.current.ctypes.data, self.gravity.ctypes.data], dtype=np.int64)
+                        self.packed.ctypes.data, self.current.ctypes.data, self.gravity.ctypes.data,
+                        self.external_force.ctypes.data], dtype=np.int64)
         with _LOCK:
             slots = np.flatnonzero(_REGISTRY[:, _F_MODEL] == model._address)
             if slots.size == 0:

@@ -25,6 +25,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj import otter_model as om
 from usv_mj.actuation import ThrusterLayout
 from usv_mj.environment.waves import BoxHull
+from usv_mj.environment.waves6 import StripHull
 from usv_mj.environment.wind import WindLoadParams
 from usv_mj.registry import VESSELS, Kind
 from usv_mj.specs import SpecError, field, join, parse, spec
@@ -111,7 +112,7 @@ class VesselDefinition:
     geometry: Geometry
     thrusters: dict[str, ThrusterLayout]     # otter_6dof: {} (its propellers are part of the model)
     wind: WindLoadParams | None              # otter_6dof: None (not modelled yet)
-    waves: BoxHull | None
+    waves: BoxHull | StripHull | None       # otter_6dof: the strip waterplane of its wave loads
     generalized_actuators: tuple[str, ...]
     envelope: Envelope = Envelope()
 
@@ -220,14 +221,37 @@ def _definition(folder: Path, table: dict) -> VesselDefinition:
 def _otter_definition(folder: Path, header: _Header, table: dict) -> VesselDefinition:
     """A 6-DOF Otter-type vessel: [hull] is :class:`usv_mj.otter_model.OtterParams`, plus [geometry]."""
     for key in table:
-        if key not in ("hull", "geometry") and key not in _Header.__dataclass_fields__:
-            raise SpecError.missing(key, "unknown section; an otter_6dof vessel has [hull] and [geometry]")
+        if key not in ("hull", "geometry", "waves") and key not in _Header.__dataclass_fields__:
+            raise SpecError.missing(key, "unknown section; an otter_6dof vessel has [hull], [geometry], [waves]")
     hull = om.build(parse(om.OtterParams, _section(table, "hull", ""), "hull"))
+    waves = strip_hull(parse(_StripWaves, _section(table, "waves", ""), "waves"), hull) if "waves" in table else None
     return VesselDefinition(
         name=header.name, description=header.description, folder=folder, mjcf=folder / header.mjcf,
         scene=folder / header.scene, dynamics=header.dynamics, hull=hull,
         geometry=parse(Geometry, _section(table, "geometry", ""), "geometry"), thrusters={}, wind=None,
-        waves=None, generalized_actuators=())
+        waves=waves, generalized_actuators=())
+
+
+@spec
+class _StripWaves:
+    y: tuple[float, ...] = field(unit="m", min_len=1, max_len=16, doc="FRD y of each strip series")
+    x_aft: float = field(unit="m")
+    x_fore: float = field(unit="m")
+    beams: tuple[float, ...] = field(unit="m", gt=0, min_len=1, max_len=1000)
+    n_strips: int = field(ge=1, le=1000)
+    source: str = ""
+
+
+def strip_hull(w: _StripWaves, hull: om.OtterModel) -> StripHull:
+    """The 6-DOF wave-load waterplane: [waves] strips, water (rho, g) of the hull, and the draught
+    T = nabla / A_strips of the wall-sided boxes that hold the hull's displacement."""
+    try:
+        shape = StripHull(y=w.y, x_aft=w.x_aft, x_fore=w.x_fore, beams=w.beams, n_strips=w.n_strips,
+                          T=1.0, rho=hull.params.rho, g=hull.params.g, source=w.source)
+    except SpecError as exc:
+        raise exc.at("waves") from None
+    return StripHull(y=w.y, x_aft=w.x_aft, x_fore=w.x_fore, beams=w.beams, n_strips=w.n_strips,
+                     T=hull.nabla / shape.waterplane_area, rho=hull.params.rho, g=hull.params.g, source=w.source)
 
 
 def register_folder(folder: str | Path) -> None:
