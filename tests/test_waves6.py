@@ -220,3 +220,44 @@ def _flat_sea():
     sea = H.sea(0.1, 1.5, 0.3)
     sea.set_components([], [], [], [])
     return sea
+
+
+# -- the hull in a sea --------------------------------------------------------------------------
+# A short-fetch sea the 2 m Otter feels: JONSWAP (gamma 3.3) Hs 0.15 m, Tp 2.0 s (WMO sea state 2,
+# "smooth": Hs 0.1-0.5 m), long-crested, 250 components, from 30 deg off the port bow (beta = 150
+# deg, travelling aft and to starboard): heave, roll and pitch each have one clear response peak
+# (the transfer function's response spectra: FWHM ~20 %, no second peak above 1 % of the first).
+SEA = dict(hs=0.15, tp=2.0, beta_deg=150.0, seconds=240.0, segment=30.0)
+
+
+@pytest.mark.slow
+def test_in_a_sea_state_heave_roll_and_pitch_peak_where_the_transfer_function_says():
+    p = H.plant()
+    eta, nu = p.state()
+    state = np.r_[eta, nu]
+    th = _world_direction(math.radians(SEA["beta_deg"]), eta[5])
+    sea = H.sea(SEA["hs"], SEA["tp"], th)
+    record = H.run(p, sea, SEA["seconds"])
+    _, psd, measured = H.welch_peaks(record, SEA["segment"])
+    omega = np.linspace(0.5, 6.0, 3000) * sea.spectrum.omega_p   # the sampled band
+    we, S = H.expected_spectra(sea.spectrum, th, state, omega)
+    expected = H.peak_frequency(we, S)
+    # measured: heave, roll, pitch peaks 3.315, 3.552, 3.505 rad/s vs expected 3.233, 3.360, 3.350
+    # (+2.6, +5.7, +4.6 %; the expected argmax 3.210, 3.282, 3.276; omega_p = 3.142). Over 12 seeds of
+    # the linear superposition a 240-300 s record's peak scatters by up to 6 %: the record, not the model.
+    assert np.abs(measured / expected - 1).max() < 0.10
+    # the response's size: the linear theory's for these very components (measured -4.9, +5.1, -6.1 %;
+    # the linear superposition's own 240 s record differs from its line sum by as much)
+    want = np.sqrt(H.line_variances(sea, state))
+    got = record[:, 2:5].std(axis=0)
+    assert np.abs(got / want - 1).max() < 0.15
+    # sample by sample, the record's first 15 s is the linear superposition of the same components
+    # (later the free sway and yaw wander moves the phases; measured 0.07, 0.10, 0.10 at 5-15 s)
+    lin = H.linear_record(sea, state, np.arange(record.shape[0]) * H.PERIOD)
+    w = slice(int(5.0 / H.PERIOD), int(15.0 / H.PERIOD))
+    r, l_ = record[w, 2:5] - record[w, 2:5].mean(axis=0), lin[w] - lin[w].mean(axis=0)
+    rel = np.sqrt(((r - l_) ** 2).mean(axis=0)) / l_.std(axis=0)
+    assert rel.max() < 0.2
+    # flat water gives none: the same hull without the sea (measured PSD ratio ~1e-30)
+    _, psd_flat, _ = H.welch_peaks(H.run(H.plant(), None, SEA["segment"]), SEA["segment"])
+    assert (psd_flat.max(axis=1) < 1e-20 * psd.max(axis=1)).all()

@@ -57,12 +57,21 @@ def run(p: coupling6.OtterPlant, waves: Waves | None, seconds: float) -> np.ndar
     return out
 
 
+def peak_frequency(omega: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """Young's (1995) peak frequency int omega S^4 / int S^4 [rad/s] of each row of S: the spectral
+    peak, robust to the scatter of a finite record's PSD (Young, Ocean Eng. 22(7), 669-686)."""
+    top = S.max(axis=-1, keepdims=True)
+    s4 = (S / np.where(top > 0, top, 1.0)) ** 4
+    total = s4.sum(axis=-1)
+    return np.where(total > 0, (omega * s4).sum(axis=-1) / np.where(total > 0, total, 1.0), np.nan)
+
+
 def welch_peaks(eta: np.ndarray, seconds_per_segment: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(omega [rad/s], PSD (3, F) of heave, roll, pitch, the omega of each peak)."""
+    """(omega [rad/s], PSD (3, F) of heave, roll, pitch, each one's peak frequency [rad/s])."""
     f, s = welch(eta[:, [2, 3, 4]] - eta[:, [2, 3, 4]].mean(axis=0), fs=1.0 / PERIOD,
                  nperseg=int(round(seconds_per_segment / PERIOD)), axis=0)
     w = 2.0 * math.pi * f
-    return w, s.T, w[np.argmax(s[1:], axis=0) + 1]
+    return w, s.T, peak_frequency(w, s.T)
 
 
 def linearised(p_state: np.ndarray):
@@ -110,3 +119,31 @@ def expected_spectra(spectrum: WaveSpectrum, world_direction: float, state: np.n
         S[:, i] = np.abs(x[[2, 3, 4]]) ** 2
     jac = np.abs(1.0 - 2.0 * omega * U / OTTER.waves.g)
     return we, S * spectrum.density(omega)[None, :] / jac[None, :]
+
+
+def _line_responses(waves: Waves, state: np.ndarray):
+    """(omega_e (K,), x (3, K)): the linear heave, roll, pitch response to each of the sea's components."""
+    A, B = linearised(state)
+    eta, nu = state[:6], state[6:]
+    beta = -waves.theta - eta[5]
+    we = waves.omega - waves.k * (nu[0] * np.cos(beta) + nu[1] * np.sin(beta))
+    x = np.empty((3, waves.omega.size), dtype=complex)
+    for j, (w, th) in enumerate(zip(waves.omega, waves.theta)):
+        x[:, j] = np.linalg.solve(1j * we[j] * np.eye(12) - A, B @ unit_wrench(np.array([w]), th, eta)[0])[[2, 3, 4]]
+    return we, x
+
+
+def line_variances(waves: Waves, state: np.ndarray) -> np.ndarray:
+    """Heave, roll, pitch variances of the linear response to the sea's own components: sum a^2/2 |x_i|^2."""
+    _, x = _line_responses(waves, state)
+    return (0.5 * waves.amplitude ** 2 * np.abs(x) ** 2).sum(axis=1)
+
+
+def linear_record(waves: Waves, state: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """(N, 3) heave, roll, pitch about the mean: the linear steady state to the sea's own components
+    (phases at the starting pose), an independent prediction of the MuJoCo record."""
+    we, x = _line_responses(waves, state)
+    eta = state[:6]
+    phase0 = waves.phase - waves.k * (eta[0] * np.cos(waves.theta) - eta[1] * np.sin(waves.theta))
+    z = np.exp(1j * (np.multiply.outer(times, we) + phase0)) * waves.amplitude
+    return (z @ x.T).real
