@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 
 import waves6_harness as H
 from usv_mj import coupling6, otter_model as om
-from usv_mj.environment.waves6 import StripHull, Waves6, force6
+from usv_mj.environment.waves6 import StripHull, Waves6, force6, wrench_kernel
 from usv_mj.specs import SpecError
 
 HULL = H.OTTER.waves
@@ -155,13 +155,34 @@ def test_long_waves_give_the_hulls_own_hydrostatics():
     assert roll == pytest.approx(want, rel=1e-4)   # measured 2.7e-5 (O(kT) terms)
 
 
+def test_compiled_kernel_is_bit_exact_with_its_python_twin_and_matches_the_numpy_strips():
+    sea = H.sea(0.1, 1.5, 0.7)
+    varying = StripHull(y=(-0.3, 0.0, 0.4), x_aft=-0.9, x_fore=1.1, beams=(0.1, 0.1, 0.2, 0.25, 0.25, 0.1),
+                        n_strips=6, T=0.08)
+    for hull in (HULL, varying):
+        w6 = Waves6(sea, hull)
+        for _ in range(5):
+            eta, t = _pose(), _RNG.uniform(0, 100)
+            got = w6.force6(t, eta)[0]
+            twin = np.empty(6)
+            wrench_kernel(t, eta[0], eta[1], eta[5], *w6._per_component()[0], *w6._elements[0], twin)
+            np.testing.assert_array_equal(got, twin)
+            # merged runs (kernel) vs every strip (numpy): the same integral; measured 1e-15 relative
+            want = force6(w6.components(), hull, t, eta)[0]
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+    assert len(HULL.elements()[0]) == 2 and len(varying.elements()[0]) == 12   # 4 runs x 3 series
+
+
 def test_waves6_shares_the_components_of_waves_and_refuses_bad_hulls():
     sea = H.sea(0.1, 1.5, 0.7)
     eta = np.array([_pose(), _pose()])
-    want = force6((sea.omega, sea.theta, sea.phase, sea.amplitude), HULL, 2.0, eta)
-    np.testing.assert_array_equal(Waves6(sea, HULL).force6(2.0, eta), want)
+    want = Waves6(sea, HULL).force6(2.0, eta)
+    np.testing.assert_allclose(want, force6((sea.omega, sea.theta, sea.phase, sea.amplitude), HULL, 2.0, eta),
+                               rtol=0, atol=1e-12 * np.abs(want).max())
     np.testing.assert_array_equal(sea.force6(2.0, eta, hull=HULL), want)
     np.testing.assert_array_equal(Waves6(sea, [HULL, HULL]).force6(2.0, eta), want)
+    sea.reset(np.random.default_rng(99))       # new components: the wrench follows them
+    assert not np.array_equal(Waves6(sea, HULL).force6(2.0, eta), want)
     with pytest.raises(TypeError):
         Waves6(sea, H._box())
     with pytest.raises(SpecError, match="beams"):

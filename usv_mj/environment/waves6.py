@@ -39,11 +39,13 @@ that may vary along the length.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["StripHull", "Waves6", "force6"]
+__all__ = ["StripHull", "Waves6", "force6", "wrench_kernel", "compiled_kernel"]
 
 G = 9.81  # [m/s^2], the sea's (usv_mj.environment.wave_spectrum.G)
 
@@ -79,6 +81,17 @@ class StripHull:
         b = np.broadcast_to(np.asarray(self.beams, dtype=float), xs.shape)
         ny = len(self.y)
         return np.tile(xs, ny), np.repeat(np.asarray(self.y, dtype=float), xs.size), np.tile(b, ny)
+
+    def elements(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(x_c, y_c, half-length, beam), each (R,): every run of consecutive strips of one beam merged
+        into one rectangle (the integral over the union is the same; the Otter's pontoons: R = 2)."""
+        b = np.broadcast_to(np.asarray(self.beams, dtype=float), (self.n_strips,))
+        starts = np.r_[0, np.flatnonzero(np.diff(b) != 0) + 1]
+        ends = np.r_[starts[1:], self.n_strips]
+        x0, x1 = self.x_aft + starts * self.dx, self.x_aft + ends * self.dx
+        ny = len(self.y)
+        return (np.tile(0.5 * (x0 + x1), ny), np.repeat(np.asarray(self.y, dtype=float), starts.size),
+                np.tile(0.5 * (x1 - x0), ny), np.tile(b[starts], ny))
 
     @property
     def waterplane_area(self) -> float:
@@ -145,6 +158,65 @@ def force6(components, hull: StripHull, t: float, eta6, nu6=None) -> np.ndarray:
     return out
 
 
+def _sinc_j1(u):
+    """Scalar sin(u)/u and j(u) (as :func:`_sinc_j`)."""
+    if abs(u) < 1e-2:
+        u2 = u * u
+        return 1.0 - u2 * (1.0 / 6.0 - u2 / 120.0), u * (1.0 / 3.0 - u2 * (1.0 / 30.0 - u2 / 840.0))
+    s = math.sin(u)
+    return s / u, (s - u * math.cos(u)) / (u * u)
+
+
+def wrench_kernel(t, x, y, psi, omega, k, cth, sth, phase, c, E0, E1, E2, xe, ye, he, be, out):
+    """The wrench of :func:`force6` for one pose (NED x, y, psi) in scalar loops (numba compiles this
+    same function: :class:`Waves6`); per-component ``c = rho g a``, ``E0, E1, E2`` (:func:`_depth_factors`),
+    elements (x_c, y_c, half-length, beam) of :meth:`StripHull.elements`; ``out`` (6,) is overwritten."""
+    cp, sp = math.cos(psi), math.sin(psi)
+    for i in range(6):
+        out[i] = 0.0
+    for j in range(omega.size):
+        cb, sb = cth[j] * cp - sth[j] * sp, -(sth[j] * cp + cth[j] * sp)     # beta = -theta - psi
+        kx, ky = k[j] * cb, k[j] * sb
+        chi0 = omega[j] * t - k[j] * (x * cth[j] - y * sth[j]) + phase[j]
+        zr = zi = xr = xi = yr = yi = 0.0
+        for e in range(xe.size):
+            h, b = he[e], be[e]
+            sx, jx = _sinc_j1(kx * h)
+            sy, jy = _sinc_j1(ky * 0.5 * b)
+            chi = chi0 - kx * xe[e] - ky * ye[e]
+            ce, se = math.cos(chi), math.sin(chi)
+            area = 2.0 * h * b * sx * sy
+            qx = 2.0 * h * h * jx * b * sy              # int x e^{i chi} = e^{i chi_e} (x_e area - 2i qx / 2 ...)
+            qy = 2.0 * h * sx * 0.5 * b * b * jy
+            zr += ce * area
+            zi += se * area
+            xr += ce * xe[e] * area + se * qx
+            xi += se * xe[e] * area - ce * qx
+            yr += ce * ye[e] * area + se * qy
+            yi += se * ye[e] * area - ce * qy
+        cj = c[j]
+        out[0] -= E1[j] * cj * cb * zi
+        out[1] -= E1[j] * cj * sb * zi
+        out[2] -= E0[j] * cj * zr
+        out[3] += cj * (-E0[j] * yr + E2[j] * sb * zi)
+        out[4] += cj * (E0[j] * xr - E2[j] * cb * zi)
+        out[5] += E1[j] * cj * (cb * yi - sb * xi)
+
+
+_COMPILED = []
+
+
+def compiled_kernel():
+    """:func:`wrench_kernel` compiled by numba (on first use)."""
+    if not _COMPILED:
+        import numba
+        scope = dict(globals())
+        scope["_sinc_j1"] = numba.njit(cache=False)(_sinc_j1)
+        kernel = type(wrench_kernel)(wrench_kernel.__code__, scope, "wrench_kernel")
+        _COMPILED.append(numba.njit(cache=False)(kernel))
+    return _COMPILED[0]
+
+
 class Waves6:
     """A sea (``usv_mj.environment.waves.Waves``: its components, shared with the planar hulls and
     the rendered surface) acting on n 6-DOF hulls: :meth:`force6` gives their (n, 6) wrenches.
@@ -159,20 +231,38 @@ class Waves6:
         self.hulls = (hull,) if isinstance(hull, StripHull) else tuple(hull)
         if not self.hulls or not all(isinstance(h, StripHull) for h in self.hulls):
             raise TypeError(f"expected a StripHull or a sequence of them, got {hull!r}")
+        self._key, self._prepared, self._kernel = None, None, compiled_kernel()
+        self._elements = [tuple(np.ascontiguousarray(a) for a in h.elements()) for h in self.hulls]
 
     def components(self):
         w = self.waves
         return w.omega, w.theta, w.phase, w.amplitude
 
-    def force6(self, t: float, eta6, nu6=None) -> np.ndarray:
-        """(n, 6) FRD wrench about each CO [N, N, N, N m, N m, N m] at NED poses ``eta6`` (n, 6)."""
-        eta6 = np.atleast_2d(np.asarray(eta6, dtype=float))
+    def _per_component(self):
+        """rho g a and the depth factors of every component, per hull (recomputed when the sea's arrays change)."""
         comps = self.components()
-        if len(self.hulls) == 1:
-            return force6(comps, self.hulls[0], t, eta6)
-        if len(self.hulls) != eta6.shape[0]:
-            raise ValueError(f"waves6: {len(self.hulls)} hulls for {eta6.shape[0]} poses")
-        return np.concatenate([force6(comps, h, t, eta6[i:i + 1]) for i, h in enumerate(self.hulls)])
+        key = tuple(id(c) for c in comps)
+        if key != self._key:
+            omega, theta, phase, amp = (np.ascontiguousarray(c, dtype=float) for c in comps)
+            rows = []
+            for h in self.hulls:
+                k = omega * omega / h.g
+                rows.append((omega, k, np.cos(theta), np.sin(theta), phase, h.rho * h.g * amp, *_depth_factors(k, h.T)))
+            self._key, self._prepared = key, rows
+        return self._prepared
+
+    def force6(self, t: float, eta6, nu6=None) -> np.ndarray:
+        """(n, 6) FRD wrench about each CO [N, N, N, N m, N m, N m] at NED poses ``eta6`` (n, 6)
+        (the compiled :func:`wrench_kernel`; :func:`force6` is its numpy twin)."""
+        eta6 = np.atleast_2d(np.asarray(eta6, dtype=float))
+        n = eta6.shape[0]
+        if len(self.hulls) not in (1, n):
+            raise ValueError(f"waves6: {len(self.hulls)} hulls for {n} poses")
+        prepared, out = self._per_component(), np.empty((n, 6))
+        for i in range(n):
+            h = 0 if len(self.hulls) == 1 else i
+            self._kernel(float(t), eta6[i, 0], eta6[i, 1], eta6[i, 5], *prepared[h], *self._elements[h], out[i])
+        return out
 
     def elevation(self, t, xy):
         """The sea's elevation (``Waves.elevation``: world frame, z up)."""

@@ -1,0 +1,72 @@
+"""Print the 6-DOF wave-load validation numbers (README "The Otter", models/otter/README.md "Waves").
+
+    PYTHONPATH=. python scripts/measure_waves6.py            # ~2 min on a shared machine
+    PYTHONPATH=. python scripts/measure_waves6.py --ss4      # + sea state 4 (600 s run, ~3 min more)
+"""
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+import test_waves6 as t  # noqa: E402
+import waves6_harness as H  # noqa: E402
+from usv_mj.environment.waves6 import force6  # noqa: E402
+
+
+def wrench_checks():
+    err = 0.0
+    for _ in range(8):
+        comp, eta = t._components(4), t._pose()
+        want = t._quadrature(comp, t.HULL, 1.7, eta)
+        err = max(err, np.abs(force6(comp, t.HULL, 1.7, eta)[0] - want).max() / np.abs(want).max())
+    print(f"wrench vs Gauss-Legendre quadrature of the pressure on the wetted strip boxes, 8 poses x 4 waves: "
+          f"max rel diff {err:.1e}")
+    w = 0.05
+    fz = force6(t._regular(0.0, omega=w, a=1.0, phase=0.0), t.HULL, 0.0, np.zeros(6))[0, 2]
+    print(f"long wave (omega {w} rad/s): F_z / (-G33 a) - 1 = {fz / -H.OTTER.hull.G[2, 2] - 1:.1e} "
+          f"(G33 = {H.OTTER.hull.G[2, 2]:.2f} N/m; strips A_w = {t.HULL.waterplane_area} m^2, T = {t.HULL.T:.5f} m)")
+    for beta in (180.0, 0.0, 90.0):
+        f = force6(t._regular(beta, omega=4.0, a=0.05), t.HULL, 0.41, np.zeros(6))[0]
+        print(f"regular wave omega 4 rad/s, a 0.05 m, beta {beta:5.1f} deg: [X Y Z K M N] = "
+              + " ".join(f"{v:9.3f}" for v in f))
+
+
+def sea_state(hs, tp, beta_deg, seconds, segment, label):
+    p = H.plant()
+    eta, nu = p.state()
+    state = np.r_[eta, nu]
+    th = t._world_direction(math.radians(beta_deg), eta[5])
+    sea = H.sea(hs, tp, th)
+    record = H.run(p, sea, seconds)
+    _, psd, measured = H.welch_peaks(record, segment)
+    omega = np.linspace(0.5, 6.0, 3000) * sea.spectrum.omega_p
+    we, S = H.expected_spectra(sea.spectrum, th, state, omega)
+    expected = H.peak_frequency(we, S)
+    std, line = record[:, 2:5].std(axis=0), np.sqrt(H.line_variances(sea, state))
+    print(f"{label}: JONSWAP Hs {hs} m, Tp {tp} s (omega_p {sea.spectrum.omega_p:.3f} rad/s), beta {beta_deg} deg, "
+          f"{sea.n_components} components, {seconds:.0f} s, Welch {segment:.0f} s segments")
+    for i, name in enumerate(("heave", "roll", "pitch")):
+        print(f"  {name:5s}: peak {measured[i]:.3f} rad/s vs expected {expected[i]:.3f} "
+              f"({measured[i] / expected[i] - 1:+.1%}; argmax of the expected {we[np.argmax(S[i])]:.3f}); "
+              f"std {std[i]:.4g} vs linear {line[i]:.4g} ({std[i] / line[i] - 1:+.1%})")
+    return psd
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ss4", action="store_true", help="also sea state 4 (Hs 1.88 m, Tp 8.8 s), 600 s")
+    args = ap.parse_args()
+    wrench_checks()
+    psd = sea_state(t.SEA["hs"], t.SEA["tp"], t.SEA["beta_deg"], t.SEA["seconds"], t.SEA["segment"],
+                    "short-fetch sea (test)")
+    _, flat, _ = H.welch_peaks(H.run(H.plant(), None, t.SEA["segment"]), t.SEA["segment"])
+    print(f"  flat water: max PSD / the sea's: {(flat.max(axis=1) / psd.max(axis=1)).max():.1e}")
+    if args.ss4:
+        sea_state(1.88, 8.8, 90.0, 600.0, 200.0, "sea state 4 (beam sea)")
+
+
+if __name__ == "__main__":
+    main()
