@@ -282,3 +282,18 @@ def test_in_a_sea_state_heave_roll_and_pitch_peak_where_the_transfer_function_sa
     # flat water gives none: the same hull without the sea (measured PSD ratio ~1e-30)
     _, psd_flat, _ = H.welch_peaks(H.run(H.plant(), None, SEA["segment"]), SEA["segment"])
     assert (psd_flat.max(axis=1) < 1e-20 * psd.max(axis=1)).all()
+
+
+def test_a_scenario_sea_builds_over_a_mixed_fleet_and_drives_force6():
+    """The "waves" kind builds one sea for CyberShip II (its box) and the Otter (a box around its strips)."""
+    from types import SimpleNamespace
+
+    from usv_mj import vessels
+    from usv_mj.environment.waves import WavesSpec, _build
+
+    cs2 = vessels.get("cybership2")
+    hulls = [SimpleNamespace(waves=cs2.waves), SimpleNamespace(waves=HULL)]
+    sea = _build(WavesSpec(hs=0.1, tp=1.5), n=2, rng=np.random.default_rng(3), hulls=hulls)
+    assert sea.hulls[1].L == HULL.x_fore - HULL.x_aft and sea.hulls[1].B == pytest.approx(0.79 + 0.1875)
+    f = sea.force6(1.0, _pose(), hull=HULL)
+    assert f.shape == (1, 6) and np.abs(f).max() > 0

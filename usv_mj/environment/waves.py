@@ -47,7 +47,7 @@ import numpy as np
 
 from usv_mj.environment.hulls import by_hull, per_hull
 from usv_mj.environment.wave_spectrum import G, SPREADINGS, WaveSpectrum, sample_components
-from usv_mj.environment.waves6 import Waves6
+from usv_mj.environment.waves6 import StripHull, Waves6
 from usv_mj.registry import DISTURBANCES
 from usv_mj.specs import SpecError, field, spec
 
@@ -245,8 +245,9 @@ def _build(w: "WavesSpec", *, n, rng, hulls) -> Waves:
     if len(hulls) != n:
         raise ValueError(f"waves: {len(hulls)} hulls for {n} vessels")
     spectrum = WaveSpectrum(kind=w.spectrum, hs=w.hs, tp=w.tp, gamma=w.gamma)
+    boxes = [h.waves.box(BoxHull) if isinstance(h.waves, StripHull) else h.waves for h in hulls]  # 6-DOF: force6
     return Waves(spectrum=spectrum, direction=math.radians(w.direction_deg), spreading=w.spreading, s=w.s,
-                 n_frequencies=w.n_frequencies, n_directions=w.n_directions, hull=[h.waves for h in hulls],
+                 n_frequencies=w.n_frequencies, n_directions=w.n_directions, hull=boxes,
                  first_order=w.first_order, drift=w.drift, rng=rng)
 
 

@@ -93,6 +93,13 @@ class StripHull:
         return (np.tile(0.5 * (x0 + x1), ny), np.repeat(np.asarray(self.y, dtype=float), starts.size),
                 np.tile(0.5 * (x1 - x0), ny), np.tile(b[starts], ny))
 
+    def box(self, box_type):
+        """The ``box_type`` (``waves.BoxHull``) around these strips: their length, overall beam, draught and
+        water, no diffraction factors; lets one ``Waves`` sample a sea for planar and 6-DOF hulls alike."""
+        b = np.broadcast_to(np.asarray(self.beams, dtype=float), (self.n_strips,)).max()
+        return box_type(L=self.x_fore - self.x_aft, B=float(max(self.y) - min(self.y) + b), T=self.T, rho=self.rho,
+                        g=self.g, source=f"box around the strips of {self.source or 'a 6-DOF hull'}")
+
     @property
     def waterplane_area(self) -> float:
         return float(self.strips()[2].sum() * self.dx)
