@@ -285,14 +285,17 @@ def test_in_a_sea_state_heave_roll_and_pitch_peak_where_the_transfer_function_sa
 
 
 def test_a_scenario_sea_builds_over_a_mixed_fleet_and_drives_force6():
-    """The "waves" kind builds one sea for CyberShip II (its box) and the Otter (a box around its strips)."""
+    """The "waves" kind builds one sea for a planar box hull and the Otter (a box around its strips).
+    (CyberShip II's box is fresh water, 1000 kg/m^3, the Otter's 1025: one sea refuses the pair, so
+    the box here is CyberShip II's in salt water.)"""
+    import dataclasses
     from types import SimpleNamespace
 
     from usv_mj import vessels
     from usv_mj.environment.waves import WavesSpec, _build
 
     cs2 = vessels.get("cybership2")
-    hulls = [SimpleNamespace(waves=cs2.waves), SimpleNamespace(waves=HULL)]
+    hulls = [SimpleNamespace(waves=dataclasses.replace(cs2.waves, rho=HULL.rho)), SimpleNamespace(waves=HULL)]
     sea = _build(WavesSpec(hs=0.1, tp=1.5), n=2, rng=np.random.default_rng(3), hulls=hulls)
     assert sea.hulls[1].L == HULL.x_fore - HULL.x_aft and sea.hulls[1].B == pytest.approx(0.79 + 0.1875)
     f = sea.force6(1.0, _pose(), hull=HULL)
