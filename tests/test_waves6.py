@@ -300,3 +300,21 @@ def test_a_scenario_sea_builds_over_a_mixed_fleet_and_drives_force6():
     assert sea.hulls[1].L == HULL.x_fore - HULL.x_aft and sea.hulls[1].B == pytest.approx(0.79 + 0.1875)
     f = sea.force6(1.0, _pose(), hull=HULL)
     assert f.shape == (1, 6) and np.abs(f).max() > 0
+
+
+@pytest.mark.parametrize("line, key", [("x_fore = -2.0", "waves.x_fore"), ("beams = [-0.1]", "waves.beams"),
+                                       ("n_strips = 0", "waves.n_strips")])
+def test_a_bad_waves_table_is_refused_naming_the_key(tmp_path, line, key):
+    import shutil
+
+    from usv_mj import vessels
+
+    folder = tmp_path / "otter"
+    shutil.copytree(H.OTTER.folder, folder)
+    text = (folder / "vessel.toml").read_text()
+    name = line.split(" = ")[0]
+    text = "\n".join(line if ln.startswith(name + " ") and "[waves]" in text[:text.index(ln)] else ln
+                     for ln in text.splitlines())
+    (folder / "vessel.toml").write_text(text)
+    with pytest.raises(SpecError, match=key.replace(".", r"\.")):
+        vessels.load(folder)
