@@ -34,6 +34,57 @@ def wrench_checks():
               + " ".join(f"{v:9.3f}" for v in f))
 
 
+def external_force_check():
+    tau, n_cmd = np.array([20.0, -15.0, 40.0, 25.0, -9.0, 4.0]), (70.0, 40.0)
+    model, minv = H.OTTER.hull, np.linalg.inv(H.OTTER.hull.M)
+
+    def f(s, x):
+        d = t.om.dynamics(s, x, n_cmd, model)
+        d[6:12] += minv @ tau
+        return d
+
+    times = np.arange(0, 201) * 0.05
+    ref = t.solve_ivp(f, (0, times[-1]), np.zeros(14), method="DOP853", t_eval=times, rtol=1e-12, atol=1e-12).y.T
+    p = t.coupling6.OtterPlant(H.OTTER)
+    p.coupling.external_force[0] = tau
+    got = []
+    for _ in times:
+        got.append(p.state()[0])
+        p.step(n_cmd, 50)
+    err = np.abs(np.array(got) - ref[:, :6])
+    print(f"external_force (constant FRD wrench, propellers 70/40 rad/s, 10 s) MuJoCo RK4 1 ms vs DOP853: "
+          f"{err[:, :3].max():.1e} m, {err[:, 3:].max():.1e} rad")
+
+
+def regular_wave_raos(beta_deg, omegas, a=0.01):
+    """MuJoCo heave, roll, pitch amplitudes in one regular wave vs the linear transfer function's."""
+    p0 = H.plant()
+    eta, nu = p0.state()
+    A, B = H.linearised(np.r_[eta, nu])
+    th = t._world_direction(math.radians(beta_deg), eta[5])
+    for w in omegas:
+        sea = H.sea(0.1, 1.5, th)
+        sea.set_components([w], [th], [0.0], [a])
+        rec = H.run(H.plant(), sea, 40.0)
+        tt = np.arange(rec.shape[0]) * H.PERIOD
+        late = tt > 20.0
+        M = np.c_[np.cos(w * tt[late]), np.sin(w * tt[late]), np.ones(late.sum()), tt[late]]
+        got = np.array([np.hypot(*np.linalg.lstsq(M, rec[late, j], rcond=None)[0][:2]) for j in (2, 3, 4)])
+        x = np.linalg.solve(1j * w * np.eye(12) - A, B @ (H.unit_wrench(np.array([w]), th, eta)[0] * a))
+        want = np.abs(x[[2, 3, 4]])
+        print(f"  regular wave {w} rad/s, a {a} m, beta {beta_deg} deg: heave, roll, pitch amplitude / transfer "
+              f"function - 1 = " + ", ".join(f"{v:+.2%}" for v in got / want - 1))
+
+
+def line_shares(sea, state):
+    we, x = H._line_responses(sea, state)
+    for i, name in ((1, "roll"), (2, "pitch")):
+        pw = 0.5 * sea.amplitude ** 2 * np.abs(x[i]) ** 2
+        j = np.argmax(pw)
+        print(f"  {name}: the largest of the {sea.n_components} components (omega {sea.omega[j]:.3f} rad/s) "
+              f"carries {pw[j] / pw.sum():.0%} of the linear variance")
+
+
 def sea_state(hs, tp, beta_deg, seconds, segment, label):
     p = H.plant()
     eta, nu = p.state()
@@ -52,7 +103,7 @@ def sea_state(hs, tp, beta_deg, seconds, segment, label):
         print(f"  {name:5s}: peak {measured[i]:.3f} rad/s vs expected {expected[i]:.3f} "
               f"({measured[i] / expected[i] - 1:+.1%}; argmax of the expected {we[np.argmax(S[i])]:.3f}); "
               f"std {std[i]:.4g} vs linear {line[i]:.4g} ({std[i] / line[i] - 1:+.1%})")
-    return psd
+    return psd, sea, state
 
 
 def main():
@@ -60,12 +111,15 @@ def main():
     ap.add_argument("--ss4", action="store_true", help="also sea state 4 (Hs 1.88 m, Tp 8.8 s), 600 s")
     args = ap.parse_args()
     wrench_checks()
-    psd = sea_state(t.SEA["hs"], t.SEA["tp"], t.SEA["beta_deg"], t.SEA["seconds"], t.SEA["segment"],
+    external_force_check()
+    psd, _, _ = sea_state(t.SEA["hs"], t.SEA["tp"], t.SEA["beta_deg"], t.SEA["seconds"], t.SEA["segment"],
                     "short-fetch sea (test)")
     _, flat, _ = H.welch_peaks(H.run(H.plant(), None, t.SEA["segment"]), t.SEA["segment"])
     print(f"  flat water: max PSD / the sea's: {(flat.max(axis=1) / psd.max(axis=1)).max():.1e}")
     if args.ss4:
-        sea_state(1.88, 8.8, 90.0, 600.0, 200.0, "sea state 4 (beam sea)")
+        _, sea, state = sea_state(1.88, 8.8, 90.0, 600.0, 200.0, "sea state 4 (beam sea)")
+        line_shares(sea, state)
+        regular_wave_raos(90.0, (0.73, 1.5, 3.25))
 
 
 if __name__ == "__main__":

@@ -165,7 +165,7 @@ def test_compiled_kernel_is_bit_exact_with_its_python_twin_and_matches_the_numpy
             eta, t = _pose(), _RNG.uniform(0, 100)
             got = w6.force6(t, eta)[0]
             twin = np.empty(6)
-            wrench_kernel(t, eta[0], eta[1], eta[5], *w6._per_component()[0], *w6._elements[0], twin)
+            wrench_kernel(t, eta[0], eta[1], eta[5], w6.packed()[0], w6.elements[0], twin)
             np.testing.assert_array_equal(got, twin)
             # merged runs (kernel) vs every strip (numpy): the same integral; measured 1e-15 relative
             want = force6(w6.components(), hull, t, eta)[0]

@@ -39,13 +39,14 @@ that may vary along the length.
 """
 from __future__ import annotations
 
+import enum
 import math
 
 import numpy as np
 
 from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["StripHull", "Waves6", "force6", "wrench_kernel", "compiled_kernel"]
+__all__ = ["StripHull", "Waves6", "force6", "wrench_kernel", "compiled_kernel", "C", "E"]
 
 G = 9.81  # [m/s^2], the sea's (usv_mj.environment.wave_spectrum.G)
 
@@ -99,6 +100,10 @@ class StripHull:
         b = np.broadcast_to(np.asarray(self.beams, dtype=float), (self.n_strips,)).max()
         return box_type(L=self.x_fore - self.x_aft, B=float(max(self.y) - min(self.y) + b), T=self.T, rho=self.rho,
                         g=self.g, source=f"box around the strips of {self.source or 'a 6-DOF hull'}")
+
+    def packed(self) -> np.ndarray:
+        """The merged rectangles of :meth:`elements` as one (E.ROWS, R) array for the kernel."""
+        return np.ascontiguousarray(np.stack(self.elements()))
 
     @property
     def waterplane_area(self) -> float:
@@ -174,40 +179,55 @@ def _sinc_j1(u):
     return s / u, (s - u * math.cos(u)) / (u * u)
 
 
-def wrench_kernel(t, x, y, psi, omega, k, cth, sth, phase, c, E0, E1, E2, xe, ye, he, be, out):
+class C(enum.IntEnum):
+    """Rows of the packed components (:meth:`Waves6.packed`): per component j."""
+
+    OMEGA, K, COS_THETA, SIN_THETA, PHASE, RHO_G_A, E0, E1, E2 = range(9)
+    ROWS = 9
+
+
+class E(enum.IntEnum):
+    """Rows of the packed elements (:meth:`StripHull.packed`): per merged strip rectangle."""
+
+    X, Y, HALF_LENGTH, BEAM = range(4)
+    ROWS = 4
+
+
+def wrench_kernel(t, x, y, psi, comp, elem, out):
     """The wrench of :func:`force6` for one pose (NED x, y, psi) in scalar loops (numba compiles this
-    same function: :class:`Waves6`); per-component ``c = rho g a``, ``E0, E1, E2`` (:func:`_depth_factors`),
-    elements (x_c, y_c, half-length, beam) of :meth:`StripHull.elements`; ``out`` (6,) is overwritten."""
+    same function: :class:`Waves6`). ``comp`` (C.ROWS, K) the packed components, ``elem`` (E.ROWS, R)
+    the packed rectangles of :meth:`StripHull.packed`; ``out`` (6,) is overwritten."""
     cp, sp = math.cos(psi), math.sin(psi)
     for i in range(6):
         out[i] = 0.0
-    for j in range(omega.size):
-        cb, sb = cth[j] * cp - sth[j] * sp, -(sth[j] * cp + cth[j] * sp)     # beta = -theta - psi
-        kx, ky = k[j] * cb, k[j] * sb
-        chi0 = omega[j] * t - k[j] * (x * cth[j] - y * sth[j]) + phase[j]
+    for j in range(comp.shape[1]):
+        ct, st, k = comp[C.COS_THETA, j], comp[C.SIN_THETA, j], comp[C.K, j]
+        cb, sb = ct * cp - st * sp, -(st * cp + ct * sp)     # beta = -theta - psi
+        kx, ky = k * cb, k * sb
+        chi0 = comp[C.OMEGA, j] * t - k * (x * ct - y * st) + comp[C.PHASE, j]
         zr = zi = xr = xi = yr = yi = 0.0
-        for e in range(xe.size):
-            h, b = he[e], be[e]
+        for e in range(elem.shape[1]):
+            xe, ye, h, b = elem[E.X, e], elem[E.Y, e], elem[E.HALF_LENGTH, e], elem[E.BEAM, e]
             sx, jx = _sinc_j1(kx * h)
             sy, jy = _sinc_j1(ky * 0.5 * b)
-            chi = chi0 - kx * xe[e] - ky * ye[e]
+            chi = chi0 - kx * xe - ky * ye
             ce, se = math.cos(chi), math.sin(chi)
             area = 2.0 * h * b * sx * sy
-            qx = 2.0 * h * h * jx * b * sy              # int x e^{i chi} = e^{i chi_e} (x_e area - 2i qx / 2 ...)
-            qy = 2.0 * h * sx * 0.5 * b * b * jy
+            qx = 2.0 * h * h * jx * b * sy          # X += e^{i chi_e} (x_e area - i qx)
+            qy = 2.0 * h * sx * 0.5 * b * b * jy    # Y += e^{i chi_e} (y_e area - i qy)
             zr += ce * area
             zi += se * area
-            xr += ce * xe[e] * area + se * qx
-            xi += se * xe[e] * area - ce * qx
-            yr += ce * ye[e] * area + se * qy
-            yi += se * ye[e] * area - ce * qy
-        cj = c[j]
-        out[0] -= E1[j] * cj * cb * zi
-        out[1] -= E1[j] * cj * sb * zi
-        out[2] -= E0[j] * cj * zr
-        out[3] += cj * (-E0[j] * yr + E2[j] * sb * zi)
-        out[4] += cj * (E0[j] * xr - E2[j] * cb * zi)
-        out[5] += E1[j] * cj * (cb * yi - sb * xi)
+            xr += ce * xe * area + se * qx
+            xi += se * xe * area - ce * qx
+            yr += ce * ye * area + se * qy
+            yi += se * ye * area - ce * qy
+        c, e0, e1, e2 = comp[C.RHO_G_A, j], comp[C.E0, j], comp[C.E1, j], comp[C.E2, j]
+        out[0] -= e1 * c * cb * zi
+        out[1] -= e1 * c * sb * zi
+        out[2] -= e0 * c * zr
+        out[3] += c * (-e0 * yr + e2 * sb * zi)
+        out[4] += c * (e0 * xr - e2 * cb * zi)
+        out[5] += e1 * c * (cb * yi - sb * xi)
 
 
 _COMPILED = []
@@ -238,25 +258,27 @@ class Waves6:
         self.hulls = (hull,) if isinstance(hull, StripHull) else tuple(hull)
         if not self.hulls or not all(isinstance(h, StripHull) for h in self.hulls):
             raise TypeError(f"expected a StripHull or a sequence of them, got {hull!r}")
-        self._key, self._prepared, self._kernel = None, None, compiled_kernel()
-        self._elements = [tuple(np.ascontiguousarray(a) for a in h.elements()) for h in self.hulls]
+        self._key, self._packed, self._kernel = None, None, compiled_kernel()
+        self.elements = [h.packed() for h in self.hulls]
 
     def components(self):
         w = self.waves
         return w.omega, w.theta, w.phase, w.amplitude
 
-    def _per_component(self):
-        """rho g a and the depth factors of every component, per hull (recomputed when the sea's arrays change)."""
+    def packed(self) -> list[np.ndarray]:
+        """Per hull, the sea's components packed for the kernel (rows :class:`C`), rebuilt when the
+        sea's arrays change (``Waves.reset`` / ``set_components``)."""
         comps = self.components()
         key = tuple(id(c) for c in comps)
         if key != self._key:
-            omega, theta, phase, amp = (np.ascontiguousarray(c, dtype=float) for c in comps)
+            omega, theta, phase, amp = (np.asarray(c, dtype=float) for c in comps)
             rows = []
             for h in self.hulls:
                 k = omega * omega / h.g
-                rows.append((omega, k, np.cos(theta), np.sin(theta), phase, h.rho * h.g * amp, *_depth_factors(k, h.T)))
-            self._key, self._prepared = key, rows
-        return self._prepared
+                rows.append(np.ascontiguousarray(np.stack([omega, k, np.cos(theta), np.sin(theta), phase,
+                                                           h.rho * h.g * amp, *_depth_factors(k, h.T)])))
+            self._key, self._packed = key, rows
+        return self._packed
 
     def force6(self, t: float, eta6, nu6=None) -> np.ndarray:
         """(n, 6) FRD wrench about each CO [N, N, N, N m, N m, N m] at NED poses ``eta6`` (n, 6)
@@ -265,10 +287,10 @@ class Waves6:
         n = eta6.shape[0]
         if len(self.hulls) not in (1, n):
             raise ValueError(f"waves6: {len(self.hulls)} hulls for {n} poses")
-        prepared, out = self._per_component(), np.empty((n, 6))
+        packed, out = self.packed(), np.empty((n, 6))
         for i in range(n):
             h = 0 if len(self.hulls) == 1 else i
-            self._kernel(float(t), eta6[i, 0], eta6[i, 1], eta6[i, 5], *prepared[h], *self._elements[h], out[i])
+            self._kernel(float(t), eta6[i, 0], eta6[i, 1], eta6[i, 5], packed[h], self.elements[h], out[i])
         return out
 
     def elevation(self, t, xy):
