@@ -72,8 +72,8 @@ def regular_wave_raos(beta_deg, omegas, a=0.01):
         got = np.array([np.hypot(*np.linalg.lstsq(M, rec[late, j], rcond=None)[0][:2]) for j in (2, 3, 4)])
         x = np.linalg.solve(1j * w * np.eye(12) - A, B @ (H.unit_wrench(np.array([w]), th, eta)[0] * a))
         want = np.abs(x[[2, 3, 4]])
-        print(f"  regular wave {w} rad/s, a {a} m, beta {beta_deg} deg: heave, roll, pitch amplitude / transfer "
-              f"function - 1 = " + ", ".join(f"{v:+.2%}" for v in got / want - 1))
+        print(f"  regular wave {w} rad/s, a {a} m, beta {beta_deg} deg: roll {got[1] / a:.3f} rad/m; heave, roll, "
+              f"pitch amplitude / transfer function - 1 = " + ", ".join(f"{v:+.2%}" for v in got / want - 1))
 
 
 def line_shares(sea, state):
@@ -81,8 +81,10 @@ def line_shares(sea, state):
     for i, name in ((1, "roll"), (2, "pitch")):
         pw = 0.5 * sea.amplitude ** 2 * np.abs(x[i]) ** 2
         j = np.argmax(pw)
-        print(f"  {name}: the largest of the {sea.n_components} components (omega {sea.omega[j]:.3f} rad/s) "
-              f"carries {pw[j] / pw.sum():.0%} of the linear variance")
+        w = np.sort(sea.omega)
+        gaps = np.diff(w)[max(np.searchsorted(w, sea.omega[j]) - 1, 0):np.searchsorted(w, sea.omega[j]) + 1]
+        print(f"  {name}: the largest of the {sea.n_components} components (omega {sea.omega[j]:.3f} rad/s, its "
+              f"neighbours {', '.join(f'{g:.2f}' for g in gaps)} rad/s away) carries {pw[j] / pw.sum():.0%} of the linear variance")
 
 
 def sea_state(hs, tp, beta_deg, seconds, segment, label):
