@@ -47,7 +47,7 @@ import numpy as np
 
 from usv_mj.environment.hulls import by_hull, per_hull
 from usv_mj.environment.wave_spectrum import G, SPREADINGS, WaveSpectrum, sample_components
-from usv_mj.environment.waves6 import StripHull, Waves6
+from usv_mj.environment.waves6 import StripHull, Waves6, _sinc_j
 from usv_mj.registry import DISTURBANCES
 from usv_mj.specs import SpecError, field, spec
 
@@ -73,17 +73,6 @@ class BoxHull:
     def check(self) -> None:
         if not isinstance(self.diffraction, tuple):
             raise SpecError("diffraction", self.diffraction, "expected a tuple of 3 numbers (c_1, c_2, c_6)")
-
-
-def _sinc_j(u):
-    """sin(u)/u and j(u) = (sin u - u cos u)/u^2, with their series for |u| < 1e-2."""
-    sin, cos = np.sin(u), np.cos(u)
-    small = np.abs(u) < 1e-2
-    us = np.where(small, 1.0, u)
-    u2 = u * u
-    sinc = np.where(small, 1.0 - u2 * (1.0 / 6.0 - u2 / 120.0), sin / us)
-    j = np.where(small, u * (1.0 / 3.0 - u2 * (1.0 / 30.0 - u2 / 840.0)), (sin - us * cos) / (us * us))
-    return sinc, j
 
 
 class Waves:

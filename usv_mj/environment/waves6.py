@@ -112,11 +112,12 @@ class StripHull:
 
 def _sinc_j(u):
     """sin(u)/u and j(u) = (sin u - u cos u)/u^2, with their series for |u| < 1e-2."""
+    sin, cos = np.sin(u), np.cos(u)
     small = np.abs(u) < 1e-2
     us = np.where(small, 1.0, u)
     u2 = u * u
-    sinc = np.where(small, 1.0 - u2 * (1.0 / 6.0 - u2 / 120.0), np.sin(us) / us)
-    j = np.where(small, u * (1.0 / 3.0 - u2 * (1.0 / 30.0 - u2 / 840.0)), (np.sin(us) - us * np.cos(us)) / (us * us))
+    sinc = np.where(small, 1.0 - u2 * (1.0 / 6.0 - u2 / 120.0), sin / us)
+    j = np.where(small, u * (1.0 / 3.0 - u2 * (1.0 / 30.0 - u2 / 840.0)), (sin - us * cos) / (us * us))
     return sinc, j
 
 
