@@ -28,6 +28,10 @@ def wrench_checks():
     fz = force6(t._regular(0.0, omega=w, a=1.0, phase=0.0), t.HULL, 0.0, np.zeros(6))[0, 2]
     print(f"long wave (omega {w} rad/s): F_z / (-G33 a) - 1 = {fz / -H.OTTER.hull.G[2, 2] - 1:.1e} "
           f"(G33 = {H.OTTER.hull.G[2, 2]:.2f} N/m; strips A_w = {t.HULL.waterplane_area} m^2, T = {t.HULL.T:.5f} m)")
+    xe, _, he, be = t.HULL.elements()
+    xc, p = 0.5 * (t.HULL.x_aft + t.HULL.x_fore), H.OTTER.hull.params
+    I_L = sum(b * (2 * h) ** 3 / 12 + b * 2 * h * (x - xc) ** 2 for x, h, b in zip(xe, he, be))
+    print(f"strips' I_L about their centre {I_L:.4f} m^4 vs Fossen's I_L {p.I_L_factor * 2 * p.B_pont * p.L ** 3 / 12:.4f} m^4")
     for beta in (180.0, 0.0, 90.0):
         f = force6(t._regular(beta, omega=4.0, a=0.05), t.HULL, 0.41, np.zeros(6))[0]
         print(f"regular wave omega 4 rad/s, a 0.05 m, beta {beta:5.1f} deg: [X Y Z K M N] = "
