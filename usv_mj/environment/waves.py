@@ -47,6 +47,7 @@ import numpy as np
 
 from usv_mj.environment.hulls import by_hull, per_hull
 from usv_mj.environment.wave_spectrum import G, SPREADINGS, WaveSpectrum, sample_components
+from usv_mj.environment.waves6 import StripHull, Waves6, _sinc_j
 from usv_mj.registry import DISTURBANCES
 from usv_mj.specs import SpecError, field, spec
 
@@ -72,17 +73,6 @@ class BoxHull:
     def check(self) -> None:
         if not isinstance(self.diffraction, tuple):
             raise SpecError("diffraction", self.diffraction, "expected a tuple of 3 numbers (c_1, c_2, c_6)")
-
-
-def _sinc_j(u):
-    """sin(u)/u and j(u) = (sin u - u cos u)/u^2, with their series for |u| < 1e-2."""
-    sin, cos = np.sin(u), np.cos(u)
-    small = np.abs(u) < 1e-2
-    us = np.where(small, 1.0, u)
-    u2 = u * u
-    sinc = np.where(small, 1.0 - u2 * (1.0 / 6.0 - u2 / 120.0), sin / us)
-    j = np.where(small, u * (1.0 / 3.0 - u2 * (1.0 / 30.0 - u2 / 840.0)), (sin - us * cos) / (us * us))
-    return sinc, j
 
 
 class Waves:
@@ -185,6 +175,12 @@ class Waves:
         eta = np.atleast_2d(np.asarray(eta, dtype=float))
         return per_hull(self._hull_rows, len(eta), lambda rows, i: self._force(t, eta[rows], i))
 
+    def force6(self, t, eta6, nu6=None, *, hull) -> np.ndarray:
+        """First-order wrench (n, 6) [N, N, N, N m, N m, N m], BODY (FRD) about the CO, on 6-DOF
+        strip hull(s) ``hull`` at NED poses ``eta6`` (n, 6), from this sea's components
+        (:mod:`usv_mj.environment.waves6`)."""
+        return Waves6(self, hull).force6(t, eta6, nu6)
+
     def first_order_force(self, t, eta) -> np.ndarray:
         """The Froude-Krylov (+ long-wave diffraction) part alone, ``(n, 3)``."""
         eta = np.atleast_2d(np.asarray(eta, dtype=float))
@@ -238,8 +234,9 @@ def _build(w: "WavesSpec", *, n, rng, hulls) -> Waves:
     if len(hulls) != n:
         raise ValueError(f"waves: {len(hulls)} hulls for {n} vessels")
     spectrum = WaveSpectrum(kind=w.spectrum, hs=w.hs, tp=w.tp, gamma=w.gamma)
+    boxes = [h.waves.box(BoxHull) if isinstance(h.waves, StripHull) else h.waves for h in hulls]  # 6-DOF: force6
     return Waves(spectrum=spectrum, direction=math.radians(w.direction_deg), spreading=w.spreading, s=w.s,
-                 n_frequencies=w.n_frequencies, n_directions=w.n_directions, hull=[h.waves for h in hulls],
+                 n_frequencies=w.n_frequencies, n_directions=w.n_directions, hull=boxes,
                  first_order=w.first_order, drift=w.drift, rng=rng)
 
 
