@@ -19,7 +19,7 @@ LAYERS = [
     ("vessels", ("vessels",)),
     ("guidance and laws", ("guidance", "los", "formation", "observers", "controllers", "reference_table")),
     ("scenario", ("scenario",)),
-    ("engine", ("scene", "coupling", "coupling6", "fastloop", "compose", "sim")),
+    ("engine", ("scene", "coupling", "coupling6", "fastloop", "plant", "monitors", "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
     ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report")),
     ("suite", ("suite",)),

@@ -28,6 +28,7 @@ in its folder's ``vessel.toml`` (:mod:`usv_mj.vessels`).
 from __future__ import annotations
 
 import itertools
+from typing import Literal
 from dataclasses import dataclass, field as dataclass_field
 
 import numpy as np
@@ -36,7 +37,8 @@ from usv_mj.registry import ACTUATORS
 from usv_mj.specs import field, spec
 
 __all__ = ["ThrusterLayout", "configuration_matrix", "ThrustAllocator", "PropellerDynamics",
-           "GeneralizedActuation", "ThrusterActuation", "GeneralizedSpec", "ThrustersSpec"]
+           "GeneralizedActuation", "ThrusterActuation", "GeneralizedSpec", "ThrustersSpec", "PropellerAllocation",
+           "PropellersSpec"]
 
 
 def _vector(value, k, name):
@@ -299,3 +301,58 @@ class ThrustersSpec:
     n_max: float | None = field(None, unit="rev/s", gt=0, doc="shaft-speed limit; none: the layout's")
     weights: tuple[float, float, float] = field((1.0, 1.0, 1.0), gt=0, doc="allocation weights on X, Y, N")
     dynamics: bool = field(True, doc="first-order propeller dynamics; false: thrust = allocated command")
+
+
+# --- propellers of a 6-DOF vessel (the Otter: two fixed propellers, shaft-speed commands) ---------
+
+class PropellerAllocation:
+    """Fossen's ``otter.controlAllocation`` on a twin-propeller hull (``usv_mj.otter_model.OtterModel``).
+
+    The loop's tau is planar, world z up / body FLU: [X, Y, N_FLU]. With N = -N_FLU (about z down,
+    FRD) and Fossen's B = k_pos [[1, 1], [-l1, -l2]]:
+
+        u = B^-1 [X, N],   n_i = sign(u_i) sqrt(|u_i|)                  (k_pos for every u_i: Fossen)
+        n_i = -sqrt(|u_i| k_pos / k_neg)  where u_i < 0                  (astern = "k_neg": the exact
+                                                                         inverse of T = k_neg |n| n)
+
+    then n_i clipped to [n_min, n_max] (the shaft limits). Y cannot be produced and is ignored.
+    ``wrench(n)`` is the thrust wrench of shaft speeds n in the same frame, [T1 + T2, 0, l1 T1 + l2 T2]
+    with T = k_pos n |n| (n > 0) or k_neg n |n| (the thrust law of ``otter_model``).
+    """
+
+    kind = "propellers"
+
+    def __init__(self, model, astern: str = "k_neg"):
+        self.model, self.astern = model, astern
+        p = model.params
+        self.k_pos, self.k_neg, self.l1, self.l2 = p.k_pos, p.k_neg, model.l1, model.l2
+        self.B_inv = np.linalg.inv(p.k_pos * np.array([[1.0, 1.0], [-model.l1, -model.l2]]))
+        self.n_min, self.n_max = model.n_min, model.n_max
+
+    def allocate(self, tau) -> np.ndarray:
+        """Shaft-speed commands [n1, n2] [rad/s] for one vessel's tau (3,) [N, N, N m], FLU."""
+        u = self.B_inv @ np.array([tau[0], -tau[2]])
+        n = np.sign(u) * np.sqrt(np.abs(u))
+        if self.astern == "k_neg":
+            n = np.where(u < 0, -np.sqrt(np.abs(u) * (self.k_pos / self.k_neg)), n)
+        return np.clip(n, self.n_min, self.n_max)
+
+    def wrench(self, n) -> np.ndarray:
+        """[X, 0, N_FLU] [N, N, N m] of shaft speeds ``n`` (2,) [rad/s] (clipped to the shaft limits)."""
+        n = np.clip(np.asarray(n, dtype=float), self.n_min, self.n_max)
+        T = np.where(n > 0, self.k_pos, self.k_neg) * n * np.abs(n)
+        return np.array([T[0] + T[1], 0.0, self.l1 * T[0] + self.l2 * T[1]])
+
+    def drive(self, bmat=None):
+        """``drive(tau (3,), dt) -> [n1, n2]``: the allocation (the shaft lag T_n is the MJCF filter's)."""
+        return lambda tau, dt: self.allocate(tau)
+
+
+@ACTUATORS.register("propellers", build=lambda spec, *, vessel, n=1: PropellerAllocation(vessel.hull, spec.astern))
+@spec
+class PropellersSpec:
+    """A 6-DOF vessel's propellers (the Otter's two): tau [X, 0, N] -> shaft-speed commands (Fossen)."""
+
+    dynamics = ("otter_6dof",)  # the vessel models this kind drives
+    astern: Literal["k_neg", "k_pos"] = field(
+        "k_neg", doc="coefficient inverting a negative thrust: k_neg (exact inverse) or k_pos (Fossen's otter.py)")

@@ -17,16 +17,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Mapping
 
-import mujoco
 import numpy as np
 
 from usv_mj import hydrodynamics as hd
-from usv_mj.coupling import HydroCoupling
 from usv_mj.environment import Environment, build_environment
 from usv_mj.formation import Formation, build_formation, reference_pairs
+from usv_mj.plant import Plant, build_plant
 from usv_mj.registry import ACTUATORS, CONTROLLERS, OBSERVERS, REFERENCES, SENSORS
 from usv_mj.scenario import Scenario
-from usv_mj.scene import Obstacle, SceneVessel, actuator_names, build_scene, vessel_actuators
 
 __all__ = ["Overrides", "Group", "Plant", "Timing", "Composition", "compose", "TimeShifted"]
 
@@ -51,7 +49,7 @@ class Group:
 
     index: np.ndarray
     observer: object
-    controller: object
+    controller: object  # commands = "tau" (the default) or "actuators" (written to ctrl directly)
 
 
 @dataclass(frozen=True)
@@ -71,22 +69,6 @@ class Timing:
 
 
 @dataclass
-class Plant:
-    """The compiled scene of the fleet, its data and the coupling of the hydrodynamics."""
-
-    model: mujoco.MjModel
-    data: mujoco.MjData
-    coupling: HydroCoupling
-    names: list[str]
-    hulls: list[hd.HullParams]
-    actuators: list[list[str]]  # MJCF motor names per vessel, in model order
-
-    @property
-    def n(self) -> int:
-        return len(self.names)
-
-
-@dataclass
 class Composition:
     """Everything a run needs, built by :func:`compose`."""
 
@@ -101,7 +83,7 @@ class Composition:
     groups: list[Group]
     generalized: np.ndarray                       # vessel indices on generalized-force motors
     generalized_limits: np.ndarray | None         # (len(generalized), 3) [N, N, N m] or None
-    thrusters: list[tuple[int, object]]           # (vessel index, drive(tau, dt) -> thrust)
+    thrusters: list[tuple[int, np.ndarray, object]]  # (vessel index, its ctrl ids, drive(tau, dt) -> ctrl)
     sensors: list[object | None]
 
 
@@ -114,10 +96,10 @@ def compose(scenario: Scenario, overrides: Overrides | None = None) -> Compositi
     timing = Timing.of(scenario.simulation)
     generalized = np.array([i for i, v in enumerate(scenario.vessels) if v.actuators.kind == "generalized"],
                            dtype=np.int64)
-    plant = _plant(scenario, generalized)
+    plant = build_plant(scenario, generalized)
     environment = build_environment([v.disturbance for v in scenario.vessels],
                                     [v.definition for v in scenario.vessels], rng)
-    plant.coupling.set_disturbance(environment.harmonic)
+    plant.set_disturbance(environment.harmonic)
     own = [None if v.reference is None else REFERENCES.build(v.reference) for v in scenario.vessels]
     own = [r.bind(i) if hasattr(r, "bind") else r for i, r in enumerate(own)]  # guidance of the measured vessel i
     vessels = scenario.vessels
@@ -129,31 +111,6 @@ def compose(scenario: Scenario, overrides: Overrides | None = None) -> Compositi
         groups=_groups(scenario, overrides, timing),
         generalized=generalized, generalized_limits=_limits(scenario, generalized),
         thrusters=_thrusters(scenario, plant), sensors=_sensors(scenario, rng))
-
-
-def _plant(scenario: Scenario, generalized: np.ndarray) -> Plant:
-    vessels = [SceneVessel(name=v.name, definition=v.definition, params=v.hull,
-                           actuators=v.definition.actuator_names(v.actuators.kind, getattr(v.actuators, "layout", None)))
-               for v in scenario.vessels]
-    obstacles = [Obstacle(name=o.name, kind=o.kind, pos=o.pos, radius=o.radius, size=o.size, height=o.height,
-                          yaw=np.deg2rad(o.yaw_deg)) for o in scenario.obstacles]
-    sim = scenario.simulation
-    model = build_scene(vessels, obstacles, timestep=sim.timestep, integrator=sim.integrator)
-    names = actuator_names(model)
-    actuators = [vessel_actuators(model, v.name, v.actuators, names) for v in vessels]
-    hulls = [v.hull for v in scenario.vessels]
-    # The coupling measures actuator transmissions on fresh MjData, every vessel at the origin:
-    # n (n - 1) hull contacts there (10^6 for 1000 vessels; MuJoCo's arena runs out) that
-    # no transmission depends on, so contacts are off while it measures.
-    flags = model.opt.disableflags
-    model.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
-    try:
-        coupling = HydroCoupling(model, [v.name for v in vessels], hulls, actuators)
-    finally:
-        model.opt.disableflags = flags
-    if generalized.size and not np.allclose(coupling.bmat[generalized][..., :3], np.eye(3)):
-        raise ValueError("generalized-force actuators do not map to [X, Y, N] one to one")
-    return Plant(model, mujoco.MjData(model), coupling, [v.name for v in vessels], hulls, actuators)
 
 
 def _shifted(pairs, names, overrides: Overrides) -> list[tuple[object, np.ndarray]]:
@@ -171,6 +128,10 @@ def _groups(scenario: Scenario, overrides: Overrides, timing: Timing) -> list[Gr
     groups = []
     for (observer, controller, _), index in members.items():
         law_hulls = tuple(overrides.law_hulls.get(scenario.vessels[i].name, scenario.vessels[i].hull) for i in index)
+        if not isinstance(law_hulls[0], hd.HullParams):  # 6-DOF: laws that need no hull (scenario.py checks)
+            context = dict(dt=timing.control_dt, params=None, n=len(index))
+            groups.append(Group(np.array(index), _NoObserver(len(index)), CONTROLLERS.build(controller, **context)))
+            continue
         context = dict(dt=timing.control_dt, params=hd.FleetParams(law_hulls), n=len(index))
         groups.append(Group(np.array(index), OBSERVERS.build(observer, **context),
                             CONTROLLERS.build(controller, **context)))
@@ -184,10 +145,12 @@ def _limits(scenario: Scenario, generalized: np.ndarray) -> np.ndarray | None:
     return np.array([np.inf * np.ones(3) if lim is None else lim for lim in limits], dtype=float)
 
 
-def _thrusters(scenario: Scenario, plant: Plant) -> list[tuple[int, object]]:
-    """(vessel index, drive) for every vessel on thrusters; the drive allocates on the model's own B."""
-    return [(i, ACTUATORS.build(v.actuators, vessel=v.definition).drive(plant.coupling.bmat[i]))
-            for i, v in enumerate(scenario.vessels) if v.actuators.kind == "thrusters"]
+def _thrusters(scenario: Scenario, plant: Plant) -> list[tuple[int, np.ndarray, object]]:
+    """(vessel index, its ctrl ids, drive) for every vessel on thrusters (the drive allocates on the
+    model's own B) or propellers, unless its controller commands the actuators itself."""
+    return [(i, plant.vessel_actuators[i], ACTUATORS.build(v.actuators, vessel=v.definition).drive(plant.bmat[i]))
+            for i, v in enumerate(scenario.vessels) if v.actuators.kind in ("thrusters", "propellers")
+            and getattr(v.controller, "commands", "tau") == "tau"]
 
 
 def _sensors(scenario: Scenario, rng: np.random.Generator) -> list[object | None]:
@@ -206,3 +169,18 @@ class TimeShifted:
 
     def sample(self, t):
         return self.inner.sample(t + self.shift)
+
+
+class _NoObserver:
+    """Delta_hat = 0 for a group of 6-DOF vessels (observer ``none``; the others need a planar hull)."""
+
+    name = "none"
+
+    def __init__(self, n: int):
+        self.delta_hat, self.internals = np.zeros((n, 3)), {}
+
+    def reset(self, t, eta, nu) -> None:
+        pass
+
+    def update(self, t, eta, nu, tau) -> np.ndarray:
+        return self.delta_hat

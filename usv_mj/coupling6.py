@@ -98,6 +98,24 @@ def fossen_state(qpos, qvel, R, eta, nu):
 
 
 @numba.njit(cache=False)
+def world_states(qpos, qvel, qadr, dadr, eta, nu):
+    """The state of n free-jointed hulls in MuJoCo's frames, in place: eta (n, 6) = [x, y, z, phi,
+    theta, psi] (world z up; ZYX angles of the body-to-world rotation) and nu (n, 6) = [u, v, w, p, q,
+    r] (body FLU). Fossen's NED/FRD state is (x, -y, -z, phi, -theta, -psi), (u, -v, -w, p, -q, -r)."""
+    R = np.empty((3, 3))
+    for i in range(qadr.shape[0]):
+        j, d = qadr[i], dadr[i]
+        _rotation(qpos[j + 3], qpos[j + 4], qpos[j + 5], qpos[j + 6], R)
+        eta[i, 0], eta[i, 1], eta[i, 2] = qpos[j], qpos[j + 1], qpos[j + 2]
+        eta[i, 3] = np.arctan2(R[2, 1], R[2, 2])
+        eta[i, 4] = -np.arcsin(min(max(R[2, 0], -1.0), 1.0))
+        eta[i, 5] = np.arctan2(R[1, 0], R[0, 0])
+        for k in range(3):
+            nu[i, k] = R[0, k] * qvel[d] + R[1, k] * qvel[d + 1] + R[2, k] * qvel[d + 2]
+            nu[i, 3 + k] = qvel[d + 3 + k]
+
+
+@numba.njit(cache=False)
 def hull6_forces(qpos, qvel, act, qfrc, n, qadr, dadr, aadr, pk, cur, grav):
     """Add the passive force of n 6-DOF hulls to qfrc (the kernel of the callback)."""
     R = np.empty((3, 3))

@@ -131,6 +131,7 @@ OBSERVERS = Registry("observers", ("usv_mj.observers.ftdo", "usv_mj.observers.or
 CONTROLLERS = Registry("controllers", ("usv_mj.controllers.ftfism", "usv_mj.controllers.backstepping",
                                        "usv_mj.controllers.tsm", "usv_mj.controllers.pid",
                                        "usv_mj.controllers.open_loop", "usv_mj.controllers.autopilot",
+                                       "usv_mj.controllers.heading_autopilot",
                                        "usv_mj.controllers.maneuver"))
 ACTUATORS = Registry("actuators", ("usv_mj.actuation",))
 SENSORS = Registry("sensors", ("usv_mj.sensors",))

@@ -9,25 +9,13 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import mujoco
-import numba
 import numpy as np
 
-from usv_mj import hydrodynamics as hd
 from usv_mj.compose import Overrides, compose
-from usv_mj.fastloop import accumulate_tv as _accumulate_tv, applied_tau as _applied_tau, read_state as _read_state
+from usv_mj.fastloop import accumulate_tv as _accumulate_tv
+from usv_mj.monitors import ContactMonitor, EnvelopeMonitor, SimulationStopped  # noqa: F401 (re-exported)
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.scenario import Scenario
-
-
-class SimulationStopped(RuntimeError):
-    """The run stopped at ``time`` because of ``vessel`` (a name, or None if MuJoCo does not say)."""
-
-    def __init__(self, time: float, reason: str, vessel: str | None = None):
-        where = f" ({vessel})" if vessel else ""
-        super().__init__(f"simulation {self.verb} at t = {time:.3f} s{where}: {reason}")
-        self.time, self.reason, self.vessel = time, reason, vessel
-
-    verb = "stopped"
 
 
 class SimulationDiverged(SimulationStopped):
@@ -73,15 +61,13 @@ class Simulation:
         parts = compose(scenario, overrides)
         self.scenario, self.seed, self.rng = scenario, parts.seed, parts.rng
         self.allow_compiled = compiled
-        plant = parts.plant
+        self.plant = plant = parts.plant
         self.model, self.data, self.coupling = plant.model, plant.data, plant.coupling
         self.names, self.n, self.hulls = plant.names, plant.n, plant.hulls
-        self.mass_inv = np.linalg.inv(hd.mass_matrix(hd.FleetParams(tuple(self.hulls))))
         timing = parts.timing
         self.timestep, self.control_dt = timing.timestep, timing.control_dt
         self.substeps, self.log_every = timing.substeps, timing.log_every
-        self.actuator_ids, self.bmat = self.coupling.actuator_ids, self.coupling.bmat
-        self.qidx = self.coupling.dof[:, None] + np.arange(3)
+        self.actuator_ids, self.bmat = plant.actuator_ids, plant.bmat
         self.references, self.environment, self.groups = parts.references, parts.environment, parts.groups
         self.formation = parts.formation
         self.generalized, self.generalized_limits = parts.generalized, parts.generalized_limits
@@ -90,7 +76,7 @@ class Simulation:
         self._observed_refs_internals = [(r, i) for r, i in self.references if hasattr(r, "internals")]
         self.reference_table = ReferenceTable(self.references, self.n, self.control_dt)
         self._needs_truth = any(hasattr(g.observer, "set_truth") for g in self.groups)
-        self._single_group = len(self.groups) == 1
+        self._single_group = len(self.groups) == 1 and getattr(self.groups[0].controller, "commands", "tau") == "tau"
         self._generalized_ctrl = self.actuator_ids[self.generalized].ravel()
         self._has_sensors = any(s is not None for s in self.sensors)
         self._has_fields = bool(self.environment.currents or self.environment.forces)
@@ -104,10 +90,7 @@ class Simulation:
         self.reference_table.reset()
         d = self.data
         mujoco.mj_resetData(self.model, d)
-        for i, v in enumerate(self.scenario.vessels):
-            eta0, nu0 = np.array(v.eta0), np.array(v.nu0)
-            d.qpos[self.qidx[i]] = eta0
-            d.qvel[self.qidx[i]] = hd.rotation(eta0[2]) @ nu0
+        self.plant.reset(self.scenario.vessels)
         mujoco.mj_forward(self.model, d)
         self.tau = np.zeros((self.n, 3))
         self.delta_hat = np.zeros((self.n, 3))
@@ -126,13 +109,14 @@ class Simulation:
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """(eta, nu), each (n, 3): eta from qpos, nu = R(psi)^T qvel."""
         eta, nu = np.empty((self.n, 3)), np.empty((self.n, 3))
-        _read_state(self.data.qpos, self.data.qvel, self.coupling.dof, eta, nu)
+        self.plant.state(eta, nu)
         return eta, nu
 
     def applied_tau(self) -> np.ndarray:
-        """The body-frame generalized force the actuators apply now, tau = B ctrl, (n, 3)."""
+        """The body-frame generalized force the actuators apply now, tau = B ctrl, (n, 3) (6-DOF
+        vessels: the thrust of their shaft speeds, :class:`usv_mj.plant.Plant`)."""
         out = np.empty((self.n, 3))
-        _applied_tau(self.bmat, self.data.ctrl, self.actuator_ids, out)
+        self.plant.applied_tau(out)
         return out
 
     def lumped_disturbance(self, tau: np.ndarray | None = None) -> np.ndarray:
@@ -140,8 +124,7 @@ class Simulation:
         ``tau`` is :meth:`applied_tau`, passed in when the caller has it already."""
         mujoco.mj_forward(self.model, self.data)
         out = np.empty((self.n, 3))
-        _lumped_disturbance(self.data.qacc, self.data.qpos, self.coupling.dof, self.mass_inv,
-                            self.applied_tau() if tau is None else tau, out)
+        self.plant.lumped_disturbance(self.applied_tau() if tau is None else tau, out)
         return out
 
     def step_control(self, t: float) -> dict[str, np.ndarray]:
@@ -165,19 +148,20 @@ class Simulation:
                 if truth is not None and hasattr(g.observer, "set_truth"):
                     g.observer.set_truth(truth[i])
                 self.delta_hat[i] = g.observer.update(t, eta[i], nu[i], tau_applied[i])
-                self.tau[i] = g.controller.compute(t, eta[i], nu[i], ref[i], self.delta_hat[i])
+                out = g.controller.compute(t, eta[i], nu[i], ref[i], self.delta_hat[i])
+                self.tau[i] = out if getattr(g.controller, "commands", "tau") == "tau" else self._command(i, out)
         ctrl = self.data.ctrl
         tau = self.tau[self.generalized]
         if self.generalized_limits is not None:
             tau = np.clip(tau, -self.generalized_limits, self.generalized_limits)
         ctrl[self._generalized_ctrl] = tau.ravel()
-        for k, drive in self.thrusters:
-            ctrl[self.actuator_ids[k]] = drive(self.tau[k], self.control_dt)
-        _applied_tau(self.bmat, ctrl, self.actuator_ids, self._held)
+        for k, ids, drive in self.thrusters:
+            ctrl[ids] = drive(self.tau[k], self.control_dt)
+        self.plant.held_tau(ctrl, self._held)
         _accumulate_tv(self.tv, self._held, self.tau, self._tv_first)
         self._tv_first = False
         if self._has_fields:
-            self.environment.update(t, self.control_dt, eta_true, nu_true, self.coupling)
+            self.plant.update_environment(self.environment, t, self.control_dt, eta_true, nu_true)
         return {"eta": eta_true, "nu": nu_true, "eta_meas": eta, "nu_meas": nu, "ref": ref}
 
     def measure(self, t, eta, nu):
@@ -190,12 +174,24 @@ class Simulation:
                 eta[i], nu[i] = e[0], v[0]
         return eta, nu
 
+    def _command(self, index, commands) -> np.ndarray:
+        """Write actuator commands (a ``commands = "actuators"`` controller) of vessels ``index`` to
+        ctrl; return the tau they hold (what ``tau_cmd`` logs)."""
+        for i, row in zip(index, commands):
+            self.data.ctrl[self.plant.vessel_actuators[i]] = row
+        held = np.empty((self.n, 3))
+        self.plant.held_tau(self.data.ctrl, held)
+        return held[index]
+
     def log_record(self, t: float, snapshot: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         tau = self.applied_tau()
         record = {"eta": snapshot["eta"], "nu": snapshot["nu"], "tau": tau,
                   "tau_cmd": self.tau.copy(), "eta_d": snapshot["ref"][:, 0], "eta_d_dot": snapshot["ref"][:, 1],
                   "delta": self.lumped_disturbance(tau), "delta_hat": self.delta_hat.copy(),
-                  "ctrl": self.data.ctrl[self.actuator_ids].copy()}
+                  "ctrl": self.plant.ctrl()}
+        full = self.plant.state6()  # 6-DOF vessels: the full state (recording/recorder.py logs it as eta, nu)
+        if full is not None:
+            record["eta6"], record["nu6"] = full
         if self._has_sensors:
             record["eta_meas"], record["nu_meas"] = snapshot["eta_meas"], snapshot["nu_meas"]
         for g in self.groups:
@@ -254,7 +250,8 @@ class Simulation:
 
     def _compiled_block(self):
         """The kernels for the compiled inner loop (usv_mj/fastloop.py), or None if it does not apply."""
-        if (not self.allow_compiled or len(self.groups) != 1 or self.thrusters or self._has_sensors or self._has_fields
+        if (not self.allow_compiled or len(self.groups) != 1 or not self.plant.planar_only or self.thrusters
+                or self._has_sensors or self._has_fields
                 or self.generalized_limits is not None
                 or self._needs_truth or self._observed_refs or self.static
                 or not self.reference_table.precomputable):
@@ -292,88 +289,14 @@ class Simulation:
         bad = [w for w in self._BAD if d.warning.number[int(w)]]
         if bad:
             dof = int(d.warning[int(bad[0])].lastinfo)
-            owner = np.flatnonzero((self.coupling.dof <= dof) & (dof < self.coupling.dof + 3))
+            owner = self.plant.vessel_of_dof(dof)
             raise SimulationDiverged(t, f"MuJoCo reported {', '.join(b.name for b in bad)} (dof {dof})",
-                                     self.names[owner[0]] if owner.size else None)
-        q, v = d.qpos[self.qidx], d.qvel[self.qidx]
-        exploded = ~(np.abs(q) < NUMERIC_LIMIT).all(1) | ~(np.abs(v) < NUMERIC_LIMIT).all(1)
-        if exploded.any():
-            i = int(np.flatnonzero(exploded)[0])
-            raise SimulationDiverged(t, f"q = {q[i].tolist()}, q' = {v[i].tolist()}: non-finite or beyond "
+                                     None if owner is None else self.names[owner])
+        exploded = self.plant.exploded(NUMERIC_LIMIT)
+        if exploded is not None:
+            i, q, v = exploded
+            raise SimulationDiverged(t, f"q = {q.tolist()}, q' = {v.tolist()}: non-finite or beyond "
                                         f"{NUMERIC_LIMIT:g}", self.names[i])
-
-
-@numba.njit(cache=True)
-def _lumped_disturbance(qacc, qpos, dof, mass_inv, tau, out):
-    for i in range(dof.shape[0]):
-        j = dof[i]
-        c, s = np.cos(qpos[j + 2]), np.sin(qpos[j + 2])
-        a0 = mass_inv[i, 0, 0] * tau[i, 0] + mass_inv[i, 0, 1] * tau[i, 1] + mass_inv[i, 0, 2] * tau[i, 2]
-        a1 = mass_inv[i, 1, 0] * tau[i, 0] + mass_inv[i, 1, 1] * tau[i, 1] + mass_inv[i, 1, 2] * tau[i, 2]
-        a2 = mass_inv[i, 2, 0] * tau[i, 0] + mass_inv[i, 2, 1] * tau[i, 1] + mass_inv[i, 2, 2] * tau[i, 2]
-        out[i, 0] = qacc[j] - (c * a0 - s * a1)
-        out[i, 1] = qacc[j + 1] - (s * a0 + c * a1)
-        out[i, 2] = qacc[j + 2] - a2
-
-
-class ContactMonitor:
-    """Counts contact events: a pair of bodies that starts touching (time, bodies, impact speed)."""
-
-    def __init__(self, model: mujoco.MjModel):
-        self.model = model
-        self.events: list[dict] = []
-        self._touching: set[tuple[int, int]] = set()
-
-    def update(self, data: mujoco.MjData, recorder=None) -> None:
-        now = set()
-        for c in data.contact[:data.ncon] if data.ncon else []:
-            pair = tuple(sorted((int(self.model.geom_bodyid[c.geom1]), int(self.model.geom_bodyid[c.geom2]))))
-            if pair in now:
-                continue
-            now.add(pair)
-            if pair not in self._touching:
-                self._record(data, pair, np.asarray(c.frame[:3]), recorder)
-        self._touching = now
-
-    def _record(self, data, pair, normal, recorder) -> None:
-        vel = np.zeros((2, 6))
-        for k, body in enumerate(pair):
-            mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_BODY, body, vel[k], 0)
-        speed = float(abs(np.dot(vel[0, 3:] - vel[1, 3:], normal)))
-        event = {"t": float(data.time), "body1": self.model.body(pair[0]).name,
-                 "body2": self.model.body(pair[1]).name, "impact_speed": speed}
-        self.events.append(event)
-        if recorder is not None:
-            recorder.write_event(data.time, "/events/contact", event)
-
-
-class EnvelopeMonitor:
-    """Speeds and forces beyond each hull's validity envelope (``vessel.toml`` ``[envelope]``),
-    checked at every log instant: the first excursion per vessel and quantity (time, value,
-    envelope) and the peaks. Reported, never stopped, except that a speed above ``max_speed``
-    (``[simulation] max_speed``, if given) raises :class:`SimulationStopped`."""
-
-    QUANTITIES = (("speed", "m/s", "max_speed"), ("force", "N", "max_force"), ("moment", "N m", "max_moment"))
-
-    def __init__(self, names, envelopes, max_speed=None):
-        self.names, self.max_speed = list(names), max_speed
-        self.limits = np.array([[getattr(e, key) for _, _, key in self.QUANTITIES] for e in envelopes])
-        self.peaks = np.zeros_like(self.limits)
-        self._seen = np.zeros(self.limits.shape, bool)
-        self.excursions: list[dict] = []
-
-    def update(self, t: float, nu: np.ndarray, tau: np.ndarray) -> None:
-        values = np.stack([np.hypot(nu[:, 0], nu[:, 1]), np.hypot(tau[:, 0], tau[:, 1]), np.abs(tau[:, 2])], 1)
-        np.maximum(self.peaks, values, out=self.peaks)
-        for i, q in zip(*np.nonzero((values > self.limits) & ~self._seen)):
-            self._seen[i, q] = True
-            name, unit, key = self.QUANTITIES[q]
-            self.excursions.append({"t": float(t), "vessel": self.names[i], "quantity": name, "unit": unit,
-                                    "value": float(values[i, q]), "envelope": float(self.limits[i, q])})
-        if self.max_speed is not None and (values[:, 0] > self.max_speed).any():
-            i = int(np.argmax(values[:, 0]))
-            raise SimulationStopped(t, f"speed {values[i, 0]:.4g} m/s > [simulation] max_speed = {self.max_speed:g} m/s",
-                                    self.names[i])
 
 
 @dataclass

@@ -13,6 +13,13 @@ As ``otter.headingAutopilot`` with ``control.PIDpolePlacement``, ``guidance.refM
 Fossen's code takes psi - psi_d without ssa (its docstring writes ssa); they agree while the
 heading error stays inside (-pi, pi]. Frames: NED heading psi, FRD yaw rate r, tau_N about +z down.
 Pure numpy; the law maps one vessel's (psi, r) to the two propeller commands [rad/s].
+
+Controller kind ``heading_autopilot`` (:class:`HeadingAutopilotController`): the same law in the
+loop's calling convention. It sees the planar world frame (z up, body FLU: psi = -yaw, r = -r_FLU)
+and returns tau = [tau_X, 0, -tau_N] (N about z up), which the vessel's ``propellers`` actuators
+allocate as above (``usv_mj.actuation.PropellerAllocation``, ``astern = "k_pos"``: Fossen's
+commands exactly). Set-points ``headings`` = rows [t [s], heading [deg]] in the world frame
+(counterclockwise from x, as every angle of a scenario), held from t: psi_ref = -heading.
 """
 from __future__ import annotations
 
@@ -20,9 +27,11 @@ import math
 
 import numpy as np
 
-from usv_mj.specs import field, spec
+from usv_mj.registry import CONTROLLERS
+from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["HeadingAutopilotSpec", "HeadingAutopilot", "ssa"]
+__all__ = ["HeadingAutopilotSpec", "HeadingAutopilot", "HeadingAutopilotControllerSpec",
+           "HeadingAutopilotController", "ssa"]
 
 
 @spec
@@ -64,6 +73,12 @@ class HeadingAutopilot:
 
     def update(self, psi: float, r: float) -> np.ndarray:
         """[n1, n2] [rad/s] from the NED heading ``psi`` [rad] and the yaw rate ``r`` [rad/s]."""
+        u = self.B_inv @ np.array([self.spec.tau_X, self.moment(psi, r)])
+        return np.sign(u) * np.sqrt(np.abs(u))
+
+    def moment(self, psi: float, r: float) -> float:
+        """tau_N [N m] (FRD) from the NED heading ``psi`` [rad] and the yaw rate ``r`` [rad/s];
+        advances the integral and the reference model by one period."""
         s, h = self.spec, self.dt
         e_psi, e_r = ssa(psi - self.psi_d), r - self.r_d
         tau_N = -self.Kp * e_psi - self.Kd * e_r - self.Ki * self.z
@@ -74,5 +89,68 @@ class HeadingAutopilot:
         self.r_d += h * self.a_d
         self.a_d += h * j_d
         self.r_d = min(max(self.r_d, -self.r_max), self.r_max)
-        u = self.B_inv @ np.array([s.tau_X, tau_N])
-        return np.sign(u) * np.sqrt(np.abs(u))
+        return tau_N
+
+
+def _build(s, *, dt, params, n):
+    return HeadingAutopilotController(s, dt=dt, n=n)
+
+
+@CONTROLLERS.register("heading_autopilot", build=_build)
+@spec
+class HeadingAutopilotControllerSpec:
+    """Fossen's Otter heading autopilot (PID pole placement + 3rd-order reference model), tau = [X, 0, N]."""
+
+    dynamics = ("planar_3dof", "otter_6dof")  # the vessel models this kind runs on
+    headings: tuple[tuple[float, float], ...] = field(
+        unit="s, deg", min_len=1, max_len=10_000,
+        doc="rows [t, heading]: set-point held from t; heading counterclockwise from x (world, z up)")
+    tau_X: float = field(120.0, unit="N", doc="surge force, the pilot's input")
+    w_n: float = field(2.5, unit="rad/s", gt=0, doc="closed-loop natural frequency (pole placement)")
+    zeta: float = field(1.0, unit="-", gt=0, doc="closed-loop relative damping")
+    w_d: float = field(0.5, unit="rad/s", gt=0, doc="reference-model natural frequency")
+    zeta_d: float = field(1.0, unit="-", gt=0, doc="reference-model relative damping")
+    r_max_deg: float = field(10.0, unit="deg/s", gt=0, doc="reference-model yaw-rate limit")
+    m: float = field(41.4, unit="kg m^2", gt=0, doc="yaw inertia incl. added mass of the design model (T/K)")
+    T: float = field(1.0, unit="s", gt=0, doc="yaw time constant of the design model (d = m / T)")
+
+    def check(self) -> None:
+        times = [row[0] for row in self.headings]
+        if times[0] != 0.0:
+            raise SpecError("headings[0][0]", times[0], "expected 0.0 (the set-points start at t = 0)")
+        for i in range(1, len(times)):
+            if times[i] <= times[i - 1]:
+                raise SpecError(f"headings[{i}][0]", times[i], f"expected a time > {times[i - 1]}")
+
+
+class HeadingAutopilotController:
+    """One :class:`HeadingAutopilot` per vessel of the group; ``compute`` -> tau (n, 3) [N, N, N m]
+    in the planar world frame (module docstring). ``internals``: ``psi_d`` (world) and ``r_d``."""
+
+    name = "heading_autopilot"
+    commands = "tau"
+
+    def __init__(self, spec: HeadingAutopilotControllerSpec, *, dt: float, n: int):
+        self.dt, self.n, self.spec = float(dt), int(n), spec
+        law = HeadingAutopilotSpec(heading_deg=-spec.headings[0][1], tau_X=spec.tau_X, w_n=spec.w_n, zeta=spec.zeta,
+                                   w_d=spec.w_d, zeta_d=spec.zeta_d, r_max_deg=spec.r_max_deg, m=spec.m, T=spec.T)
+        # k_pos, l1, l2 only enter the law's own allocation (update), not moment(): the propellers allocate.
+        self.laws = [HeadingAutopilot(law, dt=dt, k_pos=1.0, l1=-1.0, l2=1.0) for _ in range(n)]
+        self.times = np.array([row[0] for row in spec.headings])
+        self.psi_refs = np.array([-math.radians(row[1]) for row in spec.headings])
+        self._tau = np.zeros((n, 3))
+        self.internals = {"psi_d": np.zeros(n), "r_d": np.zeros(n)}
+
+    def reset(self, t, eta, nu, ref) -> None:
+        eta = np.asarray(eta, dtype=float).reshape(self.n, 3)
+        for law, yaw in zip(self.laws, eta[:, 2]):
+            law.reset(-float(yaw))
+
+    def compute(self, t, eta, nu, ref, delta_hat) -> np.ndarray:
+        eta, nu = np.asarray(eta, dtype=float).reshape(self.n, 3), np.asarray(nu, dtype=float).reshape(self.n, 3)
+        psi_ref = self.psi_refs[max(int(np.searchsorted(self.times, t, side="right")) - 1, 0)]
+        for i, law in enumerate(self.laws):
+            law.psi_ref = psi_ref
+            self._tau[i] = (self.spec.tau_X, 0.0, -law.moment(-float(eta[i, 2]), -float(nu[i, 2])))
+            self.internals["psi_d"][i], self.internals["r_d"][i] = -law.psi_d, -law.r_d
+        return self._tau

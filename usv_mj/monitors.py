@@ -1,0 +1,79 @@
+"""What the loop watches at log instants without changing the run: contact events and the hulls'
+validity envelopes (moved out of :mod:`usv_mj.sim`, which re-exports both)."""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+__all__ = ["ContactMonitor", "EnvelopeMonitor", "SimulationStopped"]
+
+
+class SimulationStopped(RuntimeError):
+    """The run stopped at ``time`` because of ``vessel`` (a name, or None if MuJoCo does not say)."""
+
+    def __init__(self, time: float, reason: str, vessel: str | None = None):
+        where = f" ({vessel})" if vessel else ""
+        super().__init__(f"simulation {self.verb} at t = {time:.3f} s{where}: {reason}")
+        self.time, self.reason, self.vessel = time, reason, vessel
+
+    verb = "stopped"
+
+
+class ContactMonitor:
+    """Counts contact events: a pair of bodies that starts touching (time, bodies, impact speed)."""
+
+    def __init__(self, model: mujoco.MjModel):
+        self.model = model
+        self.events: list[dict] = []
+        self._touching: set[tuple[int, int]] = set()
+
+    def update(self, data: mujoco.MjData, recorder=None) -> None:
+        now = set()
+        for c in data.contact[:data.ncon] if data.ncon else []:
+            pair = tuple(sorted((int(self.model.geom_bodyid[c.geom1]), int(self.model.geom_bodyid[c.geom2]))))
+            if pair in now:
+                continue
+            now.add(pair)
+            if pair not in self._touching:
+                self._record(data, pair, np.asarray(c.frame[:3]), recorder)
+        self._touching = now
+
+    def _record(self, data, pair, normal, recorder) -> None:
+        vel = np.zeros((2, 6))
+        for k, body in enumerate(pair):
+            mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_BODY, body, vel[k], 0)
+        speed = float(abs(np.dot(vel[0, 3:] - vel[1, 3:], normal)))
+        event = {"t": float(data.time), "body1": self.model.body(pair[0]).name,
+                 "body2": self.model.body(pair[1]).name, "impact_speed": speed}
+        self.events.append(event)
+        if recorder is not None:
+            recorder.write_event(data.time, "/events/contact", event)
+
+
+class EnvelopeMonitor:
+    """Speeds and forces beyond each hull's validity envelope (``vessel.toml`` ``[envelope]``),
+    checked at every log instant: the first excursion per vessel and quantity (time, value,
+    envelope) and the peaks. Reported, never stopped, except that a speed above ``max_speed``
+    (``[simulation] max_speed``, if given) raises :class:`SimulationStopped`."""
+
+    QUANTITIES = (("speed", "m/s", "max_speed"), ("force", "N", "max_force"), ("moment", "N m", "max_moment"))
+
+    def __init__(self, names, envelopes, max_speed=None):
+        self.names, self.max_speed = list(names), max_speed
+        self.limits = np.array([[getattr(e, key) for _, _, key in self.QUANTITIES] for e in envelopes])
+        self.peaks = np.zeros_like(self.limits)
+        self._seen = np.zeros(self.limits.shape, bool)
+        self.excursions: list[dict] = []
+
+    def update(self, t: float, nu: np.ndarray, tau: np.ndarray) -> None:
+        values = np.stack([np.hypot(nu[:, 0], nu[:, 1]), np.hypot(tau[:, 0], tau[:, 1]), np.abs(tau[:, 2])], 1)
+        np.maximum(self.peaks, values, out=self.peaks)
+        for i, q in zip(*np.nonzero((values > self.limits) & ~self._seen)):
+            self._seen[i, q] = True
+            name, unit, key = self.QUANTITIES[q]
+            self.excursions.append({"t": float(t), "vessel": self.names[i], "quantity": name, "unit": unit,
+                                    "value": float(values[i, q]), "envelope": float(self.limits[i, q])})
+        if self.max_speed is not None and (values[:, 0] > self.max_speed).any():
+            i = int(np.argmax(values[:, 0]))
+            raise SimulationStopped(t, f"speed {values[i, 0]:.4g} m/s > [simulation] max_speed = {self.max_speed:g} m/s",
+                                    self.names[i])
