@@ -121,7 +121,7 @@ def test_factory_generalized_and_thrusters():
 
 
 @pytest.mark.parametrize("spec, match", [
-    ({"kind": "azimuth"}, r"actuators\.kind = 'azimuth': unknown actuator kind; expected one of generalized, thrusters"),
+    ({"kind": "azimuth"}, r"actuators\.kind = 'azimuth': unknown actuator kind; expected one of generalized, propellers, thrusters"),
     ({"kind": "thrusters", "time_constant": -1}, r"actuators\.time_constant = -1: expected a number > 0"),
     ({"kind": "thrusters", "time_constant": "slow"}, r"actuators\.time_constant = 'slow': expected a number > 0"),
     ({"kind": "thrusters", "tau": 1}, r"actuators\.tau: unknown key; expected one of layout, time_constant"),

@@ -67,7 +67,7 @@ CASES = [
      "vessels[0].disturbance.n_frequencies = 100000: expected"),
     ("huge sensor buffer", one("sensors = { buffer = 1e12 }"), "vessels[0].sensors.buffer = 1000000000000.0: expected"),
     ("unknown actuator kind", one('actuators = { kind = "azimuth" }'),
-     "vessels[0].actuators.kind = 'azimuth': unknown actuator kind; expected one of generalized, thrusters"),
+     "vessels[0].actuators.kind = 'azimuth': unknown actuator kind; expected one of generalized, propellers, thrusters"),
     ("actuator layout the vessel has not", one('actuators = { kind = "thrusters", layout = "viknes" }'),
      "vessels[0].actuators.layout = 'viknes': expected a thruster layout of cybership2: full, underactuated"),
     ("negative generalized limit", one('actuators = { kind = "generalized", limits = [1.0, -1.0, 1.0] }'),

@@ -26,12 +26,16 @@ _OPEN_LOOP_TAU = (9.0, -0.5, 0.2)  # the recorded open_loop case (its spec has n
 
 
 _MANEUVER = {"surge_force": 2.0, "yaw_moment": 0.1, "zigzag_deg": 10.0}  # the recorded maneuver case (no default X)
+# Kinds newer than the pre-refactor presets (no recorded case; tests/test_otter_run.py checks them).
+_NEW = {"heading_autopilot": {"headings": ((0.0, 30.0),)}}
 
 
 def _default_spec(family: str, kind: str):
     cls = _FAMILIES[family][0].get(kind).spec
     if kind == "maneuver":
         return cls(**_MANEUVER)
+    if kind in _NEW:
+        return cls(**_NEW[kind])
     return cls(tau=_OPEN_LOOP_TAU) if cls is OpenLoopSpec else cls()
 
 
@@ -41,11 +45,13 @@ def _assert_recorded(family: str, case: dict, outputs: dict) -> None:
 
 
 def test_the_registries_hold_exactly_the_built_in_kinds():
-    assert CONTROLLERS.names() == ["autopilot", "backstepping", "ftfism", "maneuver", "open_loop", "pid", "tsm"]
+    assert CONTROLLERS.names() == ["autopilot", "backstepping", "ftfism", "heading_autopilot", "maneuver", "open_loop",
+                                   "pid", "tsm"]
     assert OBSERVERS.names() == ["eso", "ftdo", "ftdo_oracle", "ftdo_paper", "none"]
 
 
-@pytest.mark.parametrize("family, kind", [(f, k) for f, (reg, _, _) in _FAMILIES.items() for k in reg.names()])
+@pytest.mark.parametrize("family, kind", [(f, k) for f, (reg, _, _) in _FAMILIES.items() for k in reg.names()
+                                          if k not in _NEW])
 def test_default_spec_builds_the_law_of_the_old_preset(family, kind):
     """``build(Spec())`` gives, bit for bit, what ``make_*({"kind": kind})`` gave before the
     refactor (tests/data/law_presets.json) on seeded random states, reset included."""
@@ -71,7 +77,7 @@ def test_parsed_tables_build_the_law_of_the_old_override_path(family, case):
 @pytest.mark.parametrize("family", _FAMILIES)
 def test_every_registered_kind_has_a_recorded_case(family):
     registry, cases, _ = _FAMILIES[family]
-    assert {c["kind"] for c in cases} == set(registry.names())
+    assert {c["kind"] for c in cases} == set(registry.names()) - set(_NEW)
 
 
 def _spec_fields(cls):
@@ -138,13 +144,14 @@ _BAD_CONTROLLERS = [
     ({"kind": "tsm", "k_sw": -0.5}, "k_sw = -0.5: expected a number >= 0"),
     ({"kind": "pid", "feedforward": "yes"}, "feedforward = 'yes': expected true or false"),
     ({"kind": "pid", "wrap_heading": 1}, "wrap_heading = 1: expected true or false"),
-    ({"kind": "open_loop"}, "tau: missing; expected a list of 3 finite numbers"),
+    ({"kind": "open_loop"}, "tau: expected exactly one of tau = [X, Y, N] or propeller_speed = [[t, n_1, ...], ...]"),
     ({"kind": "open_loop", "tau": [1, 2]}, "tau = [1, 2]: expected a list of 3 finite numbers"),
     ({"kind": "open_loop", "tau": [1, 2, 3], "wrap_heading": True},
-     "wrap_heading: unknown key; expected one of tau_max, tau"),
+     "wrap_heading: unknown key; expected one of tau_max, tau, propeller_speed"),
     ({"kind": "lqr"}, "kind = 'lqr': unknown controller kind; expected one of autopilot, backstepping, ftfism, "
-                      "maneuver, open_loop, pid, tsm"),
-    ({}, "kind: missing; expected one of autopilot, backstepping, ftfism, maneuver, open_loop, pid, tsm"),
+                      "heading_autopilot, maneuver, open_loop, pid, tsm"),
+    ({}, "kind: missing; expected one of autopilot, backstepping, ftfism, heading_autopilot, maneuver, open_loop, pid, "
+         "tsm"),
 ]
 _BAD_OBSERVERS = [
     ({"kind": "kalman"}, "kind = 'kalman': unknown observer kind; expected one of eso, ftdo, ftdo_oracle, ftdo_paper, "
@@ -178,7 +185,8 @@ def test_bad_tables_name_the_whole_key_path(family, where, table, message):
 
 def test_a_law_table_that_is_not_a_table_lists_the_kinds():
     with pytest.raises(SpecError, match=re.escape("vessels[2].controller = 'ftfism': expected a table with a 'kind' "
-                                                  "(one of autopilot, backstepping, ftfism, maneuver, open_loop, pid, tsm)")):
+                                                  "(one of autopilot, backstepping, ftfism, heading_autopilot, maneuver, open_loop, pid, "
+                                                  "tsm)")):
         CONTROLLERS.parse("ftfism", "vessels[2].controller")
 
 

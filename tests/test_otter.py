@@ -182,10 +182,12 @@ def test_bad_otter_vessel_is_refused_naming_the_key(tmp_path):
         vessels.load(folder)
 
 
-def test_a_scenario_naming_the_otter_is_refused_in_one_line(tmp_path):
+def test_a_scenario_naming_the_otter_loads_with_its_propellers_and_refuses_wind_in_one_line(tmp_path):
     from usv_mj import scenario
     path = tmp_path / "otter.toml"
     path.write_text('[simulation]\nduration = 1.0\n\n[[vessels]]\nname = "usv0"\nmodel = "otter"\n')
-    with pytest.raises(scenario.ScenarioError, match=r"vessels\[0\]\.model = 'otter': expected a planar_3dof vessel; "
-                                         r"otter_6dof vessels are not wired into scenarios yet"):
+    assert scenario.load(path).vessels[0].actuators.kind == "propellers"
+    path.write_text(path.read_text() + 'disturbance = { kind = "wind", speed = 5.0 }\n')
+    with pytest.raises(scenario.ScenarioError, match=r"vessels\[0\]\.disturbance\.kind = 'wind': expected one of "
+                                                     r"none, current on a otter_6dof vessel"):
         scenario.load(path)

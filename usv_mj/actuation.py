@@ -353,6 +353,6 @@ class PropellerAllocation:
 class PropellersSpec:
     """A 6-DOF vessel's propellers (the Otter's two): tau [X, 0, N] -> shaft-speed commands (Fossen)."""
 
-    dynamics = ("otter_6dof",)  # the vessel models this kind drives
+    vessel_dynamics = ("otter_6dof",)  # the vessel models this kind drives
     astern: Literal["k_neg", "k_pos"] = field(
         "k_neg", doc="coefficient inverting a negative thrust: k_neg (exact inverse) or k_pos (Fossen's otter.py)")

@@ -124,7 +124,8 @@ def _groups(scenario: Scenario, overrides: Overrides, timing: Timing) -> list[Gr
     """One group per distinct (observer, controller, hull), in order of first occurrence."""
     members: dict[tuple, list[int]] = {}
     for i, v in enumerate(scenario.vessels):
-        members.setdefault((v.observer, v.controller, v.hull), []).append(i)
+        hull = v.hull if isinstance(v.hull, hd.HullParams) else ("6-DOF", v.model)  # an OtterModel holds arrays
+        members.setdefault((v.observer, v.controller, hull), []).append(i)
     groups = []
     for (observer, controller, _), index in members.items():
         law_hulls = tuple(overrides.law_hulls.get(scenario.vessels[i].name, scenario.vessels[i].hull) for i in index)

@@ -240,6 +240,10 @@ def _scenario(path: str, text: str, raw: dict) -> Scenario:
     formation = None
     if "formation" in raw:
         formation = parse_spec(FormationSpec, raw["formation"], "formation")
+        six = [i for i, v in enumerate(vessels) if v.definition.dynamics != "planar_3dof"]
+        if six:
+            raise SpecError.missing("formation", f"expected planar_3dof vessels only (the formation laws use planar "
+                                    f"hulls); vessels[{six[0]}] ({vessels[six[0]].model}) is {vessels[six[0]].definition.dynamics}")
         check_formation(formation, names, [v.reference is not None for v in vessels])
     _check_references(vessels, formation)
     obstacles = _obstacles(raw.get("obstacles", []), names)
@@ -273,7 +277,8 @@ def _check_references(vessels, formation) -> None:
     """A closed-loop controller tracks something: its own reference, or a formation slot."""
     for i, v in enumerate(vessels):
         follower = formation is not None and v.name != formation.leader
-        if v.reference is None and v.controller.kind != "open_loop" and not follower:
+        tracks = getattr(type(v.controller), "tracks_reference", True) and v.controller.kind != "open_loop"
+        if v.reference is None and tracks and not follower:
             raise SpecError.missing(f"vessels[{i}].reference", f"missing; controller {v.controller.kind!r} tracks a "
                                     "reference (give one, or make the vessel a formation follower)")
 
@@ -306,12 +311,14 @@ def _vessel(where: str, index: int, raw) -> VesselSpec:
         raise SpecError(f"{where}.name", name, "expected an identifier such as 'usv0' (at most 64 characters)")
     model = raw.get("model", _DEFAULT_MODEL)
     definition = vessel_registry.get(model, f"{where}.model")
-    if definition.dynamics != "planar_3dof":  # 6-DOF hulls run from Python (usv_mj.coupling6.OtterPlant)
-        raise SpecError(f"{where}.model", model, f"expected a planar_3dof vessel; {definition.dynamics} "
-                        "vessels are not wired into scenarios yet")
     pose = parse_spec(_Pose, {k: raw[k] for k in ("eta0", "nu0") if k in raw}, where)
-    params, hull = _hull(raw.get("params", {}), definition.hull, f"{where}.params")
-    actuators = ACTUATORS.parse(raw.get("actuators", {"kind": "generalized"}), f"{where}.actuators")
+    six = definition.dynamics != "planar_3dof"
+    if six and raw.get("params"):
+        raise SpecError(f"{where}.params", raw["params"], f"expected no hull overrides on a {definition.dynamics} "
+                        f"vessel (its parameters: models/{model}/vessel.toml)")
+    params, hull = ((), definition.hull) if six else _hull(raw.get("params", {}), definition.hull, f"{where}.params")
+    actuators = ACTUATORS.parse(raw.get("actuators", {"kind": "propellers" if six else "generalized"}),
+                                f"{where}.actuators")
     if getattr(actuators, "layout", None) is not None and actuators.layout not in definition.thrusters:
         raise SpecError(f"{where}.actuators.layout", actuators.layout,
                         f"expected a thruster layout of {model}: {', '.join(definition.thrusters)}")
@@ -321,11 +328,40 @@ def _vessel(where: str, index: int, raw) -> VesselSpec:
     disturbance = parse_disturbances(raw.get("disturbance", {"kind": "none"}), f"{where}.disturbance")
     sensors = None if "sensors" not in raw else SENSORS.parse(raw["sensors"], f"{where}.sensors",
                                                                default_kind=SENSORS_DEFAULT_KIND)
+    observer = OBSERVERS.parse(raw.get("observer", {"kind": "none"}), f"{where}.observer")
+    _check_dynamics(where, definition, actuators, controller, observer, disturbance)
     return VesselSpec(name=name, model=model, eta0=pose.eta0, nu0=pose.nu0, reference=reference,
-                      disturbance=disturbance, observer=OBSERVERS.parse(raw.get("observer", {"kind": "none"}),
-                                                                        f"{where}.observer"),
-                      controller=controller, actuators=actuators, sensors=sensors, params=params, hull=hull)
+                      disturbance=disturbance, observer=observer, controller=controller, actuators=actuators, sensors=sensors, params=params, hull=hull)
 
+
+_SIX_DOF_DISTURBANCES = ("none", "current")  # WAVES6: wind and waves once Coupling6.external_force exists
+
+
+def _check_dynamics(where, definition, actuators, controller, observer, disturbance) -> None:
+    """Every component of a vessel must work with its dynamics (planar_3dof or otter_6dof)."""
+    dyn, planar = definition.dynamics, ("planar_3dof",)
+    if dyn not in getattr(type(actuators), "vessel_dynamics", planar):
+        raise SpecError(f"{where}.actuators.kind", actuators.kind, f"expected actuators of a {dyn} vessel "
+                        f"({'propellers' if dyn != 'planar_3dof' else 'generalized or thrusters'})")
+    if dyn not in getattr(type(controller), "vessel_dynamics", planar):
+        kinds = [k for k in CONTROLLERS.names() if dyn in getattr(CONTROLLERS.get(k).spec, "vessel_dynamics", planar)]
+        raise SpecError(f"{where}.controller.kind", controller.kind, f"expected a controller kind that runs on a {dyn} "
+                        f"vessel ({', '.join(kinds)}; the others need a planar hull's parameters)")
+    count = getattr(controller, "actuator_count", None)
+    if count is not None and (actuators.kind != "propellers" or count != 2):
+        raise SpecError(f"{where}.controller.propeller_speed", [list(r) for r in controller.propeller_speed[:1]],
+                        f"expected rows [t, n_1, n_2] for a vessel with 2 propellers (actuators 'propellers'); "
+                        f"{definition.name} has {'2 propellers' if actuators.kind == 'propellers' else 'none'}")
+    if dyn == "planar_3dof":
+        return
+    if observer.kind != "none":
+        raise SpecError(f"{where}.observer.kind", observer.kind, f"expected 'none' on a {dyn} vessel (the observers "
+                        "need a planar hull's parameters)")
+    for j, d in enumerate(disturbance):
+        if d.kind not in _SIX_DOF_DISTURBANCES:
+            key = f"{where}.disturbance" + (f"[{j}]" if len(disturbance) > 1 else "") + ".kind"
+            raise SpecError(key, d.kind, f"expected one of {', '.join(_SIX_DOF_DISTURBANCES)} on a {dyn} vessel "
+                            "(wind, waves and analytic disturbances act on planar hulls only, for now)")
 
 
 def _hull(table, base: hd.HullParams, where: str):

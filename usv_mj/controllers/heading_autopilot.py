@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 
+from usv_mj.controllers.propeller_schedule import row_at
 from usv_mj.registry import CONTROLLERS
 from usv_mj.specs import SpecError, field, spec
 
@@ -101,7 +102,8 @@ def _build(s, *, dt, params, n):
 class HeadingAutopilotControllerSpec:
     """Fossen's Otter heading autopilot (PID pole placement + 3rd-order reference model), tau = [X, 0, N]."""
 
-    dynamics = ("planar_3dof", "otter_6dof")  # the vessel models this kind runs on
+    vessel_dynamics = ("planar_3dof", "otter_6dof")  # the vessel models this kind runs on
+    tracks_reference = False                   # its set-points are its own (no reference needed)
     headings: tuple[tuple[float, float], ...] = field(
         unit="s, deg", min_len=1, max_len=10_000,
         doc="rows [t, heading]: set-point held from t; heading counterclockwise from x (world, z up)")
@@ -148,7 +150,7 @@ class HeadingAutopilotController:
 
     def compute(self, t, eta, nu, ref, delta_hat) -> np.ndarray:
         eta, nu = np.asarray(eta, dtype=float).reshape(self.n, 3), np.asarray(nu, dtype=float).reshape(self.n, 3)
-        psi_ref = self.psi_refs[max(int(np.searchsorted(self.times, t, side="right")) - 1, 0)]
+        psi_ref = self.psi_refs[row_at(self.times, t)]
         for i, law in enumerate(self.laws):
             law.psi_ref = psi_ref
             self._tau[i] = (self.spec.tau_X, 0.0, -law.moment(-float(eta[i, 2]), -float(nu[i, 2])))

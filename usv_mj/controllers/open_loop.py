@@ -30,7 +30,7 @@ def _build(s, *, dt, params, n):
 class OpenLoopSpec(SaturationSpec):
     """A constant body force, or a shaft-speed schedule (no default: an open-loop run states its input)."""
 
-    dynamics = ("planar_3dof", "otter_6dof")  # the vessel models this kind runs on
+    vessel_dynamics = ("planar_3dof", "otter_6dof")  # the vessel models this kind runs on
     tau: tuple[float, float, float] | None = field(None, unit="N, N, N m",
                                                    doc="the body force [X, Y, N] applied to every vessel")
     propeller_speed: tuple[tuple[float, ...], ...] | None = field(

@@ -2,7 +2,9 @@
 
 ``propeller_speed = [[0.0, 100.0, 70.0], [40.0, 60.0, 95.0]]``: rows [t [s], n_1 [rad/s], n_2
 [rad/s], ...], times strictly increasing from 0; the command is held from each row's time to the
-next (zero-order hold), as Fossen's ``otter.stepInput``.
+next (zero-order hold), as Fossen's ``otter.stepInput``. A row takes effect at its time within
+``TIME_TOLERANCE`` (the loop's clock is a sum of physics steps: 20000 steps of 1 ms end a rounding
+error away from 20 s, on either side).
 """
 from __future__ import annotations
 
@@ -10,7 +12,14 @@ import numpy as np
 
 from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["PropellerScheduleSpec", "PropellerSchedule"]
+__all__ = ["PropellerScheduleSpec", "PropellerSchedule", "TIME_TOLERANCE", "row_at"]
+
+TIME_TOLERANCE = 1e-9  # s
+
+
+def row_at(times: np.ndarray, t: float) -> int:
+    """Index of the last of the increasing ``times`` [s] that is <= t (within TIME_TOLERANCE); 0 before the first."""
+    return max(int(np.searchsorted(times, t + TIME_TOLERANCE, side="right")) - 1, 0)
 
 
 @spec
@@ -42,4 +51,4 @@ class PropellerSchedule:
         self.times, self.speeds = table[:, 0].copy(), table[:, 1:].copy()
 
     def at(self, t: float) -> np.ndarray:
-        return self.speeds[max(int(np.searchsorted(self.times, t, side="right")) - 1, 0)]
+        return self.speeds[row_at(self.times, t)]

@@ -14,6 +14,24 @@ import numpy as np
 from mcap_protobuf.schema import build_file_descriptor_set
 
 STATE_SCHEMA_NAME = "usv_mj.VesselState"
+STATE6_SCHEMA_NAME = "usv_mj.VesselState6"
+# A record holding these fields (n, 6) (NaN rows: planar vessels) logs a 6-DOF vessel's eta and nu as
+# 6-vectors: /<vessel>/state then has eta = eta6[i], nu = nu6[i] and no eta6/nu6 field.
+FULL_STATE = ("eta6", "nu6")
+FULL_STATE_DOC = {
+    "eta": "[x, y, z, phi, theta, psi] (m, m, m, rad, rad, rad): MuJoCo's world frame (z up, = ROS ENU with x "
+           "east), ZYX angles of the body (FLU) to world rotation; Fossen's NED eta = (x, -y, -z, phi, -theta, -psi)",
+    "nu": "[u, v, w, p, q, r] (m/s, m/s, m/s, rad/s, rad/s, rad/s): body frame FLU (x forward, y port, z up; "
+          "= ROS base_link); Fossen's FRD nu = (u, -v, -w, p, -q, -r)",
+}
+
+
+def split_full_state(state: dict, full: np.ndarray) -> tuple[dict, dict]:
+    """(planar fields of every vessel, fields of the 6-DOF rows ``full`` with eta, nu the 6-vectors)."""
+    planar = {k: v for k, v in state.items() if k not in FULL_STATE}
+    rows = {k: np.asarray(v, dtype=float).reshape(len(full), -1)[full] for k, v in planar.items()}
+    rows["eta"], rows["nu"] = (np.asarray(state[k], dtype=float)[full] for k in FULL_STATE)
+    return planar, rows
 
 
 class Channels:
@@ -99,13 +117,17 @@ class StateLayout:
             f'"{name}":[' + ",".join([float_format] * k) + "]" for name, k in fields) + "}"
         self._null_template = self._template.replace(float_format, "%s")
 
-    def schema(self) -> bytes:
-        """The JSON schema ``usv_mj.VesselState`` of these fields."""
+    def schema(self, descriptions: dict[str, str] | None = None) -> bytes:
+        """The JSON schema ``usv_mj.VesselState`` of these fields (``usv_mj.VesselState6`` with
+        ``descriptions`` of fields, e.g. :data:`FULL_STATE_DOC`)."""
         props = {"t": {"type": "number", "description": "simulation time [s]"}}
         for name, k in self.fields:
             props[name] = {"type": "array", "items": {"type": ["number", "null"]},
                            "minItems": k, "maxItems": k}
-        return json.dumps({"title": STATE_SCHEMA_NAME, "type": "object", "properties": props,
+            if descriptions and name in descriptions:
+                props[name]["description"] = descriptions[name]
+        title = STATE6_SCHEMA_NAME if descriptions else STATE_SCHEMA_NAME
+        return json.dumps({"title": title, "type": "object", "properties": props,
                            "required": ["t", *self.keys]}).encode()
 
     def check(self, state: dict[str, np.ndarray]) -> None:

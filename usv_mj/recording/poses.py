@@ -47,17 +47,32 @@ class PoseEncoder:
         self._tf_frames = [field_bytes(2, WORLD_FRAME.encode()) + field_bytes(3, v.encode())
                            for v in vessels]
 
-    def encode(self, ns: int, eta: np.ndarray) -> tuple[list[bytes], bytes]:
-        """``eta`` ``(n, 3)`` = ``[x, y, psi]`` (m, m, rad) at ``ns`` [ns] -> (poses, tf)."""
+    def encode(self, ns: int, eta: np.ndarray, eta6: np.ndarray | None = None) -> tuple[list[bytes], bytes]:
+        """``eta`` ``(n, 3)`` = ``[x, y, psi]`` (m, m, rad) at ``ns`` [ns] -> (poses, tf). ``eta6``
+        ``(n, 6)`` = ``[x, y, z, phi, theta, psi]`` (world z up, ZYX) of 6-DOF vessels (NaN rows: planar
+        vessels) gives those poses their height, roll and pitch."""
         half = 0.5 * eta[:, 2]
         xs, ys = eta[:, 0].tolist(), eta[:, 1].tolist()
+        zs, qx, qy = [0.0] * len(xs), [0.0] * len(xs), [0.0] * len(xs)
         qz, qw = np.sin(half).tolist(), np.cos(half).tolist()
+        if eta6 is not None:
+            for i in np.flatnonzero(np.isfinite(eta6).all(1)):
+                zs[i], (qw[i], qx[i], qy[i], qz[i]) = float(eta6[i, 2]), _quaternion(*eta6[i, 3:6])
         stamp = _timestamp_field(ns)
         poses, transforms = [], []
         for i, frames in enumerate(self._tf_frames):
-            pose = _POSE.pack(b"\x0a\x1b", 0x09, xs[i], 0x11, ys[i], 0x19, 0.0,
-                              b"\x12\x24", 0x09, 0.0, 0x11, 0.0, 0x19, qz[i], 0x21, qw[i])
+            pose = _POSE.pack(b"\x0a\x1b", 0x09, xs[i], 0x11, ys[i], 0x19, zs[i],
+                              b"\x12\x24", 0x09, qx[i], 0x11, qy[i], 0x19, qz[i], 0x21, qw[i])
             poses.append(stamp + _POSE_IN_WORLD + pose)
             transform = stamp + frames + b"\x22" + pose[1:29] + b"\x2a" + pose[30:]
             transforms.append(field_bytes(1, transform))
         return poses, b"".join(transforms)
+
+
+def _quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of the ZYX rotation Rz(psi) Ry(theta) Rx(phi)."""
+    cf, sf = np.cos(phi / 2), np.sin(phi / 2)
+    ct, st = np.cos(theta / 2), np.sin(theta / 2)
+    cp, sp = np.cos(psi / 2), np.sin(psi / 2)
+    return (float(cp * ct * cf + sp * st * sf), float(cp * ct * sf - sp * st * cf),
+            float(cp * st * cf + sp * ct * sf), float(sp * ct * cf - cp * st * sf))

@@ -13,8 +13,8 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
-from usv_mj.recording.channels import (STATE_SCHEMA_NAME, Channels, StateLayout, event_payload,
-                                       event_schema)
+from usv_mj.recording.channels import (FULL_STATE, FULL_STATE_DOC, STATE6_SCHEMA_NAME, STATE_SCHEMA_NAME, Channels,
+                                       StateLayout, event_payload, event_schema, split_full_state)
 from usv_mj.recording.mcap_writer import FastWriter, WriteThrough, finish
 from usv_mj.recording.poses import PoseEncoder
 from usv_mj.recording.provenance import METADATA_NAME, default_metadata, version
@@ -102,6 +102,7 @@ class Recorder:
             raise
         self._channels = Channels(self._writer)
         self._state: StateLayout | None = None
+        self._full = None  # 6-DOF rows (bool (n,)) of a fleet that logs eta6/nu6
         self._state_channels: list[int] = []
         self._pose_channels = [self._channels.proto(f"/{v}/pose", PoseInFrame)
                                for v in self.vessels]
@@ -120,11 +121,37 @@ class Recorder:
                                         data=scenario_text.encode())
 
     def _register_state(self, state: dict[str, np.ndarray]) -> StateLayout:
+        if FULL_STATE[0] in state:
+            return self._register_full_state(state)
         layout = StateLayout(state, self._n, self._float_fmt)
         self._state_channels = self._channels.json([f"/{v}/state" for v in self.vessels],
                                                    STATE_SCHEMA_NAME, layout.schema())
         self._state = layout
         return layout
+
+    def _register_full_state(self, state: dict[str, np.ndarray]) -> StateLayout:
+        """A fleet with 6-DOF vessels (``eta6``, ``nu6`` finite in their rows at the first write):
+        their messages carry eta, nu as 6-vectors (schema ``usv_mj.VesselState6``), the others' the
+        planar fields; one channel per vessel either way."""
+        self._full = np.isfinite(np.asarray(state[FULL_STATE[0]], dtype=float)).all(1)
+        planar, full = split_full_state(state, self._full)
+        self._state = StateLayout(planar, self._n, self._float_fmt)
+        self._full_layout = StateLayout(full, int(self._full.sum()), self._float_fmt)
+        channels = {}
+        for rows, layout, name in ((~self._full, self._state, STATE_SCHEMA_NAME),
+                                   (self._full, self._full_layout, STATE6_SCHEMA_NAME)):
+            topics = [f"/{v}/state" for v, r in zip(self.vessels, rows) if r]
+            if topics:
+                schema = layout.schema(FULL_STATE_DOC if layout is self._full_layout else None)
+                channels.update(zip(topics, self._channels.json(topics, name, schema)))
+        self._state_channels = [channels[f"/{v}/state"] for v in self.vessels]
+        return self._state
+
+    def _full_rows(self, state) -> tuple[list, dict]:
+        """The rows of every vessel (6-DOF ones from the full layout) and the full fields."""
+        planar, full = split_full_state(state, self._full)
+        rows, full_rows = self._state.rows(planar), iter(self._full_layout.rows(full))
+        return [next(full_rows) if f else row for row, f in zip(rows, self._full)], full
 
     def write_state(self, t: float, state: dict[str, np.ndarray]) -> None:
         """Log the fleet's state at time ``t`` [s].
@@ -139,15 +166,21 @@ class Recorder:
         3 vessels (``bench/bench_logging.py``).
         """
         layout = self._state or self._register_state(state)
-        rows = layout.rows(state)
+        full = self._full if FULL_STATE[0] in state else None
+        rows, eta6 = (layout.rows(state), None) if full is None else self._full_rows(state)
         t = float(t)
         ns = _ns(t)
         self.last_time = self._end["last_logged_time"] = t
         add = self._writer.add_message
-        for channel, row in zip(self._state_channels, rows):
-            add(channel, ns, layout.message(t, row), ns)
+        if full is None:
+            for channel, row in zip(self._state_channels, rows):
+                add(channel, ns, layout.message(t, row), ns)
+        else:
+            for channel, row, f in zip(self._state_channels, rows, full):
+                add(channel, ns, (self._full_layout if f else layout).message(t, row), ns)
+            eta6 = np.where(full[:, None], np.asarray(state[FULL_STATE[0]], dtype=float), np.nan)
         eta = np.asarray(state["eta"], dtype=float).reshape(self._n, 3)
-        poses, tf = self._poses.encode(ns, eta)
+        poses, tf = self._poses.encode(ns, eta, eta6)
         for channel, pose in zip(self._pose_channels, poses):
             add(channel, ns, pose, ns)
         add(self._tf_channel, ns, tf, ns)
