@@ -175,3 +175,40 @@ def test_the_cli_refuses_a_propeller_schedule_on_cybership2_with_exit_2(tmp_path
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "vessels[0].controller.propeller_speed" in lines[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_mixed_fleet_log_has_planar_and_6_dof_channels_and_6_dof_poses(tmp_path):
+    import json
+    from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+    from mcap.reader import make_reader
+    s = scenario_mod.parse(MIXED.format(duration=1.0, vessels=CS2 + OTTER_VESSEL), "mixed.toml")
+    run.simulate(s, tmp_path)
+    log = recording.read(tmp_path / "run.mcap")
+    assert log["cs0"]["eta"].shape[1] == 3 and log["otter0"]["eta"].shape[1] == 6
+    assert "eta6" not in log["cs0"] and "eta6" not in log["otter0"]
+    with open(tmp_path / "run.mcap", "rb") as f:
+        reader = make_reader(f)
+        schemas = {c.topic: reader.get_summary().schemas[c.schema_id] for c in reader.get_summary().channels.values()}
+        poses = [PoseInFrame.FromString(m.data) for _, ch, m in reader.iter_messages(topics=["/otter0/pose"])]
+    assert schemas["/cs0/state"].name == "usv_mj.VesselState"
+    six = json.loads(schemas["/otter0/state"].data)
+    assert schemas["/otter0/state"].name == "usv_mj.VesselState6"
+    assert "(x, -y, -z, phi, -theta, -psi)" in six["properties"]["eta"]["description"]
+    last, eta = poses[-1].pose, log["otter0"]["eta"][-1]
+    assert abs(last.position.z - eta[2]) < 1e-12 and abs(eta[2]) > 1e-3     # the hull sinks towards its rest
+    w, x, y, z = last.orientation.w, last.orientation.x, last.orientation.y, last.orientation.z
+    pitch = math.asin(2 * (w * y - z * x))
+    assert abs(pitch - eta[4]) < 1e-9 and abs(eta[4]) > 1e-4
+
+
+def test_a_current_on_the_otter_enters_fossens_model_through_nu_r():
+    text = MIXED.format(duration=10.0, vessels=OTTER_VESSEL.replace(
+        "[2.0, 40.0, 90.0]", "[20.0, 40.0, 90.0]") + 'disturbance = { kind = "current", speed = 0.5, direction_deg = 60.0 }\n')
+    a = Simulation(scenario_mod.parse(text)).run().arrays
+    x0 = np.zeros(14)
+    x0[1], x0[5] = 10.0, -0.5                      # eta0 [0, -10, 0.5] (world) = y 10 m, psi -0.5 rad (NED)
+    current = (0.5, -math.radians(60.0))           # towards 60 deg world = -60 deg from north (NED)
+    want = ref.trajectory(lambda s, x, u: ref.Otter().f(s, x, u, current), x0, [(10.0, (80.0, 60.0))])
+    got = np.r_[a["eta6"][-1, 0] * FLIP, a["nu6"][-1, 0] * FLIP]
+    assert np.abs(got[0:3] - want[0, 0:3]).max() < 7e-8            # measured 7.0e-9 m
+    assert np.abs(_wrap(got[3:6] - want[0, 3:6])).max() < 7e-9     # measured 6.8e-10 rad

@@ -141,7 +141,7 @@ def _errors(plt, runs, j, vessel, save):
 def _fleet(plt, name, r, names, save, filename):
     """The fleet on one plot (the paper's Fig. 13), hull positions marked every 10 s."""
     fig, ax = _track_figure(plt, r["eta"][:, :, :2])
-    marks = np.searchsorted(r["t"], np.arange(0.0, r["t"][-1] + 1e-9, 10.0))
+    marks = np.minimum(np.searchsorted(r["t"], np.arange(0.0, r["t"][-1] + 1e-9, 10.0)), len(r["t"]) - 1)
     n = r["eta"].shape[1]
     for j in range(n):
         line, = ax.plot(r["eta"][:, j, 0], r["eta"][:, j, 1], label=f"{names[j]}: {name}")

@@ -1,7 +1,8 @@
 """Frames from a log: the ``qpos`` history and references a video needs, read from an MCAP file.
 
 The vessels' planar joints follow the scene builder's convention (``<vessel>_x``, ``_y``,
-``_yaw``, consecutive in ``qpos``); every other coordinate stays at zero.
+``_yaw``, consecutive in ``qpos``); a 6-DOF vessel (a logged 6-vector eta) sets its free joint
+``<vessel>_free``; every other coordinate stays at zero.
 """
 from __future__ import annotations
 
@@ -24,9 +25,22 @@ def qpos_from_log(model: mujoco.MjModel,
     times = data[names[0]]["t"]
     qpos = np.zeros((len(times), model.nq))
     for name in names:
+        eta = data[name]["eta"][: len(times)]
+        if eta.shape[1] == 6:  # a 6-DOF vessel: its free joint from [x, y, z, phi, theta, psi] (world, ZYX)
+            adr = model.jnt_qposadr[model.joint(f"{name}_free").id]
+            qpos[:, adr:adr + 3] = eta[:, :3]
+            qpos[:, adr + 3:adr + 7] = _quaternions(eta[:, 3], eta[:, 4], eta[:, 5])
+            continue
         adr = model.jnt_qposadr[model.joint(f"{name}_x").id]
-        qpos[:, adr:adr + 3] = data[name]["eta"][: len(times)]
+        qpos[:, adr:adr + 3] = eta
     return times, qpos
+
+
+def _quaternions(phi, theta, psi) -> np.ndarray:
+    """(T, 4) [w, x, y, z] of the ZYX rotations Rz(psi) Ry(theta) Rx(phi)."""
+    cf, sf, ct, st, cp, sp = (f(a / 2) for a in (phi, theta, psi) for f in (np.cos, np.sin))
+    return np.stack([cp * ct * cf + sp * st * sf, cp * ct * sf - sp * st * cf,
+                     cp * st * cf + sp * ct * sf, sp * ct * cf - cp * st * sf], axis=1)
 
 
 def references_from_log(data: dict[str, dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
