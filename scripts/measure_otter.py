@@ -1,5 +1,6 @@
 """Print the Otter's validation numbers (README "The Otter"): model vs the independent reference,
-the MuJoCo run vs DOP853, the payload trim, and natural periods.
+the MuJoCo run vs DOP853, the payload trim, and natural periods; then the same checks through the
+scenarios (scenario.load -> Simulation -> the logged /<vessel>/state).
 
     PYTHONPATH=. python scripts/measure_otter.py
 """
@@ -81,6 +82,49 @@ def autopilot():
           f"max |r| {math.degrees(np.abs(got[:, 11]).max()):.3f} deg/s, max |phi| {math.degrees(np.abs(got[:, 3]).max()):.3f} deg")
 
 
+def scenarios():
+    """The bundled Otter scenarios through the whole stack, against DOP853 (tests/test_otter_run.py)."""
+    import tempfile
+    import test_otter_run as r
+    from usv_mj import recording, run, scenario as sm
+    from usv_mj.sim import Simulation
+    with tempfile.TemporaryDirectory() as d:
+        _, log = r._logged(Path(d), "otter_step")
+        v = log["otter0"]
+        want = ref.trajectory(ref.Otter().f, np.zeros(14), ref.SCHEDULE)
+        rows = [int(np.argmin(np.abs(v["t"] - t))) for t in (20.0, 40.0, 60.0, 80.0)]
+        eta = v["eta"][rows] * r.FLIP
+        print(f"scenario otter_step, logged state vs DOP853 over 80 s: position {np.abs(eta[:, :3] - want[:, :3]).max():.2e} m, "
+              f"angles {np.abs(r._wrap(eta[:, 3:] - want[:, 3:6])).max():.2e} rad; max |z|, |phi|, |theta| = "
+              + ", ".join(f"{x:.4f}" for x in np.abs(v["eta"][:, 2:5]).max(0)))
+    with tempfile.TemporaryDirectory() as d:
+        s = sm.load("otter_heading_autopilot").with_simulation(duration=40.0)
+        h = 1.0 / s.simulation.control_hz
+        run.simulate(s, Path(d))
+        v = recording.read(Path(d) / "run.mcap")["otter0"]
+        want = r._closed_loop_reference(int(round(40.0 / h)) + 1, h, s.vessels[0].controller.headings)[:len(v["t"])]
+        eta = v["eta"] * r.FLIP
+        print(f"scenario otter_heading_autopilot (40 s) vs Fossen's law closed around DOP853: position "
+              f"{np.abs(eta[:, :3] - want[:, :3]).max():.2e} m, angles {np.abs(r._wrap(eta[:, 3:6] - want[:, 3:6])).max():.2e} rad, "
+              f"shaft commands {np.abs(v['ctrl'] - want[:, 14:16]).max():.2e} rad/s; heading error at 40 s "
+              f"{math.degrees(r._wrap(v['eta'][-1, 5] - math.radians(30.0))):+.2e} deg")
+    both = r._arrays(r.MIXED.format(duration=4.0, vessels=r.CS2 + r.OTTER_VESSEL))
+    cs = r._arrays(r.MIXED.format(duration=4.0, vessels=r.CS2))
+    ot = r._arrays(r.MIXED.format(duration=4.0, vessels=r.OTTER_VESSEL))
+    same = (np.array_equal(both["eta"][:, 0], cs["eta"][:, 0]), np.array_equal(both["eta6"][:, 1], ot["eta6"][:, 0]))
+    print(f"mixed fleet (4 s): CyberShip II bit-identical to its run alone: {same[0]}; Otter: {same[1]}")
+    text = r.MIXED.format(duration=10.0, vessels=r.OTTER_VESSEL.replace("[2.0, 40.0, 90.0]", "[20.0, 40.0, 90.0]")
+                          + 'disturbance = { kind = "current", speed = 0.5, direction_deg = 60.0 }\n')
+    a = Simulation(sm.parse(text)).run().arrays
+    x0 = np.zeros(14)
+    x0[1], x0[5] = 10.0, -0.5
+    want = ref.trajectory(lambda s_, x, u: ref.Otter().f(s_, x, u, (0.5, -math.radians(60.0))), x0, [(10.0, (80.0, 60.0))])
+    got = a["eta6"][-1, 0] * r.FLIP
+    print(f"scenario current 0.5 m/s towards 60 deg (10 s) vs DOP853: position {np.abs(got[:3] - want[0, :3]).max():.2e} m, "
+          f"angles {np.abs(r._wrap(got[3:6] - want[0, 3:6])).max():.2e} rad")
+
+
 if __name__ == "__main__":
     main()
     autopilot()
+    scenarios()

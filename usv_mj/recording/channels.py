@@ -19,8 +19,9 @@ STATE6_SCHEMA_NAME = "usv_mj.VesselState6"
 # 6-vectors: /<vessel>/state then has eta = eta6[i], nu = nu6[i] and no eta6/nu6 field.
 FULL_STATE = ("eta6", "nu6")
 FULL_STATE_DOC = {
-    "eta": "[x, y, z, phi, theta, psi] (m, m, m, rad, rad, rad): MuJoCo's world frame (z up, = ROS ENU with x "
-           "east), ZYX angles of the body (FLU) to world rotation; Fossen's NED eta = (x, -y, -z, phi, -theta, -psi)",
+    "eta": "[x, y, z, phi, theta, psi] (m, m, m, rad, rad, rad): MuJoCo's world frame (z up; x north, y west), "
+           "ZYX angles of the body (FLU) to world rotation; Fossen's NED eta = (x, -y, -z, phi, -theta, -psi); "
+           "ROS ENU position = (-y, x, z), yaw_ENU = psi + pi/2",
     "nu": "[u, v, w, p, q, r] (m/s, m/s, m/s, rad/s, rad/s, rad/s): body frame FLU (x forward, y port, z up; "
           "= ROS base_link); Fossen's FRD nu = (u, -v, -w, p, -q, -r)",
 }
