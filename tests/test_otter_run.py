@@ -126,15 +126,17 @@ def _arrays(text):
     return Simulation(scenario_mod.parse(text)).run().arrays
 
 
-def test_mixed_fleet_each_hull_runs_as_alone():
-    both = _arrays(MIXED.format(duration=4.0, vessels=CS2 + OTTER_VESSEL))
+@pytest.mark.parametrize("otter_first", [False, True])
+def test_mixed_fleet_each_hull_runs_as_alone(otter_first):
+    both = _arrays(MIXED.format(duration=4.0, vessels=OTTER_VESSEL + CS2 if otter_first else CS2 + OTTER_VESSEL))
     cs_alone = _arrays(MIXED.format(duration=4.0, vessels=CS2))
     otter_alone = _arrays(MIXED.format(duration=4.0, vessels=OTTER_VESSEL))
+    cs, ot = (1, 0) if otter_first else (0, 1)
     for key in ("eta", "nu", "tau"):
-        np.testing.assert_array_equal(both[key][:, 0], cs_alone[key][:, 0])  # bit-identical
-    np.testing.assert_array_equal(both["eta6"][:, 1], otter_alone["eta6"][:, 0])
-    np.testing.assert_array_equal(both["nu6"][:, 1], otter_alone["nu6"][:, 0])
-    assert np.isnan(both["eta6"][:, 0]).all()
+        np.testing.assert_array_equal(both[key][:, cs], cs_alone[key][:, 0])  # bit-identical
+    np.testing.assert_array_equal(both["eta6"][:, ot], otter_alone["eta6"][:, 0])
+    np.testing.assert_array_equal(both["nu6"][:, ot], otter_alone["nu6"][:, 0])
+    assert np.isnan(both["eta6"][:, cs]).all()
 
 
 @pytest.mark.parametrize("vessel, message", [

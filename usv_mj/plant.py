@@ -233,13 +233,16 @@ def build_plant(scenario, generalized: np.ndarray) -> Plant:
                for v in scenario.vessels]
     obstacles = [Obstacle(name=o.name, kind=o.kind, pos=o.pos, radius=o.radius, size=o.size, height=o.height,
                           yaw=np.deg2rad(o.yaw_deg)) for o in scenario.obstacles]
+    six = np.array([i for i, v in enumerate(scenario.vessels) if v.definition.dynamics == "otter_6dof"], dtype=np.int64)
+    planar = np.array([i for i in range(len(vessels)) if i not in set(six.tolist())], dtype=np.int64)
     sim = scenario.simulation
-    model = build_scene(vessels, obstacles, timestep=sim.timestep, integrator=sim.integrator)
+    # Planar hulls first in the model: their qpos and dof addresses then coincide (read_state, the
+    # coupling and the compiled loop index both by dof); a free joint (7 qpos, 6 dof) after them.
+    model = build_scene([vessels[i] for i in (*planar, *six)], obstacles, timestep=sim.timestep,
+                        integrator=sim.integrator)
     names = actuator_names(model)
     actuators = [vessel_actuators(model, v.name, v.actuators, names) for v in vessels]
     hulls = [v.hull for v in scenario.vessels]
-    six = np.array([i for i, v in enumerate(scenario.vessels) if v.definition.dynamics == "otter_6dof"], dtype=np.int64)
-    planar = np.array([i for i in range(len(vessels)) if i not in set(six.tolist())], dtype=np.int64)
     coupling = _coupling(model, [vessels[i].name for i in planar], [hulls[i] for i in planar],
                          [actuators[i] for i in planar]) if planar.size else None
     plant = Plant(model, mujoco.MjData(model), coupling, [v.name for v in vessels], hulls, actuators,

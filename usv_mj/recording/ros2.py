@@ -187,6 +187,8 @@ def export(log: str | PathLike, out: str | PathLike) -> dict[str, int]:
 
 
 def _row(fields: dict[str, np.ndarray], name: str, k: int) -> np.ndarray:
-    """Sample ``k`` of a state field; zeros when the log has no such field (e.g. ``tau``)."""
+    """Sample ``k`` of a state field; zeros when the log has no such field (e.g. ``tau``). A 6-DOF
+    vessel's eta, nu (6-vectors) give their planar view [x, y, psi], [u, v, r] (z, roll, pitch not exported)."""
     values = fields.get(name)
-    return values[k] if values is not None and k < len(values) else np.zeros(3)
+    row = values[k] if values is not None and k < len(values) else np.zeros(3)
+    return row[[0, 1, 5]] if name in ("eta", "nu") and len(row) == 6 else row
