@@ -26,10 +26,14 @@ METRIC_COLUMNS = (("iae", "IAE [m s]"), ("ise", "ISE [m^2 s]"), ("itae", "ITAE [
 
 def variant(scenario: Scenario, controller: str | None, observer: str | None) -> Scenario:
     """``scenario`` with every closed-loop vessel's controller kind (default gains, its ``tau_max``
-    kept) and every vessel's observer kind replaced: a new scenario, nothing built is modified."""
+    kept) and every vessel's observer kind replaced: a new scenario, nothing built is modified.
+    6-DOF vessels (the Otter) keep their own laws: the compared laws need a planar hull."""
     vessels = []
     for i, v in enumerate(scenario.vessels):
         changes = {}
+        if v.definition.dynamics != "planar_3dof":
+            vessels.append(v)
+            continue
         if controller and v.controller.kind != "open_loop":
             tau_max = getattr(v.controller, "tau_max", None)
             table = {"kind": controller, **({"tau_max": list(tau_max)} if tau_max else {})}

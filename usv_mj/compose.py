@@ -130,6 +130,7 @@ def _groups(scenario: Scenario, overrides: Overrides, timing: Timing) -> list[Gr
     for (observer, controller, _), index in members.items():
         law_hulls = tuple(overrides.law_hulls.get(scenario.vessels[i].name, scenario.vessels[i].hull) for i in index)
         if not isinstance(law_hulls[0], hd.HullParams):  # 6-DOF: laws that need no hull (scenario.py checks)
+            _check_six_dof(scenario.vessels[index[0]], observer, controller)
             context = dict(dt=timing.control_dt, params=None, n=len(index))
             groups.append(Group(np.array(index), _NoObserver(len(index)), CONTROLLERS.build(controller, **context)))
             continue
@@ -137,6 +138,15 @@ def _groups(scenario: Scenario, overrides: Overrides, timing: Timing) -> list[Gr
         groups.append(Group(np.array(index), OBSERVERS.build(observer, **context),
                             CONTROLLERS.build(controller, **context)))
     return groups
+
+
+def _check_six_dof(vessel, observer, controller) -> None:
+    """What scenario.py refuses at load, again for scenarios made in Python (``compare.variant``)."""
+    dynamics = vessel.definition.dynamics
+    if dynamics not in getattr(type(controller), "vessel_dynamics", ("planar_3dof",)) or observer.kind != "none":
+        raise ValueError(f"vessel {vessel.name!r} ({dynamics}): controller {controller.kind!r} with observer "
+                         f"{observer.kind!r}: expected a controller that runs on it (heading_autopilot, open_loop) "
+                         "and observer 'none'")
 
 
 def _limits(scenario: Scenario, generalized: np.ndarray) -> np.ndarray | None:
