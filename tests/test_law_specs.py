@@ -144,7 +144,7 @@ _BAD_CONTROLLERS = [
     ({"kind": "tsm", "k_sw": -0.5}, "k_sw = -0.5: expected a number >= 0"),
     ({"kind": "pid", "feedforward": "yes"}, "feedforward = 'yes': expected true or false"),
     ({"kind": "pid", "wrap_heading": 1}, "wrap_heading = 1: expected true or false"),
-    ({"kind": "open_loop"}, "tau: expected exactly one of tau = [X, Y, N] or propeller_speed = [[t, n_1, ...], ...]"),
+    ({"kind": "open_loop"}, "tau: missing; expected a list of 3 finite numbers, or propeller_speed = [[t, n_1, ...], ...]"),
     ({"kind": "open_loop", "tau": [1, 2]}, "tau = [1, 2]: expected a list of 3 finite numbers"),
     ({"kind": "open_loop", "tau": [1, 2, 3], "wrap_heading": True},
      "wrap_heading: unknown key; expected one of tau_max, tau, propeller_speed"),

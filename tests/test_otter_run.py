@@ -146,7 +146,7 @@ def test_mixed_fleet_each_hull_runs_as_alone(otter_first):
     ('model = "otter"\ncontroller = { kind = "open_loop", propeller_speed = [[0.0, 1.0, 1.0, 1.0]] }',
      r"vessels\[0\].controller.propeller_speed = \[\[0.0, 1.0, 1.0, 1.0\]\]: expected rows \[t, n_1, n_2\]"),
     ('model = "otter"\ncontroller = { kind = "open_loop", tau = [1.0, 0.0, 0.0], propeller_speed = [[0.0, 1.0, 1.0]] }',
-     r"vessels\[0\].controller.tau: expected exactly one of tau"),
+     r"vessels\[0\].controller.propeller_speed = \[\[0.0, 1.0, 1.0\]\]: expected no propeller_speed with tau"),
     ('model = "otter"\ncontroller = { kind = "ftfism" }\nreference = { kind = "paper_td1" }',
      r"vessels\[0\].controller.kind = 'ftfism': expected a controller kind that runs on a otter_6dof vessel "
      r"\(heading_autopilot, open_loop;"),

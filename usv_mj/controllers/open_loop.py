@@ -38,8 +38,12 @@ class OpenLoopSpec(SaturationSpec):
         doc="rows [t, n_1, ..., n_k]: shaft speeds held from t (zero-order hold), written to the propellers")
 
     def check(self) -> None:
-        if (self.tau is None) == (self.propeller_speed is None):
-            raise SpecError.missing("tau", "expected exactly one of tau = [X, Y, N] or propeller_speed = [[t, n_1, ...], ...]")
+        if self.tau is None and self.propeller_speed is None:
+            raise SpecError.missing("tau", "missing; expected a list of 3 finite numbers, or propeller_speed = "
+                                    "[[t, n_1, ...], ...]")
+        if self.tau is not None and self.propeller_speed is not None:
+            raise SpecError("propeller_speed", [list(r) for r in self.propeller_speed[:1]],
+                            "expected no propeller_speed with tau (give one of the two)")
         if self.propeller_speed is not None:
             if self.tau_max is not None:
                 raise SpecError("tau_max", list(self.tau_max), "expected none with propeller_speed (shaft speeds are not clipped by tau_max)")
