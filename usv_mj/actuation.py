@@ -339,9 +339,11 @@ class PropellerAllocation:
 
     def wrench(self, n) -> np.ndarray:
         """[X, 0, N_FLU] [N, N, N m] of shaft speeds ``n`` (2,) [rad/s] (clipped to the shaft limits)."""
-        n = np.clip(np.asarray(n, dtype=float), self.n_min, self.n_max)
-        T = np.where(n > 0, self.k_pos, self.k_neg) * n * np.abs(n)
-        return np.array([T[0] + T[1], 0.0, self.l1 * T[0] + self.l2 * T[1]])
+        lo, hi = self.n_min, self.n_max
+        n1, n2 = min(max(float(n[0]), lo), hi), min(max(float(n[1]), lo), hi)  # scalar: once per period
+        T1 = (self.k_pos if n1 > 0 else self.k_neg) * n1 * abs(n1)
+        T2 = (self.k_pos if n2 > 0 else self.k_neg) * n2 * abs(n2)
+        return np.array([T1 + T2, 0.0, self.l1 * T1 + self.l2 * T2])
 
     def drive(self, bmat=None):
         """``drive(tau (3,), dt) -> [n1, n2]``: the allocation (the shaft lag T_n is the MJCF filter's)."""
