@@ -3,6 +3,8 @@
 One file holds everything needed to look at, analyse and reproduce a run:
 
 - ``/<vessel>/state``: JSON (schema ``usv_mj.VesselState``), ``{"t": t, "eta": [x, y, psi], ...}``
+  (a 6-DOF vessel: schema ``usv_mj.VesselState6``, eta = [x, y, z, phi, theta, psi] and nu = [u, v, w,
+  p, q, r], world z up / body FLU; a record's ``eta6``, ``nu6`` fields: ``recording.channels.FULL_STATE``)
 - ``/tf``: ``foxglove.FrameTransforms`` (protobuf), ``world`` -> each vessel frame
 - ``/<vessel>/pose``: ``foxglove.PoseInFrame``, the vessel's pose in ``world``
 - ``/scene``: ``foxglove.SceneUpdate``, hulls, reference lines, obstacles
