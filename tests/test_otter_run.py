@@ -214,3 +214,12 @@ def test_a_current_on_the_otter_enters_fossens_model_through_nu_r():
     got = np.r_[a["eta6"][-1, 0] * FLIP, a["nu6"][-1, 0] * FLIP]
     assert np.abs(got[0:3] - want[0, 0:3]).max() < 7e-8            # measured 7.0e-9 m
     assert np.abs(_wrap(got[3:6] - want[0, 3:6])).max() < 7e-9     # measured 6.8e-10 rad
+
+
+def test_a_6_dof_hull_defined_in_toml_alone_runs_in_a_scenario_next_to_cybership2():
+    from pathlib import Path
+    boat6 = Path(__file__).resolve().parents[1] / "examples" / "vessels" / "boat6"
+    vessel = OTTER_VESSEL.replace('name = "otter0"', 'name = "b6"').replace('model = "otter"', f'model = "{boat6}"')
+    a = _arrays(MIXED.format(duration=2.0, vessels=CS2 + vessel))
+    assert a["eta6"].shape == (101, 2, 6) and np.isfinite(a["eta6"][:, 1]).all()
+    assert a["eta"][-1, 1, 0] > 0.1 and np.isnan(a["eta6"][:, 0]).all()   # it moves ahead on its propellers
