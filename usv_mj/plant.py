@@ -15,7 +15,7 @@ thrust wrench of the shaft speeds (MJCF filter states), [T1 + T2, 0, N] in the p
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numba
@@ -55,6 +55,8 @@ class Plant:
     vessel_actuators: list = None
     mass_inv: np.ndarray = None
     propellers: list = None     # per 6-DOF vessel (in ``six`` order): PropellerAllocation
+    strips: list = None         # per 6-DOF vessel (in ``six`` order): its wave strips (StripHull) or None
+    seas6: dict = field(default_factory=dict)  # (id(sea), rows) -> Waves6 of those 6-DOF vessels
 
     @property
     def n(self) -> int:
@@ -204,14 +206,58 @@ class Plant:
         vc = fleet.current[self.six]   # world (z up) -> NED [V_c, beta_c]
         self.coupling6.current[:, 0] = np.hypot(vc[:, 0], vc[:, 1])
         self.coupling6.current[:, 1] = np.arctan2(-vc[:, 1], vc[:, 0])
-        # WAVES6: route Waves.force6(t, eta6, nu6) -> (k, 6) FRD wrenches into
-        # self.coupling6.external_force here once it exists (branch waves6); until then scenario.py
-        # refuses wind and waves on 6-DOF vessels at load.
+        self._waves6(environment, t)
+
+    def _waves6(self, environment, t: float) -> None:
+        """Each sea's 6-DOF strip wrench (:class:`usv_mj.environment.waves6.Waves6`) on its 6-DOF
+        vessels, into ``coupling6.external_force`` (in place: the callback holds its address); the
+        sea's planar rows for those vessels are not applied. The sea's components are in the world
+        frame (z up) the planar hulls and the rendered surface use; Waves6 works in NED, so it sees
+        the mirrored sea (theta -> -theta), which has the same elevation at the same point."""
+        ext = self.coupling6.external_force
+        seas = [(m, idx) for m, idx in environment.forces if hasattr(m, "force6")]
+        if not seas and not ext.any():
+            return
+        ext[:] = 0.0
+        if not seas:
+            return
+        row = {int(i): k for k, i in enumerate(self.six)}
+        e6, v6 = self._state6()
+        ned = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
+        e6, v6 = e6 * ned, v6 * ned
+        for model, index in seas:
+            rows = np.array([row[int(i)] for i in index if int(i) in row], dtype=np.int64)
+            if rows.size:
+                ext[rows] += self._sea6(model, rows).force6(t, e6[rows], v6[rows])
+
+    def _sea6(self, model, rows):
+        from usv_mj.environment.waves6 import Waves6  # noqa: PLC0415
+        key = (id(model), tuple(rows.tolist()))
+        if key not in self.seas6:
+            self.seas6[key] = Waves6(_Mirrored(model), [self.strips[k] for k in rows])
+        return self.seas6[key]
 
     def set_disturbance(self, harmonic: list) -> None:
         """Each vessel's analytic disturbance (planar vessels only; scenario.py refuses the others)."""
         if self.coupling is not None:
             self.coupling.set_disturbance(harmonic if self.planar_only else [harmonic[i] for i in self.planar])
+
+
+class _Mirrored:
+    """A sea seen in NED: the same components with the directions mirrored (theta -> -theta), the
+    array cached while the sea's own is unchanged (``Waves.reset`` / ``set_components`` replace it)."""
+
+    def __init__(self, waves):
+        self.waves, self._theta, self._mirror = waves, None, None
+
+    def __getattr__(self, name):
+        return getattr(self.waves, name)
+
+    @property
+    def theta(self):
+        if self._theta is not self.waves.theta:
+            self._theta, self._mirror = self.waves.theta, -np.asarray(self.waves.theta, dtype=float)
+        return self._mirror
 
 
 class _FleetFields:
@@ -247,6 +293,7 @@ def build_plant(scenario, generalized: np.ndarray) -> Plant:
                          [actuators[i] for i in planar]) if planar.size else None
     plant = Plant(model, mujoco.MjData(model), coupling, [v.name for v in vessels], hulls, actuators,
                   planar=planar, six=six)
+    plant.strips = [scenario.vessels[i].definition.waves for i in six]
     _fleet_arrays(plant)
     if generalized.size and not np.allclose(plant.bmat[generalized][..., :3], np.eye(3)):
         raise ValueError("generalized-force actuators do not map to [X, Y, N] one to one")

@@ -8,7 +8,7 @@ from usv_mj.specs import SpecError
 
 __all__ = ["check_dynamics"]
 
-_SIX_DOF_DISTURBANCES = ("none", "current")  # WAVES6: wind and waves once Coupling6.external_force exists
+_SIX_DOF_DISTURBANCES = ("none", "current", "waves")  # wind: no wind loads on a 6-DOF hull yet
 
 
 def check_dynamics(where, definition, actuators, controller, observer, disturbance) -> None:
@@ -35,4 +35,4 @@ def check_dynamics(where, definition, actuators, controller, observer, disturban
         if d.kind not in _SIX_DOF_DISTURBANCES:
             key = f"{where}.disturbance" + (f"[{j}]" if len(disturbance) > 1 else "") + ".kind"
             raise SpecError(key, d.kind, f"expected one of {', '.join(_SIX_DOF_DISTURBANCES)} on a {dyn} vessel "
-                            "(wind, waves and analytic disturbances act on planar hulls only, for now)")
+                            "(wind and analytic disturbances act on planar hulls only, for now)")
