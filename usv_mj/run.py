@@ -23,13 +23,14 @@ __all__ = ["simulate", "record", "hull_dimensions", "obstacle_table"]
 
 def simulate(scenario: Scenario, out_dir: Path, *, overrides: Overrides | None = None, command: str = "",
              progress: Callable[[float, float], None] | None = None,
-             check: Callable[[Simulation], None] | None = None) -> tuple[RunResult, dict]:
+             check: Callable[[Simulation], None] | None = None, live=None) -> tuple[RunResult, dict]:
     """Build, run and log one scenario; returns the RunResult and the metrics (also written:
     ``out_dir/run.mcap``, ``out_dir/metrics.json``, each complete or not at all: the log is
     ``run.mcap.partial`` until it is finished, ``metrics.json`` is replaced atomically).
 
     ``check(sim)`` runs after the build and before anything is written (e.g. a video camera
-    checked against the model)."""
+    checked against the model). ``live`` (a :class:`usv_mj.recording.live.LivePublisher`) gets
+    every message the log gets, as it is written."""
     sim = Simulation(scenario, overrides=overrides)
     if check is not None:
         check(sim)
@@ -37,7 +38,7 @@ def simulate(scenario: Scenario, out_dir: Path, *, overrides: Overrides | None =
     meta = {"seed": sim.seed, "scenario": scenario.path, "command": command, "timestep": sc.timestep,
             "control_rate": sc.control_hz}
     started = time.perf_counter()
-    result = record(sim, out_dir / "run.mcap", meta, progress=progress)
+    result = record(sim, out_dir / "run.mcap", meta, progress=progress, live=live)
     wall = time.perf_counter() - started
     if len(result.arrays.get("t", ())):
         report = metrics.run_metrics(result, settle_after=sc.settle_after)
@@ -62,12 +63,13 @@ def divergence(result: RunResult) -> dict:
     return {"time": float(exc.time), "vessel": getattr(exc, "vessel", None), "reason": reason}
 
 
-def record(sim: Simulation, path: Path, metadata: dict, *, progress=None) -> RunResult:
+def record(sim: Simulation, path: Path, metadata: dict, *, progress=None, live=None) -> RunResult:
     """Run ``sim`` to its duration, streaming its log to ``path`` (the scene first: hulls from each
-    vessel's definition, reference tracks, obstacles)."""
+    vessel's definition, reference tracks, obstacles), and to ``live`` too if given."""
     scenario = sim.scenario
     with recording.Recorder(path, vessels=sim.names, scenario_text=scenario.text, partial=True,
-                            scenario_name=Path(scenario.path).name, metadata=metadata) as rec:
+                            scenario_name=Path(scenario.path).name, metadata=metadata) as log:
+        rec = log if live is None else _tee(log, live)
         hulls = {v.name: hull_dimensions(v) for v in scenario.vessels}
         rec.write_scene(0.0, hulls=hulls,
                         references=reference_tracks(sim.references, sim.names, scenario.simulation.duration),
@@ -88,6 +90,11 @@ def record(sim: Simulation, path: Path, metadata: dict, *, progress=None) -> Run
         else:
             rec.set_end("completed")
         return result
+
+
+def _tee(log, live):
+    from usv_mj.recording.live import Tee
+    return Tee(log, live)
 
 
 def _signal_name(code) -> str:

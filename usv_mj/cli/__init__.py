@@ -112,6 +112,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--video", action="store_true", help="also render DIR/video.mp4 offscreen")
     common.video_options(run)
     run.add_argument("--figures", action="store_true", help="also draw the paper-style figures into DIR")
+    live_commands.serve_options(run)
     run.set_defaults(func=commands.cmd_run)
 
     cmp = sub.add_parser("compare", help="run controller x observer combinations under identical conditions")

@@ -7,11 +7,13 @@ from pathlib import Path
 
 from usv_mj.cli.common import (EXIT_DIVERGED, Interrupted, Progress, UsageError, check_camera, check_video, load, place_figures,
                                prepare_out, video_settings)
+from usv_mj.cli.live_commands import check_options as check_live_options, serving
 from usv_mj.recording.files import replacing
 
 
 def cmd_run(args) -> int:
     from usv_mj import rendering, run
+    check_live_options(args)
     scenario = load(args.scenario, args.duration, args.seed)
     video = video_settings(args, scenario) if args.video else None
     outputs = ["run.mcap", "metrics.json"] + (["video.mp4"] if args.video else [])
@@ -23,8 +25,9 @@ def cmd_run(args) -> int:
     check = (lambda sim: check_camera(video.camera, sim)) if video is not None else None
     try:
         try:
-            result, report = run.simulate(scenario, out_dir, command=shlex.join(sys.argv), progress=progress.simulation,
-                                          check=check)
+            with serving(args, scenario, progress.simulation) as (live, paced):
+                result, report = run.simulate(scenario, out_dir, command=shlex.join(sys.argv), progress=paced,
+                                              check=check, live=live)
         except ValueError as exc:
             raise UsageError(f"{scenario.path}: {exc}") from None
         except (KeyboardInterrupt, SystemExit) as exc:

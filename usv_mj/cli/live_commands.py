@@ -1,60 +1,102 @@
-"""``usv-mj live``: simulate a scenario while serving it to Foxglove over WebSocket (127.0.0.1)."""
+"""``usv-mj live`` and ``usv-mj run --live``: a run served to Foxglove over WebSocket (127.0.0.1)
+as it simulates; ``live`` logs nothing, ``run --live`` serves what it logs."""
 from __future__ import annotations
 
 import sys
-import time
+from contextlib import contextmanager
 
 from usv_mj.cli.common import UsageError, load
 
-_MAX_LAG_S = 0.5  # s behind wall-clock pacing before the clock is re-anchored
+DEFAULT_PORT = 8765
 
 
 def add_subcommands(subparsers) -> None:
     """Register ``live`` on the ``usv-mj`` sub-parsers."""
-    p = subparsers.add_parser("live", help="simulate and serve the run to Foxglove (ws://127.0.0.1:PORT)")
+    p = subparsers.add_parser("live", help="simulate and serve the run to Foxglove (ws://127.0.0.1:PORT), "
+                                           "no log (usv-mj run --live also logs)")
     p.add_argument("scenario", help="a scenario file, or the name of a bundled scenario")
-    p.add_argument("--port", type=int, default=8765, help="TCP port on 127.0.0.1 (default 8765; 0: a free one)")
-    p.add_argument("--realtime", action="store_true", help="pace the simulation at wall-clock speed")
     p.add_argument("--duration", type=float, default=None, help="override simulation.duration [s]")
     p.add_argument("--seed", type=int, default=None, help="override simulation.seed")
-    p.set_defaults(func=cmd_live)
+    serve_options(p, live_flag=False)
+    p.set_defaults(func=cmd_live, live=True)
 
 
-def cmd_live(args) -> int:
-    if not 0 <= args.port <= 65535:
+def serve_options(p, *, live_flag: bool = True) -> None:
+    """``--live`` (for ``run``), ``--port``, ``--realtime``, ``--wait-for-client``."""
+    if live_flag:
+        p.add_argument("--live", action="store_true",
+                       help="also serve the run to Foxglove over WebSocket on 127.0.0.1 while it simulates")
+    p.add_argument("--port", type=int, default=None,
+                   help=f"TCP port on 127.0.0.1 (default {DEFAULT_PORT}; 0: a free one, printed)")
+    p.add_argument("--realtime", action="store_true", help="pace the simulation at wall-clock speed")
+    p.add_argument("--wait-for-client", action="store_true",
+                   help="hold the run at t = 0 until a client subscribes to a state channel, and keep "
+                        "serving after the run until it disconnects")
+
+
+def check_options(args) -> None:
+    """Refuse ``--port``/``--realtime``/``--wait-for-client`` without ``--live``, a bad port, a missing SDK."""
+    if not args.live:
+        given = [o for o, v in (("--port", args.port is not None), ("--realtime", args.realtime),
+                                ("--wait-for-client", args.wait_for_client)) if v]
+        if given:
+            raise UsageError(f"{given[0]} needs --live")
+        return
+    if args.port is not None and not 0 <= args.port <= 65535:
         raise UsageError(f"--port {args.port}: expected 0..65535")
     try:
         import foxglove  # noqa: F401
     except ImportError:
-        raise UsageError("live needs the foxglove-sdk package: pip install 'usv-mj[live]'") from None
+        raise UsageError("--live needs the foxglove-sdk package: pip install 'usv-mj[live]'") from None
+
+
+@contextmanager
+def serving(args, scenario, progress=None):
+    """With ``--live``: ``(publisher, progress)``, the server started (its URL printed on stdout)
+    and ``progress`` paced by ``--realtime``; without: ``(None, progress)``."""
+    if not args.live:
+        yield None, progress
+        return
+    from usv_mj.recording.live import LivePublisher, Pacer
+    port = DEFAULT_PORT if args.port is None else args.port
+
+    def announce(bound: int) -> None:
+        waiting = " (waiting for a client)" if args.wait_for_client else ""
+        print(f"live: serving {scenario.name} on ws://127.0.0.1:{bound}{waiting}", flush=True)
+
+    # --wait-for-client: the URL once every channel of t = 0 exists (a client that connects then is
+    # told of them all at once); else at once, so that a client can connect before the run starts.
+    ready = announce if args.wait_for_client else None
+    try:
+        publisher = LivePublisher(scenario.vessel_names, port=port, wait_for_client=args.wait_for_client,
+                                  ready=ready)
+    except RuntimeError as exc:  # the port is taken
+        raise UsageError(f"--port {port}: cannot serve: {exc}") from None
+    pace = Pacer() if args.realtime else None
+
+    def paced(t: float, duration: float) -> None:
+        if pace is not None:
+            pace(t, duration)
+        if progress is not None:
+            progress(t, duration)
+
+    with publisher:
+        if ready is None:
+            announce(publisher.port)
+        yield publisher, paced
+
+
+def cmd_live(args) -> int:
+    check_options(args)
     scenario = load(args.scenario, args.duration, args.seed)
     from usv_mj import run as runs
     from usv_mj.guidance import reference_tracks
-    from usv_mj.recording.live import LivePublisher
     from usv_mj.sim import Simulation
     sim = Simulation(scenario)
-    try:
-        publisher = LivePublisher(sim.names, port=args.port)
-    except RuntimeError as exc:  # the port is taken
-        raise UsageError(f"--port {args.port}: cannot serve: {exc}") from None
-    with publisher:
-        print(f"live: serving {scenario.name} on ws://127.0.0.1:{publisher.port}", flush=True)
+    with serving(args, scenario) as (publisher, pace):
         publisher.write_scene(0.0, hulls={v.name: runs.hull_dimensions(v) for v in scenario.vessels},
                               references=reference_tracks(sim.references, sim.names, scenario.simulation.duration),
                               obstacles=[runs.obstacle_table(o) for o in scenario.obstacles])
-        clock = []  # wall time of sim time 0: set at the first log instant, re-anchored when behind
-
-        def pace(t: float, duration: float) -> None:
-            if not clock:
-                clock.append(time.perf_counter() - t)
-            ahead = t - (time.perf_counter() - clock[0])
-            if not args.realtime:
-                return
-            if ahead > 0:
-                time.sleep(ahead)
-            elif ahead < -_MAX_LAG_S:  # fell behind (a JIT compile, a slow machine): no catch-up burst
-                clock[0] -= ahead
-
         result = sim.run(recorder=publisher, progress=pace)
     print(f"live: {scenario.name} ran {result.arrays['t'][-1]:.1f} s, status {result.status}", file=sys.stderr)
     return 0
