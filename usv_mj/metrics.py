@@ -13,6 +13,17 @@ from usv_mj.formation_metrics import formation_metrics
 
 _MAX_SEPARATION_SAMPLES = 2000  # min_separation looks at about this many instants of a run
 
+# Digits metrics.json keeps (:func:`rounded`): simulated times to the log's resolution, 1 ns
+# (a 1 ms step summed 80 000 times gives 80.00000000001793 s; no time of a run means more than
+# its nanoseconds); wall-clock times to 1 ms; every other number to 6 significant digits
+# (errors, forces, energies: no metric is known to better than 1e-6 relative; the console and
+# README print 4).
+TIME_DECIMALS = 9
+WALL_DECIMALS = 3
+SIGNIFICANT_DIGITS = 6
+_SIM_TIMES = {"t", "time", "duration", "settle_after", "diverged_at", "stopped_at"}
+_WALL_TIMES = {"wall_time"}
+
 
 def _clean(value):
     """JSON-safe: arrays to lists, non-finite numbers (e.g. never settled) to None."""
@@ -22,6 +33,24 @@ def _clean(value):
     if arr.ndim == 0:
         return float(arr) if np.isfinite(arr) else None
     return [_clean(x) for x in arr]
+
+
+def rounded(value, key: str = ""):
+    """``value`` (a metrics report, or any part of one) with every float rounded by its key:
+    simulated times (``t``, ``duration``, ``*_time``, ...) to :data:`TIME_DECIMALS` decimals,
+    ``wall_time`` to :data:`WALL_DECIMALS`, anything else to :data:`SIGNIFICANT_DIGITS`
+    significant digits; ints, strings, None unchanged; lists take their key's rule."""
+    if isinstance(value, dict):
+        return {k: rounded(v, k) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [rounded(v, key) for v in value]
+    if isinstance(value, bool) or not isinstance(value, (float, np.floating)) or not np.isfinite(value):
+        return value
+    if key in _WALL_TIMES:
+        return round(float(value), WALL_DECIMALS)
+    if key in _SIM_TIMES or key.endswith("_time"):
+        return round(float(value), TIME_DECIMALS) + 0.0  # + 0.0: no -0.0
+    return float(f"{float(value):.{SIGNIFICANT_DIGITS}g}") + 0.0
 
 
 def min_separation(eta: np.ndarray) -> tuple[float, float]:

@@ -51,7 +51,7 @@ def simulate(scenario: Scenario, out_dir: Path, *, overrides: Overrides | None =
     report["wall_time"] = wall
     t = result.arrays.get("t", ())
     report["real_time_factor"] = float(t[-1] / wall) if len(t) and wall > 0 else None
-    text = json.dumps(report, indent=2, allow_nan=False, default=float) + "\n"
+    text = json.dumps(metrics.rounded(report), indent=2, allow_nan=False, default=float) + "\n"
     write_atomic(out_dir / "metrics.json", text.encode())
     return result, report
 
