@@ -15,6 +15,56 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 STATE_SCHEMA_NAME = "usv_mj.VesselState"
 
+_PER_AXIS = "per axis x, y, psi"
+# What each state field of a run means, with units (the schema's ``description``s); a field not
+# listed here (a library caller's own) is described as such.
+FIELDS = {
+    "eta": "position and heading [x, y, psi] in the world frame (m, m, rad)",
+    "nu": "body-frame velocity [u, v, r] (m/s, m/s, rad/s)",
+    "tau": "generalized force applied to the hull, body frame [X, Y, N] (N, N, N m)",
+    "tau_cmd": "generalized force the controller commanded, before actuator limits, body frame [X, Y, N] (N, N, N m)",
+    "eta_d": "reference position and heading [x_d, y_d, psi_d] in the world frame (m, m, rad)",
+    "eta_d_dot": "reference velocity, world frame [x_d', y_d', psi_d'] (m/s, m/s, rad/s)",
+    "delta": "true lumped disturbance Delta = eta'' - R M^-1 tau, world frame (m/s^2, m/s^2, rad/s^2)",
+    "delta_hat": "the observer's estimate of Delta, world frame (m/s^2, m/s^2, rad/s^2); 0 without an observer",
+    "ctrl": "MuJoCo controls of the vessel's actuators in model order (N for a thruster or force motor, "
+            "N m for a moment motor)",
+    "eta_meas": "measured position and heading [x, y, psi] from the sensors (m, m, rad)",
+    "nu_meas": "measured body-frame velocity [u, v, r] from the sensors (m/s, m/s, rad/s)",
+    "s": f"sliding variable S of FTFISM or TSM, {_PER_AXIS} (units of eta': m/s, m/s, rad/s)",
+    "integral": f"controller integral state: FTFISM's I (m/s, m/s, rad/s), PID's integral of the "
+                f"position error (m s, m s, rad s), {_PER_AXIS}",
+    "z2": "backstepping error z2 = eta' - alpha, world frame (m/s, m/s, rad/s)",
+    "steer_sign": "zig-zag maneuver's steering sign (+1 port, -1 starboard)",
+    "psi_d": "autopilot's desired heading (rad)",
+    "r_d": "autopilot's desired yaw rate (rad/s)",
+    "u_d": "autopilot's desired surge speed (m/s)",
+    "saturated": "1 where the autopilot's [surge, yaw] command saturated, else 0",
+    "phi_e": f"FT-DO's measured Phi_e = eta' - Phi, {_PER_AXIS} (m/s, m/s, rad/s)",
+    "phi_e_hat": f"FT-DO's estimate of Phi_e, {_PER_AXIS} (m/s, m/s, rad/s)",
+    "z_hat": f"FT-DO's second state z_hat, {_PER_AXIS} (m/s^2, m/s^2, rad/s^2)",
+    "x2_hat": "ESO's estimate of x2 = eta', world frame (m/s, m/s, rad/s)",
+    "cross_track": "LOS cross-track error y_e to the active leg (m)",
+    "along_track": "LOS along-track distance from the path's start (m)",
+    "los_state": "LOS guidance state: ILOS integral of y_e (m s) or ALOS crab-angle estimate beta_hat (rad)",
+}
+_OWN_FIELD = "a state field of the caller's own (not a usv-mj field), one row per vessel"
+
+_NUMBER = {"type": ["number", "null"]}
+# The event channels usv-mj writes: property -> (JSON type, description with unit).
+EVENTS = {
+    "/events/contact": {
+        "t": ("number", "simulation time the two bodies started touching [s]"),
+        "body1": ("string", "MJCF name of the first body (the lower body id)"),
+        "body2": ("string", "MJCF name of the second body"),
+        "impact_speed": ("number", "relative speed of the two bodies along the contact normal at first contact [m/s]"),
+    },
+}
+_EVENT_T = "simulation time of the event [s]"
+# Any other event channel (e.g. /trials/results): each further property is a number whose key names it.
+_EVENT_OTHER = ("a quantity named by its key; /trials/results: lengths in m, times in s, overshoots in deg, "
+                "yaw rates in rad/s, *_L in ship lengths, speed_loss a fraction (usv-mj trials, trials.json)")
+
 
 class Channels:
     """Topic -> channel id of one file; each protobuf schema is registered once."""
@@ -50,9 +100,16 @@ class Channels:
 
 
 def event_schema(topic: str) -> tuple[str, bytes]:
-    """Schema name and JSON schema of the event channel ``topic`` (e.g. ``/events/contact``)."""
-    return (f"usv_mj.event{topic.replace('/', '.')}",
-            json.dumps({"title": topic, "type": "object"}).encode())
+    """Schema name and JSON schema of the event channel ``topic`` (e.g. ``/events/contact``):
+    every property described, with its unit (:data:`EVENTS`)."""
+    schema: dict = {"title": topic, "type": "object"}
+    if topic in EVENTS:
+        schema["properties"] = {k: {"type": kind, "description": doc} for k, (kind, doc) in EVENTS[topic].items()}
+        schema["required"] = list(EVENTS[topic])
+    else:
+        schema["properties"] = {"t": {"type": "number", "description": _EVENT_T}}
+        schema["additionalProperties"] = {**_NUMBER, "description": _EVENT_OTHER}
+    return f"usv_mj.event{topic.replace('/', '.')}", json.dumps(schema).encode()
 
 
 def event_payload(t: float, payload: dict) -> bytes:
@@ -104,7 +161,7 @@ class StateLayout:
         props = {"t": {"type": "number", "description": "simulation time [s]"}}
         for name, k in self.fields:
             props[name] = {"type": "array", "items": {"type": ["number", "null"]},
-                           "minItems": k, "maxItems": k}
+                           "minItems": k, "maxItems": k, "description": FIELDS.get(name, _OWN_FIELD)}
         return json.dumps({"title": STATE_SCHEMA_NAME, "type": "object", "properties": props,
                            "required": ["t", *self.keys]}).encode()
 
