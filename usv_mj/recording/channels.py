@@ -29,6 +29,8 @@ FIELDS = {
     "delta_hat": "the observer's estimate of Delta, world frame (m/s^2, m/s^2, rad/s^2); 0 without an observer",
     "ctrl": "MuJoCo controls of the vessel's actuators in model order (N for a thruster or force motor, "
             "N m for a moment motor)",
+    "eta6": "6-DOF pose [x, y, z, phi, theta, psi], world frame z up (m, m, m, rad, rad, rad); null for a planar vessel",
+    "nu6": "6-DOF body velocity [u, v, w, p, q, r], body FLU (m/s, m/s, m/s, rad/s, rad/s, rad/s); null for a planar vessel",
     "eta_meas": "measured position and heading [x, y, psi] from the sensors (m, m, rad)",
     "nu_meas": "measured body-frame velocity [u, v, r] from the sensors (m/s, m/s, rad/s)",
     "s": f"sliding variable S of FTFISM or TSM, {_PER_AXIS} (units of eta': m/s, m/s, rad/s)",
