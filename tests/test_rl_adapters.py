@@ -117,3 +117,13 @@ def test_agent_rewards_average_to_a_reward_close_to_the_task_reward():
     assert np.mean(list(rewards.values())) == pytest.approx(env.dm_env.task.get_reward(env.dm_env.physics),
                                                             abs=1e-12)
     assert env.observation_space("usv1").contains(observations["usv1"])
+
+
+def test_a_bare_id_without_an_import_is_gymnasiums_plain_error():
+    """Gymnasium >= 1.0 has no plugin loader: the bare id is unknown until usv_mj.suite.gym is
+    imported (the README says so; if a Gymnasium release loads plugins again, this fails)."""
+    code = ("import gymnasium\ntry:\n    gymnasium.make('usv_mj/track-td1-v0')\n"
+            "except gymnasium.error.Error as exc:\n    print(type(exc).__name__)")
+    result = subprocess.run([sys.executable, "-c", code], env=_clean_env(), capture_output=True, text=True,
+                            timeout=300, check=False)
+    assert result.returncode == 0 and result.stdout.strip() == "NamespaceNotFound", result.stderr[-2000:]

@@ -6,8 +6,8 @@
 
 Domains (one module each; :mod:`usv_mj.suite.usv` holds the shared Physics and Task): ``track``
 (td1, td2, circle, lemniscate), ``station_keeping`` (calm, rough), ``waypoints`` (course),
-``formation`` (triangle), ``path`` (los_course, harbour). Gymnasium ids ``usv_mj/<domain>-<task>-v0`` are registered through
-Gymnasium's ``gymnasium.envs`` entry point (:mod:`usv_mj.suite.gym`); the formation task is also a
+``formation`` (triangle), ``path`` (los_course, harbour). Gymnasium ids ``usv_mj/<domain>-<task>-v0`` are registered by
+:mod:`usv_mj.suite.gym` (``gymnasium.make("usv_mj.suite.gym:usv_mj/track-td1-v0")`` imports it); the formation task is also a
 PettingZoo ``ParallelEnv`` (:mod:`usv_mj.suite.multiagent`).
 
 Headless by default: importing the suite chooses the offscreen GL backend (EGL, else OSMesa;

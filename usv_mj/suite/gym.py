@@ -6,9 +6,9 @@
 
 Registration: importing this module registers ``usv_mj/<domain>-<task>-v0`` for every task in
 ``suite.ALL_TASKS`` (string entry points: nothing is built until ``make``). Gymnasium >= 1.0
-has no plugin loader any more (its ``gymnasium.envs`` entry-point group is not read), so the
-id needs either this import or Gymnasium's ``"module:id"`` form above; the package still
-declares :func:`register_all` under ``gymnasium.envs`` for tools that read the group.
+has no plugin loader (``gymnasium.envs.registration._find_spec`` imports a module only for the
+``"module:id"`` form; nothing reads a ``gymnasium.envs`` entry-point group), so the id needs
+either this import or the ``"module:id"`` form above.
 
 A native adapter (no Shimmy): observations are the task's OrderedDict flattened in key order
 into one float32 Box whose bounds are physical where they exist (wrapped angle errors in
