@@ -132,6 +132,19 @@ class LivePublisher:
             self._events[channel] = self._channel(channel, "json", schema_name, "jsonschema", schema)
         self._events[channel].log(event_payload(t, payload), log_time=_ns(t))
 
+    def write_json(self, t: float, topic: str, data: bytes, schema_name: str, schema: bytes) -> None:
+        """Publish ``data`` (JSON) on ``topic`` with its own JSON schema (e.g. ``/sea/components``;
+        the recorder's method of the same name)."""
+        if topic not in self._events:
+            self._events[topic] = self._channel(topic, "json", schema_name, "jsonschema", schema)
+        self._events[topic].log(data, log_time=_ns(t))
+
+    def write_scene_update(self, t: float, topic: str, data: bytes) -> None:
+        """Publish a serialised ``foxglove.SceneUpdate`` on ``topic`` (e.g. ``/sea/surface``)."""
+        if topic not in self._events:
+            self._events[topic] = self._proto(topic, SceneUpdate)
+        self._events[topic].log(data, log_time=_ns(t))
+
     def _channels(self) -> list:
         return [*self._state, *self._poses, self._tf, *([self._scene] if self._scene else []),
                 *self._events.values()]
