@@ -1,15 +1,26 @@
-"""``usv-mj view``: one clear line without a display; under Xvfb it simulates and exits cleanly."""
+"""``usv-mj view``: one clear line without a display; under Xvfb it shows the scene and exits cleanly.
+
+The Xvfb tests run by default where ``Xvfb`` is installed (``scripts/setup.sh --test`` installs
+it). Each starts its own server on a display it picks itself (``-displayfd``: no race for a
+free display number with parallel runs). The viewer used to segfault (2 runs in 5) or hang at
+exit; the cause and the fix are in :func:`usv_mj.cli.view_commands.passive_viewer`.
+"""
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from usv_mj import cli
 
 _ROOT = Path(__file__).resolve().parents[1]
+_TIMEOUT_S = 300  # a hang fails the test instead of blocking the suite
+_needs_xvfb = pytest.mark.skipif(shutil.which("Xvfb") is None, reason="needs Xvfb (apt-get install xvfb xauth)")
 
 
 def test_view_without_a_display_is_one_line_and_exit_2(monkeypatch, capsys):
@@ -20,19 +31,77 @@ def test_view_without_a_display_is_one_line_and_exit_2(monkeypatch, capsys):
     assert err.count("\n") == 1 and err.startswith("usv-mj: error: view needs a display (DISPLAY is not set)")
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="needs xvfb-run (apt-get install xvfb xauth)")
-@pytest.mark.skipif(os.environ.get("USV_MJ_TEST_VIEWER", "") in ("", "0"),
-                    reason="opt-in (USV_MJ_TEST_VIEWER=1): the passive viewer sometimes hangs or segfaults "
-                           "while exiting under Xvfb (known, not fixed)")
-def test_view_runs_the_scenario_under_xvfb():
-    # MUJOCO_GL unset: the viewer makes its own GLFW context. Known, not fixed: the process
-    # sometimes segfaults (2 runs in 5 under Xvfb/Mesa, every run with MUJOCO_GL=egl) or hangs
-    # (1 run in ~8) while exiting, after the run and its output: the viewer's GLFW teardown.
+@pytest.fixture
+def xvfb():
+    """A private Xvfb server: its DISPLAY string (``":N"``)."""
+    read, write = os.pipe()
+    server = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                              pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(write)
+    with os.fdopen(read) as f:
+        number = f.readline().strip()  # written once the server accepts connections
+    assert number.isdigit(), "Xvfb did not report its display"
+    try:
+        yield f":{number}"
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+
+def _view(display, *args):
+    # MUJOCO_GL unset: the viewer makes its own GLFW context on the display.
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
-    env["PYTHONPATH"] = str(_ROOT)
-    result = subprocess.run(["xvfb-run", "-a", "-s", "-screen 0 1024x768x24", sys.executable, "-m", "usv_mj.cli",
-                             "view", "head_on", "--duration", "1", "--speed", "4"],
-                            env=env, capture_output=True, text=True, timeout=120, check=False)
-    assert result.stdout.strip() == "view: head_on ran 1.0 s, status ok", result.stderr[-2000:]
-    assert result.returncode in (0, -11, 139), result.stderr[-2000:]  # 139: the exit segfault above
+    env.update(PYTHONPATH=str(_ROOT), DISPLAY=display)
+    return subprocess.Popen([sys.executable, "-X", "faulthandler", "-m", "usv_mj.cli", "view", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _grab(display) -> np.ndarray:
+    from PIL import ImageGrab  # Pillow comes with matplotlib; XCB support is in its Linux wheels
+    return np.asarray(ImageGrab.grab(xdisplay=display).convert("RGB"))
+
+
+def _colours(image: np.ndarray) -> int:
+    return len(np.unique(image.reshape(-1, 3) // 8, axis=0))  # 5-bit levels: ignore dithering
+
+
+@pytest.mark.slow
+@_needs_xvfb
+def test_view_runs_to_the_end_and_exits_cleanly(xvfb):
+    proc = _view(xvfb, "head_on", "--duration", "1", "--speed", "4")
+    out, err = proc.communicate(timeout=_TIMEOUT_S)
+    assert out.strip() == "view: head_on ran 1.0 s, status ok", err[-2000:]
+    assert proc.returncode == 0, err[-2000:]  # before: -11 (segfault in glfw.terminate) in 2 runs of 5
+    assert "X Error" not in err and "Segmentation" not in err, err[-2000:]
+
+
+@pytest.mark.slow
+@_needs_xvfb
+def test_view_shows_the_scene_in_a_screenshot(xvfb):
+    blank = _grab(xvfb)
+    assert _colours(blank) == 1  # an empty Xvfb root window: one colour
+    proc = _view(xvfb, str(_ROOT / "scenarios" / "open_loop_turn.toml"), "--duration", "2", "--keep-open")
+    try:
+        line = proc.stdout.readline()  # printed after the run, the window still open (--keep-open)
+        assert line.strip() == "view: open_loop_turn ran 2.0 s, status ok", line + proc.stderr.read()[-2000:]
+        deadline = time.monotonic() + 60  # the render thread draws continuously: wait for a drawn frame
+        shot = _grab(xvfb)
+        while _colours(shot) < 50 and time.monotonic() < deadline:
+            time.sleep(0.2)
+            shot = _grab(xvfb)
+        proc.send_signal(signal.SIGINT)  # what a user does to leave --keep-open
+        out, err = proc.communicate(timeout=_TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0 and "X Error" not in err and "Segmentation" not in err, err[-2000:]
+    # The window (682 x 512 of the 1024 x 768 root) shows the left menu and the camera following
+    # the hull over the water. Measured: 176 colour levels, 28.5% of the root sea blue, 427 px
+    # of the hull's orange stripe.
+    r, g, b = (shot[..., k].astype(int) for k in range(3))
+    assert _colours(shot) >= 50, _colours(shot)
+    sea = (b - r > 40).mean()
+    assert sea > 0.1, sea
+    hull = ((r > 180) & (g > 60) & (g < 170) & (b < 90)).sum()
+    assert hull > 100, hull

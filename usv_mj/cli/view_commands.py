@@ -1,11 +1,13 @@
 """``usv-mj view``: a scenario simulated live in MuJoCo's interactive viewer (needs a display)."""
 from __future__ import annotations
 
+import threading
 import time
+from contextlib import contextmanager
 
 from usv_mj.cli.common import UsageError, load
 
-_MAX_LAG_S = 0.5  # s behind wall-clock pacing before the clock is re-anchored
+_JOIN_S = 30.0  # s to wait for the viewer's thread to close its window before exiting anyway
 
 
 def add_subcommands(subparsers) -> None:
@@ -15,7 +17,42 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--duration", type=float, default=None, help="override simulation.duration [s]")
     p.add_argument("--seed", type=int, default=None, help="override simulation.seed")
     p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall-clock second (default 1)")
+    p.add_argument("--keep-open", action="store_true",
+                   help="after the run, keep the window open until it is closed (or Ctrl-C)")
     p.set_defaults(func=cmd_view)
+
+
+@contextmanager
+def passive_viewer(model, data, *, follow: str | None = None, distance: float = 10.0):
+    """MuJoCo's passive viewer, closed on the way out AND waited for.
+
+    ``launch_passive`` runs the window in a daemon thread; ``close()`` only asks it to stop.
+    Returning at once let the interpreter exit while that thread still swapped buffers or
+    destroyed its window: the atexit ``glfw.terminate`` (registered by the viewer) then pulled
+    the GLX drawable from under it, ``X Error of failed request: GLXBadDrawable
+    (X_GLXSwapBuffers)`` and a segfault in ``glfw.terminate`` (2 runs in 5 under Xvfb), or
+    Xlib's error handler calling ``exit`` from that thread while atexit ran (a hang). So the
+    thread is joined after ``close()``, before anything exits.
+
+    ``follow``: a body the camera tracks, from ``distance`` [m] and 30 deg above the horizon.
+    The right-hand panel (joint and actuator sliders the simulation would overwrite) is hidden.
+    """
+    import mujoco
+    import mujoco.viewer
+    before = set(threading.enumerate())
+    viewer = mujoco.viewer.launch_passive(model, data, show_right_ui=False)
+    started = [t for t in threading.enumerate() if t not in before]
+    try:
+        if follow is not None:
+            with viewer.lock():
+                viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+                viewer.cam.trackbodyid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, follow)
+                viewer.cam.distance, viewer.cam.elevation, viewer.cam.azimuth = distance, -30.0, 135.0
+        yield viewer
+    finally:
+        viewer.close()
+        for thread in started:
+            thread.join(timeout=_JOIN_S)
 
 
 def cmd_view(args) -> int:
@@ -26,29 +63,32 @@ def cmd_view(args) -> int:
     if not args.speed > 0:
         raise UsageError(f"--speed {args.speed!r}: expected a number > 0")
     scenario = load(args.scenario, args.duration, args.seed)
-    import mujoco.viewer
-
+    from usv_mj.recording.live import Pacer
     from usv_mj.sim import Simulation
     sim = Simulation(scenario)
-    with mujoco.viewer.launch_passive(sim.model, sim.data) as viewer:
-        clock = []  # wall time of sim time 0: set at the first log instant, re-anchored when behind
-
+    pacer = Pacer(args.speed)
+    length = scenario.vessels[0].definition.geometry.length
+    with passive_viewer(sim.model, sim.data, follow=sim.names[0], distance=6.0 * length) as viewer:
         def pace(t: float, duration: float) -> None:  # called at every log instant
             if not viewer.is_running():
                 raise KeyboardInterrupt
             viewer.sync()
-            if not clock:
-                clock.append(time.perf_counter() - t / args.speed)
-            ahead = t / args.speed - (time.perf_counter() - clock[0])
-            if ahead > 0:
-                time.sleep(ahead)
-            elif ahead < -_MAX_LAG_S:  # fell behind (a JIT compile, a slow machine): no catch-up burst
-                clock[0] -= ahead
+            pacer(t, duration)
 
         try:
             result = sim.run(progress=pace)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # the window was closed, or Ctrl-C
             result = None
-    if result is not None:
-        print(f"view: {scenario.name} ran {result.arrays['t'][-1]:.1f} s, status {result.status}")
+        if result is not None:
+            print(f"view: {scenario.name} ran {result.arrays['t'][-1]:.1f} s, status {result.status}", flush=True)
+            if args.keep_open:
+                _wait_closed(viewer)
     return 0
+
+
+def _wait_closed(viewer) -> None:
+    try:
+        while viewer.is_running():
+            time.sleep(0.05)
+    except KeyboardInterrupt:
+        pass
