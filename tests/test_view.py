@@ -105,3 +105,26 @@ def test_view_shows_the_scene_in_a_screenshot(xvfb):
     assert sea > 0.1, sea
     hull = ((r > 180) & (g > 60) & (g < 170) & (b < 90)).sum()
     assert hull > 100, hull
+
+
+_GYM_HUMAN = """
+import gymnasium
+env = gymnasium.make("usv_mj.suite.gym:usv_mj/track-td1-v0", render_mode="human")
+env.reset(seed=0)
+for _ in range(5):
+    env.step(env.action_space.sample())
+    env.render()
+env.close()
+print("closed")
+"""
+
+
+@pytest.mark.slow
+@_needs_xvfb
+def test_gymnasium_human_render_mode_exits_cleanly(xvfb):
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env.update(PYTHONPATH=str(_ROOT), DISPLAY=xvfb)
+    result = subprocess.run([sys.executable, "-X", "faulthandler", "-c", _GYM_HUMAN], env=env, capture_output=True,
+                            text=True, timeout=_TIMEOUT_S, check=False)
+    assert result.stdout.strip() == "closed" and result.returncode == 0, result.stderr[-2000:]
+    assert "X Error" not in result.stderr and "Segmentation" not in result.stderr, result.stderr[-2000:]

@@ -1,13 +1,10 @@
 """``usv-mj view``: a scenario simulated live in MuJoCo's interactive viewer (needs a display)."""
 from __future__ import annotations
 
-import threading
 import time
 from contextlib import contextmanager
 
 from usv_mj.cli.common import UsageError, load
-
-_JOIN_S = 30.0  # s to wait for the viewer's thread to close its window before exiting anyway
 
 
 def add_subcommands(subparsers) -> None:
@@ -24,24 +21,13 @@ def add_subcommands(subparsers) -> None:
 
 @contextmanager
 def passive_viewer(model, data, *, follow: str | None = None, distance: float = 10.0):
-    """MuJoCo's passive viewer, closed on the way out AND waited for.
-
-    ``launch_passive`` runs the window in a daemon thread; ``close()`` only asks it to stop.
-    Returning at once let the interpreter exit while that thread still swapped buffers or
-    destroyed its window: the atexit ``glfw.terminate`` (registered by the viewer) then pulled
-    the GLX drawable from under it, ``X Error of failed request: GLXBadDrawable
-    (X_GLXSwapBuffers)`` and a segfault in ``glfw.terminate`` (2 runs in 5 under Xvfb), or
-    Xlib's error handler calling ``exit`` from that thread while atexit ran (a hang). So the
-    thread is joined after ``close()``, before anything exits.
-
-    ``follow``: a body the camera tracks, from ``distance`` [m] and 30 deg above the horizon.
-    The right-hand panel (joint and actuator sliders the simulation would overwrite) is hidden.
-    """
+    """MuJoCo's passive viewer, closed on the way out and waited for (:mod:`usv_mj.rendering.viewer`:
+    why). ``follow``: a body the camera tracks, from ``distance`` [m] and 30 deg above the horizon.
+    The right-hand panel (joint and actuator sliders the simulation would overwrite) is hidden."""
     import mujoco
-    import mujoco.viewer
-    before = set(threading.enumerate())
-    viewer = mujoco.viewer.launch_passive(model, data, show_right_ui=False)
-    started = [t for t in threading.enumerate() if t not in before]
+
+    from usv_mj.rendering import viewer as passive
+    viewer, threads = passive.open_passive(model, data, show_right_ui=False)
     try:
         if follow is not None:
             with viewer.lock():
@@ -50,9 +36,7 @@ def passive_viewer(model, data, *, follow: str | None = None, distance: float = 
                 viewer.cam.distance, viewer.cam.elevation, viewer.cam.azimuth = distance, -30.0, 135.0
         yield viewer
     finally:
-        viewer.close()
-        for thread in started:
-            thread.join(timeout=_JOIN_S)
+        passive.close(viewer, threads)
 
 
 def cmd_view(args) -> int:

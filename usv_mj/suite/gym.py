@@ -114,15 +114,16 @@ class SuiteEnv(gymnasium.Env):
             return self._env.physics.render(self.height, self.width, camera_id=self.camera)
         if self.render_mode == "human":
             if self._viewer is None:
-                import mujoco.viewer
+                from usv_mj.rendering import viewer as passive
                 physics = self._env.physics
-                self._viewer = mujoco.viewer.launch_passive(physics.model.ptr, physics.data.ptr)
-            self._viewer.sync()
+                self._viewer = passive.open_passive(physics.model.ptr, physics.data.ptr)
+            self._viewer[0].sync()
         return None
 
     def close(self):
-        if self._viewer is not None:
-            self._viewer.close()
+        if self._viewer is not None:  # joined, not just closed: usv_mj.rendering.viewer says why
+            from usv_mj.rendering import viewer as passive
+            passive.close(*self._viewer)
             self._viewer = None
 
 
