@@ -15,6 +15,8 @@ def arrays_from_log(path) -> dict[str, np.ndarray]:
     """A log's state channels stacked as the simulator's arrays: t (T,), fields (T, n, 3)."""
     per_vessel = read(path)
     names = list(per_vessel)
+    if not names:
+        raise ValueError(f"{path}: the log has no state channels (not a usv-mj state log?)")
     length = min(len(per_vessel[n]["t"]) for n in names)
     out = {"t": per_vessel[names[0]]["t"][:length]}
     for key in _FIELDS:
@@ -28,4 +30,25 @@ def figures_from_log(path, out_dir) -> list[Path]:
     missing = [k for k in _FIELDS if k not in arrays]
     if missing:
         raise ValueError(f"{path}: the log has no {', '.join(missing)} (not a usv-mj state log?)")
-    return paper_figures({Path(path).parent.name or "run": arrays}, out_dir)
+    return paper_figures({run_label(path): arrays}, out_dir)
+
+
+def run_label(path) -> str:
+    """What the figures' legends call a logged run: its controller+observer (``ftfism+ftdo``;
+    distinct pairs of the vessels joined by ``, ``; ``open loop`` for a vessel without a law),
+    from the scenario attached to the log; the folder's name only if it has none."""
+    from usv_mj import recording
+    from usv_mj.scenario import ScenarioError, parse
+    try:
+        name = Path(recording.read_metadata(path).get("scenario", "scenario.toml")).name
+        text = recording.read_attachment(path, name)
+        vessels = parse(text.decode("utf-8"), f"{path}:{name}").vessels if text else ()
+    except (ScenarioError, UnicodeDecodeError, OSError, ValueError):
+        vessels = ()
+    pairs = []
+    for v in vessels:
+        kinds = [getattr(law, "kind", None) for law in (v.controller, v.observer)]
+        label = "+".join(k for k in kinds if k and k != "none") or "open loop"
+        if label not in pairs:
+            pairs.append(label)
+    return ", ".join(pairs) or Path(path).parent.name or "run"

@@ -99,6 +99,10 @@ def _error(message: str, code: int, prefix: str = "usv-mj: error: ") -> int:
     return code
 
 
+_SCENARIO_HELP = "a scenario file, or the name of a bundled scenario"
+_LOG_HELP = "a usv-mj log (run.mcap)"
+
+
 def _parser() -> argparse.ArgumentParser:
     from usv_mj.cli import (catalog_commands, commands, common, export_commands, live_commands, logs,
                             reproduce_commands, sweep_commands, trials_commands, view_commands)
@@ -116,36 +120,37 @@ def _parser() -> argparse.ArgumentParser:
     run.set_defaults(func=commands.cmd_run)
 
     cmp = sub.add_parser("compare", help="run controller x observer combinations under identical conditions")
-    cmp.add_argument("scenario")
-    cmp.add_argument("--controllers", default="ftfism,backstepping,tsm")
+    cmp.add_argument("scenario", help=_SCENARIO_HELP)
+    cmp.add_argument("--controllers", default="ftfism,backstepping,tsm",
+                     help="comma list of controller kinds (default ftfism,backstepping,tsm)")
     cmp.add_argument("--observers", default=None, help="comma list; default: the scenario's own")
     common.run_options(cmp)
     cmp.set_defaults(func=commands.cmd_compare)
 
     bounds = sub.add_parser("bounds", help="theoretical fixed-time bounds beside measured settling times")
-    bounds.add_argument("scenario")
+    bounds.add_argument("scenario", help=_SCENARIO_HELP)
     bounds.set_defaults(func=commands.cmd_bounds)
 
     info = sub.add_parser("info", help="summarize an MCAP log")
-    info.add_argument("log")
+    info.add_argument("log", help=_LOG_HELP)
     info.set_defaults(func=logs.cmd_info)
 
     plot = sub.add_parser("plot", help="draw the figures from any log")
-    plot.add_argument("log")
-    plot.add_argument("--out", required=True)
+    plot.add_argument("log", help=_LOG_HELP)
+    plot.add_argument("--out", required=True, help="folder for the figures")
     plot.add_argument("--force", action="store_true", help="overwrite figures already in --out")
     plot.set_defaults(func=logs.cmd_plot)
 
     replay = sub.add_parser("replay", help="render a video from a log without re-simulating")
-    replay.add_argument("log")
-    replay.add_argument("--video", required=True)
+    replay.add_argument("log", help=_LOG_HELP)
+    replay.add_argument("--video", required=True, help="the MP4 file to write")
     replay.add_argument("--force", action="store_true", help="overwrite the video if it exists")
     common.video_options(replay)
     replay.set_defaults(func=logs.cmd_replay)
 
     rec = sub.add_parser("recover", help="rewrite a truncated log (e.g. a killed run) into a valid one")
-    rec.add_argument("log")
-    rec.add_argument("--out", required=True)
+    rec.add_argument("log", help="a truncated log (e.g. DIR/run.mcap.partial of a killed run)")
+    rec.add_argument("--out", required=True, help="the recovered log to write (.mcap)")
     rec.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     rec.set_defaults(func=logs.cmd_recover)
 

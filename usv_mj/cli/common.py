@@ -142,10 +142,18 @@ def check_camera(camera: str, sim) -> None:
         raise UsageError(f"--camera {camera}: {exc}") from None
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"  # the first 8 bytes of every MCAP file (a killed run's too)
+
+
 def existing_log(path: str) -> Path:
+    """``path`` as an existing MCAP file, else a UsageError naming it (``info``, ``plot``,
+    ``replay``, ``recover``, ``export``: e.g. ``usv-mj info metrics.json`` is refused)."""
     log = Path(path)
     if not log.is_file():
         raise UsageError(f"{path}: no such log file")
+    with open(log, "rb") as f:
+        if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise UsageError(f"{path}: not an MCAP file (no MCAP magic at its start)")
     return log
 
 
@@ -154,17 +162,28 @@ def env_flag(name: str) -> bool:
 
 
 class Progress:
-    """One bar for a whole command: the simulation fills [0, split] %, the video the rest."""
+    """One progress display for a whole command: the simulation fills [0, split] %, the video the
+    rest. On a terminal (or with ``USV_MJ_PROGRESS=1``) a bar; otherwise (a pipe, a log file, CI)
+    plain lines on stderr, one each :data:`LINE_STEP` percent, so a long run does not look hung."""
+
+    LINE_STEP = 10.0  # percent between two plain progress lines
 
     def __init__(self, quiet: bool, label: str, split: float = 100.0):
-        self.bar, self.split = None, split
-        if quiet or not sys.stderr.isatty() and not env_flag("USV_MJ_PROGRESS"):
+        self.bar, self.split, self.label = None, split, label
+        self.lines = not quiet and not sys.stderr.isatty() and not env_flag("USV_MJ_PROGRESS")
+        self._next_line = self.LINE_STEP
+        if quiet or self.lines:
             return
         from tqdm import tqdm
         self.bar = tqdm(total=100, desc=label, unit="%", leave=False,
                         bar_format="{desc} {bar} {percentage:3.0f}% [{elapsed}<{remaining}]")
 
     def _set(self, percent: float, label: str | None = None) -> None:
+        if label:
+            self.label = label
+        if self.lines and percent >= self._next_line - 1e-9:
+            print(f"{self.label}: {min(100.0, percent):3.0f}%", file=sys.stderr, flush=True)
+            self._next_line = (percent // self.LINE_STEP + 1) * self.LINE_STEP
         if self.bar is not None:
             if label:
                 self.bar.set_description_str(label, refresh=False)

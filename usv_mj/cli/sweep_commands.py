@@ -14,7 +14,8 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--out", required=True, help="output folder: results.csv, sweep.json, logs/")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="parallel workers (default: the CPU count; 0 = run in this process)")
-    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: a process pool on this machine (default); ray: a Ray cluster (--address)")
     p.add_argument("--address", default=None, help="Ray cluster: 'auto' on a node, ray://host:10001 from outside")
     p.add_argument("--resume", action="store_true", help="complete an interrupted sweep in --out")
     p.add_argument("--keep-logs", action="store_true", help="write DIR/logs/<run_id>.mcap for every run")

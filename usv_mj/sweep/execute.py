@@ -99,8 +99,8 @@ def _run_sweep(spec, out_dir, items, workers, backend, address, resume, keep_log
         for row in rows:
             writer.write(row)
             counts[row["status"]] = counts.get(row["status"], 0) + 1
-        bar.update(len(rows))
         bar.set_postfix_str(f"diverged {counts['diverged']}, error {counts['error']}", refresh=False)
+        bar.update(len(rows))
 
     try:
         tasks = batches(todo, workers, spec.runs_per_task)
@@ -135,9 +135,32 @@ def _prepare(spec: SweepSpec, out_dir: Path, fields: list[str], resume: bool) ->
     return set()
 
 
+class _Lines:
+    """Progress as plain lines on stderr (not a terminal: a pipe, a log file, CI), one each 10 %
+    of the runs: a long sweep does not look hung. The bar's methods that the sweep calls."""
+
+    def __init__(self, total: int, initial: int):
+        self.total, self.n, self._postfix, self._next = total, initial, "", 0.1
+
+    def update(self, k: int) -> None:
+        self.n += k
+        if self.total and self.n / self.total >= self._next - 1e-12:
+            print(f"sweep: {self.n}/{self.total} runs ({100 * self.n / self.total:.0f}%){self._postfix}",
+                  file=sys.stderr, flush=True)
+            self._next = (int(10 * self.n / self.total) + 1) / 10
+
+    def set_postfix_str(self, text: str, refresh: bool = False) -> None:
+        self._postfix = f", {text}" if text else ""
+
+    def close(self) -> None:
+        pass
+
+
 def _bar(quiet: bool, total: int, initial: int):
     from tqdm import tqdm
     show = not quiet and (sys.stderr.isatty() or os.environ.get("USV_MJ_PROGRESS", "") not in ("", "0"))
+    if not quiet and not show:
+        return _Lines(total, initial)
     return tqdm(total=total, initial=initial, unit="run", desc="sweep", disable=not show, smoothing=0.1,
                 dynamic_ncols=True)
 
