@@ -111,3 +111,21 @@ def test_progress_of_a_video_run_is_split_between_simulation_and_encoding(capsys
     lines = capsys.readouterr().err.splitlines()
     assert lines[:5] == [f"simulating: {p:3d}%" for p in (10, 20, 30, 40, 50)]
     assert lines[5:] == [f"encoding video: {p:3d}%" for p in (60, 70, 80, 90, 100)], lines
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", "head_on", "--duration", "-1"], "simulation.duration = -1.0: expected a number > 0"),
+    (["run", "head_on", "--duration", "nan"], "simulation.duration = nan: expected a number > 0"),
+    (["run", "no_such_scenario"], "no_such_scenario"),
+    (["run", "head_on", "--out", "a_file"], "--out a_file: exists and is not a folder"),
+    (["run", "head_on", "--video", "--width", "-5"], "--width -5"),
+])
+def test_bad_arguments_fail_before_the_run_with_one_line(argv, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a_file").write_text("")
+    if "--out" not in argv:
+        argv = [*argv, "--out", "o"]
+    assert cli.main([*argv, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and "Traceback" not in err, err
+    assert not (tmp_path / "o" / "run.mcap").exists() and not (tmp_path / "o" / "run.mcap.partial").exists()
