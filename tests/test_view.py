@@ -78,6 +78,9 @@ def test_view_runs_to_the_end_and_exits_cleanly(xvfb):
 @pytest.mark.slow
 @_needs_xvfb
 def test_view_shows_the_scene_in_a_screenshot(xvfb):
+    from PIL import features
+    if not features.check("xcb"):
+        pytest.skip("this Pillow has no XCB support (ImageGrab of an X display)")
     blank = _grab(xvfb)
     assert _colours(blank) == 1  # an empty Xvfb root window: one colour
     proc = _view(xvfb, str(_ROOT / "scenarios" / "open_loop_turn.toml"), "--duration", "2", "--keep-open")
