@@ -2,9 +2,10 @@
 and decodes the run's messages while it simulates.
 
 No race by design: ``--port 0`` (the bound port is read from the printed URL) and
-``--wait-for-client`` (the run holds its first state until the client has subscribed, and the
-server stays up after the run until the client leaves), so the client gets every message of the
-run, whatever the machine's load. The earlier version of this test (a 30 s ``--realtime`` run the
+``--wait-for-client``: the URL is printed once the run's first instant is done (every channel of
+it exists, so the client is told of them all when it connects), the run is held there until the
+client has subscribed, what was held is then sent, and the server stays up after the run until
+the client leaves. So the client gets every message of the run, whatever the machine's load. The earlier version of this test (a 30 s ``--realtime`` run the
 client joined at its own pace) lost its server twice in full runs: nothing tied the end of the
 run to the client, so a client starved of CPU for the run's length (or a run that burst through
 after a JIT compile) found the server gone.
@@ -69,9 +70,9 @@ def _serve(argv):
                             stderr=subprocess.PIPE, text=True)
 
 
-def _watch_whole_run(proc, name: str, vessels: list[str], duration: float) -> Client:
+def _watch_whole_run(proc, name: str, vessels: list[str], duration: float, also=()) -> Client:
     """Connect, subscribe to every channel, receive until every vessel's state and pose and
-    ``/tf`` at ``duration`` have come, and leave (the server then stops)."""
+    ``/tf`` (and the topics ``also``) at ``duration`` have come, and leave (the server then stops)."""
     try:
         line = proc.stdout.readline()
         assert line.startswith(f"live: serving {name} on ws://127.0.0.1:"), line + proc.stderr.read()
@@ -82,7 +83,7 @@ def _watch_whole_run(proc, name: str, vessels: list[str], duration: float) -> Cl
             client.receive_until(lambda: set(states) <= set(client.channels))
             client.subscribe(["/scene", *(t for t in client.channels if t != "/scene")])
             end = round(duration * 1e9)
-            last = [*states, *(f"/{v}/pose" for v in vessels), "/tf"]
+            last = [*states, *(f"/{v}/pose" for v in vessels), "/tf", *also]
             client.receive_until(lambda: all(any(ns == end for ns, _ in client.messages.get(t, ()))
                                              for t in last))
     except Exception as exc:
@@ -106,11 +107,13 @@ def _log_messages(path: Path) -> dict[str, list[tuple[int, bytes]]]:
     return out
 
 
-def test_run_live_serves_every_logged_message_to_a_websocket_client(tmp_path):
+@pytest.mark.parametrize("name, vessels, also", [("head_on", ["usv0", "usv1"], ()),
+                                                 ("station_keeping_storm", ["usv0"], ["/sea/surface"])])  # waves
+def test_run_live_serves_every_logged_message_to_a_websocket_client(tmp_path, name, vessels, also):
     duration = 2.0
-    proc = _serve(["run", "head_on", "--out", str(tmp_path), "--duration", str(duration), "--quiet",
+    proc = _serve(["run", name, "--out", str(tmp_path), "--duration", str(duration), "--quiet",
                    "--live", "--port", "0", "--wait-for-client"])
-    client = _watch_whole_run(proc, "head_on", ["usv0", "usv1"], duration)
+    client = _watch_whole_run(proc, name, vessels, duration, also)
     assert proc.returncode == 0, proc.stderr.read()[-2000:]
     log = _log_messages(tmp_path / "run.mcap")
     assert set(client.channels) == set(log)  # the same channels as the log
@@ -127,8 +130,10 @@ def test_run_live_serves_every_logged_message_to_a_websocket_client(tmp_path):
     first = json.loads(client.messages["/usv0/state"][0][1])
     assert first["t"] == 0.0 and len(first["eta"]) == 3
     tf = FrameTransforms.FromString(client.messages["/tf"][-1][1])
-    assert [t.child_frame_id for t in tf.transforms] == ["usv0", "usv1"]
-    assert len(client.messages["/usv0/state"]) == 101  # 2 s at head_on's 50 Hz log rate, both ends
+    assert [t.child_frame_id for t in tf.transforms] == vessels
+    assert len(client.messages["/usv0/state"]) == 101  # 2 s at a 50 Hz log rate, both ends
+    if name == "station_keeping_storm":
+        assert {"/sea/components", "/sea/surface"} <= set(client.channels)
 
 
 def test_live_serves_a_run_without_a_log(tmp_path):

@@ -30,8 +30,8 @@ def serve_options(p, *, live_flag: bool = True) -> None:
                    help=f"TCP port on 127.0.0.1 (default {DEFAULT_PORT}; 0: a free one, printed)")
     p.add_argument("--realtime", action="store_true", help="pace the simulation at wall-clock speed")
     p.add_argument("--wait-for-client", action="store_true",
-                   help="hold the run at t = 0 until a client subscribes to a state channel, and keep "
-                        "serving after the run until it disconnects")
+                   help="print the URL after the first instant, hold the run there until a client "
+                        "subscribes to a state channel, and keep serving after the run until it disconnects")
 
 
 def check_options(args) -> None:
@@ -64,8 +64,8 @@ def serving(args, scenario, progress=None):
         waiting = " (waiting for a client)" if args.wait_for_client else ""
         print(f"live: serving {scenario.name} on ws://127.0.0.1:{bound}{waiting}", flush=True)
 
-    # --wait-for-client: the URL once every channel of t = 0 exists (a client that connects then is
-    # told of them all at once); else at once, so that a client can connect before the run starts.
+    # --wait-for-client: the URL once the first instant's channels all exist (a client that connects
+    # then is told of them all at once); else at once, so that a client can connect before the run.
     ready = announce if args.wait_for_client else None
     try:
         publisher = LivePublisher(scenario.vessel_names, port=port, wait_for_client=args.wait_for_client,
@@ -97,6 +97,7 @@ def cmd_live(args) -> int:
         publisher.write_scene(0.0, hulls={v.name: runs.hull_dimensions(v) for v in scenario.vessels},
                               references=reference_tracks(sim.references, sim.names, scenario.simulation.duration),
                               obstacles=[runs.obstacle_table(o) for o in scenario.obstacles])
-        result = sim.run(recorder=publisher, progress=pace)
+        from usv_mj.recording import sea
+        result = sim.run(recorder=sea.log_sea(publisher, sim), progress=pace)  # + /sea/... with waves
     print(f"live: {scenario.name} ran {result.arrays['t'][-1]:.1f} s, status {result.status}", file=sys.stderr)
     return 0

@@ -50,13 +50,15 @@ class LivePublisher:
         port: TCP port; 0 picks a free one (read it back from :attr:`port`).
         float_digits: significant digits of the JSON state, as the log's
             (:data:`usv_mj.recording.recorder.FLOAT_DIGITS`): the same bytes as the log.
-        wait_for_client: hold the first state until a client has subscribed to a state
-            channel, and :meth:`close` until no client is subscribed to any channel, so that a
-            client sees the whole run, from t = 0 to the end.
-        ready: called with the port once the first state's channels exist (before the wait):
-            a client that connects after it is told of every channel when it connects (the SDK
-            0.30 server can refuse a subscription to a channel advertised while a client is
-            connected, "attempted to subscribe to unknown channel", if it comes too soon).
+        wait_for_client: hold the run after its first log instant until a client has
+            subscribed to a state channel, then send that instant (and ``/scene`` and whatever
+            came before it) again; and hold :meth:`close` until no client is subscribed to any
+            channel: a client sees the whole run, from t = 0 to the end.
+        ready: called with the port once the first instant is done, so every channel it made
+            exists (before the wait): a client that connects then is told of every channel when
+            it connects (the SDK 0.30 server can refuse a subscription to a channel advertised
+            while a client is connected, "attempted to subscribe to unknown channel", if it
+            comes too soon). Only with ``wait_for_client``.
     """
 
     def __init__(self, vessels: list[str], *, port: int = DEFAULT_PORT, name: str = "usv-mj",
@@ -66,6 +68,7 @@ class LivePublisher:
         self.vessels = list(vessels)
         self._float_format = f"%.{int(float_digits)}g"
         self.wait_for_client, self._ready = wait_for_client, ready
+        self._holding = wait_for_client  # the run's first instant is kept until a client subscribes
         self._context = foxglove.Context()
         self._server = foxglove.start_server(name=name, host=HOST, port=port, context=self._context,
                                              message_backlog_size=BACKLOG)
@@ -78,6 +81,7 @@ class LivePublisher:
         self._scene_message: tuple[int, bytes] | None = None  # (log time [ns], bytes) of the last /scene
         self._scene_sent = 0.0  # sim time [s] /scene was last sent
         self._events: dict[str, object] = {}
+        self._early: list[tuple[object, bytes, int]] = []  # (channel, data, ns) logged before the wait
 
     @property
     def port(self) -> int:
@@ -98,23 +102,31 @@ class LivePublisher:
             schema = self._layout.schema()
             self._state = [self._channel(f"/{v}/state", "json", STATE_SCHEMA_NAME, "jsonschema", schema)
                            for v in self.vessels]
-            if self._ready is not None:
-                self._ready(self.port)
-            if self.wait_for_client:
-                self._wait(lambda: any(c.has_sinks() for c in self._state))
-                if self._scene_message is not None:  # logged before the client came: again, as it was
-                    self._scene.log(self._scene_message[1], log_time=self._scene_message[0])
+        elif self._holding:  # the first instant is done, its channels all exist: now the client
+            self._release()
         ns = _ns(t)
         if self._scene_message is not None and t - self._scene_sent >= SCENE_REPEAT_S:
-            self._scene.log(self._scene_message[1], log_time=ns)
+            self._log(self._scene, self._scene_message[1], ns)
             self._scene_sent = float(t)
         for channel, row in zip(self._state, self._layout.rows(state)):
-            channel.log(self._layout.message(float(t), row), log_time=ns)
+            self._log(channel, self._layout.message(float(t), row), ns)
         eta = np.asarray(state["eta"], dtype=float).reshape(len(self.vessels), 3)
         poses, tf = self._encoder.encode(ns, eta)
         for channel, pose in zip(self._poses, poses):
-            channel.log(pose, log_time=ns)
-        self._tf.log(tf, log_time=ns)
+            self._log(channel, pose, ns)
+        self._log(self._tf, tf, ns)
+
+    def _release(self) -> None:
+        """``wait_for_client``: tell ``ready`` (every channel of the first instant exists: a client
+        that connects now is told of them all at once), wait for a subscription to a state
+        channel, then send again everything logged so far, as it was."""
+        self._holding = False
+        if self._ready is not None:
+            self._ready(self.port)
+        self._wait(lambda: any(c.has_sinks() for c in self._state))
+        for channel, data, ns in self._early:
+            channel.log(data, log_time=ns)
+        self._early = []
 
     def write_scene(self, t: float, **scene) -> None:
         """Publish ``/scene`` (``hulls``, ``references``, ``obstacles``: as the recorder's)."""
@@ -123,27 +135,35 @@ class LivePublisher:
         ns = _ns(t)
         self._scene_message = (ns, scene_update(ns, **scene))
         self._scene_sent = float(t)
-        self._scene.log(self._scene_message[1], log_time=ns)
+        self._log(self._scene, self._scene_message[1], ns)
 
     def write_event(self, t: float, channel: str, payload: dict) -> None:
         """Publish ``payload`` as one JSON message on ``channel`` (e.g. ``"/events/contact"``)."""
         if channel not in self._events:
             schema_name, schema = event_schema(channel)
             self._events[channel] = self._channel(channel, "json", schema_name, "jsonschema", schema)
-        self._events[channel].log(event_payload(t, payload), log_time=_ns(t))
+        self._log(self._events[channel], event_payload(t, payload), _ns(t))
 
     def write_json(self, t: float, topic: str, data: bytes, schema_name: str, schema: bytes) -> None:
         """Publish ``data`` (JSON) on ``topic`` with its own JSON schema (e.g. ``/sea/components``;
         the recorder's method of the same name)."""
         if topic not in self._events:
             self._events[topic] = self._channel(topic, "json", schema_name, "jsonschema", schema)
-        self._events[topic].log(data, log_time=_ns(t))
+        self._log(self._events[topic], data, _ns(t))
 
     def write_scene_update(self, t: float, topic: str, data: bytes) -> None:
         """Publish a serialised ``foxglove.SceneUpdate`` on ``topic`` (e.g. ``/sea/surface``)."""
         if topic not in self._events:
             self._events[topic] = self._proto(topic, SceneUpdate)
-        self._events[topic].log(data, log_time=_ns(t))
+        self._log(self._events[topic], data, _ns(t))
+
+    def _log(self, channel, data: bytes, ns: int) -> None:
+        """Log a message; while the run is held (``wait_for_client``), keep it instead, to send
+        once a client has subscribed (``/scene``, ``/sea/components``, the first instant)."""
+        if self._holding:  # no client can have subscribed yet: sent at the release
+            self._early.append((channel, data, ns))
+            return
+        channel.log(data, log_time=ns)
 
     def _channels(self) -> list:
         return [*self._state, *self._poses, self._tf, *([self._scene] if self._scene else []),
@@ -158,6 +178,8 @@ class LivePublisher:
         """Stop the server; with ``wait_for_client`` and ``linger`` (not when the run failed or was
         interrupted), once no client is subscribed any more."""
         try:
+            if linger and self._holding and self._layout is not None:  # a run of one instant
+                self._release()
             if linger and self.wait_for_client and self._layout is not None:
                 self._wait(lambda: not any(c.has_sinks() for c in self._channels()))
         finally:
