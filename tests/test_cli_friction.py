@@ -61,8 +61,8 @@ def test_every_argument_of_every_command_has_help():
 
 
 # 0.3 s is shorter than head_on's settle_after (5 s): compare's RMS over an empty window warns
-# (numpy's "Mean of empty slice"; noted, not this test's subject).
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+# (numpy's "Mean of empty slice", re-shown by the CLI after the command; noted, not this test's
+# subject, and not silenced: a filter cannot reach the CLI's warnings.showwarning).
 def test_compare_takes_no_video_options_and_writes_no_table4_for_other_scenarios(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:  # argparse: unknown option, exit 2
         cli.main(["compare", "head_on", "--out", str(tmp_path / "c"), "--video"])
