@@ -5,10 +5,14 @@ No race by design: ``--port 0`` (the bound port is read from the printed URL) an
 ``--wait-for-client``: the URL is printed once the run's first instant is done (every channel of
 it exists, so the client is told of them all when it connects), the run is held there until the
 client has subscribed, what was held is then sent, and the server stays up after the run until
-the client leaves. So the client gets every message of the run, whatever the machine's load. The earlier version of this test (a 30 s ``--realtime`` run the
-client joined at its own pace) lost its server twice in full runs: nothing tied the end of the
-run to the client, so a client starved of CPU for the run's length (or a run that burst through
-after a JIT compile) found the server gone.
+the client leaves. So the client gets every message of the run, whatever the machine's load.
+
+The earlier version of this test (a 30 s ``--realtime`` run the client joined at its own pace)
+lost its server twice in full runs: nothing tied the end of the run to the client, so a client
+starved of CPU for the run's length (or a run that burst through after a JIT compile) found the
+server gone. And a subscription sent right after a channel was advertised to a connected client
+can be refused by the SDK 0.30 server ("attempted to subscribe to unknown channel"): seen while
+writing this test, it left the client waiting forever.
 """
 import json
 import os

@@ -2,7 +2,7 @@
 
 The Xvfb tests run by default where ``Xvfb`` is installed (``scripts/setup.sh --test`` installs
 it). Each starts its own server on a display it picks itself (``-displayfd``: no race for a
-free display number with parallel runs). The viewer used to segfault (2 runs in 5) or hang at
+free display number with parallel runs). The viewer used to segfault or hang at
 exit; the cause and the fix are in :func:`usv_mj.cli.view_commands.passive_viewer`.
 """
 import os
@@ -71,7 +71,7 @@ def test_view_runs_to_the_end_and_exits_cleanly(xvfb):
     proc = _view(xvfb, "head_on", "--duration", "1", "--speed", "4")
     out, err = proc.communicate(timeout=_TIMEOUT_S)
     assert out.strip() == "view: head_on ran 1.0 s, status ok", err[-2000:]
-    assert proc.returncode == 0, err[-2000:]  # before: -11 (segfault in glfw.terminate) in 2 runs of 5
+    assert proc.returncode == 0, err[-2000:]  # before: -11 (segfault in glfw.terminate) or a hang, 3 runs in 3
     assert "X Error" not in err and "Segmentation" not in err, err[-2000:]
 
 

@@ -4,7 +4,7 @@
 it to stop. Returning at once let the interpreter exit while that thread still swapped buffers
 or destroyed its window: the atexit ``glfw.terminate`` (registered by the viewer) then pulled the
 GLX drawable from under it, ``X Error of failed request: GLXBadDrawable (X_GLXSwapBuffers)`` and
-a segfault in ``glfw.terminate`` (2 runs in 5 under Xvfb), or Xlib's error handler calling
+a segfault in ``glfw.terminate``, or Xlib's error handler calling
 ``exit`` from that thread while atexit ran (a hang). :func:`close` joins the thread after
 ``close()``, so nothing exits before the window is gone (``tests/test_view.py``).
 """
