@@ -6,9 +6,9 @@
 
 Registration: importing this module registers ``usv_mj/<domain>-<task>-v0`` for every task in
 ``suite.ALL_TASKS`` (string entry points: nothing is built until ``make``). Gymnasium >= 1.0
-has no plugin loader any more (its ``gymnasium.envs`` entry-point group is not read), so the
-id needs either this import or Gymnasium's ``"module:id"`` form above; the package still
-declares :func:`register_all` under ``gymnasium.envs`` for tools that read the group.
+has no plugin loader (``gymnasium.envs.registration._find_spec`` imports a module only for the
+``"module:id"`` form; nothing reads a ``gymnasium.envs`` entry-point group), so the id needs
+either this import or the ``"module:id"`` form above.
 
 A native adapter (no Shimmy): observations are the task's OrderedDict flattened in key order
 into one float32 Box whose bounds are physical where they exist (wrapped angle errors in
@@ -114,15 +114,16 @@ class SuiteEnv(gymnasium.Env):
             return self._env.physics.render(self.height, self.width, camera_id=self.camera)
         if self.render_mode == "human":
             if self._viewer is None:
-                import mujoco.viewer
+                from usv_mj.rendering import viewer as passive
                 physics = self._env.physics
-                self._viewer = mujoco.viewer.launch_passive(physics.model.ptr, physics.data.ptr)
-            self._viewer.sync()
+                self._viewer = passive.open_passive(physics.model.ptr, physics.data.ptr)
+            self._viewer[0].sync()
         return None
 
     def close(self):
-        if self._viewer is not None:
-            self._viewer.close()
+        if self._viewer is not None:  # joined, not just closed: usv_mj.rendering.viewer says why
+            from usv_mj.rendering import viewer as passive
+            passive.close(*self._viewer)
             self._viewer = None
 
 
