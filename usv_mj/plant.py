@@ -212,8 +212,8 @@ class Plant:
         """Each sea's 6-DOF strip wrench (:class:`usv_mj.environment.waves6.Waves6`) on its 6-DOF
         vessels, into ``coupling6.external_force`` (in place: the callback holds its address); the
         sea's planar rows for those vessels are not applied. The sea's components are in the world
-        frame (z up) the planar hulls and the rendered surface use; Waves6 works in NED, so it sees
-        the mirrored sea (theta -> -theta), which has the same elevation at the same point."""
+        frame (z up) the planar hulls and the rendered surface use; Waves6 takes NED poses and maps
+        them to that frame itself (y_world = -y_NED, theta_NED = -theta)."""
         ext = self.coupling6.external_force
         seas = [(m, idx) for m, idx in environment.forces if hasattr(m, "force6")]
         if not seas and not ext.any():
@@ -223,7 +223,7 @@ class Plant:
             return
         row = {int(i): k for k, i in enumerate(self.six)}
         e6, v6 = self._state6()
-        ned = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])
+        ned = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # world z up / FLU -> NED / FRD
         e6, v6 = e6 * ned, v6 * ned
         for model, index in seas:
             rows = np.array([row[int(i)] for i in index if int(i) in row], dtype=np.int64)
@@ -234,30 +234,13 @@ class Plant:
         from usv_mj.environment.waves6 import Waves6  # noqa: PLC0415
         key = (id(model), tuple(rows.tolist()))
         if key not in self.seas6:
-            self.seas6[key] = Waves6(_Mirrored(model), [self.strips[k] for k in rows])
+            self.seas6[key] = Waves6(model, [self.strips[k] for k in rows])
         return self.seas6[key]
 
     def set_disturbance(self, harmonic: list) -> None:
         """Each vessel's analytic disturbance (planar vessels only; scenario.py refuses the others)."""
         if self.coupling is not None:
             self.coupling.set_disturbance(harmonic if self.planar_only else [harmonic[i] for i in self.planar])
-
-
-class _Mirrored:
-    """A sea seen in NED: the same components with the directions mirrored (theta -> -theta), the
-    array cached while the sea's own is unchanged (``Waves.reset`` / ``set_components`` replace it)."""
-
-    def __init__(self, waves):
-        self.waves, self._theta, self._mirror = waves, None, None
-
-    def __getattr__(self, name):
-        return getattr(self.waves, name)
-
-    @property
-    def theta(self):
-        if self._theta is not self.waves.theta:
-            self._theta, self._mirror = self.waves.theta, -np.asarray(self.waves.theta, dtype=float)
-        return self._mirror
 
 
 class _FleetFields:
