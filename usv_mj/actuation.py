@@ -270,6 +270,7 @@ class ThrusterActuation:
         def drive(tau, dt):
             one.step(np.asarray(tau, dtype=float).reshape(1, 3), dt)
             return one.thrust[0]
+        drive.actuation = one  # its state, for the compiled loop (usv_mj/fastloop_plan.py)
         return drive
 
 

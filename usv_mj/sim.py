@@ -14,7 +14,8 @@ import numpy as np
 
 from usv_mj import hydrodynamics as hd
 from usv_mj.compose import Overrides, compose
-from usv_mj.fastloop import accumulate_tv as _accumulate_tv, applied_tau as _applied_tau, read_state as _read_state
+from usv_mj.fastloop import accumulate_tv as _accumulate_tv, applied_tau as _applied_tau, control_block, read_state as _read_state
+from usv_mj.fastloop_plan import plant_loop, reset_plant
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.scenario import Scenario
 
@@ -101,7 +102,7 @@ class Simulation:
         self.reset()
 
     def reset(self) -> None:
-        self.reference_table.reset()
+        reset_plant(self)  # the reference table, thruster drives, sensors, fields and the seed's stream
         d = self.data
         mujoco.mj_resetData(self.model, d)
         for i, v in enumerate(self.scenario.vessels):
@@ -258,7 +259,7 @@ class Simulation:
                 or self.generalized_limits is not None
                 or self._needs_truth or self._observed_refs or self.static
                 or not self.reference_table.precomputable):
-            return None
+            return plant_loop(self)  # the real plant's compiled loop (usv_mj/fastloop_plan.py), or None
         g = self.groups[0]
         if not (hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec")):
             return None
@@ -267,7 +268,8 @@ class Simulation:
     def _run_compiled(self, kernels, k, periods, recorder) -> None:
         """Periods k .. k + periods - 1 (absolute indices; the first's control step is done) in
         compiled code."""
-        from usv_mj.fastloop import control_block  # noqa: PLC0415
+        if hasattr(kernels, "run"):  # a fastloop_plan.PlantLoop
+            return kernels.run(k, periods, recorder)
         (obs_kernel, obs_state), (ctl_kernel, ctl_state) = kernels
         if not hasattr(self, "_scratch"):
             self._scratch = tuple(np.zeros((self.n, 3)) for _ in range(3))

@@ -1,0 +1,181 @@
+"""The compiled plant loop (usv_mj/fastloop_plant.py) is the Python loop, bit for bit: each numba
+twin against its numpy code, then whole scenarios with thrusters, sensors, current, wind and waves."""
+import math
+import re
+
+import numpy as np
+import pytest
+
+from usv_mj import fastloop_kernels as fk
+from usv_mj.actuation import ThrusterActuation
+from usv_mj.environment.current import Current, CurrentParams
+from usv_mj.scenario import load, parse, resolve
+from usv_mj.sensors import SensorParams, Sensors
+from usv_mj.sim import Simulation
+
+
+def _layout():
+    from usv_mj.vessels import get
+    return get("cybership2").layout(None)
+
+
+# --- kernels against their numpy twins -----------------------------------------------------------
+def test_allocation_and_propeller_kernels_are_their_numpy_twins():
+    act = ThrusterActuation(_layout(), 1)
+    al, lay, dyn = act.allocator, act.layout, act.dynamics
+    rng = np.random.default_rng(5)
+    k, dt = lay.k, 0.01
+    decay, rate_dt = np.exp(-dt / lay.time_constant), lay.rate_limit * dt
+    shaft = np.zeros(k)
+    wt, cand, f, thrust = np.zeros(3), np.zeros(3 ** k * k), np.zeros(k), np.zeros(k)
+    saturated = 0
+    for trial in range(3000):
+        tau = rng.normal(size=3) * np.array([3.0, 0.3, 0.8]) * (1 + 4 * (trial % 3 == 0))
+        ref = al.allocate(tau[None])[0]
+        fk.allocate(tau, al.weights, al._gain[0], al._offset, al._gain_flat, al._A, lay.f_min, lay.f_max, al._tol,
+                    wt, cand, f)
+        saturated += not np.allclose(ref @ al.B.T, tau)
+        np.testing.assert_array_equal(f, ref)
+        want = dyn.step(ref[None], dt)[0]
+        fk.propeller_step(f, shaft, lay.f_min, lay.f_max, lay.k_forward, lay.k_reverse, lay.n_max, decay, rate_dt,
+                          thrust)
+        np.testing.assert_array_equal(shaft, dyn.shaft_speed[0])
+        np.testing.assert_array_equal(thrust, want)
+    assert saturated > 500  # both the feasible fast path and the enumeration are exercised
+
+
+def test_sensor_kernel_is_its_numpy_twin():
+    params = SensorParams(gnss_sigma=0.01, gnss_bias_rw=0.003, compass_sigma=0.01, compass_bias_rw=0.001,
+                          velocity_sigma=0.02, gyro_sigma=0.002, gyro_bias_rw=0.001, latency=0.035, buffer=8)
+    sensor = Sensors(params, 1, np.random.default_rng(3))
+    draws = np.random.default_rng(3)
+    times, samples, clock, bias, out = np.full(8, -np.inf), np.zeros((8, 6)), np.array([-1.0, np.nan]), np.zeros(4), np.zeros(6)
+    rng = np.random.default_rng(1)
+    for j in range(60):
+        t = 0.01 * j
+        eta, nu = rng.normal(size=(1, 3)), rng.normal(size=(1, 3))
+        e, v = sensor.measure(t, eta, nu)
+        fk.sensor_measure(t, eta[0], nu[0], draws.standard_normal(10), times, samples, clock, bias, params.white,
+                          params.walk, params.latency, out)
+        np.testing.assert_array_equal(out, np.concatenate([e[0], v[0]]))
+        np.testing.assert_array_equal(bias, sensor.bias[0])
+
+
+def test_current_kernels_are_their_numpy_twins():
+    p = CurrentParams(speed=0.1, direction=0.7, time_constant=5.0, speed_sigma=0.05, direction_sigma=0.2,
+                      speed_limits=(0.05, 0.13), gradient=[[0.01, 0.002], [0.002, -0.01]], origin=[1.0, -2.0])
+    cur = Current(p, np.random.default_rng(2))
+    dt = 0.01
+    phi = math.exp(-dt / p.time_constant)
+    params = np.array([p.speed, p.direction, p.speed_sigma, p.direction_sigma, *p.speed_limits, phi,
+                       math.sqrt(max(0.0, 1.0 - phi * phi))])
+    state, draws = np.array([cur._dv, cur._db]), np.random.default_rng(9)
+    cur._rng = np.random.default_rng(9)
+    d, out = np.zeros(2), np.zeros(2)
+    for _ in range(500):
+        cur.step(dt)
+        fk.current_step(state, params, draws.standard_normal(2))
+        xy = np.random.default_rng(len(state)).normal(size=2) * 30
+        fk.current_velocity(state, params, p.gradient, p.origin, xy, d, out)
+        np.testing.assert_array_equal(out, cur.velocity(0.0, xy[None])[0])
+
+
+def _realistic_sim(name="paper_fig10_12_tsm_realistic"):
+    return Simulation(load(name), compiled=False)
+
+
+def test_wind_and_wave_kernels_are_their_numpy_twins():
+    from usv_mj.fastloop_plan import PlantLoop
+    sim = _realistic_sim()
+    plan = PlantLoop(sim)
+    env = sim.environment
+    wind = next(m for m, _ in env.forces if type(m).__name__ == "Wind")
+    sea = next(m for m, _ in env.forces if type(m).__name__ == "Waves")
+    order, members, mode, omega, phase, amplitude, gm, wparams, coef, scratch = plan.wnd
+    vmembers, comp, fkk, drift, hull, flags, vscratch, force = plan.wav
+    rng = np.random.default_rng(4)
+    out = np.zeros(3)
+    for _ in range(300):
+        t = rng.uniform(0, 500)
+        eta, nu = rng.normal(size=3) * [20, 20, 4], rng.normal(size=3) * 0.5
+        v = wparams[2] + fk.wind_gust(t, mode, omega, phase, amplitude, gm[0], scratch)
+        assert v == wind.speed + float(wind.gust(t))
+        fk.wind_load(eta[2], nu[0], nu[1], v * wparams[3], v * wparams[4], coef[0], out)
+        np.testing.assert_array_equal(out, wind.force(t, eta[None], nu[None])[0])
+        fk.wave_force(t, eta, comp, fkk[0], drift[0], hull[0], flags, vscratch, out)
+        np.testing.assert_array_equal(out, 0.0 + sea.force(t, eta[None])[0])
+
+
+# --- whole runs: compiled plant loop against the Python loop ------------------------------------
+_REALISTIC = open(resolve("paper_fig10_12_tsm_realistic")).read()
+_FIELD = {"current": r'^  \{ kind = "current".*$', "wind": r'^  \{ kind = "wind".*$', "waves": r'^  \{ kind = "waves".*$'}
+
+
+def _variant(keep, replace=None, text=_REALISTIC):
+    """paper_fig10_12_tsm_realistic with only the kinds in ``keep`` (thrusters, sensors, current,
+    wind, waves); ``replace`` maps a kind to its new TOML line."""
+    replace = replace or {}
+    if "sensors" not in keep:
+        text = re.sub(r"^sensors = .*$", "", text, flags=re.M)
+    if "thrusters" not in keep:
+        text = re.sub(r"^actuators = .*$", "", text, flags=re.M)
+    for kind, pattern in _FIELD.items():
+        text = re.sub(pattern, ("  " + replace[kind] + ",") if kind in replace else "" if kind not in keep else r"\g<0>",
+                      text, flags=re.M)
+    return parse(text)
+
+
+def _assert_same(scenario, duration):
+    fast, slow = Simulation(scenario), Simulation(scenario, compiled=False)
+    a, b = fast.run(duration), slow.run(duration)
+    control = int(round(duration / fast.control_dt))
+    # Every control period between log instants ran compiled (those at log instants run in Python).
+    assert fast.plant_periods == control, (fast.plant_periods, control)
+    assert not hasattr(slow, "plant_periods")
+    assert a.arrays.keys() == b.arrays.keys()
+    for key in a.arrays:
+        assert np.array_equal(a.arrays[key], b.arrays[key], equal_nan=True), key
+    np.testing.assert_array_equal(a.total_variation, b.total_variation)
+    return fast, slow
+
+
+@pytest.mark.parametrize("keep", [("thrusters",), ("sensors",), ("current",), ("wind",), ("waves",)])
+def test_each_kind_alone_is_bit_identical(keep):
+    _assert_same(_variant(keep), 2.0)
+
+
+@pytest.mark.parametrize("kind, line", [
+    ("current", '{ kind = "current", speed = 0.05, direction_deg = 30, time_constant = 8, speed_sigma = 0.02, '
+                'direction_sigma_deg = 10, gradient = [[0.002, 0.001], [0.001, -0.002]], origin = [1.0, 1.0] }'),
+    ("wind", '{ kind = "wind", speed = 2.0, direction_deg = 200, gusts = "gauss_markov", time_constant = 3 }'),
+    ("waves", '{ kind = "waves", spectrum = "pm", hs = 0.02, tp = 0.7, spreading = "none", drift = false }'),
+])
+def test_field_variants_with_random_streams_are_bit_identical(kind, line):
+    """A varying current and a Gauss-Markov gust draw from the scenario stream between the
+    sensors' draws: the compiled block's pre-drawn normals keep the Python loop's order."""
+    _assert_same(_variant(("thrusters", "sensors", "current", "wind", "waves"), {kind: line}), 2.0)
+
+
+@pytest.mark.parametrize("name", ["paper_fig10_12_tsm_realistic", "paper_fig07_09_backstepping_realistic",
+                                  "station_keeping_storm", "station_keeping_storm_antiwindup"])
+def test_realistic_scenarios_are_bit_identical(name):
+    _assert_same(load(name), 3.0)
+
+
+def test_a_contact_mid_block_keeps_the_random_stream():
+    """head_on with noisy sensors: blocks end early on the contact; the generator is rewound to the
+    draws used, so the run stays the Python loop's."""
+    text = open(resolve("head_on")).read()
+    text = re.sub(r"^(\[\[vessels\]\]\n)", r"\1sensors = { gnss_sigma = 0.005, latency = 0.02 }\n", text, flags=re.M)
+    fast, slow = _assert_same(parse(text), 25.0)
+    assert fast.contacts.events and fast.contacts.events == slow.contacts.events
+
+
+@pytest.mark.parametrize("name", ["paper_fig10_12_tsm_realistic", "station_keeping_storm"])
+def test_a_run_after_reset_repeats_the_first(name):
+    sim = Simulation(load(name))
+    first = sim.run(1.5).arrays
+    sim.reset()
+    again = sim.run(1.5).arrays
+    for key in first:
+        assert np.array_equal(first[key], again[key], equal_nan=True), key

@@ -1,0 +1,133 @@
+"""The compiled inner loop with the real plant: thrusters, sensors, current, wind and waves.
+
+:func:`plant_block` is :func:`usv_mj.fastloop.control_block` with everything ``Simulation.
+step_control`` does per control period for one group of vessels: measure (usv_mj/sensors.py),
+estimate and control (the laws' kernels), actuate (generalized forces, clipped to their limits, or
+thrust allocation and propeller dynamics, usv_mj/actuation.py), then refresh the current and the
+held wind and wave forces (usv_mj/environment/), through the numba twins of
+usv_mj/fastloop_kernels.py. :class:`PlantLoop` (usv_mj/fastloop_plan.py) packs the Python objects'
+state into arrays before a block and writes it back after, and draws the block's random numbers
+beforehand in the Python loop's order.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from usv_mj.coupling import _f64, _i64
+from usv_mj.fastloop import _OFF_CTRL, _OFF_NCON, _OFF_QPOS, _OFF_QVEL, _OFF_TIME, _i32, accumulate_tv, applied_tau, read_state
+from usv_mj.fastloop_kernels import (allocate, clip, current_step, current_velocity, mj_step, propeller_step,
+                                     sensor_measure, wave_force, wind_gust, wind_load)
+
+
+@numba.njit(cache=True)
+def measure(t, eta_true, nu_true, eta, nu, sen, xi, x0):
+    """Simulation.measure: vessels with a sensor get their measurement, the others the truth."""
+    vessel, times, samples, clock, bias, white, walk, latency, cap, out = sen
+    eta[:] = eta_true
+    nu[:] = nu_true
+    for s in range(vessel.shape[0]):
+        i = vessel[s]
+        sensor_measure(t, eta_true[i], nu_true[i], xi[x0 + 10 * s:x0 + 10 * s + 10], times[s, :cap[s]],
+                       samples[s, :cap[s]], clock[s], bias[s], white[s], walk[s], latency[s], out)
+        for a in range(3):
+            eta[i, a] = out[a]
+            nu[i, a] = out[3 + a]
+    return x0 + 10 * vessel.shape[0]
+
+
+@numba.njit(cache=True)
+def actuate(ctrl, ctrl_index, tau, gen, thr):
+    """The actuator commands of one control period: clipped generalized forces, thrusters' thrust."""
+    gvessel, limits, has_limits = gen
+    for g in range(gvessel.shape[0]):
+        i = gvessel[g]
+        for a in range(3):
+            value = clip(tau[i, a], -limits[g, a], limits[g, a]) if has_limits else tau[i, a]
+            ctrl[ctrl_index[i, a]] = value
+    (tvessel, weights, gain, offset, gain_flat, amat, f_min, f_max, tol, k_forward, k_reverse, n_max, decay,
+     rate_dt, dynamics, shaft, wt, cand, f_cmd, thrust) = thr
+    for q in range(tvessel.shape[0]):
+        i = tvessel[q]
+        allocate(tau[i], weights[q], gain[q, 0], offset[q], gain_flat[q], amat[q], f_min[q], f_max[q], tol[q],
+                 wt, cand, f_cmd)
+        if dynamics[q]:
+            propeller_step(f_cmd, shaft[q], f_min[q], f_max[q], k_forward[q], k_reverse[q], n_max[q], decay[q],
+                           rate_dt[q], thrust)
+        else:
+            thrust[:] = f_cmd
+        for a in range(thrust.shape[0]):
+            ctrl[ctrl_index[i, a]] = thrust[a]
+
+
+@numba.njit(cache=True)
+def fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0):
+    """Environment.update: the current, then the wind and the waves (in ``wnd[0]``'s order)."""
+    on, members, state, params, gradient, origin, varying, scratch, vel = cur
+    if on:
+        current[:] = 0.0
+        if varying:
+            current_step(state, params, xi[x0:x0 + 2])
+            x0 += 2
+        for i in members:
+            current_velocity(state, params, gradient, origin, eta[i, :2], scratch, vel)
+            current[i, 0] = current[i, 0] + vel[0]
+            current[i, 1] = current[i, 1] + vel[1]
+    order, wmembers, mode, omega, phase, amplitude, gm, wparams, coef, wscratch = wnd
+    vmembers, comp, fk, drift, hull, flags, vscratch, force = wav
+    if order[0] == 0:
+        return x0
+    external[:] = 0.0
+    for slot in range(order.shape[0]):
+        if order[slot] == 1:  # wind: Wind.step then Wind.force
+            if mode == 2:
+                gm[0] = wparams[0] * gm[0] + wparams[1] * xi[x0]
+                x0 += 1
+            v = wparams[2] + wind_gust(t, mode, omega, phase, amplitude, gm[0], wscratch)
+            vw0, vw1 = v * wparams[3], v * wparams[4]
+            for m in range(wmembers.shape[0]):
+                i = wmembers[m]
+                wind_load(eta[i, 2], nu[i, 0], nu[i, 1], vw0, vw1, coef[m], force)
+                for a in range(3):
+                    external[i, a] = external[i, a] + force[a]
+        elif order[slot] == 2:
+            for m in range(vmembers.shape[0]):
+                i = vmembers[m]
+                wave_force(t, eta[i], comp, fk[m], drift[m], hull[m], flags, vscratch, force)
+                for a in range(3):
+                    external[i, a] = external[i, a] + force[a]
+    return x0
+
+
+@numba.njit
+def plant_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, bmat, ctrl_index,
+                ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
+                work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav, xi):
+    """Up to ``periods`` control periods with the plant; return how many completed (as
+    :func:`usv_mj.fastloop.control_block`: ``step_first`` skips the first period's control step,
+    a contact ends the block after its period's physics). ``work`` (5, n, 3) scratch: true eta,
+    nu, measured eta, nu, applied tau; ``xi`` the block's normals in the Python loop's order."""
+    ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
+    big = 1 << 30
+    qpos, qvel, ctrl = _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big), _f64(ptrs[_OFF_CTRL // 8], big)
+    clock = _f64(data_addr + _OFF_TIME, 1)
+    ncon = _i32(data_addr + _OFF_NCON, 1)
+    eta_true, nu_true, eta, nu, tau_applied = work[0], work[1], work[2], work[3], work[4]
+    x0 = 0
+    for j in range(periods):
+        if j > 0 or not step_first:
+            t = clock[0]
+            read_state(qpos, qvel, dof, eta_true, nu_true)
+            x0 = measure(t, eta_true, nu_true, eta, nu, sen, xi, x0)
+            applied_tau(bmat, ctrl, ctrl_index, tau_applied)
+            obs_kernel(eta, nu, tau_applied, dt, delta_hat, *obs_state)
+            ctl_kernel(eta, nu, ref_table[ref_row + j], delta_hat, dt, tau, *ctl_state)
+            actuate(ctrl, ctrl_index, tau, gen, thr)
+            applied_tau(bmat, ctrl, ctrl_index, held)
+            accumulate_tv(tv, held, tau, False)
+            x0 = fields(t, eta_true, nu_true, current, external, cur, wnd, wav, xi, x0)
+        for _ in range(substeps):
+            mj_step(model_addr, data_addr)
+        if ncon[0] > 0:
+            return j + 1
+    return periods
