@@ -20,6 +20,7 @@ LAYERS = [
     ("guidance and laws", ("guidance", "los", "formation", "observers", "controllers", "reference_table")),
     ("scenario", ("scenario",)),
     ("engine", ("scene", "coupling", "coupling6", "fastloop", "fastloop_kernels", "fastloop_plant", "fastloop_plan",
+                 "fastloop_cache",
                  "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
     ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report")),

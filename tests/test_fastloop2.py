@@ -179,3 +179,22 @@ def test_a_run_after_reset_repeats_the_first(name):
     again = sim.run(1.5).arrays
     for key in first:
         assert np.array_equal(first[key], again[key], equal_nan=True), key
+
+
+def test_the_compiled_loops_load_from_numbas_cache_in_a_new_process():
+    """Both loops are specialized per kernel pair into generated modules (usv_mj/fastloop_cache.py)
+    that numba caches: a second process compiles nothing."""
+    import os
+    import subprocess
+    import sys
+    script = (
+        "from usv_mj.scenario import load\nfrom usv_mj.sim import Simulation\nfrom usv_mj import fastloop_cache\n"
+        "for name in ('paper_fig10_12_tsm', 'paper_fig10_12_tsm_realistic'):\n"
+        "    Simulation(load(name)).run(0.05)\n"
+        "stats = [f.stats for f in fastloop_cache._LOADED.values()]\n"
+        "print(len(stats), sum(sum(s.cache_hits.values()) for s in stats), sum(sum(s.cache_misses.values()) for s in stats))\n")
+    env = dict(os.environ, MUJOCO_GL="egl")
+    runs = [subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True)
+            for _ in range(2)]
+    loops, hits, misses = (int(v) for v in runs[1].stdout.split())
+    assert (loops, hits, misses) == (2, 2, 0), runs[1].stdout + runs[1].stderr

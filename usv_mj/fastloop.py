@@ -5,7 +5,7 @@ then hands the next ``log_every - 1`` control periods to :func:`control_block`, 
 exactly what ``Simulation.step_control`` does for the common case -- one group of vessels with
 generalized-force actuators, references from the precomputed table, no sensors, no sampled
 wind/wave/current models -- by calling the same numba kernels of the observer and the controller
-(their ``kernel_spec()``) and MuJoCo's own ``mj_step`` through ctypes. No Python runs between
+(their ``kernel_spec()``) and MuJoCo's own ``mj_step`` (an external symbol, usv_mj/fastloop_kernels.py). No Python runs between
 log instants, so a 1 ms loop costs the physics plus a few microseconds. The trajectory is
 bit-identical to the Python loop's (``tests/test_fastloop.py``).
 
@@ -18,19 +18,11 @@ at every control period of both loops (``tv`` below; the Python loop calls the s
 """
 from __future__ import annotations
 
-import ctypes
-from pathlib import Path
-
-import mujoco
 import numba
 import numpy as np
 
 from usv_mj.coupling import _OFFSETS, _f64, _i64, _as_pointer
-
-_LIB = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
-_mj_step = _LIB.mj_step
-_mj_step.argtypes = (ctypes.c_ssize_t, ctypes.c_ssize_t)
-_mj_step.restype = None
+from usv_mj.fastloop_kernels import mj_step as _mj_step
 _OFF_QPOS, _OFF_QVEL, _OFF_CTRL, _OFF_TIME, _OFF_NCON = (
     _OFFSETS[k] for k in ("qpos", "qvel", "ctrl", "time", "ncon"))
 
@@ -77,10 +69,22 @@ def accumulate_tv(tv, held, cmd, first):
             tv[3, i, a] = cmd[i, a]
 
 
-@numba.njit
 def control_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, bmat, ctrl_index,
-                  ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
-                  eta, nu, tau_applied, delta_hat, tau, held, tv):
+                  ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state, *rest):
+    """:func:`control_loop`, specialized to the kernel pair and cached on disk
+    (usv_mj/fastloop_cache.py) when the kernels are importable, else compiled in-process."""
+    from usv_mj.fastloop_cache import specialized  # noqa: PLC0415
+    loop = specialized(control_loop, obs_kernel, ctl_kernel)
+    head = (model_addr, data_addr, periods, substeps, step_first, dt, dof, bmat, ctrl_index, ref_table, ref_row)
+    if loop is None:
+        return control_loop(*head, obs_kernel, obs_state, ctl_kernel, ctl_state, *rest)
+    return loop(*head, obs_state, ctl_state, *rest)
+
+
+@numba.njit
+def control_loop(model_addr, data_addr, periods, substeps, step_first, dt, dof, bmat, ctrl_index,
+                 ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
+                 eta, nu, tau_applied, delta_hat, tau, held, tv):
     """Run up to ``periods`` control periods; return how many completed.
 
     A period is: [control step] then ``substeps`` mj_step calls. With ``step_first`` the first

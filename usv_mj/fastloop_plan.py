@@ -207,10 +207,14 @@ class PlantLoop:
     # --- one log period ------------------------------------------------------------------------
     def run(self, k: int, periods: int, recorder) -> None:
         """Periods k .. k + periods - 1 (absolute; the first's control step is done) compiled."""
+        from usv_mj.fastloop_cache import specialized  # noqa: PLC0415
         from usv_mj.fastloop_plant import plant_block  # noqa: PLC0415
         sim = self.sim
         g = sim.groups[0]
         (obs_kernel, obs_state), (ctl_kernel, ctl_state) = g.observer.kernel_spec(), g.controller.kernel_spec()
+        cached = specialized(plant_block, obs_kernel, ctl_kernel)
+        laws = (obs_state, ctl_state) if cached else (obs_kernel, obs_state, ctl_kernel, ctl_state)
+        block = cached or plant_block
         table = sim.reference_table
         done = 0
         while done < periods:
@@ -218,12 +222,11 @@ class PlantLoop:
             rewind = sim.rng.bit_generator.state if self.per_period else None
             xi = sim.rng.standard_normal((periods - done - first) * self.per_period) if self.per_period else _NO_XI
             self._pull()
-            got = plant_block(sim.model._address, sim.data._address, periods - done, sim.substeps, first,
-                              sim.control_dt, sim.coupling.dof, sim.bmat, self.ctrl_index, table.table,
-                              k + done - table.k0, obs_kernel, obs_state, ctl_kernel, ctl_state, self.work,
-                              sim.delta_hat, sim.tau, sim._held, sim.tv, sim.coupling.current,
-                              sim.coupling.external_force, self.gen, self.thr, self.sen, self.cur, self.wnd,
-                              self.wav, xi)
+            got = block(sim.model._address, sim.data._address, periods - done, sim.substeps, first,
+                        sim.control_dt, sim.coupling.dof, sim.bmat, self.ctrl_index, table.table,
+                        k + done - table.k0, *laws, self.work, sim.delta_hat, sim.tau, sim._held, sim.tv,
+                        sim.coupling.current, sim.coupling.external_force, self.gen, self.thr, self.sen, self.cur,
+                        self.wnd, self.wav, xi)
             self._push()
             if got < periods - done and self.per_period:  # ended on a contact: keep only the draws used
                 sim.rng.bit_generator.state = rewind

@@ -20,7 +20,7 @@ from usv_mj.fastloop_kernels import (allocate, clip, current_step, current_veloc
                                      sensor_measure, wave_force, wind_gust, wind_load)
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
 def measure(t, eta_true, nu_true, eta, nu, sen, xi, x0):
     """Simulation.measure: vessels with a sensor get their measurement, the others the truth."""
     vessel, times, samples, clock, bias, white, walk, latency, cap, out = sen
@@ -36,7 +36,7 @@ def measure(t, eta_true, nu_true, eta, nu, sen, xi, x0):
     return x0 + 10 * vessel.shape[0]
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
 def actuate(ctrl, ctrl_index, tau, gen, thr):
     """The actuator commands of one control period: clipped generalized forces, thrusters' thrust."""
     gvessel, limits, has_limits = gen
@@ -60,7 +60,7 @@ def actuate(ctrl, ctrl_index, tau, gen, thr):
             ctrl[ctrl_index[i, a]] = thrust[a]
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
 def fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0):
     """Environment.update: the current, then the wind and the waves (in ``wnd[0]``'s order)."""
     on, members, state, params, gradient, origin, varying, scratch, vel = cur
