@@ -198,3 +198,22 @@ def test_the_compiled_loops_load_from_numbas_cache_in_a_new_process():
             for _ in range(2)]
     loops, hits, misses = (int(v) for v in runs[1].stdout.split())
     assert (loops, hits, misses) == (2, 2, 0), runs[1].stdout + runs[1].stderr
+
+
+def test_lumped_disturbance_kernel_is_the_simulations():
+    from usv_mj.sim import _lumped_disturbance
+    rng = np.random.default_rng(8)
+    qacc, qpos, mass_inv, tau = rng.normal(size=9), rng.normal(size=9), rng.normal(size=(3, 3, 3)), rng.normal(size=(3, 3))
+    dof = np.array([0, 3, 6])
+    a, b = np.zeros((3, 3)), np.zeros((3, 3))
+    _lumped_disturbance(qacc, qpos, dof, mass_inv, tau, a)
+    fk.lumped_disturbance(qacc, qpos, dof, mass_inv, tau, b)
+    np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("base", ["paper_fig10_12_tsm", "paper_fig10_12_tsm_realistic"])
+def test_the_truth_fed_oracle_is_bit_identical(base):
+    """ftdo_oracle reads the true Delta (mj_forward) before every update, in the block too."""
+    text = re.sub(r"^observer = .*$", 'observer = { kind = "ftdo_oracle" }', open(resolve(base)).read(), flags=re.M)
+    fast, _ = _assert_same(parse(text), 2.0)
+    assert fast._needs_truth

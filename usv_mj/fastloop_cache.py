@@ -57,7 +57,10 @@ def specialized(loop, obs_kernel, ctl_kernel):
     modules = {loop.py_func.__module__, obs.__module__, ctl.__module__, "usv_mj.fastloop", "usv_mj.fastloop_kernels",
                "usv_mj.fastloop_plant", "usv_mj.coupling"}
     digest = hashlib.sha256(numba.__version__.encode())
-    body = _source(loop)
+    try:
+        body = _source(loop)
+    except (OSError, TypeError, ValueError):  # no source to read (e.g. edited under a running process)
+        return None
     digest.update(body.encode())
     for name in sorted(modules):
         digest.update(name.encode() + Path(importlib.import_module(name).__file__).read_bytes())

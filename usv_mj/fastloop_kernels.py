@@ -33,7 +33,7 @@ _BLAS = ctypes.CDLL(str(next((Path(np.__file__).parent.parent / "numpy.libs").gl
 _MUJOCO = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
 for _name, _lib, _symbol in (("usv_mj_ddot", _BLAS, "scipy_cblas_ddot64_"),
                              ("usv_mj_dgemv", _BLAS, "scipy_cblas_dgemv64_"),
-                             ("usv_mj_mj_step", _MUJOCO, "mj_step")):
+                             ("usv_mj_mj_step", _MUJOCO, "mj_step"), ("usv_mj_mj_forward", _MUJOCO, "mj_forward")):
     llvm.add_symbol(_name, ctypes.cast(getattr(_lib, _symbol), ctypes.c_void_p).value)
 
 _I64, _I32, _F64, _PTR = ir.IntType(64), ir.IntType(32), ir.DoubleType(), ir.IntType(8).as_pointer()
@@ -75,6 +75,31 @@ def mj_step(typingctx, model, data):
         builder.call(fn, [builder.inttoptr(args[0], _PTR), builder.inttoptr(args[1], _PTR)])
         return context.get_dummy_value()
     return types.void(types.intp, types.intp), codegen
+
+
+@intrinsic
+def mj_forward(typingctx, model, data):
+    """MuJoCo's mj_forward(m, d) on the addresses of an MjModel and an MjData."""
+    def codegen(context, builder, signature, args):
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [_PTR, _PTR]),
+                                            "usv_mj_mj_forward")
+        builder.call(fn, [builder.inttoptr(args[0], _PTR), builder.inttoptr(args[1], _PTR)])
+        return context.get_dummy_value()
+    return types.void(types.intp, types.intp), codegen
+
+
+@numba.njit(cache=True)
+def lumped_disturbance(qacc, qpos, dof, mass_inv, tau, out):
+    """The true Delta = eta'' - R M^-1 tau from MuJoCo's qacc (the twin of usv_mj/sim.py's)."""
+    for i in range(dof.shape[0]):
+        j = dof[i]
+        c, s = np.cos(qpos[j + 2]), np.sin(qpos[j + 2])
+        a0 = mass_inv[i, 0, 0] * tau[i, 0] + mass_inv[i, 0, 1] * tau[i, 1] + mass_inv[i, 0, 2] * tau[i, 2]
+        a1 = mass_inv[i, 1, 0] * tau[i, 0] + mass_inv[i, 1, 1] * tau[i, 1] + mass_inv[i, 1, 2] * tau[i, 2]
+        a2 = mass_inv[i, 2, 0] * tau[i, 0] + mass_inv[i, 2, 1] * tau[i, 1] + mass_inv[i, 2, 2] * tau[i, 2]
+        out[i, 0] = qacc[j] - (c * a0 - s * a1)
+        out[i, 1] = qacc[j + 1] - (s * a0 + c * a1)
+        out[i, 2] = qacc[j + 2] - a2
 
 
 @numba.njit(inline="always")

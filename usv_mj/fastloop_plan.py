@@ -2,7 +2,8 @@
 
 :func:`plant_loop` returns a :class:`PlantLoop` for a simulation the compiled plant loop covers
 (one group of vessels whose observer and controller have kernels, references from the
-precomputed table, no truth-fed observer, no measured-leader reference) and None otherwise. It
+precomputed table, no measured-leader reference; a truth-fed observer gets the true Delta through
+mj_forward as in the Python loop) and None otherwise. It
 covers generalized forces with or without limits, thrusters (every thruster vessel with the same
 number k of them), navigation sensors without ``wrap_heading``, at most one current (varying or
 not; its gradient evaluated for one vessel, or zero), one wind (any gust model) and one sea (on one
@@ -34,7 +35,7 @@ def _empty(*shape):
 
 def plant_loop(sim) -> "PlantLoop | None":
     """The compiled plant loop for ``sim``, or None if it does not cover the simulation."""
-    if (not sim.allow_compiled or len(sim.groups) != 1 or sim._needs_truth or sim._observed_refs or sim.static
+    if (not sim.allow_compiled or len(sim.groups) != 1 or sim._observed_refs or sim.static
             or not sim.reference_table.precomputable or getattr(sim, "six_dof", False)):
         return None
     g = sim.groups[0]
@@ -68,9 +69,20 @@ class PlantLoop:
         self.cur, self.wnd, self.wav = self._fields(sim, dt)
         self.per_period = 10 * len(self.sen[0]) + 2 * self.cur[6] + (self.wnd[2] == 2)
         self.work = np.zeros((5, n, 3))
+        self.orc = self._oracle(sim)
         self.ctrl_index = np.ascontiguousarray(sim.actuator_ids, dtype=_I)
 
     # --- packing ----------------------------------------------------------------------------
+    @staticmethod
+    def _oracle(sim):
+        """The truth-fed observer's delta_true (its kernel state, written before every update)."""
+        if not sim._needs_truth:
+            return False, np.zeros((sim.n, 3, 3)), np.zeros((sim.n, 3))
+        observer = sim.groups[0].observer
+        truth = getattr(observer, "delta_true", None)
+        _need(truth is not None and any(a is truth for a in observer.kernel_spec()[1]))
+        return True, np.ascontiguousarray(sim.mass_inv), truth
+
     @staticmethod
     def _generalized(sim):
         limits = sim.generalized_limits
@@ -226,7 +238,7 @@ class PlantLoop:
                         sim.control_dt, sim.coupling.dof, sim.bmat, self.ctrl_index, table.table,
                         k + done - table.k0, *laws, self.work, sim.delta_hat, sim.tau, sim._held, sim.tv,
                         sim.coupling.current, sim.coupling.external_force, self.gen, self.thr, self.sen, self.cur,
-                        self.wnd, self.wav, xi)
+                        self.wnd, self.wav, self.orc, xi)
             self._push()
             if got < periods - done and self.per_period:  # ended on a contact: keep only the draws used
                 sim.rng.bit_generator.state = rewind
