@@ -131,6 +131,8 @@ def _assert_same(scenario, duration):
     control = int(round(duration / fast.control_dt))
     # Every control period between log instants ran compiled (those at log instants run in Python).
     assert fast.plant_periods == control, (fast.plant_periods, control)
+    # ... and so did the control step at every log instant but the run's first (which starts the TV).
+    assert fast.plant_log_steps == len(a.arrays["t"]) - 1
     assert not hasattr(slow, "plant_periods")
     assert a.arrays.keys() == b.arrays.keys()
     for key in a.arrays:

@@ -24,6 +24,7 @@ from pathlib import Path
 import numba
 
 _LOADED: dict[str, object] = {}
+_BOUND: dict[tuple, object] = {}  # (loop, observer kernel, controller kernel) -> specialized loop or None
 
 
 def cache_dir() -> Path:
@@ -51,6 +52,13 @@ def _source(loop) -> str:
 def specialized(loop, obs_kernel, ctl_kernel):
     """``loop`` with the kernels bound, disk-cached; call it without the two kernel arguments.
     None if a kernel is not importable by its module and name."""
+    key = (loop, obs_kernel, ctl_kernel)
+    if key not in _BOUND:
+        _BOUND[key] = _specialize(loop, obs_kernel, ctl_kernel)
+    return _BOUND[key]
+
+
+def _specialize(loop, obs_kernel, ctl_kernel):
     if not (_importable(obs_kernel) and _importable(ctl_kernel)):
         return None
     obs, ctl = obs_kernel.py_func, ctl_kernel.py_func

@@ -217,29 +217,52 @@ class PlantLoop:
         return next(m for m, _ in self.sim.environment.forces if isinstance(m, Wind))
 
     # --- one log period ------------------------------------------------------------------------
-    def run(self, k: int, periods: int, recorder) -> None:
-        """Periods k .. k + periods - 1 (absolute; the first's control step is done) compiled."""
+    def _bind(self):
+        """The block specialized to this group's kernels (disk-cached), and the laws' arguments."""
         from usv_mj.fastloop_cache import specialized  # noqa: PLC0415
         from usv_mj.fastloop_plant import plant_block  # noqa: PLC0415
-        sim = self.sim
-        g = sim.groups[0]
+        g = self.sim.groups[0]
         (obs_kernel, obs_state), (ctl_kernel, ctl_state) = g.observer.kernel_spec(), g.controller.kernel_spec()
         cached = specialized(plant_block, obs_kernel, ctl_kernel)
-        laws = (obs_state, ctl_state) if cached else (obs_kernel, obs_state, ctl_kernel, ctl_state)
-        block = cached or plant_block
-        table = sim.reference_table
+        self._block = cached or plant_block
+        self._laws = (obs_state, ctl_state) if cached else (obs_kernel, obs_state, ctl_kernel, ctl_state)
+
+    def _call(self, periods: int, substeps: int, first: bool, row: int, xi) -> int:
+        sim = self.sim
+        if not hasattr(self, "_block"):
+            self._bind()
+        self._pull()
+        got = self._block(sim.model._address, sim.data._address, periods, substeps, first, sim.control_dt,
+                          sim.coupling.dof, sim.bmat, self.ctrl_index, sim.reference_table.table, row, *self._laws,
+                          self.work, sim.delta_hat, sim.tau, sim._held, sim.tv, sim.coupling.current,
+                          sim.coupling.external_force, self.gen, self.thr, self.sen, self.cur, self.wnd, self.wav,
+                          self.orc, xi)
+        self._push()
+        return got
+
+    def step_control(self, t: float) -> dict:
+        """Simulation.step_control(t) compiled (the control step at a log instant, no physics);
+        in Python for the run's first period (which starts the total variation) or off the table."""
+        sim, table = self.sim, self.sim.reference_table
+        k = int(round(t / sim.control_dt))
+        if sim._tv_first or table.window(k) is None or abs(k * sim.control_dt - t) >= 1e-9:
+            return sim.step_control(t)
+        xi = sim.rng.standard_normal(self.per_period) if self.per_period else _NO_XI
+        self._call(1, 0, False, k - table.k0, xi)
+        sim.plant_log_steps = getattr(sim, "plant_log_steps", 0) + 1
+        w = self.work
+        return {"eta": w[0].copy(), "nu": w[1].copy(), "eta_meas": w[2].copy(), "nu_meas": w[3].copy(),
+                "ref": table.table[k - table.k0]}
+
+    def run(self, k: int, periods: int, recorder) -> None:
+        """Periods k .. k + periods - 1 (absolute; the first's control step is done) compiled."""
+        sim = self.sim
         done = 0
         while done < periods:
             first = done == 0
             rewind = sim.rng.bit_generator.state if self.per_period else None
             xi = sim.rng.standard_normal((periods - done - first) * self.per_period) if self.per_period else _NO_XI
-            self._pull()
-            got = block(sim.model._address, sim.data._address, periods - done, sim.substeps, first,
-                        sim.control_dt, sim.coupling.dof, sim.bmat, self.ctrl_index, table.table,
-                        k + done - table.k0, *laws, self.work, sim.delta_hat, sim.tau, sim._held, sim.tv,
-                        sim.coupling.current, sim.coupling.external_force, self.gen, self.thr, self.sen, self.cur,
-                        self.wnd, self.wav, self.orc, xi)
-            self._push()
+            got = self._call(periods - done, sim.substeps, first, k + done - sim.reference_table.k0, xi)
             if got < periods - done and self.per_period:  # ended on a contact: keep only the draws used
                 sim.rng.bit_generator.state = rewind
                 sim.rng.standard_normal((got - first) * self.per_period)

@@ -228,7 +228,7 @@ class Simulation:
                 t = d.time
                 if table.precomputable and k % block == 0:
                     table.fill(k_done + k, min(block, n_control + 1 - k))
-                snapshot = self.step_control(t)
+                snapshot = (compiled.step_control if hasattr(compiled, "step_control") else self.step_control)(t)
                 if k % self.log_every == 0:
                     self._check_state(t)
                     record = self.log_record(t, snapshot)
