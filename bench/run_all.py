@@ -78,7 +78,7 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path) -> dict | N
     for _ in range(repeats):
         for key, fn in (("full", full), ("logged", logged), ("bare", bare)):
             best[key] = min(best[key], _wall(fn))
-    best["bare"] -= _wall(sim.reset)  # bare() includes a reset; the others' runs do too
+    best["bare"] -= min(_wall(sim.reset) for _ in range(repeats))  # bare() includes a reset; the others' runs do too
     return {"name": name, "n": n, "seconds": sim_s, "steps": steps, **best}
 
 
