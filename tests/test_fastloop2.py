@@ -219,3 +219,27 @@ def test_the_truth_fed_oracle_is_bit_identical(base):
     text = re.sub(r"^observer = .*$", 'observer = { kind = "ftdo_oracle" }', open(resolve(base)).read(), flags=re.M)
     fast, _ = _assert_same(parse(text), 2.0)
     assert fast._needs_truth
+
+
+def _groups_variant():
+    """paper_fig13_15_formation with three groups (backstepping + eso, tsm + ftdo, the rest as is)
+    and a noisy sensor and thrusters on one vessel."""
+    lines = open(resolve("paper_fig13_15_formation")).read().splitlines()
+    out, vessel = [], -1
+    for line in lines:
+        if line.startswith("[[vessels]]"):
+            vessel += 1
+        if vessel == 0 and line.startswith("controller ="):
+            line = 'controller = { kind = "backstepping" }'
+        if vessel == 0 and line.startswith("observer ="):
+            line = 'observer = { kind = "eso" }\nsensors = { gnss_sigma = 0.01, latency = 0.02 }'
+        if vessel == 1 and line.startswith("controller ="):
+            line = 'controller = { kind = "tsm" }\nactuators = { kind = "thrusters" }'
+        out.append(line)
+    return parse("\n".join(out))
+
+
+def test_several_groups_are_bit_identical():
+    scenario = _groups_variant()
+    fast, _ = _assert_same(scenario, 2.0)
+    assert len(fast.groups) == 3

@@ -1,9 +1,10 @@
 """When and how a Simulation runs its control periods in :func:`usv_mj.fastloop_plant.plant_block`.
 
 :func:`plant_loop` returns a :class:`PlantLoop` for a simulation the compiled plant loop covers
-(one group of vessels whose observer and controller have kernels, references from the
-precomputed table, no measured-leader reference; a truth-fed observer gets the true Delta through
-mj_forward as in the Python loop) and None otherwise. It
+(every group's observer and controller have kernels -- several groups only when the kernels are
+importable, as a generated module, usv_mj/fastloop_cache.py -- references from the precomputed
+table, no measured-leader reference; a truth-fed observer, with one group, gets the true Delta
+through mj_forward as in the Python loop) and None otherwise. It
 covers generalized forces with or without limits, thrusters (every thruster vessel with the same
 number k of them), navigation sensors without ``wrap_heading``, at most one current (varying or
 not; its gradient evaluated for one vessel, or zero), one wind (any gust model) and one sea (on one
@@ -35,11 +36,10 @@ def _empty(*shape):
 
 def plant_loop(sim) -> "PlantLoop | None":
     """The compiled plant loop for ``sim``, or None if it does not cover the simulation."""
-    if (not sim.allow_compiled or len(sim.groups) != 1 or sim._observed_refs or sim.static
-            or not sim.reference_table.precomputable or getattr(sim, "six_dof", False)):
+    if (not sim.allow_compiled or sim._observed_refs or sim.static or not sim.reference_table.precomputable
+            or getattr(sim, "six_dof", False) or (len(sim.groups) > 1 and sim._needs_truth)):
         return None
-    g = sim.groups[0]
-    if not (hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec")):
+    if not all(hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec") for g in sim.groups):
         return None
     try:
         return PlantLoop(sim)
@@ -71,6 +71,7 @@ class PlantLoop:
         self.work = np.zeros((5, n, 3))
         self.orc = self._oracle(sim)
         self.ctrl_index = np.ascontiguousarray(sim.actuator_ids, dtype=_I)
+        self._bind()
 
     # --- packing ----------------------------------------------------------------------------
     @staticmethod
@@ -219,18 +220,30 @@ class PlantLoop:
     # --- one log period ------------------------------------------------------------------------
     def _bind(self):
         """The block specialized to this group's kernels (disk-cached), and the laws' arguments."""
-        from usv_mj.fastloop_cache import specialized  # noqa: PLC0415
+        from usv_mj.fastloop_cache import specialized, specialized_groups  # noqa: PLC0415
         from usv_mj.fastloop_plant import plant_block  # noqa: PLC0415
-        g = self.sim.groups[0]
-        (obs_kernel, obs_state), (ctl_kernel, ctl_state) = g.observer.kernel_spec(), g.controller.kernel_spec()
+        specs = [(g.observer.kernel_spec(), g.controller.kernel_spec()) for g in self.sim.groups]
+        if len(specs) > 1:  # several groups: only as a generated module (the kernels are its globals)
+            self._block = specialized_groups(plant_block, [(o[0], c[0]) for o, c in specs])
+            _need(self._block is not None)
+            self._laws = (self._groups(specs),)
+            return
+        (obs_kernel, obs_state), (ctl_kernel, ctl_state) = specs[0]
         cached = specialized(plant_block, obs_kernel, ctl_kernel)
         self._block = cached or plant_block
         self._laws = (obs_state, ctl_state) if cached else (obs_kernel, obs_state, ctl_kernel, ctl_state)
 
+    def _groups(self, specs):
+        """Per group: vessel rows, scratch eta, nu, tau_applied, ref, Delta_hat, tau, and the laws' states."""
+        out = []
+        for g, ((_, obs_state), (_, ctl_state)) in zip(self.sim.groups, specs):
+            m = len(g.index)
+            out.append((np.asarray(g.index, dtype=_I), *(np.zeros((m, 3)) for _ in range(3)), np.zeros((m, 3, 3)),
+                        np.zeros((m, 3)), np.zeros((m, 3)), obs_state, ctl_state))
+        return tuple(out)
+
     def _call(self, periods: int, substeps: int, first: bool, row: int, xi) -> int:
         sim = self.sim
-        if not hasattr(self, "_block"):
-            self._bind()
         self._pull()
         got = self._block(sim.model._address, sim.data._address, periods, substeps, first, sim.control_dt,
                           sim.coupling.dof, sim.bmat, self.ctrl_index, sim.reference_table.table, row, *self._laws,

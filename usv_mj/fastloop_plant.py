@@ -24,6 +24,25 @@ _OFF_QACC = _OFFSETS["qacc"]
 
 
 @numba.njit  # compiled into the block (cached there: fastloop_cache)
+def gather_group(group, eta, nu, tau_applied, ref):
+    """A group's rows of eta, nu, tau_applied and ref into its scratch (``group`` as
+    usv_mj/fastloop_plan.py's ``_groups`` builds it: index, eta, nu, tau, ref, Delta_hat, tau out, ...)."""
+    index, eta_g, nu_g, tau_g, ref_g = group[0], group[1], group[2], group[3], group[4]
+    for r in range(index.shape[0]):
+        i = index[r]
+        eta_g[r] = eta[i]
+        nu_g[r] = nu[i]
+        tau_g[r] = tau_applied[i]
+        ref_g[r] = ref[i]
+
+
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
+def scatter_rows(index, rows, out):
+    for r in range(index.shape[0]):
+        out[index[r]] = rows[r]
+
+
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
 def measure(t, eta_true, nu_true, eta, nu, sen, xi, x0):
     """Simulation.measure: vessels with a sensor get their measurement, the others the truth."""
     vessel, times, samples, clock, bias, white, walk, latency, cap, out = sen
