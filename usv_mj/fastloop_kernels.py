@@ -29,11 +29,18 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-_BLAS = ctypes.CDLL(str(next((Path(np.__file__).parent.parent / "numpy.libs").glob("libscipy_openblas64_*.so"))))
 _MUJOCO = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
-for _name, _lib, _symbol in (("usv_mj_ddot", _BLAS, "scipy_cblas_ddot64_"),
-                             ("usv_mj_dgemv", _BLAS, "scipy_cblas_dgemv64_"),
-                             ("usv_mj_mj_step", _MUJOCO, "mj_step"), ("usv_mj_mj_forward", _MUJOCO, "mj_forward")):
+_SYMBOLS = [("usv_mj_mj_step", _MUJOCO, "mj_step"), ("usv_mj_mj_forward", _MUJOCO, "mj_forward")]
+# numpy's own OpenBLAS (the pip wheel's numpy.libs); another numpy build (another BLAS, other bits):
+# BLAS_OK is False and the plant loop is not used (usv_mj/fastloop_plan.py), the Python loop runs.
+_BLAS_FILES = sorted((Path(np.__file__).parent.parent / "numpy.libs").glob("libscipy_openblas64_*.so"))
+BLAS_OK = len(_BLAS_FILES) == 1
+if BLAS_OK:
+    _BLAS = ctypes.CDLL(str(_BLAS_FILES[0]))
+    BLAS_OK = all(hasattr(_BLAS, f) for f in ("scipy_cblas_ddot64_", "scipy_cblas_dgemv64_"))
+    if BLAS_OK:
+        _SYMBOLS += [("usv_mj_ddot", _BLAS, "scipy_cblas_ddot64_"), ("usv_mj_dgemv", _BLAS, "scipy_cblas_dgemv64_")]
+for _name, _lib, _symbol in _SYMBOLS:
     llvm.add_symbol(_name, ctypes.cast(getattr(_lib, _symbol), ctypes.c_void_p).value)
 
 _I64, _I32, _F64, _PTR = ir.IntType(64), ir.IntType(32), ir.DoubleType(), ir.IntType(8).as_pointer()

@@ -36,7 +36,8 @@ def _empty(*shape):
 
 def plant_loop(sim) -> "PlantLoop | None":
     """The compiled plant loop for ``sim``, or None if it does not cover the simulation."""
-    if (not sim.allow_compiled or sim._observed_refs or sim.static or not sim.reference_table.precomputable
+    from usv_mj.fastloop_kernels import BLAS_OK  # noqa: PLC0415
+    if (not BLAS_OK or not sim.allow_compiled or sim._observed_refs or sim.static or not sim.reference_table.precomputable
             or getattr(sim, "six_dof", False) or (len(sim.groups) > 1 and sim._needs_truth)):
         return None
     if not all(hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec") for g in sim.groups):
