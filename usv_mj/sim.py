@@ -12,7 +12,8 @@ import mujoco
 import numpy as np
 
 from usv_mj.compose import Overrides, compose
-from usv_mj.fastloop import accumulate_tv as _accumulate_tv
+from usv_mj.fastloop import accumulate_tv as _accumulate_tv, control_block
+from usv_mj.fastloop_plan import plant_loop, reset_plant
 from usv_mj.monitors import ContactMonitor, EnvelopeMonitor, SimulationStopped  # noqa: F401 (re-exported)
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.scenario import Scenario
@@ -87,7 +88,7 @@ class Simulation:
         self.reset()
 
     def reset(self) -> None:
-        self.reference_table.reset()
+        reset_plant(self)  # the reference table, thruster drives, sensors, fields and the seed's stream
         d = self.data
         mujoco.mj_resetData(self.model, d)
         self.plant.reset(self.scenario.vessels)
@@ -223,7 +224,7 @@ class Simulation:
                 t = d.time
                 if table.precomputable and k % block == 0:
                     table.fill(k_done + k, min(block, n_control + 1 - k))
-                snapshot = self.step_control(t)
+                snapshot = (compiled.step_control if hasattr(compiled, "step_control") else self.step_control)(t)
                 if k % self.log_every == 0:
                     self._check_state(t)
                     record = self.log_record(t, snapshot)
@@ -255,7 +256,7 @@ class Simulation:
                 or self.generalized_limits is not None
                 or self._needs_truth or self._observed_refs or self.static
                 or not self.reference_table.precomputable):
-            return None
+            return plant_loop(self)  # the real plant's compiled loop (usv_mj/fastloop_plan.py), or None
         g = self.groups[0]
         if not (hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec")):
             return None
@@ -264,7 +265,8 @@ class Simulation:
     def _run_compiled(self, kernels, k, periods, recorder) -> None:
         """Periods k .. k + periods - 1 (absolute indices; the first's control step is done) in
         compiled code."""
-        from usv_mj.fastloop import control_block  # noqa: PLC0415
+        if hasattr(kernels, "run"):  # a fastloop_plan.PlantLoop
+            return kernels.run(k, periods, recorder)
         (obs_kernel, obs_state), (ctl_kernel, ctl_state) = kernels
         if not hasattr(self, "_scratch"):
             self._scratch = tuple(np.zeros((self.n, 3)) for _ in range(3))
