@@ -203,7 +203,7 @@ def test_the_compiled_loops_load_from_numbas_cache_in_a_new_process():
 
 
 def test_lumped_disturbance_kernel_is_the_simulations():
-    from usv_mj.sim import _lumped_disturbance
+    from usv_mj.plant import _lumped_disturbance
     rng = np.random.default_rng(8)
     qacc, qpos, mass_inv, tau = rng.normal(size=9), rng.normal(size=9), rng.normal(size=(3, 3, 3)), rng.normal(size=(3, 3))
     dof = np.array([0, 3, 6])

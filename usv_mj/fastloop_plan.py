@@ -93,7 +93,7 @@ class PlantLoop:
 
     @staticmethod
     def _thrusters(sim, dt):
-        ones = [getattr(drive, "actuation", None) for _, drive in sim.thrusters]
+        ones = [getattr(drive, "actuation", None) for _, _, drive in sim.thrusters]
         _need(all(o is not None for o in ones))
         ks = {o.layout.k for o in ones}
         _need(len(ks) <= 1 and all(sim.actuator_ids.shape[1] == k for k in ks))
@@ -102,7 +102,7 @@ class PlantLoop:
         al = [o.allocator for o in ones]
         p = 3 ** k
         lay = lambda name: stack(lambda o: getattr(o.layout, name), (k,))  # noqa: E731
-        self_ = (np.array([i for i, _ in sim.thrusters], dtype=_I), stack(lambda o: o.allocator.weights, (3,)),
+        self_ = (np.array([i for i, _, _ in sim.thrusters], dtype=_I), stack(lambda o: o.allocator.weights, (3,)),
                  np.array([a._gain for a in al]).reshape(len(al), p, k, 3), stack(lambda o: o.allocator._offset, (p, k)),
                  stack(lambda o: o.allocator._gain_flat, (3, p * k)), stack(lambda o: o.allocator._A, (3, k)),
                  lay("f_min"), lay("f_max"), np.array([a._tol for a in al], dtype=float),
@@ -184,7 +184,7 @@ class PlantLoop:
     # --- the Python objects' state <-> the packed arrays -------------------------------------
     def _pull(self) -> None:
         sim, thr, sen, cur, wnd = self.sim, self.thr, self.sen, self.cur, self.wnd
-        for q, (_, drive) in enumerate(sim.thrusters):
+        for q, (_, _, drive) in enumerate(sim.thrusters):
             if drive.actuation.dynamics is not None:
                 thr[15][q] = drive.actuation.dynamics.shaft_speed[0]
         for s, i in enumerate(sen[0]):
@@ -200,7 +200,7 @@ class PlantLoop:
 
     def _push(self) -> None:
         sim, thr, sen, cur, wnd = self.sim, self.thr, self.sen, self.cur, self.wnd
-        for q, (_, drive) in enumerate(sim.thrusters):
+        for q, (_, _, drive) in enumerate(sim.thrusters):
             if drive.actuation.dynamics is not None:
                 drive.actuation.dynamics.shaft_speed = thr[15][q][None].copy()
         for s, i in enumerate(sen[0]):
@@ -308,7 +308,7 @@ def reset_plant(sim) -> None:
     for model, state in zip(fields, states):
         for key, value in state.items():
             setattr(model, key, value)
-    for _, drive in sim.thrusters:
+    for _, _, drive in sim.thrusters:
         if hasattr(drive, "actuation"):
             drive.actuation.reset()
     for sensor in sim.sensors:
