@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from usv_mj import scenario
-from usv_mj.controllers.autopilot import autopilot_gains
+from usv_mj import hydrodynamics as hd
+from usv_mj import vessels
+from usv_mj.controllers.autopilot import AutopilotSpec, HeadingAutopilot, autopilot_gains, design_overshoot
 from usv_mj.sim import Simulation
 
 _STEP = np.radians(30.0)
@@ -39,15 +41,55 @@ def test_gains_place_the_poles():
     assert ki == pytest.approx(0.05 * kp)
 
 
-def test_a_30_deg_heading_step_overshoots_as_the_pole_placement_predicts():
-    a = _step(dynamics=False)
+def _yaw_design():
+    """m = 1/(M^-1)_33, d = -N_r, T_n of CyberShip II's two propellers, the 50 Hz control period."""
+    hull = vessels.get("cybership2").hull
+    m = 1.0 / np.linalg.inv(hd.mass_matrix(hull))[2, 2]
+    return m, -hull.N_r, float(vessels.get("cybership2").layout("underactuated").time_constant[0]), 1 / 50.0
+
+
+def test_the_design_model_without_lag_is_the_second_order_formula():
+    m, d, _, _ = _yaw_design()
+    closed_form = np.exp(-np.pi * _ZETA / np.sqrt(1 - _ZETA ** 2))                          # 16.30 %
+    fine = design_overshoot(m, d, _OMEGA, _ZETA, _STEP, period=1e-4, duration=30.0)
+    assert fine == pytest.approx(closed_form, rel=1e-3)                                      # measured 16.30 %
+
+
+@pytest.mark.parametrize("dynamics", [True, False])
+def test_a_30_deg_heading_step_overshoots_as_the_design_model_predicts(dynamics):
+    # the design model: m r' + d r = N, thrust lag T_n (0.1 s, the real propellers) or none, 50 Hz ZOH
+    m, d, lag, period = _yaw_design()
+    predicted = design_overshoot(m, d, _OMEGA, _ZETA, _STEP, time_constant=lag if dynamics else 0.0, period=period)
+    a = _step(dynamics=dynamics)
     psi = a["eta"][:, 0, 2]
-    predicted = np.exp(-np.pi * _ZETA / np.sqrt(1 - _ZETA ** 2))    # 16.3 %
-    overshoot = (psi.max() - _STEP) / _STEP                        # measured 16.7 %
+    overshoot = (psi.max() - _STEP) / _STEP
+    # measured: lag 19.00 % vs 18.75 % predicted (+1.3 %); ideal thrust 16.73 % vs 16.54 % (+1.2 %)
     assert overshoot == pytest.approx(predicted, rel=0.10)
     assert psi[-1] == pytest.approx(_STEP, abs=np.radians(0.1))
     assert not a["saturated"].any()
     np.testing.assert_allclose(a["tau"][:, 0, 1], 0.0, atol=1e-12)   # two aft propellers: no sway force
+
+
+def test_the_lag_raises_the_overshoot_above_the_second_order_formula():
+    m, d, lag, period = _yaw_design()
+    with_lag = design_overshoot(m, d, _OMEGA, _ZETA, _STEP, time_constant=lag, period=period)
+    assert with_lag > 1.1 * np.exp(-np.pi * _ZETA / np.sqrt(1 - _ZETA ** 2))               # 18.75 % vs 16.30 %
+
+
+def test_the_reference_model_is_fossens_third_order_filter():
+    # psi_d / psi_r = w^3 / ((s + w)(s^2 + 2 zeta w s + w^2)) (Fossen 2021, eq. 15.149), rate limit inactive
+    from scipy import signal
+    w, z, dt, step = 0.8, 1.0, 1e-3, np.radians(10.0)
+    law = HeadingAutopilot(AutopilotSpec(omega_ref=w, zeta_ref=z, r_max=10.0), dt=dt,
+                           params=hd.FleetParams((vessels.get("cybership2").hull,)), n=1)
+    law.reset(0.0, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3, 3)))
+    psi = []
+    for _ in range(15000):
+        law._reference(np.array([step]), dt)
+        psi.append(law.ref[0, 0])
+    t = dt * np.arange(1, 15001)
+    _, expected = signal.step(([w ** 3], np.polymul([1, w], [1, 2 * z * w, w * w])), T=t)
+    np.testing.assert_allclose(np.array(psi), step * expected, atol=1e-3 * step)   # measured 2.7e-4 step (forward Euler, dt = 1 ms)
 
 
 def _hold_against_a_yaw_disturbance(observer: str, feedforward: bool):

@@ -13,6 +13,14 @@ with psi~ = wrap(psi - psi_d), r~ = r - r_d and N_nl = [(C(nu) + D(nu)) nu]_3 - 
 (without the integral): a heading step overshoots by exp(-pi zeta / sqrt(1 - zeta^2)). K_d < 0 is
 allowed: the hull's own damping already exceeds what the poles ask for.
 
+Design model with the real actuator (:func:`design_step`): the thrusters lag the command, the
+shaft speed first order with time constant T_n (:class:`usv_mj.actuation.PropellerDynamics`,
+advanced once per control period h and held), linearised in thrust as N_k = a N_(k-1) + (1 - a)
+N_c,k with a = exp(-h / T_n), and the yaw m r' + d r = N integrated exactly over each period
+(zero-order hold). The closed loop is then of third order (plus the sample delay), its step
+overshoots more than the second-order formula says (CyberShip II, zeta 0.5, w_n 0.5, T_n 0.1 s,
+h 20 ms: 18.75 % against 16.30 %); the gains stay those of the second-order placement.
+
 psi_d, r_d, a_d come from a third-order reference model driven by the guidance's heading psi_r
 (Fossen 2021, eq. 15.149), its rate clipped to r_max:
 
@@ -35,7 +43,7 @@ from usv_mj.controllers.common import Controller, InputMap, wrap_angle
 from usv_mj.registry import CONTROLLERS
 from usv_mj.specs import field, spec
 
-__all__ = ["AutopilotSpec", "HeadingAutopilot", "autopilot_gains"]
+__all__ = ["AutopilotSpec", "HeadingAutopilot", "autopilot_gains", "design_step", "design_overshoot"]
 
 _SATURATED = 1e-6  # N, N m: an axis whose allocated force differs this much from the command saturates
 
@@ -64,6 +72,30 @@ def autopilot_gains(m, d, omega_n, zeta, integral=True):
     """(K_p, K_d, K_i) of the pole placement (module docstring), arrays like ``m`` and ``d``."""
     kp = m * omega_n ** 2
     return kp, 2.0 * zeta * omega_n * m - d, (omega_n / 10.0) * kp if integral else 0.0 * kp
+
+
+def design_step(m, d, omega_n, zeta, step, *, time_constant=0.0, period=0.02, duration=40.0):
+    """Heading [rad] at the control instants of the design model (module docstring) under the PD
+    pole placement (no integral, no reference model) after a heading step ``step`` [rad]:
+    yaw inertia ``m`` [kg m^2], damping ``d`` [kg m^2/s], thrust lag ``time_constant`` [s] (0: none),
+    control ``period`` [s]. Exact discretisation (matrix exponential); no simulator involved."""
+    from scipy.linalg import expm
+    kp, kd, _ = autopilot_gains(m, d, omega_n, zeta, integral=False)
+    e = expm(np.array([[0.0, 1.0, 0.0], [0.0, -d / m, 1.0 / m], [0.0, 0.0, 0.0]]) * period)
+    a = np.exp(-period / time_constant) if time_constant > 0 else 0.0
+    x, thrust = np.zeros(2), 0.0
+    out = np.empty(int(round(duration / period)) + 1)
+    out[0] = 0.0
+    for k in range(1, out.size):
+        thrust = a * thrust + (1.0 - a) * (-kp * (x[0] - step) - kd * x[1])
+        x = e[:2, :2] @ x + e[:2, 2] * thrust
+        out[k] = x[0]
+    return out
+
+
+def design_overshoot(m, d, omega_n, zeta, step, **model) -> float:
+    """(max psi - step) / step of :func:`design_step` [-]."""
+    return float((design_step(m, d, omega_n, zeta, step, **model).max() - step) / step)
 
 
 class HeadingAutopilot(Controller):
