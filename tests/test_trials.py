@@ -97,3 +97,33 @@ def test_the_straight_course_eigenvalue_is_the_linear_sway_yaw_model(setup):
                   [-h.N_v + (h.X_udot - h.Y_vdot) * u, -h.N_r + h.m * h.x_g * u - h.Y_rdot * u]])
     expected = np.linalg.eigvals(-np.linalg.solve(m_rb + m_a, n)).real.max()
     assert trials.course_eigenvalue(setup) == pytest.approx(expected, rel=1e-6)   # measured +0.817 1/s
+
+
+def test_spiral_loop_of_a_cubic_curve():
+    # delta = r^3 - r: turning points r = -+1/sqrt(3) (delta = +-2/(3 sqrt 3)), stable zeros r = +-1
+    r = np.linspace(-1.5, 1.5, 30001)
+    loop = trials.spiral_loop({"r": r, "delta_deg": r ** 3 - r, "N": 2 * (r ** 3 - r)})
+    assert loop["loop_width_deg"] == pytest.approx(4 / (3 * np.sqrt(3)), rel=1e-6)
+    assert loop["loop_width_N"] == pytest.approx(8 / (3 * np.sqrt(3)), rel=1e-6)
+    assert loop["loop_height"] == pytest.approx(2.0, rel=1e-6)
+    assert trials.spiral_loop({"r": r, "delta_deg": r, "N": r})["loop_width_deg"] == 0.0   # stable: no loop
+
+
+def _curve_rate(curve, delta, sign):
+    """r on the stable branch of sign ``sign`` of the steady-turn curve where it has steering ``delta``."""
+    r, d = curve["r"], curve["delta_deg"]
+    k = np.flatnonzero(np.diff(d) < 0)
+    branch = slice(k[-1] + 1, None) if sign > 0 else slice(0, k[0] + 1)
+    return np.interp(delta, d[branch], r[branch])
+
+
+def test_the_spiral_both_ways_stays_on_the_steady_turn_curve(setup):
+    # CyberShip II at u_0: a steady port turn at hard over stays a port turn at hard over to starboard
+    curve = trials.steady_turn_curve(setup)
+    loop = trials.spiral_loop(curve)
+    assert loop["loop_width_deg"] / 2 > trials.HARD_OVER_DEG        # measured +-77.93 deg: wider than +-35
+    port = trials.run_trial(setup, 60.0, yaw_moment=setup.hard_over)
+    r_port = port["nu"][-1, 2]
+    assert r_port == pytest.approx(_curve_rate(curve, 35.0, +1), rel=1e-4)          # measured 0.3101 (3e-6)
+    stbd = trials.run_trial(setup, 40.0, nu0=port["nu"][-1], yaw_moment=-setup.hard_over)
+    assert stbd["nu"][-1, 2] == pytest.approx(_curve_rate(curve, -35.0, +1), rel=1e-4)   # measured 0.2102 (still port)

@@ -14,8 +14,13 @@ at 90 deg heading change, tactical diameter (transfer at 180 deg), steady turnin
 and speed loss 1 - U / u_0 after 360 deg; zig-zag -- initial turning time (to the first reversal),
 first and second overshoot; stopping -- track reach of a coasting stop (to U < 0.05 u_0) and of a
 crash stop (full astern, to u = 0); pull-out -- the yaw rate left 60 s after hard over is released;
-spiral -- steady yaw rate at steering angles from hard over to 2 deg each way; the straight
-course's sway-yaw eigenvalue (directional stability).
+spiral (Dieudonne, run both ways) -- one continuous run from hard over to port down to hard over to
+starboard and back, ``SPIRAL_HOLD`` s at each steering angle of ``SPIRAL_DEG`` (each step starts from
+the previous step's state), the yaw rate at the end of each hold: on a directionally unstable hull the
+two branches differ (the hysteresis loop); the steady-turn curve N(r) (what Bech's reverse spiral
+measures, unstable branch included), solved from the hull's steady surge-sway-yaw equations at X_0,
+gives the loop's exact width (:func:`steady_turn_curve`); the straight course's sway-yaw eigenvalue
+(directional stability).
 """
 from __future__ import annotations
 
@@ -32,10 +37,11 @@ from usv_mj.guidance import reference_tracks
 from usv_mj.sim import Simulation
 
 __all__ = ["TrialSetup", "setup", "scenario_text", "run_trial", "turning_quantities", "zigzag_quantities",
-           "run_all", "IMO", "imo_criteria", "SPIRAL_DEG"]
+           "run_all", "IMO", "imo_criteria", "SPIRAL_DEG", "steady_turn_curve", "spiral_loop"]
 
 HARD_OVER_DEG = 35.0
-SPIRAL_DEG = (35.0, 20.0, 10.0, 5.0, 2.0, -2.0, -5.0, -10.0, -20.0, -35.0)
+SPIRAL_DEG = (35.0, 25.0, 15.0, 10.0, 5.0, 2.0, 0.0, -2.0, -5.0, -10.0, -15.0, -25.0, -35.0)
+SPIRAL_HOLD = 40.0   # s at each steering angle of the spiral
 _TIMESTEP, _CONTROL_HZ, _LOG_HZ = 0.002, 50.0, 50.0
 
 
@@ -100,8 +106,9 @@ def _bisect_moment(allocator, offset) -> float:
     return lo
 
 
-def scenario_text(s: TrialSetup, duration: float, **program) -> str:
-    """A scenario of the trial: the vessel at u_0 on its thrusters under the steering program."""
+def scenario_text(s: TrialSetup, duration: float, nu0=None, **program) -> str:
+    """A scenario of the trial: the vessel at u_0 (or ``nu0``) on its thrusters under the steering program."""
+    nu0 = [s.speed, 0.0, 0.0] if nu0 is None else [float(v) for v in nu0]
     fields = ", ".join(f"{k} = {float(v)!r}" for k, v in program.items() if v is not None)
     return f"""name = "trial"
 [simulation]
@@ -112,17 +119,17 @@ log_rate = {_LOG_HZ}
 [[vessels]]
 name = "usv0"
 model = "{s.vessel}"
-nu0 = [{s.speed!r}, 0.0, 0.0]
+nu0 = [{nu0[0]!r}, {nu0[1]!r}, {nu0[2]!r}]
 reference = {{ kind = "line", speed = {s.speed!r} }}
 actuators = {{ kind = "thrusters", layout = "{s.layout}", dynamics = false }}
 controller = {{ kind = "maneuver", surge_force = {s.surge_force!r}, {fields} }}
 """
 
 
-def run_trial(s: TrialSetup, duration: float, log: Path | None = None, results=None, **program) -> dict:
+def run_trial(s: TrialSetup, duration: float, log: Path | None = None, results=None, nu0=None, **program) -> dict:
     """One trial's arrays: t (T,), eta (T, 3), nu (T, 3), tau (T, 3), ctrl (T, k); logged to
     ``log`` (MCAP) with ``results(arrays) -> dict`` as the event ``/trials/results``."""
-    sim = Simulation(scenario_mod.parse(scenario_text(s, duration, **program), f"trial of {s.vessel}"))
+    sim = Simulation(scenario_mod.parse(scenario_text(s, duration, nu0, **program), f"trial of {s.vessel}"))
     if log is None:
         arrays = _arrays(sim.run())
         return arrays | {"results": results(arrays) if results else {}}
@@ -176,8 +183,9 @@ def turning_quantities(t, eta, nu, u0, length) -> dict:
             "tactical_diameter_L": float(abs(_at(eta[:, 1], k180)) / length)}
 
 
-def zigzag_quantities(t, eta, angle_deg) -> dict:
-    """Initial turning time [s] (heading change reaches +angle), first and second overshoot [deg]."""
+def zigzag_quantities(t, eta, angle_deg, nu=None) -> dict:
+    """Initial turning time [s] (heading change reaches +angle), first and second overshoot [deg]
+    (nan: the heading never came back to -angle); with ``nu`` also the yaw rate at the end [rad/s]."""
     psi = np.degrees(np.unwrap(eta[:, 2]) - eta[0, 2])
     t1, k1 = _crossing(t, psi, angle_deg)
     k2 = _after(t, psi, -angle_deg, k1)
@@ -185,7 +193,8 @@ def zigzag_quantities(t, eta, angle_deg) -> dict:
     first = psi[int(k1):int(k2) + 1].max() - angle_deg if k2 > 0 else np.nan
     second = -angle_deg - psi[int(k2):int(k3) + 1].min() if k3 > 0 else np.nan
     return {"initial_turning_time": float(t1), "first_overshoot": float(first), "second_overshoot": float(second),
-            "initial_turning_distance": float(np.interp(t1, t, _distance(t, eta)))}
+            "initial_turning_distance": float(np.interp(t1, t, _distance(t, eta)))} | (
+                {} if nu is None else {"final_rate": float(nu[-1, 2])})
 
 
 def _after(t, y, level, start):
@@ -243,7 +252,7 @@ def run_all(s: TrialSetup, out: Path | None = None) -> tuple[dict, dict]:
     q.update({f"turning.{k}": v for k, v in turn["results"].items()})
     for angle in (10, 20):
         z = run_trial(s, 6 * time_360 / 4, log(f"zigzag{angle}"), lambda a, A=angle: zigzag_quantities(
-            a["t"], a["eta"], A), yaw_moment=s.hard_over * angle / HARD_OVER_DEG, zigzag_deg=float(angle))
+            a["t"], a["eta"], A, a["nu"]), yaw_moment=s.hard_over * angle / HARD_OVER_DEG, zigzag_deg=float(angle))
         runs[f"zigzag{angle}"] = z
         q.update({f"zigzag{angle}.{k}": v for k, v in z["results"].items()})
     q.update(_stopping(s, log, runs))
@@ -292,9 +301,53 @@ def _pull_out(s, time_360, log, runs) -> dict:
 
 
 def _spiral(s, time_360, runs) -> dict:
-    rates = []
-    for angle in SPIRAL_DEG:
-        a = run_trial(s, time_360, None, None, yaw_moment=s.hard_over * angle / HARD_OVER_DEG)
-        rates.append(float(a["nu"][-1, 2]))
-    runs["spiral"] = {"angle_deg": np.array(SPIRAL_DEG), "rate": np.array(rates)}
-    return {f"spiral.rate_{angle:+g}deg": r for angle, r in zip(SPIRAL_DEG, rates)}
+    """Both branches: from a steady hard-over turn to port down to hard over to starboard, and from
+    one to starboard up to hard over to port (module docstring)."""
+    out, branches = {}, {}
+    for name, angles in (("down", SPIRAL_DEG), ("up", SPIRAL_DEG[::-1])):
+        rates, nu = [], None
+        for k, angle in enumerate(angles):
+            a = run_trial(s, time_360 if k == 0 else SPIRAL_HOLD, None, None, nu0=nu,
+                          yaw_moment=s.hard_over * angle / HARD_OVER_DEG)
+            nu = a["nu"][-1]
+            rates.append(float(nu[2]))
+            out[f"spiral.rate_{angle:+g}deg_{name}"] = float(nu[2])
+        branches[name] = (np.array(angles), np.array(rates))
+    curve = steady_turn_curve(s)
+    runs["spiral"] = {"branches": branches, "curve": curve}
+    return out | {f"spiral.{k}": v for k, v in spiral_loop(curve).items()}
+
+
+def steady_turn_curve(s: TrialSetup, r_max: float | None = None, count: int = 401) -> dict:
+    """The steady turns at X_0: for each yaw rate r [rad/s] the (u, v) [m/s] that balance surge and
+    sway, (C(nu) + D(nu)) nu = [X_0, 0, N], and the moment N [N m] that holds it, as the steering
+    angle equivalent delta = 35 N / N_35 [deg] (the reverse-spiral curve). Continuation in r from
+    the straight course, Newton by scipy ``fsolve``."""
+    from scipy.optimize import fsolve
+    hull = vessels.get(s.vessel).hull
+    r_max = 2.0 * _steady_rate_guess(s) if r_max is None else r_max
+    rates = np.linspace(-r_max, r_max, count)
+    load = lambda u, v, r: (hd.coriolis(hull, np.array([u, v, r])) + hd.damping(hull, np.array([u, v, r]))) @ [u, v, r]  # noqa: E731
+    table = np.zeros((count, 3))
+    for order in (range(count // 2, count), range(count // 2, -1, -1)):
+        guess = np.array([s.speed, 0.0])
+        for k in order:
+            guess = fsolve(lambda x: load(x[0], x[1], rates[k])[:2] - [s.surge_force, 0.0], guess, xtol=1e-13)
+            table[k] = guess[0], guess[1], load(guess[0], guess[1], rates[k])[2]
+    return {"r": rates, "u": table[:, 0], "v": table[:, 1], "N": table[:, 2],
+            "delta_deg": table[:, 2] / s.hard_over * HARD_OVER_DEG}
+
+
+def spiral_loop(curve: dict) -> dict:
+    """The hysteresis loop of the steady-turn curve: where delta(r) falls with r the turn is unstable,
+    and the loop spans the steering angles between that branch's two ends (0 when delta rises
+    everywhere: a directionally stable hull). ``loop_width_deg`` [deg equivalent], ``loop_width_N``
+    [N m], ``loop_height`` [rad/s]: the difference of the two stable rates at zero steering."""
+    r, delta, moment = curve["r"], curve["delta_deg"], curve["N"]
+    falling = np.flatnonzero(np.diff(delta) < 0)
+    if falling.size == 0:
+        return {"loop_width_deg": 0.0, "loop_width_N": 0.0, "loop_height": 0.0}
+    lo, hi = falling[0], falling[-1] + 1                     # the branch's ends (turning points)
+    height = np.interp(0.0, delta[hi:], r[hi:]) - np.interp(0.0, delta[:lo + 1], r[:lo + 1])
+    return {"loop_width_deg": float(delta[lo] - delta[hi]), "loop_width_N": float(moment[lo] - moment[hi]),
+            "loop_height": float(height)}

@@ -9,12 +9,12 @@ import numpy as np
 
 from usv_mj import trials
 
-__all__ = ["write_report", "table_rows"]
+__all__ = ["write_report", "table_rows", "spiral_lines"]
 
 _UNITS = {"advance": "m", "transfer": "m", "tactical_diameter": "m", "turning_radius": "m", "speed_loss": "-",
           "advance_L": "L", "tactical_diameter_L": "L", "initial_turning_time": "s", "first_overshoot": "deg",
           "second_overshoot": "deg", "initial_turning_distance": "m", "track_reach": "m", "steady_rate": "rad/s",
-          "residual_rate": "rad/s", "eigenvalue": "1/s"}
+          "residual_rate": "rad/s", "eigenvalue": "1/s", "final_rate": "rad/s"}
 
 
 def _fmt(value) -> str:
@@ -56,11 +56,40 @@ def _figures(runs: dict, out: Path) -> list[str]:
     ax.set(xlabel="t [s]", ylabel="u [m/s]", title="stopping")
     ax.legend()
     names.append(_save(fig, out / "stopping.png"))
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    ax.plot(runs["spiral"]["angle_deg"], runs["spiral"]["rate"], "o-")
-    ax.set(xlabel="steering angle equivalent [deg]", ylabel="steady r [rad/s]", title="spiral")
-    names.append(_save(fig, out / "spiral.png"))
+    names.append(_spiral_figure(plt, runs["spiral"], out))
     return names
+
+
+def _spiral_figure(plt, spiral: dict, out: Path) -> str:
+    fig, ax = plt.subplots(figsize=(6, 4))
+    curve = spiral["curve"]
+    ax.plot(curve["delta_deg"], curve["r"], "k-", lw=0.8, label="steady turns (reverse spiral curve)")
+    for name, marker in (("down", "v"), ("up", "^")):
+        angles, rates = spiral["branches"][name]
+        ax.plot(angles, rates, marker + "-", label=f"spiral {name}: hard over {'port -> stbd' if name == 'down' else 'stbd -> port'}")
+    ax.axvspan(-trials.HARD_OVER_DEG, trials.HARD_OVER_DEG, color="0.9", zorder=0, label="steering range")
+    ax.set(xlabel="steering angle equivalent 35 N / N_35 [deg]", ylabel="steady r [rad/s]",
+           title="spiral both ways", xlim=(-3 * trials.HARD_OVER_DEG, 3 * trials.HARD_OVER_DEG))
+    ax.legend(fontsize=7)
+    return _save(fig, out / "spiral.png")
+
+
+def spiral_lines(q: dict, spiral: dict) -> list[str]:
+    """The spiral's table (both branches) and the loop's width, as Markdown lines."""
+    lines = ["## Spiral both ways (steady yaw rate at the end of each hold)", "",
+             "| steering [deg] | r, from hard over port [rad/s] | r, from hard over stbd [rad/s] |", "|---|---|---|"]
+    for angle in trials.SPIRAL_DEG:
+        lines.append(f"| {angle:+g} | {q[f'spiral.rate_{angle:+g}deg_down']:.4g} | {q[f'spiral.rate_{angle:+g}deg_up']:.4g} |")
+    width, half = q["spiral.loop_width_deg"], q["spiral.loop_width_deg"] / 2
+    lines += ["", f"Hysteresis loop of the steady-turn curve: width {width:.4g} deg equivalent "
+              f"({q['spiral.loop_width_N']:.4g} N m), height {q['spiral.loop_height']:.4g} rad/s at zero steering."]
+    if half > trials.HARD_OVER_DEG:
+        lines.append(f"The loop reaches +-{half:.4g} deg, beyond hard over (+-{trials.HARD_OVER_DEG:g} deg): no steering "
+                     "the thrusters give at X_0 reverses a steady turn, so the zig-zags never come back "
+                     "(their overshoots are 'not reached'; the heading keeps turning at `final_rate`).")
+    elif half > 0:
+        lines.append(f"Steering inside +-{half:.4g} deg does not reverse a steady turn.")
+    return lines
 
 
 def _save(fig, path: Path) -> str:
@@ -83,8 +112,7 @@ def write_report(s: trials.TrialSetup, q: dict, runs: dict, out: Path) -> Path:
              "|---|---|---|---|"]
     for name, value, limit, ok in trials.imo_criteria(q, s.length, s.speed):
         lines.append(f"| {name} | {_fmt(value)} | {limit} | {'yes' if ok else 'no'} |")
-    lines += ["", "## Spiral (steady yaw rate)", "", "| steering [deg] | r [rad/s] |", "|---|---|"]
-    lines += [f"| {a:+g} | {r:.4g} |" for a, r in zip(runs["spiral"]["angle_deg"], runs["spiral"]["rate"])]
+    lines += ["", *spiral_lines(q, runs["spiral"])]
     lines += ["", *[f"![{name}]({name})" for name in figures], "",
               "Logs: one MCAP per trial (the quantities in the event channel `/trials/results`)."]
     path = out / "report.md"
