@@ -83,10 +83,12 @@ def test_the_reference_model_is_fossens_third_order_filter():
     law = HeadingAutopilot(AutopilotSpec(omega_ref=w, zeta_ref=z, r_max=10.0), dt=dt,
                            params=hd.FleetParams((vessels.get("cybership2").hull,)), n=1)
     law.reset(0.0, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3, 3)))
+    ref, zero = np.zeros((1, 3, 3)), np.zeros((1, 3))
+    ref[0, 0, 2] = step
     psi = []
     for _ in range(15000):
-        law._reference(np.array([step]), dt)
-        psi.append(law.ref[0, 0])
+        law.compute(0.0, zero, zero, ref, zero)
+        psi.append(law.internals["psi_d"][0])
     t = dt * np.arange(1, 15001)
     _, expected = signal.step(([w ** 3], np.polymul([1, w], [1, 2 * z * w, w * w])), T=t)
     np.testing.assert_allclose(np.array(psi), step * expected, atol=1e-3 * step)   # measured 2.7e-4 step (forward Euler, dt = 1 ms)
@@ -123,3 +125,48 @@ def test_observer_feed_forward_removes_the_offset_of_a_pd_heading_loop():
     assert offset == pytest.approx(_D_YAW / _OMEGA ** 2, rel=0.05)      # measured 0.2026 rad (+1.3 %)
     held = _hold_against_a_yaw_disturbance("ftdo", True)
     assert abs(held) < 0.10 * abs(offset)                               # measured -0.0105 rad (5 %)
+
+
+def _random_inputs(rng, n):
+    eta, nu = rng.normal(size=(n, 3)) * [3, 3, 2], rng.normal(size=(n, 3)) * [0.5, 0.2, 0.3]
+    ref = rng.normal(size=(n, 3, 3)) * 0.5
+    return eta, nu, ref, rng.normal(size=(n, 3)) * 0.2
+
+
+@pytest.mark.parametrize("layout, options", [("underactuated", {}), ("full", {}),
+                                              ("underactuated", {"reference_model": False, "speed": 0.4}),
+                                              ("full", {"integral": False, "feedforward": False})])
+def test_the_compiled_autopilot_is_its_numpy_twin_bit_for_bit(layout, options):
+    rng = np.random.default_rng(7)
+    n = 5
+    params = hd.FleetParams((vessels.get("cybership2").hull,) * n)
+    spec = AutopilotSpec(layout=layout, **options)
+    a, b = (HeadingAutopilot(spec, dt=0.02, params=params, n=n) for _ in range(2))
+    eta, nu, ref, dh = _random_inputs(rng, n)
+    a.reset(0.0, eta, nu, ref)
+    b.reset(0.0, eta, nu, ref)
+    saturated = 0
+    for k in range(200):
+        eta, nu, ref, dh = _random_inputs(rng, n)
+        tau_a = a.compute(0.0, eta, nu, ref, dh).copy()
+        tau_b = b.compute_numpy(0.0, eta, nu, ref, dh)
+        np.testing.assert_array_equal(tau_a, tau_b)
+        np.testing.assert_array_equal(a.state, b.state)
+        for key in a.internals:
+            np.testing.assert_array_equal(a.internals[key], b.internals[key])
+        saturated += int(a.internals["saturated"].any())
+    assert saturated > 20          # both allocation paths ran (measured: saturated in most periods)
+
+
+def test_the_kernel_spec_is_one_compute():
+    params = hd.FleetParams((vessels.get("cybership2").hull,) * 2)
+    law = HeadingAutopilot(AutopilotSpec(), dt=0.02, params=params, n=2)
+    twin = HeadingAutopilot(AutopilotSpec(), dt=0.02, params=params, n=2)
+    eta, nu, ref, dh = _random_inputs(np.random.default_rng(1), 2)
+    law.reset(0.0, eta, nu, ref)
+    twin.reset(0.0, eta, nu, ref)
+    kernel, state = law.kernel_spec()
+    out = np.zeros((2, 3))
+    kernel(eta, nu, ref, dh, law.dt, out, *state)
+    np.testing.assert_array_equal(out, twin.compute(0.0, eta, nu, ref, dh))
+    assert state[4] is law.state          # the spec aliases the law's memory

@@ -39,13 +39,13 @@ import numpy as np
 from usv_mj import hydrodynamics as hd
 from usv_mj import vessels
 from usv_mj.actuation import ThrustAllocator
-from usv_mj.controllers.common import Controller, InputMap, wrap_angle
+from usv_mj.controllers.autopilot_kernel import HULL_KEYS, autopilot_numpy, autopilot_step
+from usv_mj.controllers.common import Controller
 from usv_mj.registry import CONTROLLERS
 from usv_mj.specs import field, spec
 
 __all__ = ["AutopilotSpec", "HeadingAutopilot", "autopilot_gains", "design_step", "design_overshoot"]
 
-_SATURATED = 1e-6  # N, N m: an axis whose allocated force differs this much from the command saturates
 
 
 @CONTROLLERS.register("autopilot", build=lambda s, *, dt, params, n: HeadingAutopilot(s, dt=dt, params=params, n=n))
@@ -100,80 +100,56 @@ def design_overshoot(m, d, omega_n, zeta, step, **model) -> float:
 
 class HeadingAutopilot(Controller):
     """State: reference model (psi_d, r_d, a_d), filtered u_d, the heading and surge integrals.
-    ``internals``: ``psi_d``, ``r_d``, ``u_d``, ``saturated`` (1 where an axis saturated)."""
+    ``internals``: ``psi_d``, ``r_d``, ``u_d``, ``saturated`` (1 where an axis saturated).
+    ``compute`` runs the compiled :func:`~usv_mj.controllers.autopilot_kernel.autopilot_step`
+    (``kernel_spec``); ``compute_numpy`` its numpy twin on the same state, bit for bit."""
 
     name = "autopilot"
 
     def __init__(self, spec: AutopilotSpec = AutopilotSpec(), *, dt, params, n):
         super().__init__(dt=dt, params=params, n=n)
         self.spec = s = spec
-        mass = np.broadcast_to(hd.mass_matrix(params), (n, 3, 3))
+        mass = np.ascontiguousarray(np.broadcast_to(hd.mass_matrix(params), (n, 3, 3)), dtype=float)
         self.m_psi = 1.0 / np.linalg.inv(mass)[:, 2, 2]
         self.m_u = mass[:, 0, 0].copy()
-        self.params = params
         d_r = -np.broadcast_to(np.asarray(params.N_r, dtype=float), (n,))
         self.kp, self.kd, self.ki = autopilot_gains(self.m_psi, d_r, s.omega_n, s.zeta, s.integral)
         self.d_r = d_r
-        self.input_map = InputMap(params)
-        self.allocator = ThrustAllocator(vessels.get(s.vessel).layout(s.layout))
-        self.ref = np.zeros((n, 3))   # psi_d, r_d, a_d
-        self.u_d = np.zeros(n)
-        self.int_psi, self.int_u = np.zeros(n), np.zeros(n)
-        self.internals = {"psi_d": np.zeros(n), "r_d": np.zeros(n), "u_d": np.zeros(n), "saturated": np.zeros((n, 2))}
+        self.allocator = al = ThrustAllocator(vessels.get(s.vessel).layout(s.layout))
+        lay = al.layout
+        packed = [s.reference_model, s.omega_ref ** 3, 2.0 * s.zeta_ref + 1.0, s.omega_ref, s.r_max,
+                  s.speed is not None, 0.0 if s.speed is None else s.speed, s.surge_filter, s.surge_bandwidth,
+                  s.feedforward, *al.weights]
+        hull = np.stack([np.broadcast_to(np.asarray(getattr(params, k), dtype=float), (n,)) for k in HULL_KEYS], -1)
+        coef = np.stack([self.m_psi, self.m_u, d_r, *np.broadcast_arrays(self.kp, self.kd, self.ki)], -1)
+        bounds = np.stack([lay.f_min, lay.f_max, lay.f_min - al._tol, lay.f_max + al._tol])
+        self.state = np.zeros((n, 6))          # psi_d, r_d, a_d, u_d, int psi, int u
+        self._internals = np.zeros((n, 5))     # psi_d, r_d, u_d, saturated X, saturated N
+        self._state = tuple(np.ascontiguousarray(a, dtype=float) for a in (
+            np.array(packed, dtype=float), hull, coef, mass)) + (self.state, self._internals) + tuple(
+            np.ascontiguousarray(a, dtype=float) for a in (al._gain, al._offset, al._A, al.B, bounds,
+                                                           np.zeros(lay.k)))
+        self.internals = {"psi_d": self._internals[:, 0], "r_d": self._internals[:, 1],
+                          "u_d": self._internals[:, 2], "saturated": self._internals[:, 3:5]}
 
     def reset(self, t, eta, nu, ref) -> None:
         eta, nu = np.asarray(eta, float).reshape(self.n, 3), np.asarray(nu, float).reshape(self.n, 3)
-        self.ref[:] = 0.0
-        self.ref[:, 0] = eta[:, 2] if self.spec.reference_model else np.asarray(ref)[:, 0, 2]
-        self.u_d[:] = nu[:, 0]
-        self.int_psi[:] = 0.0
-        self.int_u[:] = 0.0
+        self.state[:] = 0.0
+        self.state[:, 0] = eta[:, 2] if self.spec.reference_model else np.asarray(ref, float).reshape(self.n, 3, 3)[:, 0, 2]
+        self.state[:, 3] = nu[:, 0]
 
-    def _reference(self, psi_r, dt):
-        s = self.spec
-        if not s.reference_model:
-            self.ref[:, 0], self.ref[:, 1], self.ref[:, 2] = psi_r, 0.0, 0.0
-            return
-        w, k = s.omega_ref, 2.0 * s.zeta_ref + 1.0
-        psi, r, a = self.ref.T
-        jerk = w ** 3 * wrap_angle(psi_r - psi) - k * w * w * r - k * w * a
-        a_new = a + dt * jerk
-        r_new = np.clip(r + dt * a, -s.r_max, s.r_max)
-        self.ref[:, 0] = psi + dt * r
-        self.ref[:, 1], self.ref[:, 2] = r_new, np.where(np.abs(r_new) >= s.r_max, 0.0, a_new)
-
-    def _damping(self, nu):
-        """[(C(nu) + D(nu)) nu]_1 and [(C(nu) + D(nu)) nu]_3 - d r at the measured velocities: the
-        surge and yaw loads the law cancels, all but the linear yaw damping its poles account for."""
-        load = np.einsum("...ij,...j->...i", hd.coriolis(self.params, nu) + hd.damping(self.params, nu), nu)
-        return load[:, 0], load[:, 2] - self.d_r * nu[:, 2]
+    def kernel_spec(self):
+        """``(autopilot_step, (packed spec, hull (n, 21), gains (n, 6), M (n, 3, 3), state (n, 6),
+        internals (n, 5), the allocator's gains, offsets, W B, B, bounds, scratch))``; see
+        :class:`Controller`."""
+        return autopilot_step, self._state
 
     def compute(self, t, eta, nu, ref, delta_hat) -> np.ndarray:
-        s, dt = self.spec, self.dt
-        eta, nu = np.asarray(eta, float).reshape(self.n, 3), np.asarray(nu, float).reshape(self.n, 3)
-        ref = np.asarray(ref, float).reshape(self.n, 3, 3)
-        self._reference(ref[:, 0, 2], dt)
-        speed = np.hypot(ref[:, 1, 0], ref[:, 1, 1]) if s.speed is None else np.full(self.n, s.speed)
-        u_rate = (speed - self.u_d) / s.surge_filter
-        self.u_d += dt * u_rate
-        psi_d, r_d, a_d = self.ref.T
-        e_psi, e_r, e_u = wrap_angle(eta[:, 2] - psi_d), nu[:, 2] - r_d, nu[:, 0] - self.u_d
-        damp_u, damp_r_nl = self._damping(nu)
-        lam = s.surge_bandwidth
-        tau = np.zeros((self.n, 3))
-        tau[:, 0] = self.m_u * (u_rate - 2 * lam * e_u - lam * lam * self.int_u) + damp_u
-        tau[:, 2] = (self.m_psi * a_d + self.d_r * r_d + damp_r_nl - self.kp * e_psi - self.kd * e_r
-                     - self.ki * self.int_psi)
-        if s.feedforward:
-            cs = (np.cos(eta[:, 2]), np.sin(eta[:, 2]))
-            ff = self.input_map.force(cs, np.asarray(delta_hat, float).reshape(self.n, 3))
-            tau[:, 0] -= ff[:, 0]
-            tau[:, 2] -= ff[:, 2]
-        achieved = self.allocator.allocate(tau) @ self.allocator.B.T
-        saturated = np.abs(achieved - tau)[:, [0, 2]] > _SATURATED
-        self.int_u += np.where(saturated[:, 0], 0.0, dt * e_u)
-        self.int_psi += np.where(saturated[:, 1], 0.0, dt * e_psi)
-        for key, value in (("psi_d", psi_d), ("r_d", r_d), ("u_d", self.u_d), ("saturated", saturated)):
-            self.internals[key][:] = value
-        self._tau[:] = achieved
+        return self._run(autopilot_step, eta, nu, ref, delta_hat)
+
+    def compute_numpy(self, t, eta, nu, ref, delta_hat) -> np.ndarray:
+        """The same law in numpy (:func:`~usv_mj.controllers.autopilot_kernel.autopilot_numpy`)."""
+        eta, nu, delta_hat = (np.asarray(a, float).reshape(self.n, 3) for a in (eta, nu, delta_hat))
+        autopilot_numpy(eta, nu, np.asarray(ref, float).reshape(self.n, 3, 3), delta_hat, self.dt, self._tau,
+                        *self._state)
         return self._tau
