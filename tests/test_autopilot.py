@@ -170,3 +170,42 @@ def test_the_kernel_spec_is_one_compute():
     kernel(eta, nu, ref, dh, law.dt, out, *state)
     np.testing.assert_array_equal(out, twin.compute(0.0, eta, nu, ref, dh))
     assert state[4] is law.state          # the spec aliases the law's memory
+
+
+_MISMATCH = '''
+[[vessels]]
+name = "usv0"
+reference = {{ kind = "line", heading = 0.0, speed = 0.3 }}
+actuators = {{ kind = "thrusters"{layout} }}
+controller = {{ kind = "autopilot"{controller} }}
+'''
+
+# (case, actuators' layout, autopilot keys, the one-line error)
+_MISMATCHES = [
+    ("autopilot on another vessel", ', layout = "underactuated"', ', vessel = "otter"',
+     "vessels[0].controller.vessel = 'otter': expected the vessel's model 'cybership2'"),
+    ("autopilot layout the vessel has not", ', layout = "underactuated"', ', layout = "azipods"',
+     "vessels[0].controller.layout = 'azipods': expected a thruster layout of cybership2: full, underactuated"),
+    ("autopilot layout not the actuators'", ', layout = "full"', '',
+     "vessels[0].controller.layout = 'underactuated': expected the actuators' layout 'full'"),
+    ("autopilot layout not the default actuators'", '', ', layout = "underactuated"',
+     "vessels[0].controller.layout = 'underactuated': expected the actuators' layout 'full'"),
+]
+
+
+@pytest.mark.parametrize("layout, controller, expected", [c[1:] for c in _MISMATCHES], ids=[c[0] for c in _MISMATCHES])
+def test_an_autopilot_on_other_thrusters_is_refused_in_one_line(tmp_path, capsys, layout, controller, expected):
+    from usv_mj import cli
+    path = tmp_path / "bad.toml"
+    path.write_text(_MISMATCH.format(layout=layout, controller=controller))
+    with pytest.raises(scenario.ScenarioError) as info:
+        scenario.load(str(path))
+    assert str(info.value).startswith(f"{path}: {expected}")
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and expected in err and "Traceback" not in err
+
+
+def test_matching_autopilot_and_actuators_load():
+    for layout, controller in ((', layout = "underactuated"', ''), ('', ', layout = "full"')):
+        assert scenario.parse(_MISMATCH.format(layout=layout, controller=controller)).vessels[0].controller.layout

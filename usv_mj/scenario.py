@@ -278,6 +278,15 @@ def _check_references(vessels, formation) -> None:
                                     "reference (give one, or make the vessel a formation follower)")
 
 
+def _check_controller_vessel(where, controller, model, definition, actuators) -> None:
+    """A controller that allocates onto a vessel's thrusters (``check_vessel``) must name this one's."""
+    if hasattr(controller, "check_vessel"):
+        try:
+            controller.check_vessel(model, definition, actuators)
+        except SpecError as exc:
+            raise exc.at(where) from None
+
+
 def _check_prefixes(names: list[str]) -> None:
     """MJCF elements are named ``<vessel>_<element>``: refuse a name that is a reserved MuJoCo name."""
     for i, name in enumerate(names):
@@ -317,6 +326,7 @@ def _vessel(where: str, index: int, raw) -> VesselSpec:
                         f"expected a thruster layout of {model}: {', '.join(definition.thrusters)}")
     controller = CONTROLLERS.parse(raw.get("controller", {"kind": "open_loop", "tau": [0.0, 0.0, 0.0]}),
                                    f"{where}.controller")
+    _check_controller_vessel(f"{where}.controller", controller, model, definition, actuators)
     reference = None if "reference" not in raw else REFERENCES.parse(raw["reference"], f"{where}.reference")
     disturbance = parse_disturbances(raw.get("disturbance", {"kind": "none"}), f"{where}.disturbance")
     sensors = None if "sensors" not in raw else SENSORS.parse(raw["sensors"], f"{where}.sensors",

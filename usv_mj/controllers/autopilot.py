@@ -42,7 +42,7 @@ from usv_mj.actuation import ThrustAllocator
 from usv_mj.controllers.autopilot_kernel import HULL_KEYS, autopilot_numpy, autopilot_step
 from usv_mj.controllers.common import Controller
 from usv_mj.registry import CONTROLLERS
-from usv_mj.specs import field, spec
+from usv_mj.specs import SpecError, field, spec
 
 __all__ = ["AutopilotSpec", "HeadingAutopilot", "autopilot_gains", "design_step", "design_overshoot"]
 
@@ -66,6 +66,22 @@ class AutopilotSpec:
     feedforward: bool = field(True, doc="subtract the observer's Delta_hat (disturbance feed-forward)")
     vessel: str = field("cybership2", unit="-", doc="registered vessel whose thrusters allocate [X, 0, N]")
     layout: str | None = field("underactuated", unit="-", doc="its thruster layout (vessel.toml); none: its first")
+
+    def check_vessel(self, model: str, definition, actuators) -> None:
+        """Refuse (:class:`SpecError`, key relative to this table) an allocation on thrusters the
+        vessel does not drive: ``vessel`` must be its ``model``, ``layout`` one of its layouts and,
+        with ``thrusters`` actuators, the same layout (none: the vessel's first)."""
+        if self.vessel != model:
+            raise SpecError("vessel", self.vessel, f"expected the vessel's model {model!r} (the autopilot allocates "
+                            "onto that vessel's thrusters)")
+        layout = self.layout or definition.default_layout
+        if layout not in definition.thrusters:
+            raise SpecError("layout", self.layout, f"expected a thruster layout of {model}: "
+                            f"{', '.join(definition.thrusters)}")
+        driven = getattr(actuators, "layout", False)
+        if driven is not False and (driven or definition.default_layout) != layout:
+            raise SpecError("layout", self.layout, f"expected the actuators' layout "
+                            f"{driven or definition.default_layout!r} (vessels' actuators.layout)")
 
 
 def autopilot_gains(m, d, omega_n, zeta, integral=True):
