@@ -127,3 +127,18 @@ def test_the_spiral_both_ways_stays_on_the_steady_turn_curve(setup):
     assert r_port == pytest.approx(_curve_rate(curve, 35.0, +1), rel=1e-4)          # measured 0.3101 (3e-6)
     stbd = trials.run_trial(setup, 40.0, nu0=port["nu"][-1], yaw_moment=-setup.hard_over)
     assert stbd["nu"][-1, 2] == pytest.approx(_curve_rate(curve, -35.0, +1), rel=1e-4)   # measured 0.2102 (still port)
+
+
+@pytest.mark.parametrize("fraction, reverses", [(0.05, True), (0.5, False)])
+def test_a_zigzag_reverses_exactly_when_its_steering_leaves_the_spiral_loop(fraction, reverses):
+    # u_0 0.266 m/s: loop +-2.39 deg, the 10/10 zig-zag comes back (first overshoot measured 3.18 deg);
+    # u_0 0.767 m/s: loop +-77.9 deg, beyond hard over: the heading never returns (physics, not timing)
+    s = trials.setup("cybership2", "underactuated", fraction)
+    curve = trials.steady_turn_curve(s)
+    half = trials.spiral_loop(curve)["loop_width_deg"] / 2
+    assert (half < 10.0) == reverses
+    a = trials.run_trial(s, 120.0, yaw_moment=s.hard_over * 10 / 35, zigzag_deg=10.0)
+    q = trials.zigzag_quantities(a["t"], a["eta"], 10.0, a["nu"])
+    assert np.isfinite(q["first_overshoot"]) == reverses
+    if not reverses:   # still turning to port, at the steady-turn curve's rate for -10 deg (0.2486 rad/s)
+        assert q["final_rate"] == pytest.approx(_curve_rate(curve, -10.0, +1), rel=1e-3)   # measured 2e-6

@@ -322,20 +322,24 @@ def steady_turn_curve(s: TrialSetup, r_max: float | None = None, count: int = 40
     """The steady turns at X_0: for each yaw rate r [rad/s] the (u, v) [m/s] that balance surge and
     sway, (C(nu) + D(nu)) nu = [X_0, 0, N], and the moment N [N m] that holds it, as the steering
     angle equivalent delta = 35 N / N_35 [deg] (the reverse-spiral curve). Continuation in r from
-    the straight course, Newton by scipy ``fsolve``."""
+    the straight course, Newton by scipy ``fsolve``, as far as a steady turn ahead (u > 0) exists."""
     from scipy.optimize import fsolve
     hull = vessels.get(s.vessel).hull
     r_max = 2.0 * _steady_rate_guess(s) if r_max is None else r_max
     rates = np.linspace(-r_max, r_max, count)
     load = lambda u, v, r: (hd.coriolis(hull, np.array([u, v, r])) + hd.damping(hull, np.array([u, v, r]))) @ [u, v, r]  # noqa: E731
-    table = np.zeros((count, 3))
+    table = np.full((count, 3), np.nan)
     for order in (range(count // 2, count), range(count // 2, -1, -1)):
         guess = np.array([s.speed, 0.0])
         for k in order:
-            guess = fsolve(lambda x: load(x[0], x[1], rates[k])[:2] - [s.surge_force, 0.0], guess, xtol=1e-13)
+            guess, info, _, _ = fsolve(lambda x: load(x[0], x[1], rates[k])[:2] - [s.surge_force, 0.0], guess,
+                                       xtol=1e-13, full_output=True)
+            if np.abs(info["fvec"]).max() > 1e-9 * max(1.0, abs(s.surge_force)) or guess[0] <= 0.0:
+                break             # no steady ahead turn this fast: the curve ends (nan beyond)
             table[k] = guess[0], guess[1], load(guess[0], guess[1], rates[k])[2]
-    return {"r": rates, "u": table[:, 0], "v": table[:, 1], "N": table[:, 2],
-            "delta_deg": table[:, 2] / s.hard_over * HARD_OVER_DEG}
+    keep = np.isfinite(table[:, 2])
+    return {"r": rates[keep], "u": table[keep, 0], "v": table[keep, 1], "N": table[keep, 2],
+            "delta_deg": table[keep, 2] / s.hard_over * HARD_OVER_DEG}
 
 
 def spiral_loop(curve: dict) -> dict:
