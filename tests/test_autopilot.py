@@ -124,7 +124,7 @@ def test_observer_feed_forward_removes_the_offset_of_a_pd_heading_loop():
     offset = _hold_against_a_yaw_disturbance("none", False)
     assert offset == pytest.approx(_D_YAW / _OMEGA ** 2, rel=0.05)      # measured 0.2026 rad (+1.3 %)
     held = _hold_against_a_yaw_disturbance("ftdo", True)
-    assert abs(held) < 0.10 * abs(offset)                               # measured -0.0105 rad (5 %)
+    assert abs(held) < 2e-3 * abs(offset)                               # measured -4.4e-5 rad (2e-4 of it)
 
 
 def _random_inputs(rng, n):
@@ -190,6 +190,8 @@ _MISMATCHES = [
      "vessels[0].controller.layout = 'underactuated': expected the actuators' layout 'full'"),
     ("autopilot layout not the default actuators'", '', ', layout = "underactuated"',
      "vessels[0].controller.layout = 'underactuated': expected the actuators' layout 'full'"),
+    ("feed-forward without an observer", ', layout = "underactuated"', ', feedforward = true',
+     "vessels[0].controller.feedforward = True: expected false without an observer"),
 ]
 
 
@@ -209,3 +211,29 @@ def test_an_autopilot_on_other_thrusters_is_refused_in_one_line(tmp_path, capsys
 def test_matching_autopilot_and_actuators_load():
     for layout, controller in ((', layout = "underactuated"', ''), ('', ', layout = "full"')):
         assert scenario.parse(_MISMATCH.format(layout=layout, controller=controller)).vessels[0].controller.layout
+
+
+def test_the_compiled_loop_runs_the_autopilot_kernel_bit_for_bit():
+    # generalized actuators and a precomputed reference: Simulation takes the compiled loop (fastloop)
+    text = f"""
+name = "compiled"
+[simulation]
+duration = 20.0
+timestep = 0.002
+log_rate = 5.0
+control_rate = 50.0
+[[vessels]]
+name = "usv0"
+model = "cybership2"
+reference = {{ kind = "line", heading = 0.6, speed = 0.3 }}
+observer = {{ kind = "ftdo" }}
+controller = {{ kind = "autopilot", layout = "full", feedforward = true }}
+"""
+    fast, slow = (Simulation(scenario.parse(text), compiled=c) for c in (True, False))
+    assert fast._compiled_block() is not None and slow._compiled_block() is None
+    a, b = fast.run().arrays, slow.run().arrays
+    for key in ("eta", "nu", "tau", "psi_d", "u_d", "saturated"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    # the feed-forward subtracts only the external part of Delta_hat: the heading settles (measured
+    # -0.0017 rad at 20 s); subtracting all of M R^T Delta_hat cancelled the damping twice (-0.33 rad, a limit cycle)
+    assert abs(a["eta"][-1, 0, 2] - 0.6) < 0.02

@@ -278,11 +278,12 @@ def _check_references(vessels, formation) -> None:
                                     "reference (give one, or make the vessel a formation follower)")
 
 
-def _check_controller_vessel(where, controller, model, definition, actuators) -> None:
-    """A controller that allocates onto a vessel's thrusters (``check_vessel``) must name this one's."""
-    if hasattr(controller, "check_vessel"):
+def _check_controller_vessel(where, vessel, definition) -> None:
+    """A controller that depends on its vessel's other tables (``check_vessel``: the autopilot's
+    thrusters and observer) must match them."""
+    if hasattr(vessel.controller, "check_vessel"):
         try:
-            controller.check_vessel(model, definition, actuators)
+            vessel.controller.check_vessel(vessel, definition)
         except SpecError as exc:
             raise exc.at(where) from None
 
@@ -326,15 +327,16 @@ def _vessel(where: str, index: int, raw) -> VesselSpec:
                         f"expected a thruster layout of {model}: {', '.join(definition.thrusters)}")
     controller = CONTROLLERS.parse(raw.get("controller", {"kind": "open_loop", "tau": [0.0, 0.0, 0.0]}),
                                    f"{where}.controller")
-    _check_controller_vessel(f"{where}.controller", controller, model, definition, actuators)
     reference = None if "reference" not in raw else REFERENCES.parse(raw["reference"], f"{where}.reference")
     disturbance = parse_disturbances(raw.get("disturbance", {"kind": "none"}), f"{where}.disturbance")
     sensors = None if "sensors" not in raw else SENSORS.parse(raw["sensors"], f"{where}.sensors",
                                                                default_kind=SENSORS_DEFAULT_KIND)
-    return VesselSpec(name=name, model=model, eta0=pose.eta0, nu0=pose.nu0, reference=reference,
-                      disturbance=disturbance, observer=OBSERVERS.parse(raw.get("observer", {"kind": "none"}),
-                                                                        f"{where}.observer"),
-                      controller=controller, actuators=actuators, sensors=sensors, params=params, hull=hull)
+    vessel = VesselSpec(name=name, model=model, eta0=pose.eta0, nu0=pose.nu0, reference=reference,
+                        disturbance=disturbance, observer=OBSERVERS.parse(raw.get("observer", {"kind": "none"}),
+                                                                          f"{where}.observer"),
+                        controller=controller, actuators=actuators, sensors=sensors, params=params, hull=hull)
+    _check_controller_vessel(f"{where}.controller", vessel, definition)
+    return vessel
 
 
 

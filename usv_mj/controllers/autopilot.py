@@ -6,7 +6,7 @@ frequency w_n and damping ratio zeta (Fossen 2021, Algorithm 15.1):
 
     K_p = m w_n^2,   K_d = 2 zeta w_n m - d,   K_i = (w_n / 10) K_p
 
-    N = m a_d + d r_d - K_p psi~ - K_d r~ - K_i int(psi~) + N_nl - [M R^T Delta_hat]_3
+    N = m a_d + d r_d - K_p psi~ - K_d r~ - K_i int(psi~) + N_nl - [tau_d]_3
 
 with psi~ = wrap(psi - psi_d), r~ = r - r_d and N_nl = [(C(nu) + D(nu)) nu]_3 - d r the Coriolis
 (Munk) moment and the rest of the damping, cancelled at the measured velocities, so the error closes m psi~'' + 2 zeta w_n m psi~' + K_p psi~ = 0
@@ -27,10 +27,17 @@ psi_d, r_d, a_d come from a third-order reference model driven by the guidance's
     a_d' = w_r^3 wrap(psi_r - psi_d) - (2 zeta_r + 1) w_r^2 r_d - (2 zeta_r + 1) w_r a_d
 
 Surge, m_u = M_11: X = m_u (u_d' - 2 l ~u - l^2 int(~u)) + [(C(nu) + D(nu)) nu]_1 -
-[M R^T Delta_hat]_1, u_d low-pass filtered (time constant T_u) from the reference speed
+[tau_d]_1, u_d low-pass filtered (time constant T_u) from the reference speed
 |eta_d'[0:2]|. [X, 0, N] is allocated on the vessel's thrusters (:class:`ThrustAllocator`,
 box-constrained least squares); the law returns what the thrusters can give, tau = B f, and
 stops each integral while its axis saturates (conditional integration, anti-windup).
+
+Observer feed-forward (``feedforward = true``, with an ``observer``): the observers estimate the
+paper's lumped term Delta = eta'' - R M^-1 tau = d + R M^-1 (-(C + D) nu) + R S(r) nu
+(:func:`usv_mj.observers.common.lumped_disturbance`), which holds the hydrodynamic loads this law
+already cancels; the external body force is what is left, tau_d = M (R^T Delta_hat - S(r) nu) +
+(C(nu) + D(nu)) nu, and only that is subtracted (subtracting M R^T Delta_hat would cancel the
+damping twice: a yaw limit cycle of +-0.3 rad on a 0.6 rad heading step with the FT-DO).
 """
 from __future__ import annotations
 
@@ -63,14 +70,16 @@ class AutopilotSpec:
     surge_bandwidth: float = field(0.5, unit="rad/s", gt=0, doc="double pole l of the surge PI")
     surge_filter: float = field(2.0, unit="s", gt=0, doc="time constant T_u of the desired-speed filter")
     speed: float | None = field(None, unit="m/s", doc="fixed desired surge speed; none: the reference's speed")
-    feedforward: bool = field(True, doc="subtract the observer's Delta_hat (disturbance feed-forward)")
+    feedforward: bool = field(False, doc="subtract the external force the observer's Delta_hat gives (needs an observer)")
     vessel: str = field("cybership2", unit="-", doc="registered vessel whose thrusters allocate [X, 0, N]")
     layout: str | None = field("underactuated", unit="-", doc="its thruster layout (vessel.toml); none: its first")
 
-    def check_vessel(self, model: str, definition, actuators) -> None:
+    def check_vessel(self, vessel, definition) -> None:
         """Refuse (:class:`SpecError`, key relative to this table) an allocation on thrusters the
         vessel does not drive: ``vessel`` must be its ``model``, ``layout`` one of its layouts and,
-        with ``thrusters`` actuators, the same layout (none: the vessel's first)."""
+        with ``thrusters`` actuators, the same layout (none: the vessel's first); ``feedforward``
+        needs an observer."""
+        model, actuators = vessel.model, vessel.actuators
         if self.vessel != model:
             raise SpecError("vessel", self.vessel, f"expected the vessel's model {model!r} (the autopilot allocates "
                             "onto that vessel's thrusters)")
@@ -78,6 +87,8 @@ class AutopilotSpec:
         if layout not in definition.thrusters:
             raise SpecError("layout", self.layout, f"expected a thruster layout of {model}: "
                             f"{', '.join(definition.thrusters)}")
+        if self.feedforward and vessel.observer.kind == "none":
+            raise SpecError("feedforward", True, "expected false without an observer (observer.kind = 'none')")
         driven = getattr(actuators, "layout", False)
         if driven is not False and (driven or definition.default_layout) != layout:
             raise SpecError("layout", self.layout, f"expected the actuators' layout "

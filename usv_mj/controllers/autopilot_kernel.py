@@ -106,12 +106,12 @@ def autopilot_step(eta, nu, ref, delta_hat, dt, tau_out, p, hull, coef, mass, st
         c = coef[i]
         tau0 = c[1] * (u_rate - 2 * lam * e_u - lam * lam * state[i, 5]) + damp_u
         tau2 = c[0] * a_d + c[2] * r_d + (load_n - c[2] * nu[i, 2]) - c[3] * e_psi - c[4] * e_r - c[5] * state[i, 4]
-        if p[9] != 0.0:
+        if p[9] != 0.0:      # tau_d = M (R^T Delta_hat - S(r) nu) + (C + D) nu, the external part
             cs, sn = np.cos(eta[i, 2]), np.sin(eta[i, 2])
-            b0 = cs * delta_hat[i, 0] - -sn * delta_hat[i, 1]
-            b1 = -sn * delta_hat[i, 0] + cs * delta_hat[i, 1]
-            tau0 -= mass[i, 0, 0] * b0 + mass[i, 0, 1] * b1 + mass[i, 0, 2] * delta_hat[i, 2]
-            tau2 -= mass[i, 2, 0] * b0 + mass[i, 2, 1] * b1 + mass[i, 2, 2] * delta_hat[i, 2]
+            b0 = cs * delta_hat[i, 0] - -sn * delta_hat[i, 1] + nu[i, 2] * nu[i, 1]
+            b1 = -sn * delta_hat[i, 0] + cs * delta_hat[i, 1] - nu[i, 2] * nu[i, 0]
+            tau0 -= mass[i, 0, 0] * b0 + mass[i, 0, 1] * b1 + mass[i, 0, 2] * delta_hat[i, 2] + damp_u
+            tau2 -= mass[i, 2, 0] * b0 + mass[i, 2, 1] * b1 + mass[i, 2, 2] * delta_hat[i, 2] + load_n
         x, y, n = _allocate(tau0, tau2, p[10:13], gain, offset, amat, bmat, bounds, f)
         sat_x, sat_n = abs(x - tau0) > SATURATED, abs(n - tau2) > SATURATED
         state[i, 5] += 0.0 if sat_x else dt * e_u
@@ -191,10 +191,10 @@ def autopilot_numpy(eta, nu, ref, delta_hat, dt, tau_out, p, hull, coef, mass, s
     tau2 = c[0] * a_d + c[2] * r_d + (load_n - c[2] * nu[:, 2]) - c[3] * e_psi - c[4] * e_r - c[5] * state[:, 4]
     if p[9] != 0.0:
         cs, sn = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-        b0 = cs * delta_hat[:, 0] - -sn * delta_hat[:, 1]
-        b1 = -sn * delta_hat[:, 0] + cs * delta_hat[:, 1]
-        tau0 = tau0 - (mass[:, 0, 0] * b0 + mass[:, 0, 1] * b1 + mass[:, 0, 2] * delta_hat[:, 2])
-        tau2 = tau2 - (mass[:, 2, 0] * b0 + mass[:, 2, 1] * b1 + mass[:, 2, 2] * delta_hat[:, 2])
+        b0 = cs * delta_hat[:, 0] - -sn * delta_hat[:, 1] + nu[:, 2] * nu[:, 1]
+        b1 = -sn * delta_hat[:, 0] + cs * delta_hat[:, 1] - nu[:, 2] * nu[:, 0]
+        tau0 = tau0 - (mass[:, 0, 0] * b0 + mass[:, 0, 1] * b1 + mass[:, 0, 2] * delta_hat[:, 2] + damp_u)
+        tau2 = tau2 - (mass[:, 2, 0] * b0 + mass[:, 2, 1] * b1 + mass[:, 2, 2] * delta_hat[:, 2] + load_n)
     x, y, n = _allocate_np(tau0, tau2, p[10:13], gain, offset, amat, bmat, bounds)
     sat_x, sat_n = np.abs(x - tau0) > SATURATED, np.abs(n - tau2) > SATURATED
     state[:, 5] += np.where(sat_x, 0.0, dt * e_u)
