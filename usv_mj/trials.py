@@ -37,7 +37,7 @@ from usv_mj.guidance import reference_tracks
 from usv_mj.sim import Simulation
 
 __all__ = ["TrialSetup", "setup", "scenario_text", "run_trial", "turning_quantities", "zigzag_quantities",
-           "run_all", "IMO", "imo_criteria", "SPIRAL_DEG", "steady_turn_curve", "spiral_loop"]
+           "run_all", "IMO", "imo_criteria", "SPIRAL_DEG", "steady_turn_curve", "spiral_loop", "separatrix_rate"]
 
 HARD_OVER_DEG = 35.0
 SPIRAL_DEG = (35.0, 25.0, 15.0, 10.0, 5.0, 2.0, 0.0, -2.0, -5.0, -10.0, -15.0, -25.0, -35.0)
@@ -185,7 +185,8 @@ def turning_quantities(t, eta, nu, u0, length) -> dict:
 
 def zigzag_quantities(t, eta, angle_deg, nu=None) -> dict:
     """Initial turning time [s] (heading change reaches +angle), first and second overshoot [deg]
-    (nan: the heading never came back to -angle); with ``nu`` also the yaw rate at the end [rad/s]."""
+    (nan: the heading never came back to -angle); with ``nu`` also the yaw rate at the first reversal
+    and at the end [rad/s]."""
     psi = np.degrees(np.unwrap(eta[:, 2]) - eta[0, 2])
     t1, k1 = _crossing(t, psi, angle_deg)
     k2 = _after(t, psi, -angle_deg, k1)
@@ -194,7 +195,8 @@ def zigzag_quantities(t, eta, angle_deg, nu=None) -> dict:
     second = -angle_deg - psi[int(k2):int(k3) + 1].min() if k3 > 0 else np.nan
     return {"initial_turning_time": float(t1), "first_overshoot": float(first), "second_overshoot": float(second),
             "initial_turning_distance": float(np.interp(t1, t, _distance(t, eta)))} | (
-                {} if nu is None else {"final_rate": float(nu[-1, 2])})
+                {} if nu is None else {"rate_at_reversal": float(_at(nu[:, 2], k1)) if k1 >= 0 else np.nan,
+                                       "final_rate": float(nu[-1, 2])})
 
 
 def _after(t, y, level, start):
@@ -250,14 +252,16 @@ def run_all(s: TrialSetup, out: Path | None = None) -> tuple[dict, dict]:
                                                                                s.length), yaw_moment=s.hard_over)
     runs["turning"] = turn
     q.update({f"turning.{k}": v for k, v in turn["results"].items()})
+    curve = steady_turn_curve(s)
     for angle in (10, 20):
         z = run_trial(s, 6 * time_360 / 4, log(f"zigzag{angle}"), lambda a, A=angle: zigzag_quantities(
             a["t"], a["eta"], A, a["nu"]), yaw_moment=s.hard_over * angle / HARD_OVER_DEG, zigzag_deg=float(angle))
         runs[f"zigzag{angle}"] = z
         q.update({f"zigzag{angle}.{k}": v for k, v in z["results"].items()})
+        q[f"zigzag{angle}.separatrix_rate"] = separatrix_rate(curve, -float(angle))
     q.update(_stopping(s, log, runs))
     q.update(_pull_out(s, time_360, log, runs))
-    q.update(_spiral(s, time_360, runs))
+    q.update(_spiral(s, time_360, runs, curve))
     q["straight_course.eigenvalue"] = course_eigenvalue(s)
     return q, runs
 
@@ -300,7 +304,7 @@ def _pull_out(s, time_360, log, runs) -> dict:
     return {f"pull_out.{k}": v for k, v in a["results"].items()}
 
 
-def _spiral(s, time_360, runs) -> dict:
+def _spiral(s, time_360, runs, curve) -> dict:
     """Both branches: from a steady hard-over turn to port down to hard over to starboard, and from
     one to starboard up to hard over to port (module docstring)."""
     out, branches = {}, {}
@@ -313,7 +317,6 @@ def _spiral(s, time_360, runs) -> dict:
             rates.append(float(nu[2]))
             out[f"spiral.rate_{angle:+g}deg_{name}"] = float(nu[2])
         branches[name] = (np.array(angles), np.array(rates))
-    curve = steady_turn_curve(s)
     runs["spiral"] = {"branches": branches, "curve": curve}
     return out | {f"spiral.{k}": v for k, v in spiral_loop(curve).items()}
 
@@ -340,6 +343,18 @@ def steady_turn_curve(s: TrialSetup, r_max: float | None = None, count: int = 40
     keep = np.isfinite(table[:, 2])
     return {"r": rates[keep], "u": table[keep, 0], "v": table[keep, 1], "N": table[keep, 2],
             "delta_deg": table[keep, 2] / s.hard_over * HARD_OVER_DEG}
+
+
+def separatrix_rate(curve: dict, delta_deg: float) -> float:
+    """The yaw rate [rad/s] on the steady-turn curve's unstable branch at steering ``delta_deg``:
+    steering delta from a turn faster than this (same sign) does not reverse it; nan off the branch."""
+    r, delta = curve["r"], curve["delta_deg"]
+    falling = np.flatnonzero(np.diff(delta) < 0)
+    if falling.size == 0:
+        return float("nan")
+    branch = slice(falling[0], falling[-1] + 2)
+    d, rr = delta[branch][::-1], r[branch][::-1]
+    return float(np.interp(delta_deg, d, rr)) if d[0] <= delta_deg <= d[-1] else float("nan")
 
 
 def spiral_loop(curve: dict) -> dict:

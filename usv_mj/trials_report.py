@@ -14,7 +14,8 @@ __all__ = ["write_report", "table_rows", "spiral_lines"]
 _UNITS = {"advance": "m", "transfer": "m", "tactical_diameter": "m", "turning_radius": "m", "speed_loss": "-",
           "advance_L": "L", "tactical_diameter_L": "L", "initial_turning_time": "s", "first_overshoot": "deg",
           "second_overshoot": "deg", "initial_turning_distance": "m", "track_reach": "m", "steady_rate": "rad/s",
-          "residual_rate": "rad/s", "eigenvalue": "1/s", "final_rate": "rad/s"}
+          "residual_rate": "rad/s", "eigenvalue": "1/s", "final_rate": "rad/s", "rate_at_reversal": "rad/s",
+          "separatrix_rate": "rad/s"}
 
 
 def _fmt(value) -> str:
@@ -86,7 +87,9 @@ def spiral_lines(q: dict, spiral: dict) -> list[str]:
     if half > trials.HARD_OVER_DEG:
         lines.append(f"The loop reaches +-{half:.4g} deg, beyond hard over (+-{trials.HARD_OVER_DEG:g} deg): no steering "
                      "the thrusters give at X_0 reverses a steady turn, so the zig-zags never come back "
-                     "(their overshoots are 'not reached'; the heading keeps turning at `final_rate`).")
+                     "(their overshoots are 'not reached'; the heading keeps turning at `final_rate`): at the "
+                     "reversal the yaw rate (`rate_at_reversal`) is already beyond the unstable steady turn of the "
+                     "reversed steering (`separatrix_rate`).")
     elif half > 0:
         lines.append(f"Steering inside +-{half:.4g} deg does not reverse a steady turn.")
     return lines
