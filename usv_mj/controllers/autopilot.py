@@ -26,6 +26,11 @@ psi_d, r_d, a_d come from a third-order reference model driven by the guidance's
 
     a_d' = w_r^3 wrap(psi_r - psi_d) - (2 zeta_r + 1) w_r^2 r_d - (2 zeta_r + 1) w_r a_d
 
+by forward Euler at the control period, as Fossen's ``refModel3`` (PythonVehicleSimulator) except at
+the rate limit: there a_d is set to 0 (Fossen's keeps integrating a_d while r_d is clipped, which winds
+it up and overshoots when r_d leaves the limit). Linear and unsaturated it is the filter
+psi_d / psi_r = w_r^3 / ((s + w_r)(s^2 + 2 zeta_r w_r s + w_r^2)) (``tests/test_autopilot.py``).
+
 Surge, m_u = M_11: X = m_u (u_d' - 2 l ~u - l^2 int(~u)) + [(C(nu) + D(nu)) nu]_1 -
 [tau_d]_1, u_d low-pass filtered (time constant T_u) from the reference speed
 |eta_d'[0:2]|. [X, 0, N] is allocated on the vessel's thrusters (:class:`ThrustAllocator`,
