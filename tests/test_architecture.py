@@ -21,7 +21,8 @@ LAYERS = [
     ("scenario", ("scenario",)),
     ("engine", ("scene", "coupling", "coupling6", "fastloop", "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
-    ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report")),
+    ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report",
+                     "trials_stability")),
     ("suite", ("suite",)),
     ("cli", ("cli",)),
 ]

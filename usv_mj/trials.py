@@ -35,11 +35,12 @@ from usv_mj import recording, scenario as scenario_mod, vessels
 from usv_mj.actuation import ThrustAllocator
 from usv_mj.guidance import reference_tracks
 from usv_mj.sim import Simulation
+from usv_mj.trials_stability import (HARD_OVER_DEG, course_eigenvalue, separatrix_rate, spiral_loop,
+                                     steady_rate_guess, steady_turn_curve)
 
 __all__ = ["TrialSetup", "setup", "scenario_text", "run_trial", "turning_quantities", "zigzag_quantities",
            "run_all", "IMO", "imo_criteria", "SPIRAL_DEG", "steady_turn_curve", "spiral_loop", "separatrix_rate"]
 
-HARD_OVER_DEG = 35.0
 SPIRAL_DEG = (35.0, 25.0, 15.0, 10.0, 5.0, 2.0, 0.0, -2.0, -5.0, -10.0, -15.0, -25.0, -35.0)
 SPIRAL_HOLD = 40.0   # s at each steering angle of the spiral
 _TIMESTEP, _CONTROL_HZ, _LOG_HZ = 0.002, 50.0, 50.0
@@ -247,7 +248,7 @@ def run_all(s: TrialSetup, out: Path | None = None) -> tuple[dict, dict]:
     """Every trial; (quantities by 'trial.name', arrays by trial). Logs into ``out`` when given."""
     log = (lambda name: out / f"{name}.mcap") if out is not None else (lambda name: None)
     q, runs = {}, {}
-    time_360 = 2 * np.pi / max(1e-3, _steady_rate_guess(s)) * 1.5 + 20.0
+    time_360 = 2 * np.pi / max(1e-3, steady_rate_guess(s)) * 1.5 + 20.0
     turn = run_trial(s, time_360, log("turning"), lambda a: turning_quantities(a["t"], a["eta"], a["nu"], s.speed,
                                                                                s.length), yaw_moment=s.hard_over)
     runs["turning"] = turn
@@ -264,23 +265,6 @@ def run_all(s: TrialSetup, out: Path | None = None) -> tuple[dict, dict]:
     q.update(_spiral(s, time_360, runs, curve))
     q["straight_course.eigenvalue"] = course_eigenvalue(s)
     return q, runs
-
-
-def course_eigenvalue(s: TrialSetup) -> float:
-    """The largest real part [1/s] of the sway-yaw linearisation about the straight course at u_0
-    (central differences of :func:`usv_mj.hydrodynamics.acceleration`): > 0 directionally unstable."""
-    hull, nu0, tau = vessels.get(s.vessel).hull, np.array([s.speed, 0.0, 0.0]), np.array([s.surge_force, 0.0, 0.0])
-    jac, h = np.zeros((2, 2)), 1e-7
-    for j, k in enumerate((1, 2)):
-        d = np.zeros(3)
-        d[k] = h
-        jac[:, j] = ((hd.acceleration(hull, nu0 + d, tau) - hd.acceleration(hull, nu0 - d, tau)) / (2 * h))[[1, 2]]
-    return float(np.linalg.eigvals(jac).real.max())
-
-
-def _steady_rate_guess(s: TrialSetup) -> float:
-    """A first guess of the hard-over yaw rate, N_35 / (-N_r) [rad/s] (linear yaw damping only)."""
-    return s.hard_over / -vessels.get(s.vessel).hull.N_r
 
 
 def _stopping(s, log, runs) -> dict:
@@ -319,54 +303,3 @@ def _spiral(s, time_360, runs, curve) -> dict:
         branches[name] = (np.array(angles), np.array(rates))
     runs["spiral"] = {"branches": branches, "curve": curve}
     return out | {f"spiral.{k}": v for k, v in spiral_loop(curve).items()}
-
-
-def steady_turn_curve(s: TrialSetup, r_max: float | None = None, count: int = 401) -> dict:
-    """The steady turns at X_0: for each yaw rate r [rad/s] the (u, v) [m/s] that balance surge and
-    sway, (C(nu) + D(nu)) nu = [X_0, 0, N], and the moment N [N m] that holds it, as the steering
-    angle equivalent delta = 35 N / N_35 [deg] (the reverse-spiral curve). Continuation in r from
-    the straight course, Newton by scipy ``fsolve``, as far as a steady turn ahead (u > 0) exists."""
-    from scipy.optimize import fsolve
-    hull = vessels.get(s.vessel).hull
-    r_max = 2.0 * _steady_rate_guess(s) if r_max is None else r_max
-    rates = np.linspace(-r_max, r_max, count)
-    load = lambda u, v, r: (hd.coriolis(hull, np.array([u, v, r])) + hd.damping(hull, np.array([u, v, r]))) @ [u, v, r]  # noqa: E731
-    table = np.full((count, 3), np.nan)
-    for order in (range(count // 2, count), range(count // 2, -1, -1)):
-        guess = np.array([s.speed, 0.0])
-        for k in order:
-            guess, info, _, _ = fsolve(lambda x: load(x[0], x[1], rates[k])[:2] - [s.surge_force, 0.0], guess,
-                                       xtol=1e-13, full_output=True)
-            if np.abs(info["fvec"]).max() > 1e-9 * max(1.0, abs(s.surge_force)) or guess[0] <= 0.0:
-                break             # no steady ahead turn this fast: the curve ends (nan beyond)
-            table[k] = guess[0], guess[1], load(guess[0], guess[1], rates[k])[2]
-    keep = np.isfinite(table[:, 2])
-    return {"r": rates[keep], "u": table[keep, 0], "v": table[keep, 1], "N": table[keep, 2],
-            "delta_deg": table[keep, 2] / s.hard_over * HARD_OVER_DEG}
-
-
-def separatrix_rate(curve: dict, delta_deg: float) -> float:
-    """The yaw rate [rad/s] on the steady-turn curve's unstable branch at steering ``delta_deg``:
-    steering delta from a turn faster than this (same sign) does not reverse it; nan off the branch."""
-    r, delta = curve["r"], curve["delta_deg"]
-    falling = np.flatnonzero(np.diff(delta) < 0)
-    if falling.size == 0:
-        return float("nan")
-    branch = slice(falling[0], falling[-1] + 2)
-    d, rr = delta[branch][::-1], r[branch][::-1]
-    return float(np.interp(delta_deg, d, rr)) if d[0] <= delta_deg <= d[-1] else float("nan")
-
-
-def spiral_loop(curve: dict) -> dict:
-    """The hysteresis loop of the steady-turn curve: where delta(r) falls with r the turn is unstable,
-    and the loop spans the steering angles between that branch's two ends (0 when delta rises
-    everywhere: a directionally stable hull). ``loop_width_deg`` [deg equivalent], ``loop_width_N``
-    [N m], ``loop_height`` [rad/s]: the difference of the two stable rates at zero steering."""
-    r, delta, moment = curve["r"], curve["delta_deg"], curve["N"]
-    falling = np.flatnonzero(np.diff(delta) < 0)
-    if falling.size == 0:
-        return {"loop_width_deg": 0.0, "loop_width_N": 0.0, "loop_height": 0.0}
-    lo, hi = falling[0], falling[-1] + 1                     # the branch's ends (turning points)
-    height = np.interp(0.0, delta[hi:], r[hi:]) - np.interp(0.0, delta[:lo + 1], r[:lo + 1])
-    return {"loop_width_deg": float(delta[lo] - delta[hi]), "loop_width_N": float(moment[lo] - moment[hi]),
-            "loop_height": float(height)}
