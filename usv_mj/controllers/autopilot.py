@@ -79,25 +79,24 @@ class AutopilotSpec:
     vessel: str = field("cybership2", unit="-", doc="registered vessel whose thrusters allocate [X, 0, N]")
     layout: str | None = field("underactuated", unit="-", doc="its thruster layout (vessel.toml); none: its first")
 
-    def check_vessel(self, vessel, definition) -> None:
-        """Refuse (:class:`SpecError`, key relative to this table) an allocation on thrusters the
-        vessel does not drive: ``vessel`` must be its ``model``, ``layout`` one of its layouts and,
-        with ``thrusters`` actuators, the same layout (none: the vessel's first); ``feedforward``
-        needs an observer."""
-        model, actuators = vessel.model, vessel.actuators
+    def check_vessel(self, where: str, definition, actuators, observer) -> None:
+        """Refuse (:class:`SpecError` under ``where``) an allocation on thrusters the vessel does not
+        drive: ``vessel`` must be its name, ``layout`` one of its layouts and, with ``thrusters``
+        actuators, the same layout (none: the vessel's first); ``feedforward`` needs an observer."""
+        model = definition.name
         if self.vessel != model:
-            raise SpecError("vessel", self.vessel, f"expected the vessel's model {model!r} (the autopilot allocates "
-                            "onto that vessel's thrusters)")
-        layout = self.layout or definition.default_layout
+            raise SpecError(f"{where}.vessel", self.vessel, f"expected the vessel's model {model!r} (the autopilot "
+                            "allocates onto that vessel's thrusters)")
+        layout = self.layout or (definition.default_layout if definition.thrusters else None)
         if layout not in definition.thrusters:
-            raise SpecError("layout", self.layout, f"expected a thruster layout of {model}: "
+            raise SpecError(f"{where}.layout", self.layout, f"expected a thruster layout of {model}: "
                             f"{', '.join(definition.thrusters)}")
-        if self.feedforward and vessel.observer.kind == "none":
-            raise SpecError("feedforward", True, "expected false without an observer (observer.kind = 'none')")
         driven = getattr(actuators, "layout", False)
         if driven is not False and (driven or definition.default_layout) != layout:
-            raise SpecError("layout", self.layout, f"expected the actuators' layout "
+            raise SpecError(f"{where}.layout", self.layout, f"expected the actuators' layout "
                             f"{driven or definition.default_layout!r} (vessels' actuators.layout)")
+        if self.feedforward and observer.kind == "none":
+            raise SpecError(f"{where}.feedforward", True, "expected false without an observer (observer.kind = 'none')")
 
 
 def autopilot_gains(m, d, omega_n, zeta, integral=True):
