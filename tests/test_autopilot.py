@@ -135,7 +135,8 @@ def _random_inputs(rng, n):
 
 @pytest.mark.parametrize("layout, options", [("underactuated", {}), ("full", {}),
                                               ("underactuated", {"reference_model": False, "speed": 0.4}),
-                                              ("full", {"integral": False, "feedforward": False})])
+                                              ("full", {"integral": False, "feedforward": False}),
+                                              ("underactuated", {"cancel_loads": False, "feedforward": True})])
 def test_the_compiled_autopilot_is_its_numpy_twin_bit_for_bit(layout, options):
     rng = np.random.default_rng(7)
     n = 5
@@ -237,3 +238,21 @@ controller = {{ kind = "autopilot", layout = "full", feedforward = true }}
     # the feed-forward subtracts only the external part of Delta_hat: the heading settles (measured
     # -0.0017 rad at 20 s); subtracting all of M R^T Delta_hat cancelled the damping twice (-0.33 rad, a limit cycle)
     assert abs(a["eta"][-1, 0, 2] - 0.6) < 0.02
+
+
+def _otter_path(kind, gain=None):
+    from usv_mj.registry import REFERENCES
+    sc = scenario.load("otter_ilos_current")
+    table = {"kind": kind, "waypoints": [[0.0, 0.0], [300.0, 0.0]], "lookahead": 10.0, "speed": 1.5}
+    if gain is not None:
+        table["gain"] = gain
+    a = Simulation(sc.with_vessels([sc.vessels[0].replace(reference=REFERENCES.parse(table, "reference"))])).run().arrays
+    return a["cross_track"][a["t"] > a["t"][-1] - 30.0, 0, 0]
+
+
+def test_ilos_and_the_autopilot_hold_the_otter_on_its_path_in_a_cross_current():
+    # 0.3 m/s across the path at U = 1.5 m/s, Delta = 10 m: LOS crabs off by Delta tan(beta) (measured
+    # 1.962 m); ILOS (kappa 0.3) removes it: the last 30 s of 200 s measured |y_e| <= 0.0052 m
+    plain, integral = _otter_path("los"), _otter_path("ilos", 0.3)
+    assert plain.mean() == pytest.approx(10.0 * np.tan(np.arcsin(0.3 / 1.5)), rel=0.05)   # 2.041 m; measured -3.9 %
+    assert np.abs(integral).max() < 0.01

@@ -9,6 +9,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj import trials, vessels
 from usv_mj.actuation import ThrustAllocator, configuration_matrix
 
+_RTOL_OTTER = 5e-6   # measured: advance 3.7e-7, tactical diameter 4.8e-7 (Otter vs DOP853); the issue asks <= 1 %
 _RTOL_TRIAL = 2e-5   # measured: advance 7e-7, tactical diameter 2e-6 (RK4 dt = 2 ms, 50 Hz log); the issue asks <= 1 %
 
 
@@ -142,3 +143,53 @@ def test_a_zigzag_reverses_exactly_when_its_steering_leaves_the_spiral_loop(frac
     assert np.isfinite(q["first_overshoot"]) == reverses
     if not reverses:   # still turning to port, at the steady-turn curve's rate for -10 deg (0.2486 rad/s)
         assert q["final_rate"] == pytest.approx(_curve_rate(curve, -10.0, +1), rel=1e-3)   # measured 2e-6
+
+
+# --- the Otter (6 DOF, two propellers) against tests/otter_reference.py (Fossen's matrix form, DOP853) ---
+
+def _otter_reference_turn(s, duration):
+    """Approach at X_0 then hard over, the shaft speeds the propellers' allocation gives, integrated
+    by DOP853 on the independent Otter; planar world/FLU arrays from the steering start, its frame."""
+    import otter_reference as ref
+    from usv_mj.actuation import PropellerAllocation
+    allocation = PropellerAllocation(vessels.get("otter").hull)
+    otter, x = ref.Otter(), np.zeros(14)
+    n_straight, n_turn = allocation.allocate([s.surge_force, 0.0, 0.0]), allocation.allocate([s.surge_force, 0.0, s.hard_over])
+    x = solve_ivp(lambda t, y: otter.f(t, y, n_straight), (0.0, s.approach), x, method="DOP853",
+                  rtol=ref.RTOL, atol=ref.ATOL).y[:, -1]
+    t = np.linspace(0.0, duration, int(duration * 200) + 1)
+    sol = solve_ivp(lambda t, y: otter.f(t, y, n_turn), (0.0, duration), x, method="DOP853", rtol=ref.RTOL,
+                    atol=ref.ATOL, t_eval=t)
+    north, east, psi = sol.y[0], -sol.y[1], -sol.y[5]            # NED/FRD -> world z up / FLU
+    c, sn = np.cos(psi[0]), np.sin(psi[0])
+    dx, dy = north - north[0], east - east[0]
+    eta = np.stack([c * dx + sn * dy, -sn * dx + c * dy, psi - psi[0]], -1)
+    nu = np.stack([sol.y[6], -sol.y[7], -sol.y[11]], -1)
+    return sol.t, eta, nu, x
+
+
+@pytest.fixture(scope="module")
+def otter_setup():
+    return trials.setup("otter")
+
+
+def test_the_otter_trials_steer_by_differential_thrust_of_its_propellers(otter_setup):
+    s = otter_setup
+    assert s.dynamics == "otter_6dof" and "differential thrust of the two propellers" in s.steering()
+    hull = vessels.get("otter").hull
+    full = hull.params.k_pos * hull.n_max ** 2                        # one propeller's bollard pull, 119.68 N
+    assert s.surge_force == pytest.approx(full, rel=1e-9)             # half of both: one propeller's worth
+    assert s.hard_over == pytest.approx(abs(hull.l2) * full, rel=1e-9)   # one at full, the other stopped
+    assert s.astern_force == pytest.approx(2 * hull.params.k_neg * hull.n_min ** 2, rel=1e-9)
+
+
+def test_the_otter_turning_circle_matches_an_independent_integration(otter_setup):
+    s = otter_setup
+    duration = 40.0
+    sim = trials.run_trial(s, duration, yaw_moment=s.hard_over)
+    t, eta, nu, x_approach = _otter_reference_turn(s, duration)
+    assert s.speed == pytest.approx(x_approach[6], rel=1e-6)          # u_0 at the end of the approach
+    ours = trials.turning_quantities(sim["t"], sim["eta"], sim["nu"], s.speed, s.length)
+    ref = trials.turning_quantities(t, eta, nu, s.speed, s.length)
+    for key in ("advance", "tactical_diameter", "transfer", "turning_radius"):
+        assert ours[key] == pytest.approx(ref[key], rel=_RTOL_OTTER), key

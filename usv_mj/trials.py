@@ -15,8 +15,8 @@ and speed loss 1 - U / u_0 after 360 deg; zig-zag -- initial turning time (to th
 first and second overshoot; stopping -- track reach of a coasting stop (to U < 0.05 u_0) and of a
 crash stop (full astern, to u = 0); pull-out -- the yaw rate left 60 s after hard over is released;
 spiral (Dieudonne, run both ways) -- one continuous run from hard over to port down to hard over to
-starboard and back, ``SPIRAL_HOLD`` s at each steering angle of ``SPIRAL_DEG`` (each step starts from
-the previous step's state), the yaw rate at the end of each hold: on a directionally unstable hull the
+starboard and back, ``SPIRAL_HOLD`` s at each steering angle of ``SPIRAL_DEG`` (one run per branch,
+the steering moment stepped by the program's ``yaw_schedule``), the yaw rate at the end of each hold: on a directionally unstable hull the
 two branches differ (the hysteresis loop); the steady-turn curve N(r) (what Bech's reverse spiral
 measures, unstable branch included), solved from the hull's steady surge-sway-yaw equations at X_0,
 gives the loop's exact width (:func:`steady_turn_curve`); the straight course's sway-yaw eigenvalue
@@ -24,6 +24,7 @@ gives the loop's exact width (:func:`steady_turn_curve`); the straight course's 
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,7 +33,7 @@ from scipy.optimize import brentq
 
 from usv_mj import hydrodynamics as hd
 from usv_mj import recording, scenario as scenario_mod, vessels
-from usv_mj.actuation import ThrustAllocator
+from usv_mj import trials_forces as forces
 from usv_mj.guidance import reference_tracks
 from usv_mj.sim import Simulation
 from usv_mj.trials_stability import (HARD_OVER_DEG, course_eigenvalue, separatrix_rate, spiral_loop,
@@ -49,7 +50,9 @@ _TIMESTEP, _CONTROL_HZ, _LOG_HZ = 0.002, 50.0, 50.0
 @dataclass(frozen=True)
 class TrialSetup:
     """The vessel, its thruster layout and the trial's forces: X_0 [N], N_35 [N m], X_astern [N],
-    the approach speed u_0 [m/s] and the length L [m]."""
+    the approach speed u_0 [m/s] and the length L [m]; ``dynamics`` the vessel model, ``approach``
+    [s] the straight run at X_0 from rest before each trial (6-DOF: the hull settles to its trim;
+    planar hulls start at u_0, 0 s), ``hold`` [s] per spiral step, ``stop_duration`` [s]."""
 
     vessel: str
     layout: str
@@ -58,37 +61,29 @@ class TrialSetup:
     astern_force: float
     speed: float
     length: float
+    dynamics: str = "planar_3dof"
+    approach: float = 0.0
+    hold: float = SPIRAL_HOLD
+    stop_duration: float = 120.0
 
     def steering(self) -> str:
         """The steering input named for the report."""
-        return (f"yaw moment by differential thrust of the '{self.layout}' thrusters; hard over (35 deg "
+        what = "the two propellers" if self.dynamics != "planar_3dof" else f"the '{self.layout}' thrusters"
+        return (f"yaw moment by differential thrust of {what}; hard over (35 deg "
                 f"equivalent) N_35 = {self.hard_over:.4g} N m at X_0 = {self.surge_force:.4g} N")
-
-
-def _largest(allocator: ThrustAllocator, direction) -> float:
-    """The largest s > 0 with s * direction feasible (allocated exactly), by bisection."""
-    direction = np.asarray(direction, dtype=float)
-
-    def feasible(s):
-        tau = s * direction
-        return np.allclose(allocator.allocate(tau)[0] @ allocator.B.T, tau, rtol=0.0, atol=1e-9)
-    lo, hi = 0.0, 1.0
-    while feasible(hi) and hi < 1e6:
-        lo, hi = hi, 2 * hi
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if feasible(mid) else (lo, mid)
-    return lo
 
 
 def setup(name: str, layout: str | None = None, thrust_fraction: float = 0.5) -> TrialSetup:
     definition = vessels.get(name)
-    layout_name = layout or definition.default_layout
-    allocator = ThrustAllocator(definition.layout(layout_name))
-    x0 = thrust_fraction * _largest(allocator, [1.0, 0.0, 0.0])
-    offset = np.array([x0, 0.0, 0.0])
-    hard = _bisect_moment(allocator, offset)
-    astern = -_largest(allocator, [-1.0, 0.0, 0.0])
+    planar = definition.dynamics == "planar_3dof"
+    layout_name = (layout or definition.default_layout) if planar else "propellers"
+    feasible = forces.feasibility(definition, layout_name if planar else None)
+    x0 = thrust_fraction * forces.largest(feasible, [1.0, 0.0, 0.0])
+    hard = forces.hard_over(feasible, x0)
+    astern = -forces.largest(feasible, [-1.0, 0.0, 0.0])
+    if not planar:
+        return _setup6(TrialSetup(name, layout_name, x0, hard, astern, 0.0, definition.geometry.length,
+                                  definition.dynamics, _APPROACH6, _HOLD6, _STOP6))
     hull = definition.hull
 
     def surge(u):
@@ -97,20 +92,22 @@ def setup(name: str, layout: str | None = None, thrust_fraction: float = 0.5) ->
                       definition.geometry.length)
 
 
-def _bisect_moment(allocator, offset) -> float:
-    lo, hi = 0.0, 100.0
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        tau = offset + [0.0, 0.0, mid]
-        ok = np.allclose(allocator.allocate(tau)[0] @ allocator.B.T, tau, rtol=0.0, atol=1e-9)
-        lo, hi = (mid, hi) if ok else (lo, mid)
-    return lo
+_APPROACH6, _HOLD6, _STOP6 = 20.0, 20.0, 40.0   # s: a 6-DOF hull's approach, spiral step, stop run
+
+
+def _setup6(s: TrialSetup) -> TrialSetup:
+    """u_0 of a 6-DOF hull: the surge speed at the end of its approach (a straight run at X_0)."""
+    a = run_trial(s, 0.0)
+    return dataclasses.replace(s, speed=float(a["nu"][-1, 0]))
 
 
 def scenario_text(s: TrialSetup, duration: float, nu0=None, **program) -> str:
-    """A scenario of the trial: the vessel at u_0 (or ``nu0``) on its thrusters under the steering program."""
+    """A scenario of the trial: the vessel at u_0 (or ``nu0``) on its thrusters under the steering
+    program; a 6-DOF vessel from rest on its propellers, the program's times shifted by the approach."""
+    if s.dynamics != "planar_3dof":
+        return _scenario_text6(s, duration, **program)
     nu0 = [s.speed, 0.0, 0.0] if nu0 is None else [float(v) for v in nu0]
-    fields = ", ".join(f"{k} = {float(v)!r}" for k, v in program.items() if v is not None)
+    fields = _program(s, program)
     return f"""name = "trial"
 [simulation]
 duration = {float(duration)!r}
@@ -127,29 +124,71 @@ controller = {{ kind = "maneuver", surge_force = {s.surge_force!r}, {fields} }}
 """
 
 
+def _program(s: TrialSetup, program: dict) -> str:
+    """The maneuver's keys as TOML, its times after the approach."""
+    out = []
+    for k, v in program.items():
+        if v is None:
+            continue
+        if k == "yaw_schedule":
+            out.append(f"{k} = [{', '.join(f'[{float(t) + s.approach!r}, {float(n)!r}]' for t, n in v)}]")
+        else:
+            out.append(f"{k} = {float(v) + (s.approach if k.endswith('_time') else 0.0)!r}")
+    if s.approach and "steer_time" not in program:
+        out.append(f"steer_time = {s.approach!r}")
+    return ", ".join(out)
+
+
+def _scenario_text6(s: TrialSetup, duration: float, **program) -> str:
+    return f"""name = "trial"
+[simulation]
+duration = {float(duration) + s.approach!r}
+timestep = {_TIMESTEP}
+control_rate = {_CONTROL_HZ}
+log_rate = {_LOG_HZ}
+settle_after = 0.0
+[[vessels]]
+name = "usv0"
+model = "{s.vessel}"
+actuators = {{ kind = "propellers" }}
+controller = {{ kind = "maneuver", surge_force = {s.surge_force!r}, {_program(s, program)} }}
+"""
+
+
 def run_trial(s: TrialSetup, duration: float, log: Path | None = None, results=None, nu0=None, **program) -> dict:
     """One trial's arrays: t (T,), eta (T, 3), nu (T, 3), tau (T, 3), ctrl (T, k); logged to
     ``log`` (MCAP) with ``results(arrays) -> dict`` as the event ``/trials/results``."""
     sim = Simulation(scenario_mod.parse(scenario_text(s, duration, nu0, **program), f"trial of {s.vessel}"))
     if log is None:
-        arrays = _arrays(sim.run())
+        arrays = _arrays(sim.run(), s.approach)
         return arrays | {"results": results(arrays) if results else {}}
     with recording.Recorder(log, vessels=sim.names, scenario_text=sim.scenario.text, scenario_name="trial",
                             metadata={"command": "usv-mj trials", "trial": log.stem}) as rec:
         g = vessels.get(s.vessel).geometry
         rec.write_scene(0.0, hulls={"usv0": (g.length, g.beam, g.height)},
                         references=reference_tracks(sim.references, sim.names, duration), obstacles=[])
-        arrays = _arrays(sim.run(recorder=rec))
+        arrays = _arrays(sim.run(recorder=rec), s.approach)
         out = results(arrays) if results else {}
         rec.write_event(float(arrays["t"][-1]), "/trials/results", {k: float(v) for k, v in out.items()})
     return arrays | {"results": out}
 
 
-def _arrays(result) -> dict:
+def _arrays(result, approach: float = 0.0) -> dict:
+    """The logged planar arrays; after an approach, from its end on, in the frame of the pose there
+    (t = 0, eta = 0: the trial starts at the origin heading +x, as from u_0 on a planar hull)."""
     if result.diverged is not None:
         raise RuntimeError(str(result.diverged))
     a = result.arrays
-    return {"t": a["t"], "eta": a["eta"][:, 0], "nu": a["nu"][:, 0], "tau": a["tau"][:, 0], "ctrl": a["ctrl"][:, 0]}
+    out = {"t": a["t"], "eta": a["eta"][:, 0], "nu": a["nu"][:, 0], "tau": a["tau"][:, 0], "ctrl": a["ctrl"][:, 0]}
+    if not approach:
+        return out
+    k = int(np.searchsorted(out["t"], approach - 1e-9))
+    out = {key: v[k:] for key, v in out.items()}
+    x, y, psi = (out["eta"][:, j] - out["eta"][0, j] for j in range(3))
+    c, s = np.cos(out["eta"][0, 2]), np.sin(out["eta"][0, 2])
+    out["eta"] = np.stack([c * x + s * y, -s * x + c * y, psi], -1)
+    out["t"] = out["t"] - out["t"][0]
+    return out
 
 
 def _crossing(t, y, level):
@@ -259,7 +298,7 @@ def run_all(s: TrialSetup, out: Path | None = None) -> tuple[dict, dict]:
             a["t"], a["eta"], A, a["nu"]), yaw_moment=s.hard_over * angle / HARD_OVER_DEG, zigzag_deg=float(angle))
         runs[f"zigzag{angle}"] = z
         q.update({f"zigzag{angle}.{k}": v for k, v in z["results"].items()})
-        q[f"zigzag{angle}.separatrix_rate"] = separatrix_rate(curve, -float(angle))
+        q[f"zigzag{angle}.separatrix_rate"] = separatrix_rate(curve, -float(angle)) if curve else np.nan
     q.update(_stopping(s, log, runs))
     q.update(_pull_out(s, time_360, log, runs))
     q.update(_spiral(s, time_360, runs, curve))
@@ -270,7 +309,7 @@ def run_all(s: TrialSetup, out: Path | None = None) -> tuple[dict, dict]:
 def _stopping(s, log, runs) -> dict:
     out = {}
     for name, force in (("stopping", 0.0), ("crash_stop", s.astern_force)):
-        a = run_trial(s, 120.0, log(name), lambda a, u0=s.speed, f=force: {
+        a = run_trial(s, s.stop_duration, log(name), lambda a, u0=s.speed, f=force: {
             "track_reach": _reach(a["t"], a["eta"], (a["nu"][:, 0] <= 0.0) if f < 0 else
                                   (np.hypot(a["nu"][:, 0], a["nu"][:, 1]) < 0.05 * u0))},
             stop_time=0.0, stop_force=force)
@@ -289,17 +328,18 @@ def _pull_out(s, time_360, log, runs) -> dict:
 
 
 def _spiral(s, time_360, runs, curve) -> dict:
-    """Both branches: from a steady hard-over turn to port down to hard over to starboard, and from
-    one to starboard up to hard over to port (module docstring)."""
+    """Both branches, one run each (module docstring): from a steady hard-over turn to port down to
+    hard over to starboard, and from one to starboard up to hard over to port."""
     out, branches = {}, {}
     for name, angles in (("down", SPIRAL_DEG), ("up", SPIRAL_DEG[::-1])):
-        rates, nu = [], None
-        for k, angle in enumerate(angles):
-            a = run_trial(s, time_360 if k == 0 else SPIRAL_HOLD, None, None, nu0=nu,
-                          yaw_moment=s.hard_over * angle / HARD_OVER_DEG)
-            nu = a["nu"][-1]
-            rates.append(float(nu[2]))
-            out[f"spiral.rate_{angle:+g}deg_{name}"] = float(nu[2])
-        branches[name] = (np.array(angles), np.array(rates))
+        ends = time_360 + s.hold * np.arange(len(angles))               # each step's end [s]
+        schedule = [(0.0 if k == 0 else ends[k - 1], s.hard_over * a / HARD_OVER_DEG) for k, a in enumerate(angles)]
+        a = run_trial(s, float(ends[-1]), None, None, yaw_moment=0.0, yaw_schedule=schedule)
+        rates = a["nu"][np.searchsorted(a["t"], ends - 1e-9) - 1, 2]
+        for angle, rate in zip(angles, rates):
+            out[f"spiral.rate_{angle:+g}deg_{name}"] = float(rate)
+        branches[name] = (np.array(angles), rates)
     runs["spiral"] = {"branches": branches, "curve": curve}
-    return out | {f"spiral.{k}": v for k, v in spiral_loop(curve).items()}
+    loop = spiral_loop(curve) if curve is not None else {"loop_width_deg": np.nan, "loop_width_N": np.nan,
+                                                          "loop_height": np.nan}
+    return out | {f"spiral.{k}": v for k, v in loop.items()}

@@ -64,7 +64,8 @@ def _figures(runs: dict, out: Path) -> list[str]:
 def _spiral_figure(plt, spiral: dict, out: Path) -> str:
     fig, ax = plt.subplots(figsize=(6, 4))
     curve = spiral["curve"]
-    ax.plot(curve["delta_deg"], curve["r"], "k-", lw=0.8, label="steady turns (reverse spiral curve)")
+    if curve is not None:
+        ax.plot(curve["delta_deg"], curve["r"], "k-", lw=0.8, label="steady turns (reverse spiral curve)")
     for name, marker in (("down", "v"), ("up", "^")):
         angles, rates = spiral["branches"][name]
         ax.plot(angles, rates, marker + "-", label=f"spiral {name}: hard over {'port -> stbd' if name == 'down' else 'stbd -> port'}")
@@ -82,7 +83,11 @@ def spiral_lines(q: dict, spiral: dict) -> list[str]:
     for angle in trials.SPIRAL_DEG:
         lines.append(f"| {angle:+g} | {q[f'spiral.rate_{angle:+g}deg_down']:.4g} | {q[f'spiral.rate_{angle:+g}deg_up']:.4g} |")
     width, half = q["spiral.loop_width_deg"], q["spiral.loop_width_deg"] / 2
-    lines += ["", f"Hysteresis loop of the steady-turn curve: width {width:.4g} deg equivalent "
+    gap = q["spiral.rate_+0deg_down"] - q["spiral.rate_+0deg_up"]
+    lines += ["", f"The two branches differ at zero steering by {gap:.4g} rad/s (simulated)."]
+    if not np.isfinite(width):
+        return lines + ["The steady-turn curve is not solved for a 6-DOF hull (the simulated branches only)."]
+    lines += [f"Hysteresis loop of the steady-turn curve: width {width:.4g} deg equivalent "
               f"({q['spiral.loop_width_N']:.4g} N m), height {q['spiral.loop_height']:.4g} rad/s at zero steering."]
     if half > trials.HARD_OVER_DEG:
         lines.append(f"The loop reaches +-{half:.4g} deg, beyond hard over (+-{trials.HARD_OVER_DEG:g} deg): no steering "

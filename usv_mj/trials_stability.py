@@ -21,6 +21,8 @@ def course_eigenvalue(s) -> float:
     """The largest real part [1/s] of the sway-yaw linearisation about the straight course at u_0
     (central differences of :func:`usv_mj.hydrodynamics.acceleration`): > 0 directionally unstable."""
     hull, nu0, tau = vessels.get(s.vessel).hull, np.array([s.speed, 0.0, 0.0]), np.array([s.surge_force, 0.0, 0.0])
+    if not isinstance(hull, hd.HullParams):
+        return float("nan")           # a 6-DOF hull: not linearised here
     jac, h = np.zeros((2, 2)), 1e-7
     for j, k in enumerate((1, 2)):
         d = np.zeros(3)
@@ -30,17 +32,24 @@ def course_eigenvalue(s) -> float:
 
 
 def steady_rate_guess(s) -> float:
-    """A first guess of the hard-over yaw rate, N_35 / (-N_r) [rad/s] (linear yaw damping only)."""
-    return s.hard_over / -vessels.get(s.vessel).hull.N_r
+    """A first guess of the hard-over yaw rate, N_35 / (-N_r) [rad/s] (linear yaw damping only; a
+    6-DOF hull: the root of D_66 r + k_rr D_66 r^2 = N_35)."""
+    hull = vessels.get(s.vessel).hull
+    if isinstance(hull, hd.HullParams):
+        return s.hard_over / -hull.N_r
+    d, k = float(hull.D[5, 5]), hull.params.N_rr_factor       # N_35 = d r + k d r^2 (the Otter's yaw damping)
+    return (np.sqrt(1.0 + 4.0 * k * s.hard_over / d) - 1.0) / (2.0 * k)
 
 
-def steady_turn_curve(s, r_max: float | None = None, count: int = 401) -> dict:
+def steady_turn_curve(s, r_max: float | None = None, count: int = 401) -> dict | None:
     """The steady turns at X_0: for each yaw rate r [rad/s] the (u, v) [m/s] that balance surge and
     sway, (C(nu) + D(nu)) nu = [X_0, 0, N], and the moment N [N m] that holds it, as the steering
     angle equivalent delta = 35 N / N_35 [deg] (the reverse-spiral curve). Continuation in r from
     the straight course, Newton by scipy ``fsolve``, as far as a steady turn ahead (u > 0) exists."""
     from scipy.optimize import fsolve
     hull = vessels.get(s.vessel).hull
+    if not isinstance(hull, hd.HullParams):
+        return None                   # a 6-DOF hull: the simulated spiral only
     r_max = 2.0 * steady_rate_guess(s) if r_max is None else r_max
     rates = np.linspace(-r_max, r_max, count)
     load = lambda u, v, r: (hd.coriolis(hull, np.array([u, v, r])) + hd.damping(hull, np.array([u, v, r]))) @ [u, v, r]  # noqa: E731

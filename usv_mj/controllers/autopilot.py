@@ -37,6 +37,11 @@ Surge, m_u = M_11: X = m_u (u_d' - 2 l ~u - l^2 int(~u)) + [(C(nu) + D(nu)) nu]_
 box-constrained least squares); the law returns what the thrusters can give, tau = B f, and
 stops each integral while its axis saturates (conditional integration, anti-windup).
 
+With ``cancel_loads = false`` N_nl = 0 and the surge's load is the linear drag at the desired speed,
+-X_u u_d (Fossen's autopilot: the Nomoto model only), for hulls in a current: the loads act on the
+velocity relative to the water, and cancelling them at the ground velocity (a sway of the current's
+sign opposite to the relative one) turns the Munk moment's cancellation into a push the wrong way.
+
 Observer feed-forward (``feedforward = true``, with an ``observer``): the observers estimate the
 paper's lumped term Delta = eta'' - R M^-1 tau = d + R M^-1 (-(C + D) nu) + R S(r) nu
 (:func:`usv_mj.observers.common.lumped_disturbance`), which holds the hydrodynamic loads this law
@@ -50,13 +55,13 @@ import numpy as np
 
 from usv_mj import hydrodynamics as hd
 from usv_mj import vessels
-from usv_mj.actuation import ThrustAllocator
+from usv_mj.actuation import ThrustAllocator, ThrusterLayout
 from usv_mj.controllers.autopilot_kernel import HULL_KEYS, autopilot_numpy, autopilot_step
 from usv_mj.controllers.common import Controller
 from usv_mj.registry import CONTROLLERS
 from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["AutopilotSpec", "HeadingAutopilot", "autopilot_gains", "design_step", "design_overshoot"]
+__all__ = ["AutopilotSpec", "HeadingAutopilot", "autopilot_gains", "design_step", "design_overshoot", "planar_design"]
 
 
 
@@ -75,9 +80,15 @@ class AutopilotSpec:
     surge_bandwidth: float = field(0.5, unit="rad/s", gt=0, doc="double pole l of the surge PI")
     surge_filter: float = field(2.0, unit="s", gt=0, doc="time constant T_u of the desired-speed filter")
     speed: float | None = field(None, unit="m/s", doc="fixed desired surge speed; none: the reference's speed")
+    cancel_loads: bool = field(True, doc="cancel (C + D) nu at the measured velocities; false: the linear Nomoto and "
+                               "surge design model only (d r_d, -X_u u_d): in a current the loads act on the "
+                               "relative velocity, which the law does not know")
     feedforward: bool = field(False, doc="subtract the external force the observer's Delta_hat gives (needs an observer)")
     vessel: str = field("cybership2", unit="-", doc="registered vessel whose thrusters allocate [X, 0, N]")
-    layout: str | None = field("underactuated", unit="-", doc="its thruster layout (vessel.toml); none: its first")
+    layout: str | None = field("underactuated", unit="-", doc="its thruster layout (vessel.toml); none: its first; "
+                               "'propellers' on a 6-DOF vessel (its two propellers)")
+
+    vessel_dynamics = ("planar_3dof", "otter_6dof")  # planar hulls, or the Otter through its planar design model
 
     def check_vessel(self, where: str, definition, actuators, observer) -> None:
         """Refuse (:class:`SpecError` under ``where``) an allocation on thrusters the vessel does not
@@ -87,6 +98,11 @@ class AutopilotSpec:
         if self.vessel != model:
             raise SpecError(f"{where}.vessel", self.vessel, f"expected the vessel's model {model!r} (the autopilot "
                             "allocates onto that vessel's thrusters)")
+        if definition.dynamics != "planar_3dof":
+            if self.layout != "propellers" or actuators.kind != "propellers":
+                raise SpecError(f"{where}.layout", self.layout, f"expected 'propellers' with actuators 'propellers' "
+                                f"on a {definition.dynamics} vessel")
+            return
         layout = self.layout or (definition.default_layout if definition.thrusters else None)
         if layout not in definition.thrusters:
             raise SpecError(f"{where}.layout", self.layout, f"expected a thruster layout of {model}: "
@@ -97,6 +113,30 @@ class AutopilotSpec:
                             f"{driven or definition.default_layout!r} (vessels' actuators.layout)")
         if self.feedforward and observer.kind == "none":
             raise SpecError(f"{where}.feedforward", True, "expected false without an observer (observer.kind = 'none')")
+
+
+def planar_design(definition):
+    """(HullParams, ThrusterLayout) of a 6-DOF Otter-type vessel's surge-sway-yaw, in the planar frame
+    (world z up, body FLU): M and D restricted to [u, v, r] (Fossen's FRD flips v and r; m_23 keeps
+    its sign), D_66's quadratic term k_rr D_66 |r| r as N_|r|r, no roll/pitch coupling; the two
+    propellers as fixed thrusters at y = -+l (FLU: port +), thrust bounds those of the shaft limits
+    (k_reverse scaled so that k_reverse n_max^2 = k_neg n_min^2)."""
+    otter = definition.hull
+    p, m_rb, m_a, d = otter.params, otter.M_RB, otter.M_A, np.diag(otter.D)
+    m = otter.m_total
+    hull = hd.HullParams(
+        m=m, I_z=float(m_rb[5, 5]), x_g=float(m_rb[1, 5] / m), X_udot=-float(m_a[0, 0]), Y_vdot=-float(m_a[1, 1]),
+        Y_rdot=-float(m_a[1, 5]), N_vdot=-float(m_a[5, 1]), N_rdot=-float(m_a[5, 5]), X_u=-float(d[0]), X_uu=0.0,
+        X_uuu=0.0, Y_v=-float(d[1]), Y_vv=0.0, Y_rv=0.0, Y_r=0.0, Y_vr=0.0, Y_rr=0.0, N_v=0.0, N_vv=0.0, N_rv=0.0,
+        N_r=-float(d[5]), N_vr=0.0, N_rr=-p.N_rr_factor * float(d[5]),
+        source=f"planar design model of {definition.name} (usv_mj.controllers.autopilot.planar_design)")
+    arm, ratio = abs(otter.l1), (otter.n_min / otter.n_max) ** 2
+    layout = ThrusterLayout(names=("port", "stbd"), positions=np.array([[0.0, arm], [0.0, -arm]]),
+                            directions=np.array([[1.0, 0.0], [1.0, 0.0]]), k_forward=np.full(2, p.k_pos),
+                            k_reverse=np.full(2, p.k_neg * ratio), n_max=np.full(2, otter.n_max),
+                            time_constant=np.full(2, p.T_n), rate_limit=np.full(2, 1e9),
+                            source=f"{definition.name}'s two propellers (planar_design)")
+    return hull, layout
 
 
 def autopilot_gains(m, d, omega_n, zeta, integral=True):
@@ -138,21 +178,29 @@ class HeadingAutopilot(Controller):
     name = "autopilot"
 
     def __init__(self, spec: AutopilotSpec = AutopilotSpec(), *, dt, params, n):
+        s = spec
+        definition = vessels.get(s.vessel)
+        if params is None:            # a 6-DOF vessel (compose passes no planar hull): its planar design model
+            hull, layout = planar_design(definition)
+            params = hd.FleetParams((hull,) * n)
+        else:
+            layout = definition.layout(s.layout)
+        self.allocator = al = ThrustAllocator(layout)
         super().__init__(dt=dt, params=params, n=n)
-        self.spec = s = spec
+        self.spec = spec
         mass = np.ascontiguousarray(np.broadcast_to(hd.mass_matrix(params), (n, 3, 3)), dtype=float)
         self.m_psi = 1.0 / np.linalg.inv(mass)[:, 2, 2]
         self.m_u = mass[:, 0, 0].copy()
         d_r = -np.broadcast_to(np.asarray(params.N_r, dtype=float), (n,))
         self.kp, self.kd, self.ki = autopilot_gains(self.m_psi, d_r, s.omega_n, s.zeta, s.integral)
         self.d_r = d_r
-        self.allocator = al = ThrustAllocator(vessels.get(s.vessel).layout(s.layout))
         lay = al.layout
         packed = [s.reference_model, s.omega_ref ** 3, 2.0 * s.zeta_ref + 1.0, s.omega_ref, s.r_max,
                   s.speed is not None, 0.0 if s.speed is None else s.speed, s.surge_filter, s.surge_bandwidth,
-                  s.feedforward, *al.weights]
+                  s.feedforward, *al.weights, s.cancel_loads]
         hull = np.stack([np.broadcast_to(np.asarray(getattr(params, k), dtype=float), (n,)) for k in HULL_KEYS], -1)
-        coef = np.stack([self.m_psi, self.m_u, d_r, *np.broadcast_arrays(self.kp, self.kd, self.ki)], -1)
+        d_u = -np.broadcast_to(np.asarray(params.X_u, dtype=float), (n,))
+        coef = np.stack([self.m_psi, self.m_u, d_r, *np.broadcast_arrays(self.kp, self.kd, self.ki), d_u], -1)
         bounds = np.stack([lay.f_min, lay.f_max, lay.f_min - al._tol, lay.f_max + al._tol])
         self.state = np.zeros((n, 6))          # psi_d, r_d, a_d, u_d, int psi, int u
         self._internals = np.zeros((n, 5))     # psi_d, r_d, u_d, saturated X, saturated N

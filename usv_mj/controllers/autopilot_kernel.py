@@ -82,7 +82,8 @@ def _allocate(tau0, tau2, w, gain, offset, amat, bmat, bounds, f):
 def autopilot_step(eta, nu, ref, delta_hat, dt, tau_out, p, hull, coef, mass, state, internals, gain, offset,
                    amat, bmat, bounds, f):
     """One compute; ``p`` = [reference model?, w_r^3, (2 zeta_r + 1), w_r, r_max, fixed speed?, speed,
-    T_u, surge bandwidth l, feed-forward?, allocation weights x3]; ``coef`` (n, 6) = m_psi, m_u, d_r, K_p, K_d, K_i; ``state``
+    T_u, surge bandwidth l, feed-forward?, allocation weights x3, cancel loads?]; ``coef`` (n, 7) = m_psi, m_u,
+    d_r, K_p, K_d, K_i, -X_u; ``state``
     (n, 6) = psi_d, r_d, a_d, u_d, int psi, int u; ``internals`` (n, 5) = psi_d, r_d, u_d, saturated X, N;
     the allocator's ``gain`` (P, k, 3), ``offset`` (P, k), W B ``amat`` and B ``bmat`` (3, k), ``bounds``
     (4, k) = f_min, f_max and both with the feasibility tolerance; ``f`` (k,) scratch."""
@@ -104,8 +105,9 @@ def autopilot_step(eta, nu, ref, delta_hat, dt, tau_out, p, hull, coef, mass, st
         e_psi, e_r, e_u = _wrap(eta[i, 2] - psi_d), nu[i, 2] - r_d, nu[i, 0] - u_d
         damp_u, load_n = _loads(hull[i], nu[i, 0], nu[i, 1], nu[i, 2])
         c = coef[i]
-        tau0 = c[1] * (u_rate - 2 * lam * e_u - lam * lam * state[i, 5]) + damp_u
-        tau2 = c[0] * a_d + c[2] * r_d + (load_n - c[2] * nu[i, 2]) - c[3] * e_psi - c[4] * e_r - c[5] * state[i, 4]
+        cancel_u, cancel_n = (damp_u, load_n - c[2] * nu[i, 2]) if p[13] != 0.0 else (c[6] * u_d, 0.0)
+        tau0 = c[1] * (u_rate - 2 * lam * e_u - lam * lam * state[i, 5]) + cancel_u
+        tau2 = c[0] * a_d + c[2] * r_d + cancel_n - c[3] * e_psi - c[4] * e_r - c[5] * state[i, 4]
         if p[9] != 0.0:      # tau_d = M (R^T Delta_hat - S(r) nu) + (C + D) nu, the external part
             cs, sn = np.cos(eta[i, 2]), np.sin(eta[i, 2])
             b0 = cs * delta_hat[i, 0] - -sn * delta_hat[i, 1] + nu[i, 2] * nu[i, 1]
@@ -187,8 +189,9 @@ def autopilot_numpy(eta, nu, ref, delta_hat, dt, tau_out, p, hull, coef, mass, s
     e_psi, e_r, e_u = _wrap_np(eta[:, 2] - psi_d), nu[:, 2] - r_d, nu[:, 0] - u_d
     damp_u, load_n = _loads_np(hull, nu[:, 0], nu[:, 1], nu[:, 2])
     c = coef.T
-    tau0 = c[1] * (u_rate - 2 * lam * e_u - lam * lam * state[:, 5]) + damp_u
-    tau2 = c[0] * a_d + c[2] * r_d + (load_n - c[2] * nu[:, 2]) - c[3] * e_psi - c[4] * e_r - c[5] * state[:, 4]
+    cancel_u, cancel_n = (damp_u, load_n - c[2] * nu[:, 2]) if p[13] != 0.0 else (c[6] * u_d, 0.0 * u_d)
+    tau0 = c[1] * (u_rate - 2 * lam * e_u - lam * lam * state[:, 5]) + cancel_u
+    tau2 = c[0] * a_d + c[2] * r_d + cancel_n - c[3] * e_psi - c[4] * e_r - c[5] * state[:, 4]
     if p[9] != 0.0:
         cs, sn = np.cos(eta[:, 2]), np.sin(eta[:, 2])
         b0 = cs * delta_hat[:, 0] - -sn * delta_hat[:, 1] + nu[:, 2] * nu[:, 1]
