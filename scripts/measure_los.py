@@ -1,8 +1,11 @@
 """LOS, ILOS and ALOS in a 0.05 m/s cross current (scenarios/cybership2_los_current.toml): the
-cross-track error over the last 30 s of 250 s. Run: ``python scripts/measure_los.py`` (~40 s)."""
+cross-track error over the last 30 s of 250 s. Run: ``python scripts/measure_los.py`` (~40 s).
+``python scripts/measure_los.py otter``: LOS and ILOS on the Otter in a 0.3 m/s cross current
+(scenarios/otter_ilos_current.toml, last 30 s of 200 s; ~30 s)."""
 from __future__ import annotations
 
 import os
+import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -14,10 +17,13 @@ from usv_mj.sim import Simulation  # noqa: E402
 
 
 def main() -> None:
-    sc = scenario.load("cybership2_los_current")
+    otter = sys.argv[1:] == ["otter"]
+    sc = scenario.load("otter_ilos_current" if otter else "cybership2_los_current")
     v = sc.vessels[0]
-    for kind, gain in (("los", None), ("ilos", 0.05), ("alos", 0.005)):
-        table = {"kind": kind, "waypoints": [[0.0, 0.0], [200.0, 0.0]], "lookahead": 2.0, "speed": 0.3}
+    cases = (("los", None), ("ilos", 0.3)) if otter else (("los", None), ("ilos", 0.05), ("alos", 0.005))
+    for kind, gain in cases:
+        table = {"kind": kind, "waypoints": [[0.0, 0.0], [300.0 if otter else 200.0, 0.0]],
+                 "lookahead": 10.0 if otter else 2.0, "speed": 1.5 if otter else 0.3}
         if gain is not None:
             table["gain"] = gain
         arrays = Simulation(sc.with_vessels([v.replace(reference=REFERENCES.parse(table, "reference"))])).run().arrays

@@ -180,7 +180,7 @@ def test_the_otter_trials_steer_by_differential_thrust_of_its_propellers(otter_s
     full = hull.params.k_pos * hull.n_max ** 2                        # one propeller's bollard pull, 119.68 N
     assert s.surge_force == pytest.approx(full, rel=1e-9)             # half of both: one propeller's worth
     assert s.hard_over == pytest.approx(abs(hull.l2) * full, rel=1e-9)   # one at full, the other stopped
-    assert s.astern_force == pytest.approx(2 * hull.params.k_neg * hull.n_min ** 2, rel=1e-9)
+    assert s.astern_force == pytest.approx(-2 * hull.params.k_neg * hull.n_min ** 2, rel=1e-9)
 
 
 def test_the_otter_turning_circle_matches_an_independent_integration(otter_setup):
@@ -193,3 +193,21 @@ def test_the_otter_turning_circle_matches_an_independent_integration(otter_setup
     ref = trials.turning_quantities(t, eta, nu, s.speed, s.length)
     for key in ("advance", "tactical_diameter", "transfer", "turning_radius"):
         assert ours[key] == pytest.approx(ref[key], rel=_RTOL_OTTER), key
+
+
+def test_the_otters_straight_course_eigenvalue_is_the_independent_models(otter_setup):
+    # the same sway-yaw linearisation at the trim, on tests/otter_reference.py (matrix form)
+    import otter_reference as ref
+    from usv_mj.actuation import PropellerAllocation
+    otter = ref.Otter()
+    n = PropellerAllocation(vessels.get("otter").hull).allocate([otter_setup.surge_force, 0.0, 0.0])
+    x = solve_ivp(lambda t, y: otter.f(t, y, n), (0.0, 60.0), np.zeros(14), method="DOP853", rtol=1e-10,
+                  atol=1e-12).y[:, -1]
+    jac, h = np.zeros((2, 2)), 1e-7
+    for j, k in enumerate((7, 11)):
+        d = np.zeros(14)
+        d[k] = h
+        jac[:, j] = ((otter.f(0.0, x + d, n) - otter.f(0.0, x - d, n)) / (2 * h))[[7, 11]]
+    expected = np.linalg.eigvals(jac).real.max()
+    assert expected > 0                                                  # unstable at u_0 = 1.64 m/s: +0.360 1/s
+    assert trials.course_eigenvalue(otter_setup) == pytest.approx(expected, rel=1e-5)

@@ -18,8 +18,13 @@ _UNITS = {"advance": "m", "transfer": "m", "tactical_diameter": "m", "turning_ra
           "separatrix_rate": "rad/s"}
 
 
-def _fmt(value) -> str:
-    return "not reached" if not np.isfinite(value) else f"{value:.4g}"
+_COMPUTED = ("separatrix_rate", "loop_width_deg", "loop_width_N", "loop_height")  # nan: not computed (6-DOF)
+
+
+def _fmt(value, name: str = "") -> str:
+    if not np.isfinite(value):
+        return "not computed (6-DOF hull)" if name in _COMPUTED else "not reached"
+    return f"{value:.4g}"
 
 
 def table_rows(q: dict) -> list[str]:
@@ -28,7 +33,7 @@ def table_rows(q: dict) -> list[str]:
     for key, value in q.items():
         trial, name = key.split(".", 1)
         if trial != "spiral":
-            rows.append(f"| {trial} | {name} | {_fmt(value)} | {_UNITS.get(name, '')} |")
+            rows.append(f"| {trial} | {name} | {_fmt(value, name)} | {_UNITS.get(name, '')} |")
     return rows
 
 

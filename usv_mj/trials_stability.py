@@ -22,12 +22,30 @@ def course_eigenvalue(s) -> float:
     (central differences of :func:`usv_mj.hydrodynamics.acceleration`): > 0 directionally unstable."""
     hull, nu0, tau = vessels.get(s.vessel).hull, np.array([s.speed, 0.0, 0.0]), np.array([s.surge_force, 0.0, 0.0])
     if not isinstance(hull, hd.HullParams):
-        return float("nan")           # a 6-DOF hull: not linearised here
+        return _course_eigenvalue6(s, hull)
     jac, h = np.zeros((2, 2)), 1e-7
     for j, k in enumerate((1, 2)):
         d = np.zeros(3)
         d[k] = h
         jac[:, j] = ((hd.acceleration(hull, nu0 + d, tau) - hd.acceleration(hull, nu0 - d, tau)) / (2 * h))[[1, 2]]
+    return float(np.linalg.eigvals(jac).real.max())
+
+
+def _course_eigenvalue6(s, otter) -> float:
+    """The same for a 6-DOF Otter-type hull: the trim of a 60 s straight run at X_0 (DOP853 on
+    :func:`usv_mj.otter_model.dynamics`, NED/FRD), then the sway-yaw block of d(nu')/d(nu) there
+    (central differences; the other states held at the trim)."""
+    from scipy.integrate import solve_ivp
+    from usv_mj import otter_model as om
+    from usv_mj.actuation import PropellerAllocation
+    pk, n_cmd = otter.packed(), PropellerAllocation(otter).allocate(np.array([s.surge_force, 0.0, 0.0]))
+    x = solve_ivp(lambda t, y: om.dynamics(t, y, n_cmd, pk), (0.0, 60.0), np.zeros(14), method="DOP853",
+                  rtol=1e-10, atol=1e-12).y[:, -1]
+    jac, h = np.zeros((2, 2)), 1e-7
+    for j, k in enumerate((7, 11)):
+        d = np.zeros(14)
+        d[k] = h
+        jac[:, j] = ((om.dynamics(0.0, x + d, n_cmd, pk) - om.dynamics(0.0, x - d, n_cmd, pk)) / (2 * h))[[7, 11]]
     return float(np.linalg.eigvals(jac).real.max())
 
 
