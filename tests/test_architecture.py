@@ -22,7 +22,7 @@ LAYERS = [
     ("engine", ("scene", "coupling", "coupling6", "fastloop", "plant", "monitors", "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
     ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report",
-                     "trials_stability")),
+                     "trials_stability", "trials_forces")),
     ("suite", ("suite",)),
     ("cli", ("cli",)),
 ]
