@@ -147,7 +147,7 @@ def test_mixed_fleet_each_hull_runs_as_alone():
      r"vessels\[0\].controller.tau: expected exactly one of tau"),
     ('model = "otter"\ncontroller = { kind = "ftfism" }\nreference = { kind = "paper_td1" }',
      r"vessels\[0\].controller.kind = 'ftfism': expected a controller kind that runs on a otter_6dof vessel "
-     r"\(heading_autopilot, open_loop;"),
+     r"\(autopilot, heading_autopilot, maneuver, open_loop;"),
     ('model = "otter"\nobserver = { kind = "ftdo" }', r"vessels\[0\].observer.kind = 'ftdo': expected 'none'"),
     ('model = "otter"\nactuators = { kind = "generalized" }',
      r"vessels\[0\].actuators.kind = 'generalized': expected actuators of a otter_6dof vessel \(propellers\)"),
