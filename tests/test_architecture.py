@@ -15,10 +15,10 @@ ROOT = Path(usv_mj.__file__).resolve().parent
 # The layers, bottom to top (README "Architecture"): a module imports its own layer or lower ones.
 LAYERS = [
     ("foundation", ("specs", "registry")),
-    ("physics", ("hydrodynamics", "otter_model", "actuation", "environment", "sensors")),
-    ("vessels", ("vessels",)),
+    ("physics", ("hydrodynamics", "otter_model", "fossen6", "actuation", "environment", "sensors")),
+    ("vessels", ("vessels", "hull_check", "vessel_mjcf")),
     ("guidance and laws", ("guidance", "los", "formation", "observers", "controllers", "reference_table")),
-    ("scenario", ("scenario",)),
+    ("scenario", ("scenario", "scenario_checks")),
     ("engine", ("scene", "coupling", "coupling6", "fastloop", "plant", "monitors", "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
     ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report",

@@ -126,15 +126,17 @@ def _arrays(text):
     return Simulation(scenario_mod.parse(text)).run().arrays
 
 
-def test_mixed_fleet_each_hull_runs_as_alone():
-    both = _arrays(MIXED.format(duration=4.0, vessels=CS2 + OTTER_VESSEL))
+@pytest.mark.parametrize("otter_first", [False, True])
+def test_mixed_fleet_each_hull_runs_as_alone(otter_first):
+    both = _arrays(MIXED.format(duration=4.0, vessels=OTTER_VESSEL + CS2 if otter_first else CS2 + OTTER_VESSEL))
     cs_alone = _arrays(MIXED.format(duration=4.0, vessels=CS2))
     otter_alone = _arrays(MIXED.format(duration=4.0, vessels=OTTER_VESSEL))
+    cs, ot = (1, 0) if otter_first else (0, 1)
     for key in ("eta", "nu", "tau"):
-        np.testing.assert_array_equal(both[key][:, 0], cs_alone[key][:, 0])  # bit-identical
-    np.testing.assert_array_equal(both["eta6"][:, 1], otter_alone["eta6"][:, 0])
-    np.testing.assert_array_equal(both["nu6"][:, 1], otter_alone["nu6"][:, 0])
-    assert np.isnan(both["eta6"][:, 0]).all()
+        np.testing.assert_array_equal(both[key][:, cs], cs_alone[key][:, 0])  # bit-identical
+    np.testing.assert_array_equal(both["eta6"][:, ot], otter_alone["eta6"][:, 0])
+    np.testing.assert_array_equal(both["nu6"][:, ot], otter_alone["nu6"][:, 0])
+    assert np.isnan(both["eta6"][:, cs]).all()
 
 
 @pytest.mark.parametrize("vessel, message", [
@@ -144,7 +146,7 @@ def test_mixed_fleet_each_hull_runs_as_alone():
     ('model = "otter"\ncontroller = { kind = "open_loop", propeller_speed = [[0.0, 1.0, 1.0, 1.0]] }',
      r"vessels\[0\].controller.propeller_speed = \[\[0.0, 1.0, 1.0, 1.0\]\]: expected rows \[t, n_1, n_2\]"),
     ('model = "otter"\ncontroller = { kind = "open_loop", tau = [1.0, 0.0, 0.0], propeller_speed = [[0.0, 1.0, 1.0]] }',
-     r"vessels\[0\].controller.tau: expected exactly one of tau"),
+     r"vessels\[0\].controller.propeller_speed = \[\[0.0, 1.0, 1.0\]\]: expected no propeller_speed with tau"),
     ('model = "otter"\ncontroller = { kind = "ftfism" }\nreference = { kind = "paper_td1" }',
      r"vessels\[0\].controller.kind = 'ftfism': expected a controller kind that runs on a otter_6dof vessel "
      r"\(autopilot, heading_autopilot, maneuver, open_loop;"),
@@ -212,3 +214,12 @@ def test_a_current_on_the_otter_enters_fossens_model_through_nu_r():
     got = np.r_[a["eta6"][-1, 0] * FLIP, a["nu6"][-1, 0] * FLIP]
     assert np.abs(got[0:3] - want[0, 0:3]).max() < 7e-8            # measured 7.0e-9 m
     assert np.abs(_wrap(got[3:6] - want[0, 3:6])).max() < 7e-9     # measured 6.8e-10 rad
+
+
+def test_a_6_dof_hull_defined_in_toml_alone_runs_in_a_scenario_next_to_cybership2():
+    from pathlib import Path
+    boat6 = Path(__file__).resolve().parents[1] / "examples" / "vessels" / "boat6"
+    vessel = OTTER_VESSEL.replace('name = "otter0"', 'name = "b6"').replace('model = "otter"', f'model = "{boat6}"')
+    a = _arrays(MIXED.format(duration=2.0, vessels=CS2 + vessel))
+    assert a["eta6"].shape == (101, 2, 6) and np.isfinite(a["eta6"][:, 1]).all()
+    assert a["eta"][-1, 1, 0] > 0.1 and np.isnan(a["eta6"][:, 0]).all()   # it moves ahead on its propellers

@@ -11,7 +11,8 @@ settle_after = 10.0      # s, metrics such as the RMS error start here
 
 [[vessels]]
 name = "usv0"
-model = "cybership2"     # a vessel folder (models/<model>/, usv_mj.vessels)
+model = "cybership2"     # a registered vessel (models/<model>/), or a path to a vessel folder or
+                         # vessel .toml, relative to this file (usv_mj.vessels.get)
 eta0 = [0.0, 0.0, 0.0]   # x [m], y [m], psi [rad], world frame, z up
 nu0 = [0.0, 0.0, 0.0]    # u [m/s], v [m/s], r [rad/s], body frame
 controller = { kind = "open_loop", tau = [2.0, 0.5, 0.3] }
@@ -37,6 +38,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj import vessels as vessel_registry
 from usv_mj.formation import FormationSpec, check_formation
 from usv_mj.environment import parse_disturbances
+from usv_mj.scenario_checks import check_dynamics
 from usv_mj.registry import ACTUATORS, CONTROLLERS, OBSERVERS, REFERENCES, SENSORS
 from usv_mj.sensors import DEFAULT_KIND as SENSORS_DEFAULT_KIND
 from usv_mj.specs import SpecError, field, join, parse as parse_spec, spec
@@ -208,9 +210,21 @@ def parse(text: str, path: str = "<string>") -> Scenario:
         raise ScenarioError(f"{path}: not valid TOML: nested too deeply") from None
     try:
         _check_depth(raw, "", 0)
-        return _scenario(path, text, raw)
+        return _scenario(path, text, _vessel_paths(raw, Path(path).parent))
     except SpecError as exc:
         raise ScenarioError(f"{path}: {exc}") from None
+
+
+def _vessel_paths(raw: dict, base: Path) -> dict:
+    """``raw`` with each vessel's ``model`` that is a path (``usv_mj.vessels.is_path``: a vessel
+    folder or ``.toml`` file, ``model = "../examples/vessels/harbour_usv"``) made absolute from the
+    scenario file's folder ``base``; registered names are left as they are."""
+    entries = raw.get("vessels")
+    if not isinstance(entries, list):
+        return raw
+    fixed = [dict(e, model=str((base / e["model"]).absolute()))
+             if isinstance(e, dict) and vessel_registry.is_path(e.get("model")) else e for e in entries]
+    return dict(raw, vessels=fixed)
 
 
 def _check_depth(value, where: str, depth: int) -> None:
@@ -329,41 +343,9 @@ def _vessel(where: str, index: int, raw) -> VesselSpec:
     sensors = None if "sensors" not in raw else SENSORS.parse(raw["sensors"], f"{where}.sensors",
                                                                default_kind=SENSORS_DEFAULT_KIND)
     observer = OBSERVERS.parse(raw.get("observer", {"kind": "none"}), f"{where}.observer")
-    _check_dynamics(where, definition, actuators, controller, observer, disturbance)
+    check_dynamics(where, definition, actuators, controller, observer, disturbance)
     return VesselSpec(name=name, model=model, eta0=pose.eta0, nu0=pose.nu0, reference=reference,
                       disturbance=disturbance, observer=observer, controller=controller, actuators=actuators, sensors=sensors, params=params, hull=hull)
-
-
-_SIX_DOF_DISTURBANCES = ("none", "current")  # WAVES6: wind and waves once Coupling6.external_force exists
-
-
-def _check_dynamics(where, definition, actuators, controller, observer, disturbance) -> None:
-    """Every component of a vessel must work with its dynamics (planar_3dof or otter_6dof)."""
-    dyn, planar = definition.dynamics, ("planar_3dof",)
-    if dyn not in getattr(type(actuators), "vessel_dynamics", planar):
-        raise SpecError(f"{where}.actuators.kind", actuators.kind, f"expected actuators of a {dyn} vessel "
-                        f"({'propellers' if dyn != 'planar_3dof' else 'generalized or thrusters'})")
-    if dyn not in getattr(type(controller), "vessel_dynamics", planar):
-        kinds = [k for k in CONTROLLERS.names() if dyn in getattr(CONTROLLERS.get(k).spec, "vessel_dynamics", planar)]
-        raise SpecError(f"{where}.controller.kind", controller.kind, f"expected a controller kind that runs on a {dyn} "
-                        f"vessel ({', '.join(kinds)}; the others need a planar hull's parameters)")
-    if hasattr(controller, "check_vessel"):  # the autopilot: its thrusters and observer are this vessel's
-        controller.check_vessel(f"{where}.controller", definition, actuators, observer)
-    count = getattr(controller, "actuator_count", None)
-    if count is not None and (actuators.kind != "propellers" or count != 2):
-        raise SpecError(f"{where}.controller.propeller_speed", [list(r) for r in controller.propeller_speed[:1]],
-                        f"expected rows [t, n_1, n_2] for a vessel with 2 propellers (actuators 'propellers'); "
-                        f"{definition.name} has {'2 propellers' if actuators.kind == 'propellers' else 'none'}")
-    if dyn == "planar_3dof":
-        return
-    if observer.kind != "none":
-        raise SpecError(f"{where}.observer.kind", observer.kind, f"expected 'none' on a {dyn} vessel (the observers "
-                        "need a planar hull's parameters)")
-    for j, d in enumerate(disturbance):
-        if d.kind not in _SIX_DOF_DISTURBANCES:
-            key = f"{where}.disturbance" + (f"[{j}]" if len(disturbance) > 1 else "") + ".kind"
-            raise SpecError(key, d.kind, f"expected one of {', '.join(_SIX_DOF_DISTURBANCES)} on a {dyn} vessel "
-                            "(wind, waves and analytic disturbances act on planar hulls only, for now)")
 
 
 def _hull(table, base: hd.HullParams, where: str):
