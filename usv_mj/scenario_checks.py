@@ -21,6 +21,8 @@ def check_dynamics(where, definition, actuators, controller, observer, disturban
         kinds = [k for k in CONTROLLERS.names() if dyn in getattr(CONTROLLERS.get(k).spec, "vessel_dynamics", planar)]
         raise SpecError(f"{where}.controller.kind", controller.kind, f"expected a controller kind that runs on a {dyn} "
                         f"vessel ({', '.join(kinds)}; the others need a planar hull's parameters)")
+    if hasattr(controller, "check_vessel"):  # the autopilot: its thrusters and observer are this vessel's
+        controller.check_vessel(f"{where}.controller", definition, actuators, observer)
     count = getattr(controller, "actuator_count", None)
     if count is not None and (actuators.kind != "propellers" or count != 2):
         raise SpecError(f"{where}.controller.propeller_speed", [list(r) for r in controller.propeller_speed[:1]],
