@@ -112,11 +112,17 @@ class FiniteRecords:
 
     def write_state(self, t, record) -> None:
         import numpy as np
-        for key in self.CORE:
-            value = record.get(key)
-            if value is not None and not np.isfinite(value).all():
-                rows = np.nonzero(~np.isfinite(np.asarray(value, dtype=float).reshape(len(self._names), -1)).all(axis=1))[0]
-                raise _diverged(t, f"non-finite {key} of {self._names[rows[0]]}", self._names[rows[0]])
+        core = [record[key] for key in self.CORE if key in record]
+        try:  # one vectorized check; the per-field loop below only names the culprit
+            finite = np.isfinite(np.concatenate([np.ravel(v) for v in core])).all() if core else True
+        except (TypeError, ValueError):
+            finite = False
+        if not finite:
+            for key in self.CORE:
+                value = record.get(key)
+                if value is not None and not np.isfinite(value).all():
+                    rows = np.nonzero(~np.isfinite(np.asarray(value, dtype=float).reshape(len(self._names), -1)).all(axis=1))[0]
+                    raise _diverged(t, f"non-finite {key} of {self._names[rows[0]]}", self._names[rows[0]])
         self._rec.write_state(t, record)
 
 

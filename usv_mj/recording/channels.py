@@ -98,6 +98,27 @@ class StateLayout:
         self._template = '{"t":%r,' + ",".join(
             f'"{name}":[' + ",".join([float_format] * k) + "]" for name, k in fields) + "}"
         self._null_template = self._template.replace(float_format, "%s")
+        self.float_format = float_format
+
+    def literals(self) -> list[str]:
+        """The template's text around its numbers: ``width + 2`` pieces, before ``t``, before each
+        number, after the last (what the bulk encoder, usv_mj.recording.bulk, writes)."""
+        return self._template.replace("%r", "\0").replace(self.float_format, "\0").split("\0")
+
+    def always_reference(self) -> bool:
+        """True if the template's own text trips :meth:`message`'s non-finite check (a field name
+        holding ``nan`` or ``inf``): every message then takes the ``null`` template's path."""
+        text = "".join(self.literals())
+        return "nan" in text or "inf" in text
+
+    def into(self, state: dict[str, np.ndarray], out: np.ndarray) -> None:
+        """Write the state's rows (as :meth:`rows`) into ``out`` (n, width), no Python floats."""
+        if tuple(state) != self.keys:
+            self.check(state)
+        try:
+            np.concatenate(list(state.values()), axis=1, out=out)
+        except (ValueError, TypeError, np.exceptions.AxisError):
+            out[:] = self.rows(state)
 
     def schema(self) -> bytes:
         """The JSON schema ``usv_mj.VesselState`` of these fields."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 import struct
 import zlib
 
+import numpy as np
 import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
@@ -70,6 +71,8 @@ class FastWriter:
         self._rb = RecordBuilder()
         self._chunk = bytearray()
         self._chunk_index: dict[int, list[int]] = {}  # channel -> [log_time, offset, ...]
+        self._chunk_bulk: list[tuple] = []  # add_encoded's (channels, log times, offsets) of the open chunk
+        self._zstd = zstandard.ZstdCompressor()
         self._chunk_messages = 0
         self._chunk_start = self._chunk_end = 0
         self._schemas: dict[int, Schema] = {}
@@ -142,6 +145,53 @@ class FastWriter:
         if len(chunk) > self._chunk_size:
             self._finalize_chunk()
 
+    def add_encoded(self, data: bytes, starts: np.ndarray, channels: np.ndarray, times: np.ndarray) -> None:
+        """Message records encoded elsewhere (usv_mj.recording.blocks): record k is
+        ``data[starts[k]:starts[k + 1]]`` on ``channels[k]`` at ``times[k]``. The chunks are cut
+        exactly where ``add_message`` would cut them, given the same messages one by one."""
+        k, total = 0, len(channels)
+        ends = starts[1:]
+        while k < total:
+            room = self._chunk_size - len(self._chunk)
+            last = int(np.searchsorted(ends, starts[k] + room, side="right"))  # first record that overflows
+            stop = min(last + 1, total)
+            self._append_records(data, starts, channels[k:stop], times[k:stop], k, stop)
+            if last < total:
+                self._finalize_chunk()
+            k = stop
+
+    def _append_records(self, data, starts, channels, times, k: int, stop: int) -> None:
+        """Records k .. stop - 1 into the open chunk; their index entries wait for the chunk's end."""
+        base = len(self._chunk) - int(starts[k])
+        self._chunk += data[starts[k]:starts[stop]]
+        self._chunk_bulk.append((channels, times, starts[k:stop] + base))
+        lo, hi = int(times.min()), int(times.max())
+        if self._chunk_messages == 0:
+            self._chunk_start, self._chunk_end = lo, hi
+        else:
+            self._chunk_start, self._chunk_end = min(self._chunk_start, lo), max(self._chunk_end, hi)
+        self._chunk_messages += stop - k
+        self._n_messages += stop - k
+
+    def _merge_bulk_index(self) -> None:
+        """The open chunk's bulk records into its per-channel index (in offset order) and counts."""
+        if not self._chunk_bulk:
+            return
+        channels, times, offsets = (np.concatenate(parts) for parts in zip(*self._chunk_bulk))
+        self._chunk_bulk = []
+        order = np.lexsort((offsets, channels))
+        ids, first, counts = np.unique(channels[order], return_index=True, return_counts=True)
+        pairs = np.column_stack((times[order], offsets[order])).ravel().tolist()
+        for cid, a, c in zip(ids.tolist(), first.tolist(), counts.tolist()):
+            index = self._chunk_index.get(cid)
+            entries = pairs[2 * a:2 * (a + c)]
+            if index is None:
+                self._chunk_index[cid] = entries
+            else:  # the channel also has add_message entries in this chunk: merge by offset
+                merged = sorted(zip(index[::2] + entries[::2], index[1::2] + entries[1::2]), key=lambda e: e[1])
+                self._chunk_index[cid] = [v for pair in merged for v in pair]
+            self._counts[cid] = self._counts.get(cid, 0) + c
+
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         self._n_metadata += 1
         offset, length = self._write_outside_chunks(Metadata(name=name, metadata=data))
@@ -160,6 +210,7 @@ class FastWriter:
     def _finalize_chunk(self) -> None:
         if self._chunk_messages == 0:
             return
+        self._merge_bulk_index()
         if self._n_chunks == 0:  # the file's time span, for the summary's statistics
             self._start_time, self._end_time = self._chunk_start, self._chunk_end
         else:
@@ -167,7 +218,7 @@ class FastWriter:
             self._end_time = max(self._end_time, self._chunk_end)
         self._n_chunks += 1
         data = bytes(self._chunk)
-        compressed = zstandard.compress(data)
+        compressed = self._zstd.compress(data)
         chunk = Chunk(compression="zstd", data=compressed, message_start_time=self._chunk_start,
                       message_end_time=self._chunk_end, uncompressed_crc=zlib.crc32(data),
                       uncompressed_size=len(data))
@@ -245,13 +296,16 @@ class FastWriter:
 
 
 def finish(writer: FastWriter, stream: WriteThrough, end: dict | None = None,
-           rename: tuple | None = None) -> None:
+           rename: tuple | None = None, before=None) -> None:
     """Finish the file and close it, even if finishing fails (the recorder's finalizer).
 
     ``end``: a metadata record ``(name, {key: str})`` written last (how the run ended);
-    ``rename``: ``(partial, final)``: the finished file is moved to its final name.
+    ``rename``: ``(partial, final)``: the finished file is moved to its final name; ``before()``
+    writes what is still pending (the recorder's block of instants).
     """
     try:
+        if before is not None:
+            before()
         if end is not None:
             writer.add_metadata(end[0], {str(k): f"{v:.9g}" if isinstance(v, float) else str(v)
                                         for k, v in end[1].items()})

@@ -37,6 +37,27 @@ def _timestamp_field(ns: int) -> bytes:
 
 
 _POSE_IN_WORLD = field_bytes(2, WORLD_FRAME.encode()) + b"\x1a\x43"  # frame_id; pose, 67 bytes
+# For the bulk encoder (usv_mj.recording.bulk): a Pose with zeros, where its 7 doubles go (x, y, z,
+# qx, qy, qz, qw), the PoseInFrame bytes between time stamp and pose, each vessel's frame fields.
+POSE_BYTES = _POSE.pack(b"\x0a\x1b", 0x09, 0.0, 0x11, 0.0, 0x19, 0.0, b"\x12\x24", 0x09, 0.0, 0x11, 0.0,
+                        0x19, 0.0, 0x21, 0.0)
+POSE_DOUBLE_OFFSETS = (3, 12, 21, 32, 41, 50, 59)
+POSE_IN_WORLD = _POSE_IN_WORLD
+
+
+def frame_fields(vessel: str) -> bytes:
+    """A FrameTransform's parent (``world``) and child (the vessel) frame fields."""
+    return field_bytes(2, WORLD_FRAME.encode()) + field_bytes(3, vessel.encode())
+
+
+def pose_doubles(eta: np.ndarray) -> np.ndarray:
+    """``eta`` (..., 3) = ``[x, y, psi]`` -> (..., 7) ``x, y, z, qx, qy, qz, qw`` (planar: z = 0, the
+    rotation about z), exactly as :meth:`PoseEncoder.encode` computes them."""
+    out = np.zeros(eta.shape[:-1] + (7,))
+    half = 0.5 * eta[..., 2]
+    out[..., 0], out[..., 1] = eta[..., 0], eta[..., 1]
+    out[..., 5], out[..., 6] = np.sin(half), np.cos(half)
+    return out
 
 
 class PoseEncoder:
@@ -44,8 +65,7 @@ class PoseEncoder:
     ``FrameTransforms`` payload (``world`` -> each vessel frame)."""
 
     def __init__(self, vessels: list[str]):
-        self._tf_frames = [field_bytes(2, WORLD_FRAME.encode()) + field_bytes(3, v.encode())
-                           for v in vessels]
+        self._tf_frames = [frame_fields(v) for v in vessels]
 
     def encode(self, ns: int, eta: np.ndarray) -> tuple[list[bytes], bytes]:
         """``eta`` ``(n, 3)`` = ``[x, y, psi]`` (m, m, rad) at ``ns`` [ns] -> (poses, tf)."""

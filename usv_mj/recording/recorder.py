@@ -13,6 +13,7 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
+from usv_mj.recording import blocks
 from usv_mj.recording.channels import (STATE_SCHEMA_NAME, Channels, StateLayout, event_payload,
                                        event_schema)
 from usv_mj.recording.mcap_writer import FastWriter, WriteThrough, finish
@@ -26,6 +27,7 @@ FLUSH_INTERVAL_S = 0.5
 # ~3x cheaper to format than repr(float). Pass float_digits=17 for a bit-exact round trip.
 FLOAT_DIGITS = 12
 _CHUNK_SIZE = 32 * 1024  # uncompressed bytes: small, so that a killed run loses little
+_BLOCK_MESSAGES = 4096  # messages per encoded block (states, poses, transforms), at most 256 instants
 
 
 END_NAME = "usv-mj.end"
@@ -51,6 +53,18 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
+class _Pending:
+    """The recorder's block of instants not yet encoded (held apart from the recorder so that its
+    finalizer can write them)."""
+
+    def __init__(self, writer: FastWriter):
+        self.writer, self.blocks = writer, None
+
+    def drain(self) -> None:
+        if self.blocks is not None and len(self.blocks):
+            self.writer.add_encoded(*self.blocks.encode())
+
+
 class Recorder:
     """Streams a run to an MCAP file; a context manager whose ``__exit__`` calls :meth:`close`.
 
@@ -62,6 +76,9 @@ class Recorder:
             override the defaults (library versions, ``sys.argv``, vessel names, creation time).
         chunk_size: uncompressed chunk size [bytes]; small, so that a killed run loses little.
         float_digits: significant digits of the JSON state (17 round-trips a float64 exactly).
+        bulk: encode the state, pose and transform messages a block of instants at a time in
+            compiled code (:mod:`usv_mj.recording.blocks`); ``False``: one instant at a time in
+            Python, the reference the bulk path is tested against (same messages, byte for byte).
         partial: write to the visible name ``<path>.partial`` (a new file: ``O_EXCL |
             O_NOFOLLOW``) and rename it to ``path`` once finished, so ``path`` is always a
             complete log; a killed run leaves a readable, recoverable ``.partial``.
@@ -75,7 +92,7 @@ class Recorder:
     def __init__(self, path: str | PathLike, *, vessels: list[str], scenario_text: str = "",
                  scenario_name: str = "scenario.toml", metadata: dict[str, str] | None = None,
                  chunk_size: int = _CHUNK_SIZE, float_digits: int = FLOAT_DIGITS,
-                 partial: bool = False):
+                 partial: bool = False, bulk: bool = True):
         if not vessels:
             raise ValueError("Recorder needs at least one vessel, got vessels=[]")
         if len(set(vessels)) != len(vessels):
@@ -89,8 +106,10 @@ class Recorder:
         self._writer = FastWriter(self._stream, chunk_size=chunk_size)
         self.last_time: float | None = None
         self._end = {"status": "interrupted"}
+        self._bulk = bulk
+        self._pending = _Pending(self._writer)  # the block of instants not yet encoded
         self._finalizer = weakref.finalize(self, finish, self._writer, self._stream, (END_NAME, self._end),
-                                           (self.path, final) if partial else None)
+                                           (self.path, final) if partial else None, self._pending.drain)
         self.final_path = final
         try:
             self._start(metadata, scenario_text, scenario_name)
@@ -124,6 +143,10 @@ class Recorder:
         self._state_channels = self._channels.json([f"/{v}/state" for v in self.vessels],
                                                    STATE_SCHEMA_NAME, layout.schema())
         self._state = layout
+        if self._bulk and blocks.usable(layout):
+            capacity = max(4, min(256, _BLOCK_MESSAGES // (2 * self._n + 1)))
+            self._pending.blocks = blocks.StateBlocks(
+                layout, self.vessels, [*self._state_channels, *self._pose_channels, self._tf_channel], capacity)
         return layout
 
     def write_state(self, t: float, state: dict[str, np.ndarray]) -> None:
@@ -139,9 +162,22 @@ class Recorder:
         3 vessels (``bench/bench_logging.py``).
         """
         layout = self._state or self._register_state(state)
-        rows = layout.rows(state)
         t = float(t)
         ns = _ns(t)
+        block = self._pending.blocks
+        if block is not None:
+            if block.add(t, ns, state):
+                self._pending.drain()
+            self.last_time = self._end["last_logged_time"] = t
+        else:
+            self._write_one(layout, t, ns, state)
+        now = time.monotonic()
+        if now - self._last_flush > FLUSH_INTERVAL_S:
+            self.flush()
+
+    def _write_one(self, layout: StateLayout, t: float, ns: int, state: dict[str, np.ndarray]) -> None:
+        """One instant's messages, encoded in Python (the reference of the bulk encoder)."""
+        rows = layout.rows(state)
         self.last_time = self._end["last_logged_time"] = t
         add = self._writer.add_message
         for channel, row in zip(self._state_channels, rows):
@@ -151,10 +187,6 @@ class Recorder:
         for channel, pose in zip(self._pose_channels, poses):
             add(channel, ns, pose, ns)
         add(self._tf_channel, ns, tf, ns)
-        now = time.monotonic()
-        if now - self._last_flush > FLUSH_INTERVAL_S:
-            self._writer.flush()
-            self._last_flush = now
 
     def write_scene(self, t: float, *, hulls: dict[str, tuple[float, float, float]],
                     references: dict[str, np.ndarray] | None = None,
@@ -172,6 +204,7 @@ class Recorder:
                 [rad]). A missing height defaults to 0.5 m, the scenario's default.
         """
         ns = _ns(float(t))
+        self._pending.drain()  # messages stay in the order they were given
         data = scene_update(ns, hulls=hulls, references=references, obstacles=obstacles)
         if "/scene" not in self._channels:
             self._channels.proto("/scene", SceneUpdate)
@@ -187,10 +220,13 @@ class Recorder:
         if channel not in self._channels:
             self._channels.json([channel], *event_schema(channel))
         ns = _ns(float(t))
+        self._pending.drain()
         self._writer.add_message(self._channels[channel], ns, event_payload(t, payload), ns)
 
     def flush(self) -> None:
-        """Cut the open chunk and hand it to the OS (done by itself every 0.5 s of wall time)."""
+        """Encode the pending instants, cut the open chunk and hand it to the OS (done by itself
+        every 0.5 s of wall time)."""
+        self._pending.drain()
         self._writer.flush()
         self._last_flush = time.monotonic()
 
