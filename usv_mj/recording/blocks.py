@@ -69,6 +69,9 @@ class StateBlocks:
     def __len__(self) -> int:
         return len(self.t)
 
+    def clear(self) -> None:
+        self.t = []
+
     def add(self, t: float, ns: int, state: dict[str, np.ndarray]) -> bool:
         """Copy one instant in; True when the block is full."""
         m = len(self.t)

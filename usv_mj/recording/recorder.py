@@ -17,6 +17,7 @@ from usv_mj.recording import blocks
 from usv_mj.recording.channels import (STATE_SCHEMA_NAME, Channels, StateLayout, event_payload,
                                        event_schema)
 from usv_mj.recording.mcap_writer import FastWriter, WriteThrough, finish
+from usv_mj.recording.pending import Pending
 from usv_mj.recording.poses import PoseEncoder
 from usv_mj.recording.provenance import METADATA_NAME, default_metadata, version
 from usv_mj.recording.scene_update import scene_update
@@ -53,16 +54,20 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
-class _Pending:
-    """The recorder's block of instants not yet encoded (held apart from the recorder so that its
-    finalizer can write them)."""
+class _Slot:
+    """The recorder's :class:`~usv_mj.recording.pending.Pending` once the state layout is known
+    (held apart from the recorder so that its finalizer can write the pending instants)."""
 
-    def __init__(self, writer: FastWriter):
-        self.writer, self.blocks = writer, None
+    def __init__(self):
+        self.pending: Pending | None = None
 
-    def drain(self) -> None:
-        if self.blocks is not None and len(self.blocks):
-            self.writer.add_encoded(*self.blocks.encode())
+    def settle(self) -> None:
+        if self.pending is not None:
+            self.pending.settle()
+
+    def close(self) -> None:
+        if self.pending is not None:
+            self.pending.close()
 
 
 class Recorder:
@@ -79,6 +84,7 @@ class Recorder:
         bulk: encode the state, pose and transform messages a block of instants at a time in
             compiled code (:mod:`usv_mj.recording.blocks`); ``False``: one instant at a time in
             Python, the reference the bulk path is tested against (same messages, byte for byte).
+        background: encode and write the blocks on a writer thread (:mod:`usv_mj.recording.pending`).
         partial: write to the visible name ``<path>.partial`` (a new file: ``O_EXCL |
             O_NOFOLLOW``) and rename it to ``path`` once finished, so ``path`` is always a
             complete log; a killed run leaves a readable, recoverable ``.partial``.
@@ -92,7 +98,7 @@ class Recorder:
     def __init__(self, path: str | PathLike, *, vessels: list[str], scenario_text: str = "",
                  scenario_name: str = "scenario.toml", metadata: dict[str, str] | None = None,
                  chunk_size: int = _CHUNK_SIZE, float_digits: int = FLOAT_DIGITS,
-                 partial: bool = False, bulk: bool = True):
+                 partial: bool = False, bulk: bool = True, background: bool = True):
         if not vessels:
             raise ValueError("Recorder needs at least one vessel, got vessels=[]")
         if len(set(vessels)) != len(vessels):
@@ -106,10 +112,10 @@ class Recorder:
         self._writer = FastWriter(self._stream, chunk_size=chunk_size)
         self.last_time: float | None = None
         self._end = {"status": "interrupted"}
-        self._bulk = bulk
-        self._pending = _Pending(self._writer)  # the block of instants not yet encoded
+        self._bulk, self._background = bulk, background
+        self._pending = _Slot()  # the instants not yet written
         self._finalizer = weakref.finalize(self, finish, self._writer, self._stream, (END_NAME, self._end),
-                                           (self.path, final) if partial else None, self._pending.drain)
+                                           (self.path, final) if partial else None, self._pending.close)
         self.final_path = final
         try:
             self._start(metadata, scenario_text, scenario_name)
@@ -145,8 +151,10 @@ class Recorder:
         self._state = layout
         if self._bulk and blocks.usable(layout):
             capacity = max(4, min(256, _BLOCK_MESSAGES // (2 * self._n + 1)))
-            self._pending.blocks = blocks.StateBlocks(
-                layout, self.vessels, [*self._state_channels, *self._pose_channels, self._tf_channel], capacity)
+            channels = [*self._state_channels, *self._pose_channels, self._tf_channel]
+            self._pending.pending = Pending(
+                self._writer, lambda: blocks.StateBlocks(layout, self.vessels, channels, capacity),
+                background=self._background)
         return layout
 
     def write_state(self, t: float, state: dict[str, np.ndarray]) -> None:
@@ -164,16 +172,19 @@ class Recorder:
         layout = self._state or self._register_state(state)
         t = float(t)
         ns = _ns(t)
-        block = self._pending.blocks
-        if block is not None:
-            if block.add(t, ns, state):
-                self._pending.drain()
+        pending = self._pending.pending
+        if pending is not None:
+            pending.add(t, ns, state)
             self.last_time = self._end["last_logged_time"] = t
         else:
             self._write_one(layout, t, ns, state)
         now = time.monotonic()
         if now - self._last_flush > FLUSH_INTERVAL_S:
-            self.flush()
+            self._last_flush = now
+            if pending is not None:  # on the writer thread, if any: the caller does not wait
+                pending.hand_over(flush=True)
+            else:
+                self._writer.flush()
 
     def _write_one(self, layout: StateLayout, t: float, ns: int, state: dict[str, np.ndarray]) -> None:
         """One instant's messages, encoded in Python (the reference of the bulk encoder)."""
@@ -204,7 +215,7 @@ class Recorder:
                 [rad]). A missing height defaults to 0.5 m, the scenario's default.
         """
         ns = _ns(float(t))
-        self._pending.drain()  # messages stay in the order they were given
+        self._pending.settle()  # messages stay in the order they were given
         data = scene_update(ns, hulls=hulls, references=references, obstacles=obstacles)
         if "/scene" not in self._channels:
             self._channels.proto("/scene", SceneUpdate)
@@ -220,13 +231,13 @@ class Recorder:
         if channel not in self._channels:
             self._channels.json([channel], *event_schema(channel))
         ns = _ns(float(t))
-        self._pending.drain()
+        self._pending.settle()
         self._writer.add_message(self._channels[channel], ns, event_payload(t, payload), ns)
 
     def flush(self) -> None:
         """Encode the pending instants, cut the open chunk and hand it to the OS (done by itself
         every 0.5 s of wall time)."""
-        self._pending.drain()
+        self._pending.settle()
         self._writer.flush()
         self._last_flush = time.monotonic()
 
