@@ -4,7 +4,8 @@
 
 For each scenario (default: paper_fig10_12_tsm, paper_fig13_15_formation, fleet_grid100):
 ``Simulation.run`` without a recorder (``full``) and ``usv_mj.run.record`` into a temp dir
-(``logged``), interleaved, best of ``--repeats``, wall and process CPU time; then one more logged
+(``logged``), interleaved, best of ``--repeats``, wall, process CPU and main-thread CPU time
+(what the wall time would be with a free core for the recorder's writer thread); then one more logged
 run with a per-stage timer (wall time inside each stage, us per log record): the finite check
 (``run.FiniteRecords``), the recorder's per-record copy (``StateBlocks.add``), the bulk encoder
 (``StateBlocks.encode``), the MCAP writer's bookkeeping (``add_encoded``), chunk compression and
@@ -81,21 +82,22 @@ def profile(name: str, seconds: float, repeats: int, reference: bool, tmp: Path)
         usv_run.record(sim, tmp / f"{name}.mcap", {"bench": True})
 
     logged()  # compiles / loads the encoder
-    best = {k: [float("inf"), float("inf")] for k in ("full", "logged")}
+    best = {k: [float("inf")] * 3 for k in ("full", "logged")}
     for _ in range(repeats):
         for key, fn in (("full", full), ("logged", logged)):
-            w, c = time.perf_counter(), time.process_time()
+            w, c, m = time.perf_counter(), time.process_time(), time.thread_time()
             fn()
-            w, c = time.perf_counter() - w, time.process_time() - c
-            best[key] = [min(best[key][0], w), min(best[key][1], c)]
+            w, c, m = time.perf_counter() - w, time.process_time() - c, time.thread_time() - m
+            best[key] = [min(b, x) for b, x in zip(best[key], (w, c, m))]
     records = int(round(sim_s * base.simulation.log_rate)) + 1
     totals = _stages(logged)
     recorder.Recorder.__init__ = init
-    (fw, fc), (lw, lc) = best["full"], best["logged"]
+    (fw, fc, fm), (lw, lc, lm) = best["full"], best["logged"]
     print(f"\n{name}: {len(base.vessels)} hulls, {sim_s:g} s, {records} records"
           f"{' (reference encoder)' if reference else ''}")
     print(f"  full {fw:.3f} s wall {fc:.3f} s cpu; logged {lw:.3f} s wall {lc:.3f} s cpu; logging adds "
-          f"{lw / fw - 1:+.1%} wall {lc / fc - 1:+.1%} cpu; {(lc - fc) / records * 1e6:.1f} us cpu per record")
+          f"{lw / fw - 1:+.1%} wall, {lc / fc - 1:+.1%} process cpu, {lm / fm - 1:+.1%} main-thread cpu; "
+          f"{(lc - fc) / records * 1e6:.1f} us process cpu per record")
     for key, total in totals.items():
         print(f"  {key:34s} {total / records * 1e6:9.1f} us/record")
 

@@ -114,7 +114,7 @@ class FiniteRecords:
         import numpy as np
         core = [record[key] for key in self.CORE if key in record]
         try:  # one vectorized check; the per-field loop below only names the culprit
-            finite = np.isfinite(np.concatenate([np.ravel(v) for v in core])).all() if core else True
+            finite = np.isfinite(np.concatenate(core, axis=None)).all() if core else True
         except (TypeError, ValueError):
             finite = False
         if not finite:

@@ -1,10 +1,13 @@
 """Provenance of a log: package versions, the source tree's commit, the command line.
 
 :func:`default_metadata` is the ``usv-mj`` metadata record every log starts with; MuJoCo's
-version is read from the installed distribution, without importing ``mujoco``.
+version is read from the installed distribution, without importing ``mujoco``. Versions and the
+commit are looked up once per process (the code that runs was loaded at import; the lookups cost
+~30 ms of metadata parsing and two ``git`` processes, which a benchmark's repeated runs would pay).
 """
 from __future__ import annotations
 
+import functools
 import platform
 import shlex
 import subprocess
@@ -21,6 +24,7 @@ _REPO = Path(__file__).resolve().parents[2]  # usv_mj/recording/provenance.py ->
 _GIT_TIMEOUT_S = 5
 
 
+@functools.cache
 def version(package: str) -> str:
     """The installed version of ``package``; for ``usv-mj`` run from an uninstalled source tree,
     its ``pyproject.toml`` version; ``"unknown"`` otherwise."""
@@ -37,6 +41,7 @@ def version(package: str) -> str:
     return "unknown"
 
 
+@functools.cache
 def git_commit() -> str:
     """The source tree's commit (+ "-dirty" with local changes), or "" outside a checkout."""
     if not (_REPO / ".git").exists():

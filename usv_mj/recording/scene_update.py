@@ -15,6 +15,9 @@ _OBSTACLE_RGBA = (0.6, 0.6, 0.65, 0.9)
 _REFERENCE_WIDTH_M = 0.03
 _LINE_STRIP = 0  # foxglove.LinePrimitive.Type
 _DEFAULT_OBSTACLE_HEIGHT_M = 0.5  # the scenario's default (usv_mj.scenario)
+# LinePrimitive.points (field 5) entries, each a Point3 {x (field 1), y (field 2)}, packed by numpy
+# and merged into the message: what points.add(x=, y=) per point would build, without ~2 us per point.
+_POINTS = np.dtype([("tag", "u1"), ("len", "u1"), ("tx", "u1"), ("x", "<f8"), ("ty", "u1"), ("y", "<f8")])
 
 
 def scene_update(ns: int, *, hulls: dict[str, tuple[float, float, float]],
@@ -62,8 +65,10 @@ def _add_reference(entity, name: str, xy) -> None:
     line = entity.lines.add(type=_LINE_STRIP, thickness=_REFERENCE_WIDTH_M)
     line.pose.orientation.w = 1.0
     line.color.CopyFrom(_color(_REFERENCE_RGBA))
-    for x, y in xy[:, :2].tolist():
-        line.points.add(x=x, y=y)
+    points = np.zeros(len(xy), _POINTS)
+    points["tag"], points["len"], points["tx"], points["ty"] = 5 << 3 | 2, _POINTS.itemsize - 2, 0x09, 0x11
+    points["x"], points["y"] = xy[:, 0], xy[:, 1]
+    line.MergeFromString(points.tobytes())
 
 
 def _add_obstacle(entity, i: int, obstacle: dict) -> None:
