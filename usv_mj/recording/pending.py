@@ -13,6 +13,7 @@ An error on the thread (e.g. a full disk) is raised in the caller at its next ha
 from __future__ import annotations
 
 import queue
+import signal
 import threading
 
 DEPTH = 2  # full blocks that may wait for the writer thread
@@ -78,6 +79,9 @@ class Pending:
             raise error
 
     def _run(self) -> None:
+        # SIGINT/SIGTERM go to the caller's thread only: the recorder holds them off there while it
+        # writes the footer, which a signal taken by this thread would otherwise interrupt.
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
         while True:
             item = self._todo.get()
             if item is None:
