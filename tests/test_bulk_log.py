@@ -134,3 +134,20 @@ def test_a_failing_write_on_the_writer_thread_is_raised_in_the_caller(tmp_path, 
     with pytest.raises(OSError):
         rec.close()
     assert rec.closed
+
+
+def test_a_lower_state_rate_thins_the_log_not_the_metrics(tmp_path):
+    from usv_mj import recording
+    from usv_mj.scenario import ScenarioError
+    scenario = load("paper_fig13_15_formation").with_simulation(duration=1.0, state_rate=20.0)
+    result = usv_run.record(Simulation(scenario), tmp_path / "thin.mcap", {})
+    logged = recording.read(tmp_path / "thin.mcap")
+    assert len(result.arrays["t"]) == 101  # the history keeps log_rate (100 Hz)
+    np.testing.assert_array_equal(logged["usv1"]["t"], result.arrays["t"][::5])
+    np.testing.assert_allclose(logged["usv1"]["eta"], result.arrays["eta"][::5, 1], rtol=1e-11, atol=1e-12)
+    counts = {}
+    for topic, *_ in _messages(tmp_path / "thin.mcap"):
+        counts[topic] = counts.get(topic, 0) + 1
+    assert counts["/tf"] == counts["/usv0/pose"] == counts["/usv0/state"] == 21
+    with pytest.raises(ScenarioError, match=r"simulation.state_rate = 30.0: expected log_rate 100 Hz divided"):
+        load("paper_fig13_15_formation").with_simulation(state_rate=30.0)

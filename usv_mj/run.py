@@ -73,7 +73,9 @@ def record(sim: Simulation, path: Path, metadata: dict, *, progress=None) -> Run
                         references=reference_tracks(sim.references, sim.names, scenario.simulation.duration),
                         obstacles=[obstacle_table(o) for o in scenario.obstacles])
         try:
-            result = sim.run(recorder=FiniteRecords(rec, sim.names), progress=progress)
+            sc = scenario.simulation
+            every = max(1, round(sc.log_rate / sc.state_rate)) if getattr(sc, "state_rate", None) else 1
+            result = sim.run(recorder=FiniteRecords(rec, sim.names, every), progress=progress)
         except KeyboardInterrupt:
             rec.set_end("interrupted", reason="SIGINT")
             raise
@@ -100,12 +102,14 @@ def _signal_name(code) -> str:
 
 class FiniteRecords:
     """The recorder, refusing a record with a non-finite value in a core field: the run is
-    declared diverged there (naming field and vessel) and the record is not logged."""
+    declared diverged there (naming field and vessel) and the record is not logged. ``every``: only
+    every ``every``-th record is logged (``[simulation] state_rate``), each one checked."""
 
     CORE = ("eta", "nu", "tau", "tau_cmd", "eta_d", "eta_d_dot", "delta", "delta_hat", "ctrl")
 
-    def __init__(self, recorder, names):
+    def __init__(self, recorder, names, every: int = 1):
         self._rec, self._names = recorder, names
+        self._every, self._count = every, 0
 
     def __getattr__(self, name):
         return getattr(self._rec, name)
@@ -123,7 +127,9 @@ class FiniteRecords:
                 if value is not None and not np.isfinite(value).all():
                     rows = np.nonzero(~np.isfinite(np.asarray(value, dtype=float).reshape(len(self._names), -1)).all(axis=1))[0]
                     raise _diverged(t, f"non-finite {key} of {self._names[rows[0]]}", self._names[rows[0]])
-        self._rec.write_state(t, record)
+        self._count += 1
+        if (self._count - 1) % self._every == 0:
+            self._rec.write_state(t, record)
 
 
 def _diverged(t, reason, vessel):

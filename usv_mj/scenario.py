@@ -71,6 +71,9 @@ class SimulationSpec:
     integrator: Literal["RK4", "Euler", "implicitfast"] = field("RK4", doc="MuJoCo's integrator")
     max_speed: float | None = field(None, unit="m/s", gt=0, le=1e8,
                                     doc="stop the run (status stopped) when a hull's |[u, v]| exceeds it; none: report only")
+    state_rate: float | None = field(None, unit="Hz", gt=0, doc="rate of the log's /<vessel>/state, /pose and /tf "
+                                     "(a large fleet's lighter log; metrics keep log_rate): log_rate divided by a "
+                                     "whole number; none: log_rate")
 
     def check(self) -> None:
         physics = 1.0 / self.timestep
@@ -82,6 +85,9 @@ class SimulationSpec:
         ratio = physics / self.log_rate
         if self.log_rate > physics or abs(ratio - round(ratio)) > 1e-6:
             raise SpecError("log_rate", self.log_rate, f"expected the physics rate {physics:g} Hz divided by a whole number")
+        ratio = self.log_rate / (self.state_rate or self.log_rate)
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            raise SpecError("state_rate", self.state_rate, f"expected log_rate {self.log_rate:g} Hz divided by a whole number")
 
     @property
     def control_hz(self) -> float:
