@@ -14,17 +14,25 @@ attachment. ``log_time`` and ``publish_time`` are the simulation time in nanosec
 Crash safety: the writer keeps the open chunk in memory, so chunks are small (``chunk_size``,
 32 KiB) and are also cut every :data:`FLUSH_INTERVAL_S` of wall-clock time, and the file is
 written through with no user-space buffer. A run killed with SIGKILL therefore loses at most
-the last ~0.5 s; :func:`read` and :func:`recover` take every complete chunk of such a file.
+the last ~0.5 s (measured 0.09-0.46 s, ``tests/test_recording.py`` allows 1 s); :func:`read` and
+:func:`recover` take every complete chunk of such a file.
 
-Cost: the per-step path (:meth:`Recorder.write_state`) formats the JSON from one template and
-packs the pose protobufs by hand; the MCAP writer writes the same bytes as ``mcap.Writer`` at a
-fifth of its per-message cost (``bench/bench_logging.py``).
+Cost: :meth:`Recorder.write_state` copies the instant into a preallocated block
+(:mod:`~usv_mj.recording.blocks`); a full block (or every :data:`FLUSH_INTERVAL_S`) is encoded at
+once in compiled code (:mod:`~usv_mj.recording.bulk`: the JSON states, the pose and transform
+protobufs and the MCAP message records, byte-identical to the per-record Python encoders, which
+stay the reference, ``Recorder(bulk=False)``) and written by a writer thread
+(:mod:`~usv_mj.recording.pending`). The MCAP writer writes the same bytes as ``mcap.Writer``
+at a fifth of its per-message cost (``bench/bench_logging.py``, ``bench/profile_logging.py``).
+``[simulation] state_rate`` thins the state, pose and transform channels of a large fleet's log.
 
 Modules, in the order data flows:
 
 - :mod:`~usv_mj.recording.recorder`: :class:`Recorder`, what a run calls
 - :mod:`~usv_mj.recording.channels`: channels and schemas, the state message layout
 - :mod:`~usv_mj.recording.poses`: the per-step pose and transform messages (protobuf by hand)
+- :mod:`~usv_mj.recording.blocks`, :mod:`~usv_mj.recording.bulk`: a block of instants, encoded at once
+- :mod:`~usv_mj.recording.pending`: the block being filled and the writer thread
 - :mod:`~usv_mj.recording.scene_update`: the ``/scene`` message
 - :mod:`~usv_mj.recording.provenance`: versions, commit and command line in the metadata
 - :mod:`~usv_mj.recording.mcap_writer`: the MCAP file writer (chunks, indexes, summary)

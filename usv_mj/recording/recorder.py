@@ -166,8 +166,9 @@ class Recorder:
                 ``"eta"`` ``(n, 3)`` = ``[x, y, psi]`` (m, m, rad). The fields and widths of the
                 first call fix the schema.
 
-        Writes ``/<vessel>/state`` (JSON), ``/tf`` and ``/<vessel>/pose``; costs ~0.1 ms for
-        3 vessels (``bench/bench_logging.py``).
+        Writes ``/<vessel>/state`` (JSON), ``/tf`` and ``/<vessel>/pose``. The instant is copied
+        (the caller may reuse its arrays); its messages are encoded and written with its block,
+        on the writer thread (see the module :mod:`usv_mj.recording.pending`).
         """
         layout = self._state or self._register_state(state)
         t = float(t)
