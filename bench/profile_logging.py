@@ -25,19 +25,27 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import importlib  # noqa: E402
+
 from usv_mj import run as usv_run  # noqa: E402
-from usv_mj.recording import blocks, mcap_writer, recorder  # noqa: E402
+from usv_mj.recording import mcap_writer, recorder  # noqa: E402
 from usv_mj.scenario import load  # noqa: E402
 from usv_mj.sim import Simulation  # noqa: E402
 
 DEFAULT = ("paper_fig10_12_tsm", "paper_fig13_15_formation", "fleet_grid100")
+try:  # absent from trees older than the bulk encoder: their stages are left out
+    blocks = importlib.import_module("usv_mj.recording.blocks")
+except ImportError:
+    blocks = None
 STAGES = {"finite check + recorder": (usv_run.FiniteRecords, "write_state"),
-          "  copy into the block": (blocks.StateBlocks, "add"),
-          "  bulk encode": (blocks.StateBlocks, "encode"),
+          "  copy into the block": (getattr(blocks, "StateBlocks", None), "add"),
+          "  bulk encode": (getattr(blocks, "StateBlocks", None), "encode"),
           "  writer bookkeeping": (mcap_writer.FastWriter, "add_encoded"),
           "  compress + write chunks": (mcap_writer.FastWriter, "_finalize_chunk"),
           "  reference encoder (per record)": (recorder.Recorder, "_write_one"),
+          "  Recorder.write_state (all of it, old trees)": (recorder.Recorder, "write_state"),
           "sim: log_record (Delta, fields)": (Simulation, "log_record")}
+STAGES = {k: v for k, v in STAGES.items() if v[0] is not None and hasattr(v[0], v[1])}
 
 
 def _timed(totals: dict, key: str, fn):
@@ -72,6 +80,7 @@ def profile(name: str, seconds: float, repeats: int, reference: bool, tmp: Path)
     init = recorder.Recorder.__init__
     if reference:
         recorder.Recorder.__init__ = functools.partialmethod(init, bulk=False)
+    extra = "" if blocks is not None else " (a tree without the bulk encoder)"
 
     def full():
         sim.reset()
@@ -94,7 +103,7 @@ def profile(name: str, seconds: float, repeats: int, reference: bool, tmp: Path)
     recorder.Recorder.__init__ = init
     (fw, fc, fm), (lw, lc, lm) = best["full"], best["logged"]
     print(f"\n{name}: {len(base.vessels)} hulls, {sim_s:g} s, {records} records"
-          f"{' (reference encoder)' if reference else ''}")
+          f"{' (reference encoder)' if reference else ''}{extra}")
     print(f"  full {fw:.3f} s wall {fc:.3f} s cpu; logged {lw:.3f} s wall {lc:.3f} s cpu; logging adds "
           f"{lw / fw - 1:+.1%} wall, {lc / fc - 1:+.1%} process cpu, {lm / fm - 1:+.1%} main-thread cpu; "
           f"{(lc - fc) / records * 1e6:.1f} us process cpu per record")

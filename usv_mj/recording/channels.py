@@ -7,6 +7,7 @@ and published as the JSON schema ``usv_mj.VesselState``. Non-finite numbers are 
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 
@@ -34,7 +35,7 @@ class Channels:
         """A protobuf channel for message class ``cls`` (e.g. ``foxglove.SceneUpdate``)."""
         name = cls.DESCRIPTOR.full_name
         if name not in self._proto_schemas:
-            data = build_file_descriptor_set(cls).SerializeToString()
+            data = _descriptor_set(cls)
             self._proto_schemas[name] = self._writer.register_schema(name, "protobuf", data)
         return self._register(topic, "protobuf", self._proto_schemas[name])
 
@@ -47,6 +48,12 @@ class Channels:
         channel = self._writer.register_channel(topic, encoding, schema_id)
         self._ids[topic] = channel
         return channel
+
+
+@functools.cache
+def _descriptor_set(cls) -> bytes:
+    """The serialized FileDescriptorSet of protobuf class ``cls`` (built once per process)."""
+    return build_file_descriptor_set(cls).SerializeToString()
 
 
 def event_schema(topic: str) -> tuple[str, bytes]:
