@@ -25,6 +25,7 @@ MESSAGE_HEADER = 31  # opcode (1), record length (8), channel (2), sequence (4),
 _POW_MIN, _POW_MAX = -270, 290
 _RANGE = (1e-250, 1e250)
 _TIE_MARGIN = 1e-9
+_LOG10_2 = math.log10(2.0)
 
 
 def _pow10_table() -> np.ndarray:
@@ -63,7 +64,7 @@ def _scaled(ax, e, precision, pow10):
     return hi, pl - (hi - ph)
 
 
-@numba.njit(cache=True)
+@numba.njit(inline="always")
 def _digits(ax, precision, pow10):
     """(N, X): |x| ~= N * 10^(X - precision + 1) with 10^(precision-1) <= N < 10^precision, the
     exact value rounded half-even; N = -1 when the rounding is within the tie margin.
@@ -71,7 +72,7 @@ def _digits(ax, precision, pow10):
     The decimal exponent X may come out one too small when |x| * 10^(precision - 1 - X) is within
     1e-30 of a power of ten: the rounding then carries into the next decade, as it must."""
     lo_bound, hi_bound = 10.0 ** (precision - 1), 10.0 ** precision
-    e = int(math.floor(math.log10(ax)))
+    e = int(math.floor((math.frexp(ax)[1] - 1) * _LOG10_2))  # floor(log10 |x|), or one less
     hi, lo = _scaled(ax, e, precision, pow10)
     if hi < lo_bound or (hi == lo_bound and lo < 0.0):
         e -= 1
@@ -115,7 +116,7 @@ def _write_digits(out, pos, n, count, skip_after):
     return end
 
 
-@numba.njit(cache=True)
+@numba.njit(inline="always")
 def _format_g(x, precision, pow10, out, pos):
     """Write ``"%.<precision>g" % x`` at ``out[pos:]``; the new position, or -1 (reference path)."""
     if not (x == x) or abs(x) > _RANGE[1] or (x != 0.0 and abs(x) < _RANGE[0]):
