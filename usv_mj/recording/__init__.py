@@ -12,7 +12,7 @@ plus a metadata record ``usv-mj`` (versions, seed, command line) and the scenari
 attachment. ``log_time`` and ``publish_time`` are the simulation time in nanoseconds.
 
 Crash safety: the writer keeps the open chunk in memory, so chunks are small (``chunk_size``,
-32 KiB) and are also cut every :data:`FLUSH_INTERVAL_S` of wall-clock time, and the file is
+128 KiB) and are also cut every :data:`FLUSH_INTERVAL_S` of wall-clock time, and the file is
 written through with no user-space buffer. A run killed with SIGKILL therefore loses at most
 the last ~0.5 s (measured 0.09-0.46 s, ``tests/test_recording.py`` allows 1 s); :func:`read` and
 :func:`recover` take every complete chunk of such a file.

@@ -23,7 +23,7 @@ from usv_mj.recording.provenance import METADATA_NAME
 
 # Errors that mean "the file ends here" when a killed run left it truncated.
 _TRUNCATION_ERRORS = (McapError, struct.error, zstandard.ZstdError, ValueError, EOFError)
-# Hostile files: no chunk may decompress to more than this (ours are 32 KiB; mcap's default is
+# Hostile files: no chunk may decompress to more than this (ours are 128 KiB; mcap's default is
 # 1 MiB), and no record may claim more than MAX_RECORD_BYTES, whatever its header declares.
 MAX_CHUNK_BYTES = 64 * 1024 * 1024
 MAX_RECORD_BYTES = 256 * 1024 * 1024

@@ -27,7 +27,7 @@ FLUSH_INTERVAL_S = 0.5
 # Significant digits of the JSON state: 1e-12 relative, far below anything a state means, and
 # ~3x cheaper to format than repr(float). Pass float_digits=17 for a bit-exact round trip.
 FLOAT_DIGITS = 12
-_CHUNK_SIZE = 32 * 1024  # uncompressed bytes: small, so that a killed run loses little
+_CHUNK_SIZE = 128 * 1024  # uncompressed bytes; what a killed run loses is bounded by FLUSH_INTERVAL_S
 _BLOCK_MESSAGES = 4096  # messages per encoded block (states, poses, transforms), at most 256 instants
 
 
