@@ -151,3 +151,19 @@ def test_a_lower_state_rate_thins_the_log_not_the_metrics(tmp_path):
     assert counts["/tf"] == counts["/usv0/pose"] == counts["/usv0/state"] == 21
     with pytest.raises(ScenarioError, match=r"simulation.state_rate = 30.0: expected log_rate 100 Hz divided"):
         load("paper_fig13_15_formation").with_simulation(state_rate=30.0)
+
+
+def test_finite_records_refuse_a_non_finite_core_field_only():
+    from usv_mj.sim import SimulationDiverged
+    logged = []
+
+    class Sink:
+        def write_state(self, t, record):
+            logged.append(t)
+    records = usv_run.FiniteRecords(Sink(), ["a", "b"])
+    ok = {"eta": np.zeros((2, 3)), "tau": np.full((2, 3), 1e308), "s": np.full((2, 1), math.nan)}
+    records.write_state(0.0, ok)  # the core sum overflows to inf, yet every value is finite
+    bad = {**ok, "tau": np.array([[0.0, 0.0, 0.0], [0.0, math.inf, 0.0]])}
+    with pytest.raises(SimulationDiverged, match="non-finite tau of b"):
+        records.write_state(0.01, bad)
+    assert logged == [0.0]

@@ -118,8 +118,8 @@ class FiniteRecords:
         import numpy as np
         core = [record[key] for key in self.CORE if key in record]
         try:  # one vectorized check; the per-field loop below only names the culprit
-            finite = np.isfinite(np.concatenate(core, axis=None)).all() if core else True
-        except (TypeError, ValueError):
+            finite = np.isfinite(np.concatenate(core, axis=1)).all() if core else True
+        except (TypeError, ValueError, np.exceptions.AxisError):  # a field of shape (n,)
             finite = False
         if not finite:
             for key in self.CORE:
