@@ -13,9 +13,11 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 
+from usv_mj.recording import blocks
 from usv_mj.recording.channels import (FULL_STATE, FULL_STATE_DOC, STATE6_SCHEMA_NAME, STATE_SCHEMA_NAME, Channels,
                                        StateLayout, event_payload, event_schema, split_full_state)
 from usv_mj.recording.mcap_writer import FastWriter, WriteThrough, finish
+from usv_mj.recording.pending import Pending
 from usv_mj.recording.poses import PoseEncoder
 from usv_mj.recording.provenance import METADATA_NAME, default_metadata, version
 from usv_mj.recording.scene_update import scene_update
@@ -25,7 +27,8 @@ FLUSH_INTERVAL_S = 0.5
 # Significant digits of the JSON state: 1e-12 relative, far below anything a state means, and
 # ~3x cheaper to format than repr(float). Pass float_digits=17 for a bit-exact round trip.
 FLOAT_DIGITS = 12
-_CHUNK_SIZE = 32 * 1024  # uncompressed bytes: small, so that a killed run loses little
+_CHUNK_SIZE = 128 * 1024  # uncompressed bytes; what a killed run loses is bounded by FLUSH_INTERVAL_S
+_BLOCK_MESSAGES = 4096  # messages per encoded block (states, poses, transforms), at most 256 instants
 
 
 END_NAME = "usv-mj.end"
@@ -51,6 +54,22 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
+class _Slot:
+    """The recorder's :class:`~usv_mj.recording.pending.Pending` once the state layout is known
+    (held apart from the recorder so that its finalizer can write the pending instants)."""
+
+    def __init__(self):
+        self.pending: Pending | None = None
+
+    def settle(self) -> None:
+        if self.pending is not None:
+            self.pending.settle()
+
+    def close(self) -> None:
+        if self.pending is not None:
+            self.pending.close()
+
+
 class Recorder:
     """Streams a run to an MCAP file; a context manager whose ``__exit__`` calls :meth:`close`.
 
@@ -62,6 +81,10 @@ class Recorder:
             override the defaults (library versions, ``sys.argv``, vessel names, creation time).
         chunk_size: uncompressed chunk size [bytes]; small, so that a killed run loses little.
         float_digits: significant digits of the JSON state (17 round-trips a float64 exactly).
+        bulk: encode the state, pose and transform messages a block of instants at a time in
+            compiled code (:mod:`usv_mj.recording.blocks`); ``False``: one instant at a time in
+            Python, the reference the bulk path is tested against (same messages, byte for byte).
+        background: encode and write the blocks on a writer thread (:mod:`usv_mj.recording.pending`).
         partial: write to the visible name ``<path>.partial`` (a new file: ``O_EXCL |
             O_NOFOLLOW``) and rename it to ``path`` once finished, so ``path`` is always a
             complete log; a killed run leaves a readable, recoverable ``.partial``.
@@ -75,7 +98,7 @@ class Recorder:
     def __init__(self, path: str | PathLike, *, vessels: list[str], scenario_text: str = "",
                  scenario_name: str = "scenario.toml", metadata: dict[str, str] | None = None,
                  chunk_size: int = _CHUNK_SIZE, float_digits: int = FLOAT_DIGITS,
-                 partial: bool = False):
+                 partial: bool = False, bulk: bool = True, background: bool = True):
         if not vessels:
             raise ValueError("Recorder needs at least one vessel, got vessels=[]")
         if len(set(vessels)) != len(vessels):
@@ -89,8 +112,10 @@ class Recorder:
         self._writer = FastWriter(self._stream, chunk_size=chunk_size)
         self.last_time: float | None = None
         self._end = {"status": "interrupted"}
+        self._bulk, self._background = bulk, background
+        self._pending = _Slot()  # the instants not yet written
         self._finalizer = weakref.finalize(self, finish, self._writer, self._stream, (END_NAME, self._end),
-                                           (self.path, final) if partial else None)
+                                           (self.path, final) if partial else None, self._pending.close)
         self.final_path = final
         try:
             self._start(metadata, scenario_text, scenario_name)
@@ -127,6 +152,12 @@ class Recorder:
         self._state_channels = self._channels.json([f"/{v}/state" for v in self.vessels],
                                                    STATE_SCHEMA_NAME, layout.schema())
         self._state = layout
+        if self._bulk and blocks.usable(layout):
+            capacity = max(4, min(256, _BLOCK_MESSAGES // (2 * self._n + 1)))
+            channels = [*self._state_channels, *self._pose_channels, self._tf_channel]
+            self._pending.pending = Pending(
+                self._writer, lambda: blocks.StateBlocks(layout, self.vessels, channels, capacity),
+                background=self._background)
         return layout
 
     def _register_full_state(self, state: dict[str, np.ndarray]) -> StateLayout:
@@ -162,14 +193,32 @@ class Recorder:
                 ``"eta"`` ``(n, 3)`` = ``[x, y, psi]`` (m, m, rad). The fields and widths of the
                 first call fix the schema.
 
-        Writes ``/<vessel>/state`` (JSON), ``/tf`` and ``/<vessel>/pose``; costs ~0.1 ms for
-        3 vessels (``bench/bench_logging.py``).
+        Writes ``/<vessel>/state`` (JSON), ``/tf`` and ``/<vessel>/pose``. The instant is copied
+        (the caller may reuse its arrays); its messages are encoded and written with its block,
+        on the writer thread (see the module :mod:`usv_mj.recording.pending`).
         """
         layout = self._state or self._register_state(state)
-        full = self._full if FULL_STATE[0] in state else None
-        rows, eta6 = (layout.rows(state), None) if full is None else self._full_rows(state)
         t = float(t)
         ns = _ns(t)
+        pending = self._pending.pending
+        if pending is not None:
+            pending.add(t, ns, state)
+            self.last_time = self._end["last_logged_time"] = t
+        else:
+            self._write_one(layout, t, ns, state)
+        now = time.monotonic()
+        if now - self._last_flush > FLUSH_INTERVAL_S:
+            self._last_flush = now
+            if pending is not None:  # on the writer thread, if any: the caller does not wait
+                pending.hand_over(flush=True)
+            else:
+                self._writer.flush()
+
+    def _write_one(self, layout: StateLayout, t: float, ns: int, state: dict[str, np.ndarray]) -> None:
+        """One instant's messages, encoded in Python (the reference of the bulk encoder; the one
+        path of a fleet with 6-DOF vessels)."""
+        full = self._full if FULL_STATE[0] in state else None
+        rows, eta6 = (layout.rows(state), None) if full is None else self._full_rows(state)
         self.last_time = self._end["last_logged_time"] = t
         add = self._writer.add_message
         if full is None:
@@ -184,10 +233,6 @@ class Recorder:
         for channel, pose in zip(self._pose_channels, poses):
             add(channel, ns, pose, ns)
         add(self._tf_channel, ns, tf, ns)
-        now = time.monotonic()
-        if now - self._last_flush > FLUSH_INTERVAL_S:
-            self._writer.flush()
-            self._last_flush = now
 
     def write_scene(self, t: float, *, hulls: dict[str, tuple[float, float, float]],
                     references: dict[str, np.ndarray] | None = None,
@@ -205,6 +250,7 @@ class Recorder:
                 [rad]). A missing height defaults to 0.5 m, the scenario's default.
         """
         ns = _ns(float(t))
+        self._pending.settle()  # messages stay in the order they were given
         data = scene_update(ns, hulls=hulls, references=references, obstacles=obstacles)
         if "/scene" not in self._channels:
             self._channels.proto("/scene", SceneUpdate)
@@ -220,6 +266,7 @@ class Recorder:
         if channel not in self._channels:
             self._channels.json([channel], *event_schema(channel))
         ns = _ns(float(t))
+        self._pending.settle()
         self._writer.add_message(self._channels[channel], ns, event_payload(t, payload), ns)
 
     def write_json(self, t: float, topic: str, data: bytes, schema_name: str, schema: bytes) -> None:
@@ -228,6 +275,7 @@ class Recorder:
         if topic not in self._channels:
             self._channels.json([topic], schema_name, schema)
         ns = _ns(float(t))
+        self._pending.settle()
         self._writer.add_message(self._channels[topic], ns, data, ns)
 
     def write_scene_update(self, t: float, topic: str, data: bytes) -> None:
@@ -235,10 +283,13 @@ class Recorder:
         if topic not in self._channels:
             self._channels.proto(topic, SceneUpdate)
         ns = _ns(float(t))
+        self._pending.settle()
         self._writer.add_message(self._channels[topic], ns, data, ns)
 
     def flush(self) -> None:
-        """Cut the open chunk and hand it to the OS (done by itself every 0.5 s of wall time)."""
+        """Encode the pending instants, cut the open chunk and hand it to the OS (done by itself
+        every 0.5 s of wall time)."""
+        self._pending.settle()
         self._writer.flush()
         self._last_flush = time.monotonic()
 
