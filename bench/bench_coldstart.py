@@ -3,7 +3,7 @@
     python bench/bench_coldstart.py SCENARIO
 
 Run it twice: the first process of a (observer, controller) kernel pair compiles the compiled
-loops and caches them (usv_mj/fastloop_cache.py; ``USV_MJ_CACHE_DIR=$(mktemp -d)`` for a cold
+loops and caches them (usv_mj/fastloop_cache.py; ``USV_MJ_CACHE=$(mktemp -d)`` for a cold
 cache), the second loads them. Prints which path ran (plant periods > 0: fastloop_plant).
 """
 import os

@@ -189,5 +189,5 @@ def test_a_scenario_naming_the_otter_loads_with_its_propellers_and_refuses_wind_
     assert scenario.load(path).vessels[0].actuators.kind == "propellers"
     path.write_text(path.read_text() + 'disturbance = { kind = "wind", speed = 5.0 }\n')
     with pytest.raises(scenario.ScenarioError, match=r"vessels\[0\]\.disturbance\.kind = 'wind': expected one of "
-                                                     r"none, current on a otter_6dof vessel"):
+                                                     r"none, current, waves on a otter_6dof vessel"):
         scenario.load(path)

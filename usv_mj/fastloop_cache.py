@@ -28,8 +28,9 @@ _BOUND: dict[tuple, object] = {}  # (loop, observer kernel, controller kernel) -
 
 
 def cache_dir() -> Path:
-    """Where the generated modules go: ``$USV_MJ_CACHE_DIR``, else ``$XDG_CACHE_HOME/usv_mj/fastloop``."""
-    root = os.environ.get("USV_MJ_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "usv_mj"
+    """Where the generated modules go: ``$USV_MJ_CACHE/fastloop``, else ``$XDG_CACHE_HOME/usv_mj/fastloop``
+    (``~/.cache``); the same root as the generated vessel MJCF (:func:`usv_mj.vessel_mjcf.cache_root`)."""
+    root = os.environ.get("USV_MJ_CACHE") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "usv_mj"
     return Path(root) / "fastloop"
 
 
