@@ -1,7 +1,7 @@
 """Print the 6-DOF wave-load validation numbers (README "The Otter", models/otter/README.md "Waves").
 
     PYTHONPATH=. python scripts/measure_waves6.py            # ~2 min on a shared machine
-    PYTHONPATH=. python scripts/measure_waves6.py --ss4      # + sea state 4 (600 s run, ~3 min more)
+    PYTHONPATH=. python scripts/measure_waves6.py --ss4      # + sea state 4, both samplings (~5 min more)
 """
 import argparse
 import math
@@ -12,6 +12,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 import test_waves6 as t  # noqa: E402
+import test_waves6_ss4 as T  # noqa: E402
 import waves6_harness as H  # noqa: E402
 from usv_mj.environment.waves6 import force6  # noqa: E402
 
@@ -91,12 +92,12 @@ def line_shares(sea, state):
               f"neighbours {', '.join(f'{g:.2f}' for g in gaps)} rad/s away) carries {pw[j] / pw.sum():.0%} of the linear variance")
 
 
-def sea_state(hs, tp, beta_deg, seconds, segment, label):
+def sea_state(hs, tp, beta_deg, seconds, segment, label, sampling="equal_energy"):
     p = H.plant()
     eta, nu = p.state()
     state = np.r_[eta, nu]
     th = t._world_direction(math.radians(beta_deg), eta[5])
-    sea = H.sea(hs, tp, th)
+    sea = H.sea(hs, tp, th, sampling=sampling)
     record = H.run(p, sea, seconds)
     _, psd, measured = H.welch_peaks(record, segment)
     omega = np.linspace(0.5, 6.0, 3000) * sea.spectrum.omega_p
@@ -104,12 +105,42 @@ def sea_state(hs, tp, beta_deg, seconds, segment, label):
     expected = H.peak_frequency(we, S)
     std, line = record[:, 2:5].std(axis=0), np.sqrt(H.line_variances(sea, state))
     print(f"{label}: JONSWAP Hs {hs} m, Tp {tp} s (omega_p {sea.spectrum.omega_p:.3f} rad/s), beta {beta_deg} deg, "
-          f"{sea.n_components} components, {seconds:.0f} s, Welch {segment:.0f} s segments")
+          f"{sea.n_components} components ({sampling}; sampled Hs / Hs - 1 = "
+          f"{4 * math.sqrt((sea.amplitude ** 2 / 2).sum()) / hs - 1:+.1e}), {seconds:.0f} s, Welch {segment:.0f} s segments")
     for i, name in enumerate(("heave", "roll", "pitch")):
         print(f"  {name:5s}: peak {measured[i]:.3f} rad/s vs expected {expected[i]:.3f} "
               f"({measured[i] / expected[i] - 1:+.1%}; argmax of the expected {we[np.argmax(S[i])]:.3f}); "
               f"std {std[i]:.4g} vs linear {line[i]:.4g} ({std[i] / line[i] - 1:+.1%})")
     return psd, sea, state
+
+
+def ss4_harness(sampling):
+    """The test's sea state 4 (at rest, long-crested beam sea, 250 components, 600 s, Welch 60 s)."""
+    record, sea, state, grid, S = T.harness_sea_state(sampling)
+    seg = T.HARNESS_SEGMENT
+    _, _, measured = H.welch_peaks(record, seg)
+    raw, seen = H.peak_frequency(grid, S), H.peak_frequency(grid, T.as_welch_sees_it(grid, S, seg))
+    std, line = record[:, 2:5].std(axis=0), np.sqrt(H.line_variances(sea, state))
+    hs = 4 * math.sqrt((sea.amplitude ** 2 / 2).sum())
+    print(f"sea state 4, {sampling} (the test): JONSWAP Hs 1.88 m (sampled {hs:.4f}), Tp 8.8 s, beam sea, at rest, "
+          f"{sea.n_components} components, 600 s, Welch {seg:.0f} s")
+    for i, name in enumerate(("heave", "roll", "pitch")):
+        print(f"  {name:5s}: peak {measured[i]:.3f} rad/s vs expected {seen[i]:.3f} as Welch sees it "
+              f"({measured[i] / seen[i] - 1:+.1%}; the spectrum's own {raw[i]:.3f}: {measured[i] / raw[i] - 1:+.1%}); "
+              f"std {std[i]:.4g} vs linear {line[i]:.4g} ({std[i] / line[i] - 1:+.1%})")
+    line_shares(sea, state)
+
+
+def ss4_scenario(sampling):
+    """scenarios/otter_waves.toml (autopilot under way, cos-2s spreading), 400 s, expected short-crested."""
+    eta, state, _ = T.scenario_run(sampling=sampling)
+    spec = T.spec_of(sampling=sampling)
+    _, grid, S = T.expected_peaks(spec, state)
+    _, _, measured = H.welch_peaks(eta, T.SEGMENT)
+    seen = H.peak_frequency(grid, T.as_welch_sees_it(grid, S, T.SEGMENT))
+    print(f"scenario otter_waves, {sampling} ({spec.n_frequencies} x {spec.n_directions} components, "
+          f"{T.SECONDS:.0f} s less {T.SKIP:.0f} s, Welch {T.SEGMENT:.0f} s; u = {state[6]:.2f} m/s): heave, roll, pitch peaks "
+          + ", ".join(f"{m:.3f} vs {e:.3f} ({m / e - 1:+.1%})" for m, e in zip(measured, seen)) + " rad/s")
 
 
 def main():
@@ -123,8 +154,10 @@ def main():
     _, flat, _ = H.welch_peaks(H.run(H.plant(), None, t.SEA["segment"]), t.SEA["segment"])
     print(f"  flat water: max PSD / the sea's: {(flat.max(axis=1) / psd.max(axis=1)).max():.1e}")
     if args.ss4:
-        _, sea, state = sea_state(1.88, 8.8, 90.0, 600.0, 200.0, "sea state 4 (beam sea)")
-        line_shares(sea, state)
+        for sampling in ("equal_energy", "equal_spacing"):
+            ss4_harness(sampling)
+        for sampling in ("equal_energy", "equal_spacing"):
+            ss4_scenario(sampling)
         regular_wave_raos(90.0, (0.73, 1.5, 3.25))
 
 

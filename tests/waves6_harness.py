@@ -30,10 +30,12 @@ def plant(settle: float = 40.0) -> coupling6.OtterPlant:
     return p
 
 
-def sea(hs: float, tp: float, world_direction: float, n_frequencies: int = 250, seed: int = 4) -> Waves:
+def sea(hs: float, tp: float, world_direction: float, n_frequencies: int = 250, seed: int = 4,
+        sampling: str = "equal_energy") -> Waves:
     """A long-crested JONSWAP sea (gamma 3.3) running towards ``world_direction`` [rad]."""
     return Waves(spectrum=WaveSpectrum(hs=hs, tp=tp), hull=_box(), direction=world_direction, spreading="none",
-                 n_frequencies=n_frequencies, n_directions=1, drift=False, rng=np.random.default_rng(seed))
+                 n_frequencies=n_frequencies, n_directions=1, drift=False, rng=np.random.default_rng(seed),
+                 sampling=sampling)
 
 
 def _box():

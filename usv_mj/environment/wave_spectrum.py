@@ -14,12 +14,23 @@ each normalised numerically so that 4 sqrt(m0) = H_s exactly (DNV's A_gamma = 1 
 is good to ~1 %). Spreading D(theta - theta_0): ``"cos2s"`` C(s) cos^(2s)((theta - theta_0)/2)
 on (-pi, pi], ``"cos2"`` 2/pi cos^2(theta - theta_0) on |theta - theta_0| < pi/2, or ``"none"``.
 
-Sampling (seeded): the band [0.5, 6] omega_p (it holds > 99.9 % of m0) is cut into N_omega bins of
-equal energy and the spreading into N_theta sectors of equal weight; every one of the
-N_omega N_theta components gets its own frequency drawn uniformly inside its bin and its own
-direction drawn inside its sector (stratified), a uniform random phase, and the amplitude
-a = sqrt(2 m0 / (N_omega N_theta)). Distinct frequencies make the record non-periodic and make its
-variance converge to m0 (no two directions lock at one frequency).
+Sampling (seeded), ``sampling`` one of :data:`SAMPLINGS`; both cut the band [0.5, 6] omega_p (it holds
+> 99.9 % of m0: the PM tail above 6 omega_p is 5/4 6^-4 = 1e-3 of m0, below 0.5 omega_p e^-20) into N_omega
+frequency bins and the spreading into N_theta sectors of equal weight; every one of the N_omega N_theta
+components gets its own frequency drawn uniformly inside its bin and its own direction drawn inside its
+sector (stratified), and a uniform random phase. Distinct frequencies make the record non-periodic and
+make its variance converge to the band's m0 (no two directions lock at one frequency).
+
+* ``"equal_energy"`` (the default): bins of equal energy, every amplitude a = sqrt(2 m0 / (N_omega N_theta)).
+  Few components resolve the peak well; the sparse tail components each carry a whole band's energy, so a
+  hull whose transfer function is large in the tail (a small hull in a long sea) over-responds there.
+* ``"equal_spacing"``: bins of equal width d omega = 5.5 omega_p / N_omega (the standard choice for response
+  statistics; Faltinsen 1990, Sec. 2.3), a = sqrt(2 S_bin d omega / N_theta) with S_bin d omega the
+  spectrum's integral over the bin (so the components' variance sums to the band's m0 exactly). Equally
+  spaced frequencies repeat every 2 pi / d omega = 2 pi N_omega / (5.5 omega_p) (e.g. 400 s for
+  N_omega = 250, T_p = 8.8 s); the random offset inside each bin breaks the exact repetition, but the
+  record resolves the spectrum no finer than d omega: a run longer than 2 pi / d omega adds no new
+  frequencies.
 """
 from __future__ import annotations
 
@@ -28,10 +39,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["WaveSpectrum", "SPREADINGS", "G", "sample_components"]
+__all__ = ["WaveSpectrum", "SPREADINGS", "SAMPLINGS", "G", "sample_components"]
 
 G = 9.81  # [m/s^2]
 SPREADINGS = ("none", "cos2", "cos2s")
+SAMPLINGS = ("equal_energy", "equal_spacing")
 _BAND = (0.5, 6.0)  # sampled band [omega_p]
 _GRID = 4001         # points of the numerical CDFs
 
@@ -96,15 +108,24 @@ def _spreading_cdf(spreading, s):
 
 
 def sample_components(spectrum: WaveSpectrum, direction: float, spreading: str, s: float,
-                      n_frequencies: int, n_directions: int, rng: np.random.Generator):
+                      n_frequencies: int, n_directions: int, rng: np.random.Generator,
+                      sampling: str = "equal_energy"):
     """(omega [rad/s], theta [rad], phase [rad], amplitude [m]), each (N_omega N_theta,), drawn from ``rng``."""
+    if sampling not in SAMPLINGS:
+        raise ValueError(f"waves.sampling = {sampling!r}: expected one of {', '.join(SAMPLINGS)}")
     nw, nd = n_frequencies, n_directions
     wp = spectrum.omega_p
     w = np.linspace(_BAND[0] * wp, _BAND[1] * wp, _GRID)
     dens = spectrum.density(w)
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(w))])
     m0 = cdf[-1]
-    edges = np.interp(np.linspace(0.0, 1.0, nw + 1), cdf / m0, w)
+    if sampling == "equal_energy":
+        edges = np.interp(np.linspace(0.0, 1.0, nw + 1), cdf / m0, w)
+        amplitude = np.full(nw * nd, math.sqrt(2.0 * m0 / (nw * nd)))
+    else:
+        edges = np.linspace(_BAND[0] * wp, _BAND[1] * wp, nw + 1)
+        energy = np.diff(_bin_integrals(spectrum, edges))                  # int_bin S d omega, (nw,)
+        amplitude = np.repeat(np.sqrt(2.0 * energy / nd), nd)
     omega = rng.uniform(edges[:-1, None], edges[1:, None], (nw, nd))
     if spreading == "none":
         theta = np.full((nw, nd), direction)
@@ -113,4 +134,13 @@ def sample_components(spectrum: WaveSpectrum, direction: float, spreading: str, 
         u = (np.arange(nd) + rng.uniform(size=(nw, nd))) / nd
         theta = direction + np.interp(u, dcdf, grid)
     phase = rng.uniform(0.0, 2.0 * np.pi, (nw, nd))
-    return omega.ravel(), theta.ravel(), phase.ravel(), np.full(nw * nd, math.sqrt(2.0 * m0 / (nw * nd)))
+    return omega.ravel(), theta.ravel(), phase.ravel(), amplitude
+
+
+def _bin_integrals(spectrum: WaveSpectrum, edges: np.ndarray) -> np.ndarray:
+    """int_{edges[0]}^{edges[i]} S d omega at every edge (trapezoids, >= 64 points per bin, >= _GRID in all)."""
+    per = max(64, -(-(_GRID - 1) // (edges.size - 1)))
+    w = np.concatenate([np.linspace(a, b, per + 1)[:-1] for a, b in zip(edges[:-1], edges[1:])] + [edges[-1:]])
+    dens = spectrum.density(w)
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(w))])
+    return cdf[::per]

@@ -46,7 +46,7 @@ from typing import Literal
 import numpy as np
 
 from usv_mj.environment.hulls import by_hull, per_hull
-from usv_mj.environment.wave_spectrum import G, SPREADINGS, WaveSpectrum, sample_components
+from usv_mj.environment.wave_spectrum import G, SAMPLINGS, SPREADINGS, WaveSpectrum, sample_components
 from usv_mj.environment.waves6 import StripHull, Waves6, _sinc_j
 from usv_mj.registry import DISTURBANCES
 from usv_mj.specs import SpecError, field, spec
@@ -82,20 +82,25 @@ class Waves:
     vessel (one for all, or a sequence of n: one per row of ``eta`` in the loads; they must share
     ``rho`` and ``g``, the water's); ``direction`` theta_0 [rad] (towards); ``spreading`` in
     :data:`SPREADINGS`; ``s`` [-] the cos-2s exponent; ``n_frequencies`` N_omega,
-    ``n_directions`` N_theta; ``first_order``, ``drift`` switch the two load parts.
+    ``n_directions`` N_theta; ``sampling`` in :data:`SAMPLINGS` (equal-energy or equal-width
+    frequency bins, :mod:`usv_mj.environment.wave_spectrum`); ``first_order``, ``drift`` switch the two load parts.
     """
 
     effect = "force"  # how it acts (usv_mj.environment.Environment): a body force held over a control period
 
     def __init__(self, *, spectrum: WaveSpectrum, hull, direction: float = 0.0, spreading: str = "cos2s",
                  s: float = 10.0, n_frequencies: int = 50, n_directions: int = 5,
-                 first_order: bool = True, drift: bool = True, rng: np.random.Generator | None = None):
+                 first_order: bool = True, drift: bool = True, rng: np.random.Generator | None = None,
+                 sampling: str = "equal_energy"):
         if spreading not in SPREADINGS:
             raise ValueError(f"waves.spreading = {spreading!r}: expected one of {', '.join(SPREADINGS)}")
         if not s > 0:
             raise ValueError(f"waves.s = {s!r}: expected a cos-2s exponent > 0")
         self.spectrum, self.direction, self.spreading, self.s = spectrum, float(direction), spreading, float(s)
         self.n_frequencies = int(n_frequencies)
+        if sampling not in SAMPLINGS:
+            raise ValueError(f"waves.sampling = {sampling!r}: expected one of {', '.join(SAMPLINGS)}")
+        self.sampling = sampling
         self.n_directions = 1 if spreading == "none" else int(n_directions)
         self.hulls, self._hull_rows = by_hull(hull, BoxHull)
         if len({(h.rho, h.g) for h in self.hulls}) != 1:
@@ -115,7 +120,7 @@ class Waves:
     def reset(self, rng: np.random.Generator) -> None:
         """Draw the components (frequencies, directions, phases) from ``rng``."""
         self.set_components(*sample_components(self.spectrum, self.direction, self.spreading, self.s,
-                                               self.n_frequencies, self.n_directions, rng))
+                                               self.n_frequencies, self.n_directions, rng, self.sampling))
 
     def set_components(self, omega, theta, phase, amplitude) -> None:
         """Use the given components (K,) [rad/s, rad, rad, m] instead of a sampled sea (e.g. a regular wave)."""
@@ -237,7 +242,7 @@ def _build(w: "WavesSpec", *, n, rng, hulls) -> Waves:
     boxes = [h.waves.box(BoxHull) if isinstance(h.waves, StripHull) else h.waves for h in hulls]  # 6-DOF: force6
     return Waves(spectrum=spectrum, direction=math.radians(w.direction_deg), spreading=w.spreading, s=w.s,
                  n_frequencies=w.n_frequencies, n_directions=w.n_directions, hull=boxes,
-                 first_order=w.first_order, drift=w.drift, rng=rng)
+                 first_order=w.first_order, drift=w.drift, rng=rng, sampling=w.sampling)
 
 
 @DISTURBANCES.register("waves", build=_build)
@@ -253,10 +258,14 @@ class WavesSpec:
     direction_deg: float = field(0.0, unit="deg", doc="mean direction the sea runs to (world, from x towards y)")
     spreading: Literal["none", "cos2", "cos2s"] = field("cos2s", doc="directional spreading function")
     s: float = field(10.0, gt=0, doc="cos-2s spreading exponent")
-    n_frequencies: int = field(50, ge=1, le=MAX_FREQUENCIES, doc="N_omega equal-energy frequency bins")
+    n_frequencies: int = field(50, ge=1, le=MAX_FREQUENCIES, doc="N_omega frequency bins over [0.5, 6] omega_p")
     n_directions: int = field(5, ge=1, le=MAX_DIRECTIONS, doc="N_theta spreading sectors (1 with spreading none)")
     first_order: bool = field(True, doc="apply the first-order (Froude-Krylov + long-wave diffraction) load")
     drift: bool = field(True, doc="apply the mean drift load")
+    sampling: Literal["equal_energy", "equal_spacing"] = field(
+        "equal_energy", doc="frequency bins of equal energy (a = sqrt(2 m0 / N)) or of equal width d omega = "
+        "5.5 omega_p / N_omega with a = sqrt(2 S d omega / N_theta) (response statistics; the record repeats "
+        "after about 2 pi / d omega s), each component's frequency drawn inside its bin")
 
     def check(self) -> None:
         if self.n_frequencies * self.n_directions > MAX_COMPONENTS:
