@@ -114,21 +114,25 @@ def sea_state(hs, tp, beta_deg, seconds, segment, label, sampling="equal_energy"
     return psd, sea, state
 
 
-def ss4_harness(sampling):
+def ss4_harness(sampling, seed=4):
     """The test's sea state 4 (at rest, long-crested beam sea, 250 components, 600 s, Welch 60 s)."""
-    record, sea, state, grid, S = T.harness_sea_state(sampling)
+    record, sea, state, grid, S = T.harness_sea_state(sampling, seed=seed)
     seg = T.HARNESS_SEGMENT
     _, _, measured = H.welch_peaks(record, seg)
     raw, seen = H.peak_frequency(grid, S), H.peak_frequency(grid, T.as_welch_sees_it(grid, S, seg))
     std, line = record[:, 2:5].std(axis=0), np.sqrt(H.line_variances(sea, state))
     hs = 4 * math.sqrt((sea.amplitude ** 2 / 2).sum())
-    print(f"sea state 4, {sampling} (the test): JONSWAP Hs 1.88 m (sampled {hs:.4f}), Tp 8.8 s, beam sea, at rest, "
+    print(f"sea state 4, {sampling}, seed {seed} (the test): JONSWAP Hs 1.88 m (sampled {hs:.4f}, {hs / 1.88 - 1:+.1e}), "
+          f"Tp 8.8 s, beam sea, at rest, "
           f"{sea.n_components} components, 600 s, Welch {seg:.0f} s")
     for i, name in enumerate(("heave", "roll", "pitch")):
         print(f"  {name:5s}: peak {measured[i]:.3f} rad/s vs expected {seen[i]:.3f} as Welch sees it "
               f"({measured[i] / seen[i] - 1:+.1%}; the spectrum's own {raw[i]:.3f}: {measured[i] / raw[i] - 1:+.1%}); "
               f"std {std[i]:.4g} vs linear {line[i]:.4g} ({std[i] / line[i] - 1:+.1%})")
     line_shares(sea, state)
+    roll = S[1] / S[1].max()
+    print("  the expected roll spectrum / its peak (at " + f"{grid[np.argmax(S[1])]:.3f} rad/s): "
+          + ", ".join(f"{roll[np.argmin(abs(grid - w))]:.2f} at {w}" for w in (0.7, 1.0, 1.2, 2.0, 3.0, 4.0)))
 
 
 def ss4_scenario(sampling):
@@ -156,6 +160,7 @@ def main():
     if args.ss4:
         for sampling in ("equal_energy", "equal_spacing"):
             ss4_harness(sampling)
+        ss4_harness("equal_spacing", seed=5)   # the roll peak's scatter with the sea's seed
         for sampling in ("equal_energy", "equal_spacing"):
             ss4_scenario(sampling)
         regular_wave_raos(90.0, (0.73, 1.5, 3.25))
