@@ -52,11 +52,29 @@ the last metadata record ``usv-mj.end`` says how the run ended (``completed``,
 with :class:`LogError`: a chunk that decompresses past ``MAX_CHUNK_BYTES``, a state message
 nested too deeply, without a finite time, or not one array of numbers per field.
 """
-from usv_mj.recording.channels import STATE_SCHEMA_NAME
-from usv_mj.recording.provenance import METADATA_NAME
-from usv_mj.recording.reader import LogError, info, read, read_attachment, read_metadata
-from usv_mj.recording.recorder import END_NAME, FLUSH_INTERVAL_S, Recorder
-from usv_mj.recording.recovery import recover
+import importlib
+
+# The package's names, each from its module, imported on first use (PEP 562): ``usv-mj --help``
+# and the light submodules (``recording.files``) do not pay for protobuf, mcap and numba.
+_NAMES = {
+    "STATE_SCHEMA_NAME": "channels", "METADATA_NAME": "provenance",
+    "LogError": "reader", "info": "reader", "read": "reader", "read_attachment": "reader", "read_metadata": "reader",
+    "END_NAME": "recorder", "FLUSH_INTERVAL_S": "recorder", "Recorder": "recorder",
+    "recover": "recovery",
+}
 
 __all__ = ["Recorder", "read", "info", "recover", "read_attachment", "read_metadata",
            "METADATA_NAME", "STATE_SCHEMA_NAME", "FLUSH_INTERVAL_S", "END_NAME", "LogError"]
+
+
+def __getattr__(name: str):
+    module = _NAMES.get(name)
+    if module is None:
+        raise AttributeError(f"module 'usv_mj.recording' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"usv_mj.recording.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted([*globals(), *_NAMES])
