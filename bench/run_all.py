@@ -1,4 +1,4 @@
-"""Every speed target of issue 17 in one run: full loop vs bare ``mj_step``, logging, suite, batches, start.
+"""Every speed target of issues 17 and 15 in one run: full loop vs bare ``mj_step``, logging, suite, batches, start.
 
     python bench/run_all.py [--seconds 2] [--repeats 3] [--quick]
 
@@ -13,7 +13,10 @@ Prints, all measured side by side in this one process (best of ``--repeats``, in
     one hull stepped by ``mujoco.rollout`` with 2 threads and by two Python threads calling
     ``mj_step`` (which releases the GIL), each against the same work on one thread;
   * start: ``usv-mj --help`` and a 1 s ``usv-mj run`` (``bench/bench_startup.py``);
-then every target of the issue, met or not met.
+  * issue 15, the Otter through ``Simulation.run``: ``otter_heading_autopilot`` logged at 100 Hz
+    against its bare ``mj_step`` (6-DOF callback installed), and ``otter_waves`` (250 components)
+    against the same scenario with its disturbance removed (flat water);
+then every target of issues 17 and 15, met or not met.
 """
 from __future__ import annotations
 
@@ -41,6 +44,7 @@ from usv_mj.sim import Simulation  # noqa: E402
 
 CLOSED_LOOP = ("paper_fig10_12_tsm", "paper_fig13_15_formation", "fleet_grid100")  # full/bare <= 1.15
 REALISTIC = ("realistic", "storm")  # names containing these: full/bare <= 1.3
+ISSUE15 = {"otter": 1.3, "waves6": 1.5}  # logged autopilot / bare; waves / flat water
 TARGETS = {"closed": 1.15, "realistic": 1.3, "logging": 0.05, "suite": 1.3, "batch": 0.9,
            "help": 0.3, "run1s": 1.0}
 
@@ -51,9 +55,10 @@ def _wall(fn) -> float:
     return time.perf_counter() - start
 
 
-def scenario_row(name: str, seconds: float, repeats: int, tmp: Path) -> dict | None:
+def scenario_row(name: str, seconds: float, repeats: int, tmp: Path, scenario=None) -> dict | None:
+    """Best-of-``repeats`` wall time of ``full``, ``logged`` and ``bare`` for ``name`` (or ``scenario``)."""
     try:
-        base = load(name)
+        base = scenario if scenario is not None else load(name)
     except ScenarioError:
         return None  # e.g. a sweep file among the bundled scenarios
     n = len(base.vessels)
@@ -61,6 +66,8 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path) -> dict | N
     sim = Simulation(base.with_simulation(duration=sim_s))
     steps = int(round(sim_s / sim.timestep))
     sim.run(min(sim_s, 0.1))  # numba kernels, reference tables
+    sim.reset()
+    usv_run.record(sim, tmp / "warmup.mcap", {"bench": True})  # the bulk encoder's numba cache
     best = {"full": np.inf, "logged": np.inf, "bare": np.inf}
 
     def full():
@@ -80,6 +87,16 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path) -> dict | N
             best[key] = min(best[key], _wall(fn))
     best["bare"] -= min(_wall(sim.reset) for _ in range(repeats))  # bare() includes a reset; the others' runs do too
     return {"name": name, "n": n, "seconds": sim_s, "steps": steps, **best}
+
+
+def otter_rows(seconds: float, repeats: int, tmp: Path) -> list[dict]:
+    """Issue 15's two targets through ``Simulation.run``: the autopilot logged at 100 Hz; waves vs flat water."""
+    autopilot = load("otter_heading_autopilot").with_simulation(log_rate=100.0)
+    waves = load("otter_waves")
+    flat = waves.with_vessels(v.replace(disturbance=()) for v in waves.vessels)
+    return [scenario_row("otter_heading_autopilot (log 100 Hz)", seconds, repeats, tmp, autopilot),
+            scenario_row("otter_waves (250 components)", seconds, repeats, tmp, waves),
+            scenario_row("otter_waves on flat water", seconds, repeats, tmp, flat)]
 
 
 def scenario_table(rows: list[dict]) -> None:
@@ -184,6 +201,22 @@ def targets(rows, suite_rows, batch, start) -> None:
         print(f"  1 s usv-mj run, warm caches {start['run']:.2f} s <= 1.0: {verdict(start['run'] <= TARGETS['run1s'])}")
 
 
+def otter_targets(rows: list[dict]) -> None:
+    if not rows:
+        return
+    pilot, waves, flat = rows
+    rtf = lambda r, key: r["seconds"] / r[key]  # noqa: E731
+    ratio = pilot["logged"] / pilot["bare"]
+    print("\ntargets (issue 15)")
+    print(f"  Otter heading autopilot, logged at 100 Hz: {rtf(pilot, 'logged'):.1f}x RT vs bare mj_step "
+          f"{rtf(pilot, 'bare'):.1f}x RT, logged/bare {ratio:.2f} <= {ISSUE15['otter']}: "
+          f"{verdict(ratio <= ISSUE15['otter'])}")
+    for key in ("full", "logged"):
+        r = waves[key] / flat[key]
+        print(f"  Otter in waves (250 components) / flat water, {key}: {rtf(waves, key):.1f}x vs {rtf(flat, key):.1f}x RT, "
+              f"{r:.2f} <= {ISSUE15['waves6']}: {verdict(r <= ISSUE15['waves6'])}")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per scenario (100 hulls: /10)")
@@ -191,7 +224,7 @@ def main(argv=None) -> None:
     parser.add_argument("--suite-steps", type=int, default=1000)
     parser.add_argument("--batch", type=int, default=16, help="K copies in the batch")
     parser.add_argument("--scenarios", nargs="*", default=None)
-    parser.add_argument("--skip", nargs="*", default=(), choices=("scenarios", "suite", "batch", "start"))
+    parser.add_argument("--skip", nargs="*", default=(), choices=("scenarios", "otter", "suite", "batch", "start"))
     args = parser.parse_args(argv)
     print(f"MuJoCo {mujoco.__version__}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}, "
           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; wall clock, best of {args.repeats}")
@@ -203,6 +236,12 @@ def main(argv=None) -> None:
                 if row:
                     rows.append(row)
         scenario_table(rows)
+    otter = []
+    if "otter" not in args.skip:
+        with tempfile.TemporaryDirectory() as tmp:
+            otter = otter_rows(args.seconds, args.repeats, Path(tmp))
+        print("\nissue 15: the Otter (6 DOF) through Simulation.run")
+        scenario_table(otter)
     suite_rows = [] if "suite" in args.skip else suite_table(args.suite_steps, args.repeats)
     batch = None
     if "batch" not in args.skip:
@@ -218,6 +257,7 @@ def main(argv=None) -> None:
         print(f"\nstart: usv-mj --help {start['help']:.2f} s, 1 s usv-mj run open_loop_turn {start['run']:.2f} s "
               f"(best of {args.repeats}, warm caches)")
     targets(rows, suite_rows, batch, start)
+    otter_targets(otter)
 
 
 if __name__ == "__main__":
