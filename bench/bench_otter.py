@@ -3,7 +3,9 @@
 In one run: (a) bare ``mj_step`` (RK4, 1 ms) of the Otter's model with the 6-DOF callback
 installed and constant propeller commands; (b) the same model with Fossen's heading autopilot at
 50 Hz (Fossen's 0.02 s) and the Fossen-frame state copied out at 100 Hz. Prints real-time factors
-and their ratio. Not the full ``Simulation.run`` (the Otter is not wired into sim.py yet).
+and their ratio. This drives the plant (``OtterPlant``) directly, not ``Simulation.run``: it is the
+floor a compiled 6-DOF loop could reach; ``bench/run_all.py`` measures the bundled Otter scenarios
+through ``Simulation.run`` (the Python loop) and prints issue 15's verdicts.
 Run: ``PYTHONPATH=. .venv/bin/python bench/bench_otter.py [--seconds 20]``
 """
 from __future__ import annotations

@@ -6,7 +6,9 @@ hull on flat water with its state read every control period (50 Hz); (c) the sam
 250 components (50 frequencies x 5 directions, JONSWAP Hs 0.15 m, Tp 2 s): every control period
 ``Waves6.force6`` at the current state, written to ``Coupling6.external_force``. Prints the
 real-time factors, each round's ratios and their medians (the issue's target: waves <= 1.5x flat
-water). Not the full ``Simulation.run`` (the Otter is not wired into sim.py yet).
+water). This drives the plant and ``Waves6`` directly, not ``Simulation.run``: the cost of the
+compiled wrench alone; ``bench/run_all.py`` measures ``otter_waves`` against the same scenario on
+flat water through ``Simulation.run`` and prints issue 15's verdict.
 Run: ``PYTHONPATH=. .venv/bin/python bench/bench_waves6.py [--seconds 10] [--rounds 3]``
 """
 from __future__ import annotations

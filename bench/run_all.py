@@ -1,6 +1,6 @@
 """Every speed target of issues 17 and 15 in one run: full loop vs bare ``mj_step``, logging, suite, batches, start.
 
-    python bench/run_all.py [--seconds 2] [--repeats 3] [--quick]
+    python bench/run_all.py [--seconds 2] [--repeats 5] [--skip ...] [--scenarios ...]
 
 Prints, all measured side by side in this one process (best of ``--repeats``, interleaved):
   * per bundled scenario: ``Simulation.run`` without a recorder (``full``), the same run logged
@@ -217,16 +217,24 @@ def otter_targets(rows: list[dict]) -> None:
               f"{r:.2f} <= {ISSUE15['waves6']}: {verdict(r <= ISSUE15['waves6'])}")
 
 
+def cpu_model() -> str:
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return "unknown CPU"
+    return next((line.split(":", 1)[1].strip() for line in lines if line.startswith("model name")), "unknown CPU")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="simulated seconds per scenario (100 hulls: /10)")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--suite-steps", type=int, default=1000)
     parser.add_argument("--batch", type=int, default=16, help="K copies in the batch")
     parser.add_argument("--scenarios", nargs="*", default=None)
     parser.add_argument("--skip", nargs="*", default=(), choices=("scenarios", "otter", "suite", "batch", "start"))
     args = parser.parse_args(argv)
-    print(f"MuJoCo {mujoco.__version__}, {os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}, "
+    print(f"MuJoCo {mujoco.__version__}, {os.cpu_count()} CPUs ({cpu_model()}), load {os.getloadavg()[0]:.1f}, "
           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; wall clock, best of {args.repeats}")
     rows = []
     if "scenarios" not in args.skip:
@@ -258,6 +266,7 @@ def main(argv=None) -> None:
               f"(best of {args.repeats}, warm caches)")
     targets(rows, suite_rows, batch, start)
     otter_targets(otter)
+    print(f"\nload average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":
