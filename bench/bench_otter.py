@@ -1,12 +1,12 @@
 """The Otter's heading autopilot closed loop against a bare ``mj_step`` of the same model.
 
 In one run: (a) bare ``mj_step`` (RK4, 1 ms) of the Otter's model with the 6-DOF callback
-installed and constant propeller commands; (b) the same model with Fossen's heading autopilot at
+installed and constant propeller commands; (b) the same model (constraint pipeline off, as ``Simulation`` builds it) with Fossen's heading autopilot at
 50 Hz (Fossen's 0.02 s) and the Fossen-frame state copied out at 100 Hz. Prints real-time factors
 and their ratio. This drives the plant (``OtterPlant``) directly, not ``Simulation.run``: it is the
 floor a compiled 6-DOF loop could reach; ``bench/run_all.py`` measures the bundled Otter scenarios
 through ``Simulation.run`` (the Python loop) and prints issue 15's verdicts.
-Run: ``PYTHONPATH=. .venv/bin/python bench/bench_otter.py [--seconds 20]``
+Run: ``PYTHONPATH=. .venv/bin/python bench/bench_otter.py [--seconds 20] [--repeats 3]``
 """
 from __future__ import annotations
 
@@ -20,6 +20,7 @@ import numpy as np
 from usv_mj import vessels
 from usv_mj.controllers.heading_autopilot import HeadingAutopilot, HeadingAutopilotSpec
 from usv_mj.coupling6 import OtterPlant
+from usv_mj.scene import switch_off_unused
 
 
 def bare(plant: OtterPlant, seconds: float) -> float:
@@ -47,17 +48,28 @@ def closed_loop(plant: OtterPlant, seconds: float) -> float:
     return seconds / (time.perf_counter() - start)
 
 
+def new_plant(definition) -> OtterPlant:
+    """The Otter's plant with the constraint pipeline off, as ``Simulation`` builds a lone hull's model
+    (``usv_mj.scene.switch_off_unused``), so its bare step is the one ``bench/run_all.py`` measures."""
+    plant = OtterPlant(definition)
+    switch_off_unused(plant.model)
+    return plant
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=20.0)
-    seconds = ap.parse_args().seconds
+    ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds; best of each")
+    args = ap.parse_args()
     definition = vessels.get("otter")
-    bare(OtterPlant(definition), 1.0)  # compile
-    rtf_bare = bare(OtterPlant(definition), seconds)
-    rtf_loop = closed_loop(OtterPlant(definition), seconds)
+    bare(new_plant(definition), 1.0)  # compile
+    rtf_bare = rtf_loop = 0.0
+    for _ in range(args.repeats):
+        rtf_bare = max(rtf_bare, bare(new_plant(definition), args.seconds))
+        rtf_loop = max(rtf_loop, closed_loop(new_plant(definition), args.seconds))
     print(f"bare mj_step (RK4 1 ms, callback): real-time factor {rtf_bare:.1f}")
     print(f"heading autopilot 50 Hz + state at 100 Hz: real-time factor {rtf_loop:.1f}")
-    print(f"cost ratio closed loop / bare: {rtf_bare / rtf_loop:.3f} (issue target <= 1.3)")
+    print(f"cost ratio closed loop / bare: {rtf_bare / rtf_loop:.3f} (issue target <= 1.3; best of {args.repeats})")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """A 6-DOF hull (the Otter) in waves of 250 components against the same hull on flat water.
 
 In one run, interleaved in rounds (the machine is shared): (a) a bare ``mj_step`` (RK4, 1 ms) of
-the Otter's model with the 6-DOF callback installed and constant propeller commands; (b) the same
+the Otter's model (constraint pipeline off, as ``Simulation`` builds it) with the 6-DOF callback installed and constant propeller commands; (b) the same
 hull on flat water with its state read every control period (50 Hz); (c) the same hull in a sea of
 250 components (50 frequencies x 5 directions, JONSWAP Hs 0.15 m, Tp 2 s): every control period
 ``Waves6.force6`` at the current state, written to ``Coupling6.external_force``. Prints the
@@ -23,6 +23,7 @@ import numpy as np
 
 from usv_mj import vessels
 from usv_mj.coupling6 import OtterPlant
+from usv_mj.scene import switch_off_unused
 from usv_mj.environment.waves import BoxHull, Waves, WaveSpectrum
 from usv_mj.environment.waves6 import Waves6
 
@@ -59,6 +60,14 @@ def make_sea(definition) -> Waves6:
     return Waves6(waves, h)
 
 
+def new_plant(definition) -> OtterPlant:
+    """The Otter's plant with the constraint pipeline off, as ``Simulation`` builds a lone hull's model
+    (``usv_mj.scene.switch_off_unused``), so its bare step is the one ``bench/run_all.py`` measures."""
+    plant = OtterPlant(definition)
+    switch_off_unused(plant.model)
+    return plant
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=10.0)
@@ -66,13 +75,13 @@ def main() -> None:
     args = ap.parse_args()
     definition = vessels.get("otter")
     sea = make_sea(definition)
-    bare(OtterPlant(definition), 0.5)  # compile
-    loop(OtterPlant(definition), 0.5, sea)
+    bare(new_plant(definition), 0.5)  # compile
+    loop(new_plant(definition), 0.5, sea)
     rows = []
     for r in range(args.rounds):
-        b = bare(OtterPlant(definition), args.seconds)
-        flat = loop(OtterPlant(definition), args.seconds, None)
-        wavy = loop(OtterPlant(definition), args.seconds, sea)
+        b = bare(new_plant(definition), args.seconds)
+        flat = loop(new_plant(definition), args.seconds, None)
+        wavy = loop(new_plant(definition), args.seconds, sea)
         rows.append((b, flat, wavy))
         print(f"round {r}: real-time factor bare mj_step {b:.1f}, flat water {flat:.1f}, waves (250) {wavy:.1f}; "
               f"waves/flat {flat / wavy:.3f}, waves/bare {b / wavy:.3f}, flat/bare {b / flat:.3f}")
