@@ -1,10 +1,11 @@
 """The Otter's heading autopilot closed loop against a bare ``mj_step`` of the same model.
 
-In one run: (a) bare ``mj_step`` (RK4, 1 ms) of the Otter's model with the 6-DOF callback
-installed and constant propeller commands; (b) the same model (constraint pipeline off, as ``Simulation`` builds it) with Fossen's heading autopilot at
-50 Hz (Fossen's 0.02 s) and the Fossen-frame state copied out at 100 Hz. Prints real-time factors
-and their ratio. This drives the plant (``OtterPlant``) directly, not ``Simulation.run``: it is the
-floor a compiled 6-DOF loop could reach; ``bench/run_all.py`` measures the bundled Otter scenarios
+In one run: (a) bare ``mj_step`` (RK4, 1 ms) of the Otter's model (constraint pipeline off, as
+``Simulation`` builds a lone hull) with the 6-DOF callback installed and constant propeller
+commands; (b) the same model with Fossen's heading autopilot at 50 Hz (Fossen's 0.02 s) and the
+Fossen-frame state copied out at 100 Hz. Prints real-time factors and their ratio. This drives the
+plant (``OtterPlant``) from a hand-written loop, not ``Simulation.run`` (no logging, no
+per-period bookkeeping): what the law and the state copies alone cost; ``bench/run_all.py`` measures the bundled Otter scenarios
 through ``Simulation.run`` (the Python loop) and prints issue 15's verdicts.
 Run: ``PYTHONPATH=. .venv/bin/python bench/bench_otter.py [--seconds 20] [--repeats 3]``
 """
