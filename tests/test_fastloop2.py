@@ -202,17 +202,6 @@ def test_the_compiled_loops_load_from_numbas_cache_in_a_new_process():
     assert (loops, hits, misses) == (2, 2, 0), runs[1].stdout + runs[1].stderr
 
 
-def test_lumped_disturbance_kernel_is_the_simulations():
-    from usv_mj.plant import _lumped_disturbance
-    rng = np.random.default_rng(8)
-    qacc, qpos, mass_inv, tau = rng.normal(size=9), rng.normal(size=9), rng.normal(size=(3, 3, 3)), rng.normal(size=(3, 3))
-    dof = np.array([0, 3, 6])
-    a, b = np.zeros((3, 3)), np.zeros((3, 3))
-    _lumped_disturbance(qacc, qpos, dof, mass_inv, tau, a)
-    fk.lumped_disturbance(qacc, qpos, dof, mass_inv, tau, b)
-    np.testing.assert_array_equal(a, b)
-
-
 @pytest.mark.parametrize("base", ["paper_fig10_12_tsm", "paper_fig10_12_tsm_realistic"])
 def test_the_truth_fed_oracle_is_bit_identical(base):
     """ftdo_oracle reads the true Delta (mj_forward) before every update, in the block too."""

@@ -97,7 +97,7 @@ def mj_forward(typingctx, model, data):
 
 @numba.njit(cache=True)
 def lumped_disturbance(qacc, qpos, dof, mass_inv, tau, out):
-    """The true Delta = eta'' - R M^-1 tau from MuJoCo's qacc (the twin of usv_mj/sim.py's)."""
+    """The true Delta = eta'' - R M^-1 tau from MuJoCo's qacc (the one kernel: the plant's log record and the compiled loops)."""
     for i in range(dof.shape[0]):
         j = dof[i]
         c, s = np.cos(qpos[j + 2]), np.sin(qpos[j + 2])

@@ -18,13 +18,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import mujoco
-import numba
 import numpy as np
 
 from usv_mj import hydrodynamics as hd
 from usv_mj.actuation import PropellerAllocation
 from usv_mj.coupling import HydroCoupling
 from usv_mj.fastloop import applied_tau as _applied_tau, read_state as _read_state
+from usv_mj.fastloop_kernels import lumped_disturbance as _lumped_disturbance  # the one kernel of Delta
 from usv_mj.scene import Obstacle, SceneVessel, actuator_names, build_scene, vessel_actuators
 
 __all__ = ["Plant", "build_plant", "PROPELLERS"]
@@ -320,16 +320,3 @@ def _fleet_arrays(plant: Plant) -> None:
     for i in six:
         block = plant.hulls[i].M[np.ix_((0, 1, 5), (0, 1, 5))]
         plant.mass_inv[i] = np.linalg.inv(flu @ block @ flu)
-
-
-@numba.njit(cache=True)
-def _lumped_disturbance(qacc, qpos, dof, mass_inv, tau, out):
-    for i in range(dof.shape[0]):
-        j = dof[i]
-        c, s = np.cos(qpos[j + 2]), np.sin(qpos[j + 2])
-        a0 = mass_inv[i, 0, 0] * tau[i, 0] + mass_inv[i, 0, 1] * tau[i, 1] + mass_inv[i, 0, 2] * tau[i, 2]
-        a1 = mass_inv[i, 1, 0] * tau[i, 0] + mass_inv[i, 1, 1] * tau[i, 1] + mass_inv[i, 1, 2] * tau[i, 2]
-        a2 = mass_inv[i, 2, 0] * tau[i, 0] + mass_inv[i, 2, 1] * tau[i, 1] + mass_inv[i, 2, 2] * tau[i, 2]
-        out[i, 0] = qacc[j] - (c * a0 - s * a1)
-        out[i, 1] = qacc[j + 1] - (s * a0 + c * a1)
-        out[i, 2] = qacc[j + 2] - a2
