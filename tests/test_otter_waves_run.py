@@ -64,3 +64,13 @@ def test_flat_water_leaves_no_wave_motion():
     # after settling, heave is the hydrostatic rest (Fossen's payload: 0.0379 m down) and steady
     late = z[a["t"] >= 10.0]
     assert np.ptp(late) < 1e-6, np.ptp(late)
+
+
+def test_the_planar_box_load_is_not_computed_for_a_6dof_hull():
+    """The sea's planar box loads are for planar hulls; a 6-DOF hull's box (its strips' outline,
+    kept so one sea serves both) has none: ``Waves.force`` gives zeros there, force6 is its load."""
+    sim = Simulation(scenario_mod.parse(_SCENARIO, "test"))
+    sea, index = sim.environment.forces[0]
+    assert not sea.hull.planar_loads
+    eta = np.array([[0.0, 12.0, 0.3]])
+    assert np.array_equal(sea.force(3.0, eta), np.zeros((1, 3)))

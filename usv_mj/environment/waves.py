@@ -68,6 +68,8 @@ class BoxHull:
     rho: float = field(1000.0, unit="kg/m^3", gt=0, doc="water density")
     g: float = field(G, unit="m/s^2", gt=0, doc="gravity")
     diffraction: tuple[float, float, float] = field((1.0, 1.0, 1.0), doc="long-wave correction factors (c_1, c_2, c_6)")
+    planar_loads: bool = field(True, doc="apply this box's planar loads (False: a 6-DOF hull's box, whose "
+                               "loads come from its strips, environment/waves6.py)")
     source: str = field("", doc="where the numbers come from")
 
     def check(self) -> None:
@@ -204,6 +206,8 @@ class Waves:
         return self._cos * cpsi + self._sin * spsi, self._sin * cpsi - self._cos * spsi
 
     def _force(self, t, eta, i):
+        if not self.hulls[i].planar_loads:  # a 6-DOF hull: its wrench is force6's, not computed here
+            return np.zeros((eta.shape[0], 3))
         cb, sb = self._relative(eta)
         out = np.zeros((eta.shape[0], 3))
         if self.first_order:

@@ -96,10 +96,11 @@ class StripHull:
 
     def box(self, box_type):
         """The ``box_type`` (``waves.BoxHull``) around these strips: their length, overall beam, draught and
-        water, no diffraction factors; lets one ``Waves`` sample a sea for planar and 6-DOF hulls alike."""
+        water, no diffraction factors and no planar loads of its own (``Waves.force`` gives zeros for it:
+        its wrench is :func:`force6`'s); lets one ``Waves`` sample a sea for planar and 6-DOF hulls alike."""
         b = np.broadcast_to(np.asarray(self.beams, dtype=float), (self.n_strips,)).max()
         return box_type(L=self.x_fore - self.x_aft, B=float(max(self.y) - min(self.y) + b), T=self.T, rho=self.rho,
-                        g=self.g, source=f"box around the strips of {self.source or 'a 6-DOF hull'}")
+                        g=self.g, planar_loads=False, source=f"box around the strips of {self.source or 'a 6-DOF hull'}")
 
     def packed(self) -> np.ndarray:
         """The merged rectangles of :meth:`elements` as one (E.ROWS, R) array for the kernel."""
