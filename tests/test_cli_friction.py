@@ -10,17 +10,7 @@ from usv_mj.cli import commands, common
 from usv_mj.cli.common import load
 from usv_mj.sweep import execute
 
-GOOD = """
-[simulation]
-duration = 0.5
-timestep = 0.001
-log_rate = 100.0
-
-[[vessels]]
-name = "usv0"
-eta0 = [0.0, 0.0, 0.0]
-controller = { kind = "open_loop", tau = [2.0, 0.5, 0.3] }
-"""
+from kinds import GOOD  # the shared short open-loop scenario
 
 
 @pytest.fixture
