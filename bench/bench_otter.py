@@ -34,7 +34,7 @@ def bare(plant: OtterPlant, seconds: float) -> float:
 
 def closed_loop(plant: OtterPlant, seconds: float) -> float:
     otter = vessels.get("otter").hull
-    law = HeadingAutopilot(HeadingAutopilotSpec(heading_deg=-30.0), dt=0.02, k_pos=otter.params.k_pos,
+    law = HeadingAutopilot(HeadingAutopilotSpec(), heading_deg=-30.0, dt=0.02, k_pos=otter.params.k_pos,
                            l1=otter.l1, l2=otter.l2)
     law.reset(0.0)
     log = np.empty((int(seconds * 100) + 1, 12))

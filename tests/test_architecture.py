@@ -22,7 +22,7 @@ LAYERS = [
     ("engine", ("scene", "coupling", "coupling6", "fastloop", "fastloop_kernels", "fastloop_plant", "fastloop_plan",
                 "fastloop_cache", "plant", "monitors", "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
-    ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report",
+    ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report", "heading_step",
                      "trials_stability", "trials_forces")),
     ("suite", ("suite",)),
     ("cli", ("cli",)),

@@ -3,7 +3,7 @@ propellers (allocation under saturation), and its gains."""
 import numpy as np
 import pytest
 
-from usv_mj import scenario
+from usv_mj import heading_step, scenario
 from usv_mj import hydrodynamics as hd
 from usv_mj import vessels
 from usv_mj.controllers.autopilot import AutopilotSpec, HeadingAutopilot, autopilot_gains, design_overshoot
@@ -14,21 +14,7 @@ _ZETA, _OMEGA = 0.5, 0.5
 
 
 def _step(dynamics: bool, zeta=_ZETA):
-    text = f"""
-name = "step"
-[simulation]
-duration = 40.0
-timestep = 0.001
-log_rate = 50.0
-control_rate = 50.0
-[[vessels]]
-name = "usv0"
-model = "cybership2"
-reference = {{ kind = "line", heading = {float(_STEP)!r}, speed = 0.0 }}
-actuators = {{ kind = "thrusters", layout = "underactuated", dynamics = {str(dynamics).lower()} }}
-controller = {{ kind = "autopilot", omega_n = {_OMEGA}, zeta = {zeta}, integral = false, reference_model = false }}
-"""
-    r = Simulation(scenario.parse(text)).run()
+    r = heading_step.run_step(_STEP, omega_n=_OMEGA, zeta=zeta, dynamics=dynamics)
     assert r.status == "ok"
     return r.arrays
 
@@ -43,9 +29,7 @@ def test_gains_place_the_poles():
 
 def _yaw_design():
     """m = 1/(M^-1)_33, d = -N_r, T_n of CyberShip II's two propellers, the 50 Hz control period."""
-    hull = vessels.get("cybership2").hull
-    m = 1.0 / np.linalg.inv(hd.mass_matrix(hull))[2, 2]
-    return m, -hull.N_r, float(vessels.get("cybership2").layout("underactuated").time_constant[0]), 1 / 50.0
+    return (*heading_step.yaw_design(), 1 / 50.0)
 
 
 def test_the_design_model_without_lag_is_the_second_order_formula():
@@ -58,11 +42,10 @@ def test_the_design_model_without_lag_is_the_second_order_formula():
 @pytest.mark.parametrize("dynamics", [True, False])
 def test_a_30_deg_heading_step_overshoots_as_the_design_model_predicts(dynamics):
     # the design model: m r' + d r = N, thrust lag T_n (0.1 s, the real propellers) or none, 50 Hz ZOH
-    m, d, lag, period = _yaw_design()
-    predicted = design_overshoot(m, d, _OMEGA, _ZETA, _STEP, time_constant=lag if dynamics else 0.0, period=period)
+    predicted = heading_step.predicted_overshoot(_STEP, omega_n=_OMEGA, zeta=_ZETA, dynamics=dynamics)
     a = _step(dynamics=dynamics)
     psi = a["eta"][:, 0, 2]
-    overshoot = (psi.max() - _STEP) / _STEP
+    overshoot = heading_step.overshoot(psi, _STEP)
     # measured: lag 19.00 % vs 18.75 % predicted (+1.3 %); ideal thrust 16.73 % vs 16.54 % (+1.2 %)
     assert overshoot == pytest.approx(predicted, rel=0.10)
     assert psi[-1] == pytest.approx(_STEP, abs=np.radians(0.1))

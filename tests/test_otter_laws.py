@@ -25,8 +25,7 @@ _ATOL_POS, _ATOL_ANG = 1e-6, 1e-6
 
 
 def _law():
-    spec = HeadingAutopilotSpec(heading_deg=-30.0)
-    return HeadingAutopilot(spec, dt=H, k_pos=OTTER.hull.params.k_pos, l1=OTTER.hull.l1, l2=OTTER.hull.l2)
+    return HeadingAutopilot(HeadingAutopilotSpec(), heading_deg=-30.0, dt=H, k_pos=OTTER.hull.params.k_pos, l1=OTTER.hull.l1, l2=OTTER.hull.l2)
 
 
 def _closed_loop_reference(periods):

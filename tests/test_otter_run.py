@@ -55,7 +55,7 @@ def test_otter_step_scenario_log_agrees_with_dop853_over_80_s_in_6_dof(tmp_path)
 
 def _closed_loop_reference(periods, h, headings_world):
     """Fossen's law (NED) closed around otter_model with DOP853 between control instants."""
-    law = HeadingAutopilot(HeadingAutopilotSpec(heading_deg=0.0), dt=h, k_pos=OTTER.params.k_pos,
+    law = HeadingAutopilot(HeadingAutopilotSpec(), heading_deg=0.0, dt=h, k_pos=OTTER.params.k_pos,
                            l1=OTTER.l1, l2=OTTER.l2)
     law.reset(0.0)
     x, out = np.zeros(14), []

@@ -37,9 +37,9 @@ __all__ = ["HeadingAutopilotSpec", "HeadingAutopilot", "HeadingAutopilotControll
 
 @spec
 class HeadingAutopilotSpec:
-    """Fossen's Otter heading autopilot (numbers: otter.py)."""
+    """Fossen's Otter heading autopilot: its gains and design model (numbers: otter.py); the
+    controller kind's spec adds its set-points (:class:`HeadingAutopilotControllerSpec`)."""
 
-    heading_deg: float = field(unit="deg", doc="heading set-point psi_ref (NED, clockwise from north)")
     tau_X: float = field(120.0, unit="N", doc="surge force, the pilot's input")
     w_n: float = field(2.5, unit="rad/s", gt=0, doc="closed-loop natural frequency (pole placement)")
     zeta: float = field(1.0, unit="-", gt=0, doc="closed-loop relative damping")
@@ -58,14 +58,17 @@ def ssa(angle: float) -> float:
 class HeadingAutopilot:
     """One Otter's heading autopilot; :meth:`update` is called once per control period ``dt``."""
 
-    def __init__(self, spec: HeadingAutopilotSpec, *, dt: float, k_pos: float, l1: float, l2: float):
+    def __init__(self, spec: HeadingAutopilotSpec, *, dt: float, k_pos: float, l1: float, l2: float,
+                 heading_deg: float = 0.0):
+        """``heading_deg``: the set-point psi_ref [deg] (NED, clockwise from north); writable as
+        ``psi_ref`` [rad] between updates."""
         self.spec, self.dt = spec, dt
         d = spec.m / spec.T
         self.Kp = spec.m * spec.w_n ** 2
         self.Kd = 2.0 * spec.zeta * spec.w_n * spec.m - d
         self.Ki = spec.w_n / 10.0 * self.Kp
         self.B_inv = np.linalg.inv(k_pos * np.array([[1.0, 1.0], [-l1, -l2]]))
-        self.psi_ref, self.r_max = math.radians(spec.heading_deg), math.radians(spec.r_max_deg)
+        self.psi_ref, self.r_max = math.radians(heading_deg), math.radians(spec.r_max_deg)
         self.reset(0.0)
 
     def reset(self, psi0: float) -> None:
@@ -99,22 +102,15 @@ def _build(s, *, dt, params, n):
 
 @CONTROLLERS.register("heading_autopilot", build=_build)
 @spec
-class HeadingAutopilotControllerSpec:
-    """Fossen's Otter heading autopilot (PID pole placement + 3rd-order reference model), tau = [X, 0, N]."""
+class HeadingAutopilotControllerSpec(HeadingAutopilotSpec):
+    """Fossen's Otter heading autopilot (PID pole placement + 3rd-order reference model), tau = [X, 0, N]:
+    the law's gains (:class:`HeadingAutopilotSpec`) and the set-points ``headings``."""
 
     vessel_dynamics = ("planar_3dof", "otter_6dof")  # the vessel models this kind runs on
     tracks_reference = False                   # its set-points are its own (no reference needed)
     headings: tuple[tuple[float, float], ...] = field(
         unit="s, deg", min_len=1, max_len=10_000,
         doc="rows [t, heading]: set-point held from t; heading counterclockwise from x (world, z up)")
-    tau_X: float = field(120.0, unit="N", doc="surge force, the pilot's input")
-    w_n: float = field(2.5, unit="rad/s", gt=0, doc="closed-loop natural frequency (pole placement)")
-    zeta: float = field(1.0, unit="-", gt=0, doc="closed-loop relative damping")
-    w_d: float = field(0.5, unit="rad/s", gt=0, doc="reference-model natural frequency")
-    zeta_d: float = field(1.0, unit="-", gt=0, doc="reference-model relative damping")
-    r_max_deg: float = field(10.0, unit="deg/s", gt=0, doc="reference-model yaw-rate limit")
-    m: float = field(41.4, unit="kg m^2", gt=0, doc="yaw inertia incl. added mass of the design model (T/K)")
-    T: float = field(1.0, unit="s", gt=0, doc="yaw time constant of the design model (d = m / T)")
 
     def check(self) -> None:
         times = [row[0] for row in self.headings]
@@ -134,10 +130,9 @@ class HeadingAutopilotController:
 
     def __init__(self, spec: HeadingAutopilotControllerSpec, *, dt: float, n: int):
         self.dt, self.n, self.spec = float(dt), int(n), spec
-        law = HeadingAutopilotSpec(heading_deg=-spec.headings[0][1], tau_X=spec.tau_X, w_n=spec.w_n, zeta=spec.zeta,
-                                   w_d=spec.w_d, zeta_d=spec.zeta_d, r_max_deg=spec.r_max_deg, m=spec.m, T=spec.T)
         # k_pos, l1, l2 only enter the law's own allocation (update), not moment(): the propellers allocate.
-        self.laws = [HeadingAutopilot(law, dt=dt, k_pos=1.0, l1=-1.0, l2=1.0) for _ in range(n)]
+        self.laws = [HeadingAutopilot(spec, dt=dt, k_pos=1.0, l1=-1.0, l2=1.0, heading_deg=-spec.headings[0][1])
+                     for _ in range(n)]
         self.times = np.array([row[0] for row in spec.headings])
         self.psi_refs = np.array([-math.radians(row[1]) for row in spec.headings])
         self._tau = np.zeros((n, 3))
