@@ -40,25 +40,9 @@ def wrench_checks():
 
 
 def external_force_check():
-    tau, n_cmd = np.array([20.0, -15.0, 40.0, 25.0, -9.0, 4.0]), (70.0, 40.0)
-    model, minv = H.OTTER.hull, np.linalg.inv(H.OTTER.hull.M)
-
-    def f(s, x):
-        d = t.om.dynamics(s, x, n_cmd, model)
-        d[6:12] += minv @ tau
-        return d
-
-    times = np.arange(0, 201) * 0.05
-    ref = t.solve_ivp(f, (0, times[-1]), np.zeros(14), method="DOP853", t_eval=times, rtol=1e-12, atol=1e-12).y.T
-    p = t.coupling6.OtterPlant(H.OTTER)
-    p.coupling.external_force[0] = tau
-    got = []
-    for _ in times:
-        got.append(p.state()[0])
-        p.step(n_cmd, 50)
-    err = np.abs(np.array(got) - ref[:, :6])
+    err_m, err_rad, _ = H.external_force_error()
     print(f"external_force (constant FRD wrench, propellers 70/40 rad/s, 10 s) MuJoCo RK4 1 ms vs DOP853: "
-          f"{err[:, :3].max():.1e} m, {err[:, 3:].max():.1e} rad")
+          f"{err_m:.1e} m, {err_rad:.1e} rad")
 
 
 def regular_wave_raos(beta_deg, omegas, a=0.01):

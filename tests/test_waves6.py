@@ -10,10 +10,8 @@ import math
 import numpy as np
 import pytest
 from numpy.polynomial.legendre import leggauss
-from scipy.integrate import solve_ivp
 
 import waves6_harness as H
-from usv_mj import coupling6, otter_model as om
 from usv_mj.environment.waves6 import StripHull, Waves6, force6, wrench_kernel
 from usv_mj.specs import SpecError
 
@@ -202,28 +200,12 @@ def test_the_otters_strip_waterplane_keeps_its_hydrostatics():
 # -- the engine ---------------------------------------------------------------------------------
 def test_external_force_enters_fossens_equations_as_tau():
     """A constant FRD wrench on the Otter under way: MuJoCo (RK4, 1 ms) vs DOP853 of
-    x' = f(x) + [0; M^-1 tau; 0]."""
-    tau = np.array([20.0, -15.0, 40.0, 25.0, -9.0, 4.0])
-    n_cmd = (70.0, 40.0)
-    model, minv = H.OTTER.hull, np.linalg.inv(H.OTTER.hull.M)
-
-    def f(t, x):
-        d = om.dynamics(t, x, n_cmd, model)
-        d[6:12] += minv @ tau
-        return d
-
-    times = np.arange(0, 201) * 0.05
-    ref = solve_ivp(f, (0, times[-1]), np.zeros(14), method="DOP853", t_eval=times, rtol=1e-12, atol=1e-12).y.T
-    p = coupling6.OtterPlant(H.OTTER)
-    p.coupling.external_force[0] = tau
-    got = []
-    for _ in times:
-        got.append(p.state()[0])
-        p.step(n_cmd, 50)
-    err = np.abs(np.array(got) - ref[:, :6])
-    # measured: 1.1e-9 m, 2.6e-10 rad over 10 s (turning, heave, roll and pitch all excited)
-    assert err[:, :3].max() < 1e-7 and err[:, 3:].max() < 1e-7
-    assert np.abs(ref[:, 2:5]).max(axis=0).min() > 1e-2   # the wrench moves heave, roll and pitch
+    x' = f(x) + [0; M^-1 tau; 0] (``waves6_harness.external_force_error``, also printed by
+    scripts/measure_waves6.py)."""
+    err_m, err_rad, excited = H.external_force_error()
+    # measured: 2.9e-10 m, 5.4e-11 rad over 10 s (turning, heave, roll and pitch all excited)
+    assert err_m < 3e-9 and err_rad < 6e-10, (err_m, err_rad)
+    assert excited.min() > 1e-2   # the wrench moves heave, roll and pitch (measured >= 0.041)
 
 
 def test_flat_water_is_bit_identical_to_no_waves_and_stays_at_equilibrium():

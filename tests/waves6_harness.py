@@ -149,3 +149,29 @@ def linear_record(waves: Waves, state: np.ndarray, times: np.ndarray) -> np.ndar
     phase0 = waves.phase - waves.k * (eta[0] * np.cos(waves.theta) - eta[1] * np.sin(waves.theta))
     z = np.exp(1j * (np.multiply.outer(times, we) + phase0)) * waves.amplitude
     return (z @ x.T).real
+
+
+def external_force_error(tau=(20.0, -15.0, 40.0, 25.0, -9.0, 4.0), n_cmd=(70.0, 40.0), seconds: float = 10.0):
+    """A constant FRD wrench ``tau`` in ``Coupling6.external_force`` on the Otter under way
+    (propellers ``n_cmd``): MuJoCo (RK4, 1 ms) against DOP853 of x' = f(x) + [0; M^-1 tau; 0].
+    Returns (max position error [m], max angle error [rad], max |heave, roll, pitch| per axis of
+    the reference (3,))."""
+    from scipy.integrate import solve_ivp  # noqa: PLC0415
+    tau = np.asarray(tau, dtype=float)
+    model, minv = OTTER.hull, np.linalg.inv(OTTER.hull.M)
+
+    def f(t, x):
+        d = om.dynamics(t, x, n_cmd, model)
+        d[6:12] += minv @ tau
+        return d
+
+    times = np.arange(0, int(round(seconds / 0.05)) + 1) * 0.05
+    ref = solve_ivp(f, (0, times[-1]), np.zeros(14), method="DOP853", t_eval=times, rtol=1e-12, atol=1e-12).y.T
+    p = coupling6.OtterPlant(OTTER)
+    p.coupling.external_force[0] = tau
+    got = []
+    for _ in times:
+        got.append(p.state()[0])
+        p.step(n_cmd, 50)
+    err = np.abs(np.array(got) - ref[:, :6])
+    return err[:, :3].max(), err[:, 3:].max(), np.abs(ref[:, 2:5]).max(axis=0)
