@@ -15,7 +15,7 @@ thrust wrench of the shaft speeds (MJCF filter states), [T1 + T2, 0, N] in the p
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -56,7 +56,8 @@ class Plant:
     mass_inv: np.ndarray = None
     propellers: list = None     # per 6-DOF vessel (in ``six`` order): PropellerAllocation
     strips: list = None         # per 6-DOF vessel (in ``six`` order): its wave strips (StripHull) or None
-    seas6: dict = field(default_factory=dict)  # (id(sea), rows) -> Waves6 of those 6-DOF vessels
+    fleet_fields: object = None # fleet-wide current and force of Environment.update (mixed fleets)
+    seas6: list = None          # (Waves6, coupling6 rows) of each sea on 6-DOF vessels (first period)
 
     @property
     def n(self) -> int:
@@ -198,7 +199,9 @@ class Plant:
         if self.planar_only:
             environment.update(t, dt, eta, nu, self.coupling)
             return
-        fleet = _FleetFields(self.n)
+        if self.fleet_fields is None:  # built on the first period: the run's environment is fixed
+            self.fleet_fields, self.seas6 = _FleetFields(self.n), self._seas6(environment)
+        fleet = self.fleet_fields
         environment.update(t, dt, eta, nu, fleet)
         if self.coupling is not None:
             self.coupling.current[:] = fleet.current[self.planar]
@@ -206,41 +209,40 @@ class Plant:
         vc = fleet.current[self.six]   # world (z up) -> NED [V_c, beta_c]
         self.coupling6.current[:, 0] = np.hypot(vc[:, 0], vc[:, 1])
         self.coupling6.current[:, 1] = np.arctan2(-vc[:, 1], vc[:, 0])
-        self._waves6(environment, t)
+        if self.seas6:
+            self._waves6(t)
 
-    def _waves6(self, environment, t: float) -> None:
+    def _seas6(self, environment) -> list:
+        """(Waves6, rows of coupling6) of every sea acting on 6-DOF vessels."""
+        from usv_mj.environment.waves6 import Waves6  # noqa: PLC0415
+        row = {int(i): k for k, i in enumerate(self.six)}
+        out = []
+        for model, index in environment.forces:
+            rows = np.array([row[int(i)] for i in index if int(i) in row], dtype=np.int64)
+            if hasattr(model, "force6") and rows.size:
+                out.append((Waves6(model, [self.strips[k] for k in rows]), rows))
+        return out
+
+    def _waves6(self, t: float) -> None:
         """Each sea's 6-DOF strip wrench (:class:`usv_mj.environment.waves6.Waves6`) on its 6-DOF
         vessels, into ``coupling6.external_force`` (in place: the callback holds its address); the
-        sea's planar rows for those vessels are not applied. The sea's components are in the world
-        frame (z up) the planar hulls and the rendered surface use; Waves6 takes NED poses and maps
-        them to that frame itself (y_world = -y_NED, theta_NED = -theta)."""
+        sea's box rows for those vessels carry no planar load (``BoxHull.planar_loads``). The sea's
+        components are in the world frame (z up) the planar hulls and the rendered surface use;
+        Waves6 takes NED poses and maps them to that frame itself (y_world = -y_NED, theta_NED = -theta)."""
         ext = self.coupling6.external_force
-        seas = [(m, idx) for m, idx in environment.forces if hasattr(m, "force6")]
-        if not seas and not ext.any():
-            return
         ext[:] = 0.0
-        if not seas:
-            return
-        row = {int(i): k for k, i in enumerate(self.six)}
         e6, v6 = self._state6()
-        ned = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # world z up / FLU -> NED / FRD
-        e6, v6 = e6 * ned, v6 * ned
-        for model, index in seas:
-            rows = np.array([row[int(i)] for i in index if int(i) in row], dtype=np.int64)
-            if rows.size:
-                ext[rows] += self._sea6(model, rows).force6(t, e6[rows], v6[rows])
-
-    def _sea6(self, model, rows):
-        from usv_mj.environment.waves6 import Waves6  # noqa: PLC0415
-        key = (id(model), tuple(rows.tolist()))
-        if key not in self.seas6:
-            self.seas6[key] = Waves6(model, [self.strips[k] for k in rows])
-        return self.seas6[key]
+        e6, v6 = e6 * _TO_NED, v6 * _TO_NED
+        for sea, rows in self.seas6:
+            ext[rows] += sea.force6(t, e6[rows], v6[rows])
 
     def set_disturbance(self, harmonic: list) -> None:
         """Each vessel's analytic disturbance (planar vessels only; scenario.py refuses the others)."""
         if self.coupling is not None:
             self.coupling.set_disturbance(harmonic if self.planar_only else [harmonic[i] for i in self.planar])
+
+
+_TO_NED = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # world z up / body FLU -> NED / FRD, per component
 
 
 class _FleetFields:
