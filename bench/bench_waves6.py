@@ -23,9 +23,10 @@ import numpy as np
 
 from usv_mj import vessels
 from usv_mj.coupling6 import OtterPlant
-from usv_mj.scene import switch_off_unused
 from usv_mj.environment.waves import BoxHull, Waves, WaveSpectrum
 from usv_mj.environment.waves6 import Waves6
+
+from bench_otter import new_plant  # noqa: E402  (the Otter's plant as Simulation builds it)
 
 PERIOD, DT, CMD = 0.02, 0.001, (80.0, 70.0)
 
@@ -58,14 +59,6 @@ def make_sea(definition) -> Waves6:
                   rng=np.random.default_rng(1))
     assert waves.n_components == 250
     return Waves6(waves, h)
-
-
-def new_plant(definition) -> OtterPlant:
-    """The Otter's plant with the constraint pipeline off, as ``Simulation`` builds a lone hull's model
-    (``usv_mj.scene.switch_off_unused``), so its bare step is the one ``bench/run_all.py`` measures."""
-    plant = OtterPlant(definition)
-    switch_off_unused(plant.model)
-    return plant
 
 
 def main() -> None:
