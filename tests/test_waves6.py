@@ -177,7 +177,6 @@ def test_waves6_shares_the_components_of_waves_and_refuses_bad_hulls():
     want = Waves6(sea, HULL).force6(2.0, eta)
     np.testing.assert_allclose(want, force6((sea.omega, sea.theta, sea.phase, sea.amplitude), HULL, 2.0, eta),
                                rtol=0, atol=1e-12 * np.abs(want).max())
-    np.testing.assert_array_equal(sea.force6(2.0, eta, hull=HULL), want)
     np.testing.assert_array_equal(Waves6(sea, [HULL, HULL]).force6(2.0, eta), want)
     sea.reset(np.random.default_rng(99))       # new components: the wrench follows them
     assert not np.array_equal(Waves6(sea, HULL).force6(2.0, eta), want)
@@ -280,7 +279,7 @@ def test_a_scenario_sea_builds_over_a_mixed_fleet_and_drives_force6():
     hulls = [SimpleNamespace(waves=dataclasses.replace(cs2.waves, rho=HULL.rho)), SimpleNamespace(waves=HULL)]
     sea = _build(WavesSpec(hs=0.1, tp=1.5), n=2, rng=np.random.default_rng(3), hulls=hulls)
     assert sea.hulls[1].L == HULL.x_fore - HULL.x_aft and sea.hulls[1].B == pytest.approx(0.79 + 0.1875)
-    f = sea.force6(1.0, _pose(), hull=HULL)
+    f = Waves6(sea, HULL).force6(1.0, _pose())
     assert f.shape == (1, 6) and np.abs(f).max() > 0
 
 

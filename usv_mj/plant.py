@@ -214,12 +214,13 @@ class Plant:
 
     def _seas6(self, environment) -> list:
         """(Waves6, rows of coupling6) of every sea acting on 6-DOF vessels."""
+        from usv_mj.environment.waves import Waves  # noqa: PLC0415
         from usv_mj.environment.waves6 import Waves6  # noqa: PLC0415
         row = {int(i): k for k, i in enumerate(self.six)}
         out = []
         for model, index in environment.forces:
             rows = np.array([row[int(i)] for i in index if int(i) in row], dtype=np.int64)
-            if hasattr(model, "force6") and rows.size:
+            if isinstance(model, Waves) and rows.size:
                 out.append((Waves6(model, [self.strips[k] for k in rows]), rows))
         return out
 

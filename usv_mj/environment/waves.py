@@ -47,7 +47,7 @@ import numpy as np
 
 from usv_mj.environment.hulls import by_hull, per_hull
 from usv_mj.environment.wave_spectrum import G, SAMPLINGS, SPREADINGS, WaveSpectrum, sample_components
-from usv_mj.environment.waves6 import StripHull, Waves6, _sinc_j
+from usv_mj.environment.waves6 import StripHull, _sinc_j
 from usv_mj.registry import DISTURBANCES
 from usv_mj.specs import SpecError, field, spec
 
@@ -181,12 +181,6 @@ class Waves:
         """
         eta = np.atleast_2d(np.asarray(eta, dtype=float))
         return per_hull(self._hull_rows, len(eta), lambda rows, i: self._force(t, eta[rows], i))
-
-    def force6(self, t, eta6, nu6=None, *, hull) -> np.ndarray:
-        """First-order wrench (n, 6) [N, N, N, N m, N m, N m], BODY (FRD) about the CO, on 6-DOF
-        strip hull(s) ``hull`` at NED poses ``eta6`` (n, 6), from this sea's components
-        (:mod:`usv_mj.environment.waves6`)."""
-        return Waves6(self, hull).force6(t, eta6, nu6)
 
     def first_order_force(self, t, eta) -> np.ndarray:
         """The Froude-Krylov (+ long-wave diffraction) part alone, ``(n, 3)``."""
