@@ -76,8 +76,7 @@ def record(sim: Simulation, path: Path, metadata: dict, *, progress=None, live=N
                         references=reference_tracks(sim.references, sim.names, scenario.simulation.duration),
                         obstacles=[obstacle_table(o) for o in scenario.obstacles])
         try:
-            sc = scenario.simulation
-            every = max(1, round(sc.log_rate / sc.state_rate)) if getattr(sc, "state_rate", None) else 1
+            every = scenario.simulation.state_every
             result = sim.run(recorder=FiniteRecords(sea.log_sea(rec, sim), sim.names, every), progress=progress)
         except KeyboardInterrupt:
             rec.set_end("interrupted", reason="SIGINT")

@@ -92,6 +92,11 @@ class SimulationSpec:
             raise SpecError("state_rate", self.state_rate, f"expected log_rate {self.log_rate:g} Hz divided by a whole number")
 
     @property
+    def state_every(self) -> int:
+        """Log records per state record: log_rate / state_rate (1 without a ``state_rate``)."""
+        return 1 if self.state_rate is None else max(1, round(self.log_rate / self.state_rate))
+
+    @property
     def control_hz(self) -> float:
         """The control rate [Hz] (the physics rate when ``control_rate`` is not given)."""
         return 1.0 / self.timestep if self.control_rate is None else self.control_rate
