@@ -27,9 +27,9 @@ import math
 
 import numpy as np
 
-from usv_mj.controllers.propeller_schedule import row_at
+from usv_mj.controllers.propeller_schedule import check_times, row_at
 from usv_mj.registry import CONTROLLERS
-from usv_mj.specs import SpecError, field, spec
+from usv_mj.specs import field, spec
 
 __all__ = ["HeadingAutopilotSpec", "HeadingAutopilot", "HeadingAutopilotControllerSpec",
            "HeadingAutopilotController", "ssa"]
@@ -113,12 +113,7 @@ class HeadingAutopilotControllerSpec(HeadingAutopilotSpec):
         doc="rows [t, heading]: set-point held from t; heading counterclockwise from x (world, z up)")
 
     def check(self) -> None:
-        times = [row[0] for row in self.headings]
-        if times[0] != 0.0:
-            raise SpecError("headings[0][0]", times[0], "expected 0.0 (the set-points start at t = 0)")
-        for i in range(1, len(times)):
-            if times[i] <= times[i - 1]:
-                raise SpecError(f"headings[{i}][0]", times[i], f"expected a time > {times[i - 1]}")
+        check_times(self.headings, "headings")
 
 
 class HeadingAutopilotController:

@@ -12,7 +12,7 @@ import numpy as np
 
 from usv_mj.specs import SpecError, field, spec
 
-__all__ = ["PropellerScheduleSpec", "PropellerSchedule", "TIME_TOLERANCE", "row_at"]
+__all__ = ["PropellerScheduleSpec", "PropellerSchedule", "TIME_TOLERANCE", "row_at", "check_times"]
 
 TIME_TOLERANCE = 1e-9  # s
 
@@ -20,6 +20,16 @@ TIME_TOLERANCE = 1e-9  # s
 def row_at(times: np.ndarray, t: float) -> int:
     """Index of the last of the increasing ``times`` [s] that is <= t (within TIME_TOLERANCE); 0 before the first."""
     return max(int(np.searchsorted(times, t + TIME_TOLERANCE, side="right")) - 1, 0)
+
+
+def check_times(rows, key: str) -> None:
+    """A time table's rows [t, ...] start at t = 0 and increase; else :class:`SpecError` at ``key[i][0]``."""
+    times = [row[0] for row in rows]
+    if times[0] != 0.0:
+        raise SpecError(f"{key}[0][0]", times[0], "expected 0.0 (the rows start at t = 0)")
+    for i in range(1, len(times)):
+        if times[i] <= times[i - 1]:
+            raise SpecError(f"{key}[{i}][0]", times[i], f"expected a time > {times[i - 1]}")
 
 
 @spec
@@ -35,12 +45,7 @@ class PropellerScheduleSpec:
         for i, row in enumerate(rows):
             if len(row) != width or width < 2:
                 raise SpecError(f"propeller_speed[{i}]", list(row), f"expected [t, n_1, ..., n_k] with {max(width, 2)} entries")
-        times = [row[0] for row in rows]
-        if times[0] != 0.0:
-            raise SpecError("propeller_speed[0][0]", times[0], "expected 0.0 (the schedule starts at t = 0)")
-        for i in range(1, len(times)):
-            if times[i] <= times[i - 1]:
-                raise SpecError(f"propeller_speed[{i}][0]", times[i], f"expected a time > {times[i - 1]}")
+        check_times(rows, "propeller_speed")
 
 
 class PropellerSchedule:
