@@ -129,10 +129,12 @@ def _assert_same(scenario, duration):
     fast, slow = Simulation(scenario), Simulation(scenario, compiled=False)
     a, b = fast.run(duration), slow.run(duration)
     control = int(round(duration / fast.control_dt))
-    # Every control period between log instants ran compiled (those at log instants run in Python).
+    # Every control period ran compiled but the run's first (which starts the TV) ...
     assert fast.plant_periods == control, (fast.plant_periods, control)
-    # ... and so did the control step at every log instant but the run's first (which starts the TV).
-    assert fast.plant_log_steps == len(a.arrays["t"]) - 1
+    # ... and the block wrote every record but the first and the last (no physics after it), whose
+    # control step ran compiled too.
+    assert fast.plant_records == len(a.arrays["t"]) - 2
+    assert fast.plant_log_steps == 1
     assert not hasattr(slow, "plant_periods")
     assert a.arrays.keys() == b.arrays.keys()
     for key in a.arrays:
@@ -184,8 +186,9 @@ def test_a_run_after_reset_repeats_the_first(name):
 
 
 def test_the_compiled_loops_load_from_numbas_cache_in_a_new_process():
-    """Both loops are specialized per kernel pair into generated modules (usv_mj/fastloop_cache.py)
-    that numba caches: a second process compiles nothing."""
+    """The plant loop is specialized per kernel pair into generated modules (usv_mj/fastloop_cache.py)
+    that numba caches: a second process compiles nothing (both scenarios here share one pair and
+    one signature, with and without the real plant)."""
     import os
     import subprocess
     import sys
@@ -199,7 +202,7 @@ def test_the_compiled_loops_load_from_numbas_cache_in_a_new_process():
     runs = [subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True)
             for _ in range(2)]
     loops, hits, misses = (int(v) for v in runs[1].stdout.split())
-    assert (loops, hits, misses) == (2, 2, 0), runs[1].stdout + runs[1].stderr
+    assert (loops, hits, misses) == (1, 1, 0), runs[1].stdout + runs[1].stderr
 
 
 @pytest.mark.parametrize("base", ["paper_fig10_12_tsm", "paper_fig10_12_tsm_realistic"])

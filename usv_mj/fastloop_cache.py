@@ -116,7 +116,7 @@ def _specialize(loop, pairs, grouped):
             f'{", ".join(f"{f.__module__}.{f.__name__}" for _, f in names)}."""\n'
             f"import numba\nimport {loop.py_func.__module__} as _loop_module\n{imports}"
             f"globals().update({{k: v for k, v in vars(_loop_module).items() if not k.startswith('__')}})\n\n\n"
-            f"{laws}@numba.njit(cache=True)\n{body}")
+            f"{laws}@numba.njit(cache=True, nogil=True)\n{body}")
     return _load(key, text, loop.__name__)
 
 

@@ -72,6 +72,9 @@ class PlantLoop:
         self.work = np.zeros((5, n, 3))
         self.orc = self._oracle(sim)
         self.ctrl_index = np.ascontiguousarray(sim.actuator_ids, dtype=_I)
+        from usv_mj.fastloop_records import Records  # noqa: PLC0415
+        self._no_logs = Records(sim, 0).logs(1, 1 << 62)
+        self.records = None  # the run's Records (usv_mj/fastloop_records.py), built on the first run
         self._bind()
 
     # --- packing ----------------------------------------------------------------------------
@@ -243,16 +246,32 @@ class PlantLoop:
                         np.zeros((m, 3)), np.zeros((m, 3)), obs_state, ctl_state))
         return tuple(out)
 
-    def _call(self, periods: int, substeps: int, first: bool, row: int, xi) -> int:
+    def call(self, periods: int, substeps: int, skip: int, row: int, xi, logs=None) -> tuple[int, int, int]:
+        """plant_block over ``periods`` (``skip``: 1 the first period's control step is done, 2
+        its record too); ``logs`` (usv_mj/fastloop_records.py) makes it record at log instants.
+        Returns (periods completed, why it stopped, records written)."""
         sim = self.sim
         self._pull()
-        got = self._block(sim.model._address, sim.data._address, periods, substeps, first, sim.control_dt,
+        got = self._block(sim.model._address, sim.data._address, periods, substeps, skip, sim.control_dt,
                           sim.coupling.dof, sim.bmat, self.ctrl_index, sim.reference_table.table, row, *self._laws,
                           self.work, sim.delta_hat, sim.tau, sim._held, sim.tv, sim.coupling.current,
                           sim.coupling.external_force, self.gen, self.thr, self.sen, self.cur, self.wnd, self.wav,
-                          self.orc, xi)
+                          self.orc, xi, self._no_logs if logs is None else logs)
         self._push()
         return got
+
+    def draw(self, controls: int):
+        """The normals of ``controls`` control steps, and the generator's state before them."""
+        if not self.per_period:
+            return None, _NO_XI
+        rewind = self.sim.rng.bit_generator.state
+        return rewind, self.sim.rng.standard_normal(controls * self.per_period)
+
+    def used(self, rewind, drawn: int, controls: int) -> None:
+        """Only ``controls`` of the ``drawn`` control steps ran: keep only their draws."""
+        if rewind is not None and controls < drawn:
+            self.sim.rng.bit_generator.state = rewind
+            self.sim.rng.standard_normal(controls * self.per_period)
 
     def step_control(self, t: float) -> dict:
         """Simulation.step_control(t) compiled (the control step at a log instant, no physics);
@@ -262,7 +281,7 @@ class PlantLoop:
         if sim._tv_first or table.window(k) is None or abs(k * sim.control_dt - t) >= 1e-9:
             return sim.step_control(t)
         xi = sim.rng.standard_normal(self.per_period) if self.per_period else _NO_XI
-        self._call(1, 0, False, k - table.k0, xi)
+        self.call(1, 0, 0, k - table.k0, xi)
         sim.plant_log_steps = getattr(sim, "plant_log_steps", 0) + 1
         w = self.work
         return {"eta": w[0].copy(), "nu": w[1].copy(), "eta_meas": w[2].copy(), "nu_meas": w[3].copy(),
@@ -273,13 +292,10 @@ class PlantLoop:
         sim = self.sim
         done = 0
         while done < periods:
-            first = done == 0
-            rewind = sim.rng.bit_generator.state if self.per_period else None
-            xi = sim.rng.standard_normal((periods - done - first) * self.per_period) if self.per_period else _NO_XI
-            got = self._call(periods - done, sim.substeps, first, k + done - sim.reference_table.k0, xi)
-            if got < periods - done and self.per_period:  # ended on a contact: keep only the draws used
-                sim.rng.bit_generator.state = rewind
-                sim.rng.standard_normal((got - first) * self.per_period)
+            first = int(done == 0)
+            rewind, xi = self.draw(periods - done - first)
+            got, _, _ = self.call(periods - done, sim.substeps, first, k + done - sim.reference_table.k0, xi)
+            self.used(rewind, periods - done - first, got - first)  # ended on a contact: keep only the draws used
             done += got
             if sim.data.ncon:
                 sim.contacts.update(sim.data, recorder)

@@ -121,27 +121,77 @@ def fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0):
     return x0
 
 
-@numba.njit
-def plant_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, bmat, ctrl_index,
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
+def bad_state(qpos, qvel, dof, warn, limit):
+    """Simulation._check_state's test: MuJoCo's bad-qpos/qvel/qacc warnings (``warn``: the
+    warning counters from mjWARN_BADQPOS's, int32 at a stride of 2), or a planar coordinate or
+    velocity non-finite or beyond ``limit``."""
+    for w in range(3):
+        if warn[2 * w] != 0:
+            return True
+    for i in range(dof.shape[0]):
+        for a in range(3):
+            if not (abs(qpos[dof[i] + a]) < limit and abs(qvel[dof[i] + a]) < limit):
+                return True
+    return False
+
+
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
+def record_row(r, t, row, rec, work, held, tau, delta_hat, ctrl, ctrl_index, ref, qacc, qpos, dof, model_addr,
+               data_addr):
+    """Simulation.log_record into row ``r`` of the records ``rec`` (usv_mj/fastloop_records.py):
+    the state, tau, the true Delta (mj_forward), the estimates, ctrl, the laws' internals (copied
+    from their addresses). Returns 3 for a speed above max_speed, 4 for a non-finite core field
+    (what the envelope and the run's FiniteRecords stop on), else 0."""
+    times, rows, core, rctrl, addr, length, offset, rint, mass_inv, max_speed = rec
+    times[r], rows[r] = t, row
+    core[r, 0], core[r, 1], core[r, 2], core[r, 3] = work[0], work[1], held, tau
+    mj_forward(model_addr, data_addr)
+    lumped_disturbance(qacc, qpos, dof, mass_inv, held, core[r, 4])
+    core[r, 5], core[r, 6], core[r, 7] = delta_hat, work[2], work[3]
+    finite = True
+    for i in range(ctrl_index.shape[0]):
+        for a in range(ctrl_index.shape[1]):
+            rctrl[r, i, a] = ctrl[ctrl_index[i, a]]
+            finite = finite and np.isfinite(rctrl[r, i, a])
+    for q in range(addr.shape[0]):
+        rint[r, offset[q]:offset[q] + length[q]] = _f64(addr[q], length[q])
+    speeding = False
+    for i in range(core.shape[2]):
+        speeding = speeding or np.hypot(work[1, i, 0], work[1, i, 1]) > max_speed
+        for a in range(3):
+            finite = finite and np.isfinite(ref[i, 0, a]) and np.isfinite(ref[i, 1, a])
+            for f in range(6):
+                finite = finite and np.isfinite(core[r, f, i, a])
+    return 3 if speeding else 0 if finite else 4
+
+
+@numba.njit(nogil=True)  # the writer thread encodes the log while a block runs
+def plant_block(model_addr, data_addr, periods, substeps, skip, dt, dof, bmat, ctrl_index,
                 ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
-                work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav, orc, xi):
-    """Up to ``periods`` control periods with the plant; return how many completed (as
-    :func:`usv_mj.fastloop.control_block`: ``step_first`` skips the first period's control step,
-    a contact ends the block after its period's physics). ``work`` (5, n, 3) scratch: true eta,
-    nu, measured eta, nu, applied tau; ``orc`` = (on, M^-1, the oracle's delta_true): the true Delta
-    through mj_forward before the observer; ``xi`` the block's normals in the Python loop's order."""
+                work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav, orc, xi, logs):
+    """Up to ``periods`` control periods with the plant; return (periods completed, why it
+    stopped, records written). ``skip`` 1: the first period's control step is done, 2: its
+    record too. ``work`` (5, n, 3) scratch: true eta, nu, measured eta, nu, applied tau; ``orc`` =
+    (on, M^-1, the oracle's delta_true): the true Delta through mj_forward before the observer;
+    ``xi`` the block's normals in the Python loop's order. ``logs`` = (period of the first
+    period modulo ``every``, ``every``, warning counters, numeric limit, records): at every
+    ``every``-th period the block records (:func:`record_row`), stopping first on a bad state
+    (why 2, that period's control done) and after the record on a speed above max_speed or a
+    non-finite record (3, 4). Why 1: a contact, after its period's physics; 0: all done."""
     ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
     big = 1 << 30
     qpos, qvel, ctrl = _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big), _f64(ptrs[_OFF_CTRL // 8], big)
     qacc = _f64(ptrs[_OFF_QACC // 8], big)
     oracle, mass_inv, truth = orc
+    phase, every, warn, limit, rec = logs
     clock = _f64(data_addr + _OFF_TIME, 1)
     ncon = _i32(data_addr + _OFF_NCON, 1)
     eta_true, nu_true, eta, nu, tau_applied = work[0], work[1], work[2], work[3], work[4]
-    x0 = 0
+    x0, r = 0, 0
     for j in range(periods):
-        if j > 0 or not step_first:
-            t = clock[0]
+        t = clock[0]
+        if j > 0 or skip == 0:
             read_state(qpos, qvel, dof, eta_true, nu_true)
             x0 = measure(t, eta_true, nu_true, eta, nu, sen, xi, x0)
             applied_tau(bmat, ctrl, ctrl_index, tau_applied)
@@ -154,8 +204,16 @@ def plant_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, b
             applied_tau(bmat, ctrl, ctrl_index, held)
             accumulate_tv(tv, held, tau, False)
             x0 = fields(t, eta_true, nu_true, current, external, cur, wnd, wav, xi, x0)
+        if (phase + j) % every == 0 and (j > 0 or skip < 2):
+            if bad_state(qpos, qvel, dof, _i32(warn, 5), limit):
+                return j, 2, r
+            why = record_row(r, t, ref_row + j, rec, work, held, tau, delta_hat, ctrl, ctrl_index,
+                             ref_table[ref_row + j], qacc, qpos, dof, model_addr, data_addr)
+            r += 1
+            if why:
+                return j, why, r
         for _ in range(substeps):
             mj_step(model_addr, data_addr)
         if ncon[0] > 0:
-            return j + 1
-    return periods
+            return j + 1, 1, r
+    return periods, 0, r

@@ -73,6 +73,24 @@ class EnvelopeMonitor:
             name, unit, key = self.QUANTITIES[q]
             self.excursions.append({"t": float(t), "vessel": self.names[i], "quantity": name, "unit": unit,
                                     "value": float(values[i, q]), "envelope": float(self.limits[i, q])})
+        self._stop(t, values)
+
+    def update_block(self, t: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> None:
+        """:meth:`update` at each of the instants ``t`` (m,) in turn, ``nu``, ``tau`` (m, n, 3)."""
+        values = np.stack([np.hypot(nu[..., 0], nu[..., 1]), np.hypot(tau[..., 0], tau[..., 1]), np.abs(tau[..., 2])], 2)
+        np.maximum(self.peaks, values.max(axis=0), out=self.peaks)
+        over = (values > self.limits) & ~self._seen
+        first = np.where(over.any(axis=0), over.argmax(axis=0), -1)  # each (vessel, quantity)'s first instant
+        for r, i, q in sorted((int(first[i, q]), i, q) for i, q in zip(*np.nonzero(first >= 0))):
+            self._seen[i, q] = True
+            name, unit, key = self.QUANTITIES[q]
+            self.excursions.append({"t": float(t[r]), "vessel": self.names[i], "quantity": name, "unit": unit,
+                                    "value": float(values[r, i, q]), "envelope": float(self.limits[i, q])})
+        if self.max_speed is not None and (values[:, :, 0] > self.max_speed).any():
+            r = int(np.argmax((values[:, :, 0] > self.max_speed).any(axis=1)))
+            self._stop(float(t[r]), values[r])
+
+    def _stop(self, t, values) -> None:
         if self.max_speed is not None and (values[:, 0] > self.max_speed).any():
             i = int(np.argmax(values[:, 0]))
             raise SimulationStopped(t, f"speed {values[i, 0]:.4g} m/s > [simulation] max_speed = {self.max_speed:g} m/s",

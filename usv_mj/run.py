@@ -139,6 +139,26 @@ class FiniteRecords:
             self._rec.write_state(t, record)
 
 
+    def write_block(self, t, fields) -> None:
+        """:meth:`write_state` at each instant of ``t`` (m,), ``fields`` (m, n, k): the finite
+        instants before the first non-finite one are logged at once, then that one raises."""
+        import numpy as np
+
+        from usv_mj.fastloop_records import write_block
+        core = [fields[key] for key in self.CORE if key in fields]
+        try:
+            finite = np.isfinite(np.concatenate(core, axis=2)).all(axis=(1, 2)) if core else np.ones(len(t), bool)
+        except (TypeError, ValueError, np.exceptions.AxisError):
+            finite = np.zeros(len(t), bool)  # not (m, n, k): the per-instant check names it
+        good = len(t) if finite.all() else int(np.argmin(finite))
+        keep = (self._count + np.arange(good)) % self._every == 0
+        if keep.any():
+            write_block(self._rec, t[:good][keep], {k: v[:good][keep] for k, v in fields.items()})
+        self._count += good
+        if good < len(t):
+            self.write_state(float(t[good]), {k: v[good] for k, v in fields.items()})
+
+
 def _diverged(t, reason, vessel):
     from usv_mj.sim import SimulationDiverged
     exc = SimulationDiverged(t, reason)

@@ -14,6 +14,7 @@ import numpy as np
 from usv_mj.compose import Overrides, compose
 from usv_mj.fastloop import accumulate_tv as _accumulate_tv, control_block
 from usv_mj.fastloop_plan import plant_loop, reset_plant
+from usv_mj.fastloop_records import covered, run_records
 from usv_mj.monitors import ContactMonitor, EnvelopeMonitor, SimulationStopped  # noqa: F401 (re-exported)
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.scenario import Scenario
@@ -31,7 +32,7 @@ NUMERIC_LIMIT = 1e8  # [m, rad, m/s, rad/s] a generalized coordinate or velocity
 
 @dataclass
 class History:
-    """Everything logged, at the log rate: ``t`` (T,), fields (T, n, k)."""
+    """Everything logged, at the log rate: ``t`` (T,), fields (T, n, k) (kept as chunks of instants)."""
 
     t: list = field(default_factory=list)
     fields: dict = field(default_factory=dict)
@@ -39,11 +40,17 @@ class History:
     def append(self, t: float, state: dict[str, np.ndarray]) -> None:
         self.t.append(t)
         for key, value in state.items():
-            self.fields.setdefault(key, []).append(np.array(value, dtype=float))
+            self.fields.setdefault(key, []).append(np.array(value, dtype=float)[None])
+
+    def extend(self, t: np.ndarray, fields: dict[str, np.ndarray]) -> None:
+        """Many instants at once: ``t`` (m,), fields (m, n, k) (kept, not copied)."""
+        self.t.extend(t.tolist())
+        for key, value in fields.items():
+            self.fields.setdefault(key, []).append(value)
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {"t": np.asarray(self.t)}
-        out.update({k: np.stack(v) for k, v in self.fields.items()})
+        out.update({k: np.concatenate(v) for k, v in self.fields.items()})
         return out
 
 
@@ -206,57 +213,73 @@ class Simulation:
                 record.setdefault(key, np.full((self.n, value.shape[1]), np.nan))[index] = value
         return record
 
+    def log_instant(self, t: float, snapshot, history: History, recorder, progress, duration) -> None:
+        """What the loop does at a log instant after the control step: check the state, record,
+        watch the envelope, keep and log the record."""
+        self._check_state(t)
+        record = self.log_record(t, snapshot)
+        self.envelope.update(t, snapshot["nu"], record["tau"])
+        history.append(t, record)
+        if recorder is not None:
+            recorder.write_state(t, record)
+        if progress is not None:
+            progress(t, duration)
+
     def run(self, duration: float | None = None, *, recorder=None, progress=None) -> "RunResult":
         """Run to ``duration`` (default: the scenario's); log to ``recorder`` as it goes."""
         duration = self.scenario.simulation.duration if duration is None else duration
         n_control = int(round(duration / self.control_dt))
         history = History()
-        m, d = self.model, self.data
-        compiled = self._compiled_block()
-        # Python runs every control period, or (open loop; compiled laws) only the log instants.
-        stride = self.log_every if (self.static or compiled) else 1
         stopped = None
-        block = self.log_every * max(1, 2000 // self.log_every)
-        table = self.reference_table
-        k_done = int(round(d.time / self.control_dt))
+        compiled = self._compiled_block()
         try:
-            for k in range(0, n_control + 1, stride):
-                t = d.time
-                if table.precomputable and k % block == 0:
-                    table.fill(k_done + k, min(block, n_control + 1 - k))
-                snapshot = (compiled.step_control if hasattr(compiled, "step_control") else self.step_control)(t)
-                if k % self.log_every == 0:
-                    self._check_state(t)
-                    record = self.log_record(t, snapshot)
-                    self.envelope.update(t, snapshot["nu"], record["tau"])
-                    history.append(t, record)
-                    if recorder is not None:
-                        recorder.write_state(t, record)
-                    if progress is not None:
-                        progress(t, duration)
-                if k >= n_control:
-                    break
-                periods = min(stride, n_control - k)
-                if compiled:
-                    self._run_compiled(compiled, k_done + k, periods, recorder)
-                    continue
-                mujoco.mj_step(m, d, nstep=periods * self.substeps)
-                if d.ncon:
-                    self.contacts.update(d, recorder)
+            if hasattr(compiled, "records") and covered(self):  # the compiled block writes the records too
+                run_records(self, compiled, n_control, history, recorder, progress, duration)
+            else:
+                self._run_loop(compiled, n_control, history, recorder, progress, duration)
         except SimulationStopped as exc:
             stopped = exc
         return RunResult(self, history.arrays(), stopped if isinstance(stopped, SimulationDiverged) else None,
                          stopped if not isinstance(stopped, SimulationDiverged) else None,
                          self.tv[:2].copy(), list(self.envelope.excursions))
 
+    def _run_loop(self, compiled, n_control, history, recorder, progress, duration) -> None:
+        """The loop with every log instant in Python (the reference of usv_mj/fastloop_records.py)."""
+        m, d = self.model, self.data
+        # Python runs every control period, or (open loop; compiled laws) only the log instants.
+        stride = self.log_every if (self.static or compiled) else 1
+        block = self.log_every * max(1, 2000 // self.log_every)
+        table = self.reference_table
+        k_done = int(round(d.time / self.control_dt))
+        for k in range(0, n_control + 1, stride):
+            t = d.time
+            if table.precomputable and k % block == 0:
+                table.fill(k_done + k, min(block, n_control + 1 - k))
+            snapshot = (compiled.step_control if hasattr(compiled, "step_control") else self.step_control)(t)
+            if k % self.log_every == 0:
+                self.log_instant(t, snapshot, history, recorder, progress, duration)
+            if k >= n_control:
+                break
+            periods = min(stride, n_control - k)
+            if compiled:
+                self._run_compiled(compiled, k_done + k, periods, recorder)
+                continue
+            mujoco.mj_step(m, d, nstep=periods * self.substeps)
+            if d.ncon:
+                self.contacts.update(d, recorder)
+
     def _compiled_block(self):
-        """The kernels for the compiled inner loop (usv_mj/fastloop.py), or None if it does not apply."""
+        """The compiled plant loop (usv_mj/fastloop_plan.py), else the kernels for the compiled inner
+        loop of usv_mj/fastloop.py, or None if neither applies."""
+        loop = plant_loop(self)
+        if loop is not None:
+            return loop
         if (not self.allow_compiled or len(self.groups) != 1 or not self.plant.planar_only or self.thrusters
                 or self._has_sensors or self._has_fields
                 or self.generalized_limits is not None
                 or self._needs_truth or self._observed_refs or self.static
                 or not self.reference_table.precomputable):
-            return plant_loop(self)  # the real plant's compiled loop (usv_mj/fastloop_plan.py), or None
+            return None
         g = self.groups[0]
         if not (hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec")):
             return None

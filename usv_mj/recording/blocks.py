@@ -80,6 +80,23 @@ class StateBlocks:
         self.t.append(float(t))
         return m + 1 == self.capacity
 
+    def add_block(self, t, ns, fields: dict[str, np.ndarray], start: int) -> tuple[int, bool]:
+        """Copy instants ``start`` .. of ``t``, ``ns`` (m,), ``fields`` (m, n, k) in, as many as fit;
+        return (the next instant to copy, whether the block is full)."""
+        m = len(self.t)
+        stop = min(len(t), start + self.capacity - m)
+        out = self.values[m:m + stop - start]
+        try:
+            if tuple(fields) != self.layout.keys:
+                raise ValueError("keys")
+            np.concatenate([v[start:stop] for v in fields.values()], axis=2, out=out)
+        except (ValueError, TypeError, np.exceptions.AxisError):  # as add() would: one instant at a time
+            for r in range(start, stop):
+                self.layout.into({k: v[r] for k, v in fields.items()}, out[r - start])
+        self.ns[m:m + stop - start] = ns[start:stop]
+        self.t.extend(np.asarray(t[start:stop], dtype=float).tolist())
+        return stop, m + stop - start == self.capacity
+
     def encode(self) -> tuple[bytes, np.ndarray, np.ndarray, np.ndarray]:
         """The block's records (and empty the block): ``(data, starts, channels, log_times)``,
         ``starts`` (K + 1,) each record's offset in ``data`` and the end, in the reference's order."""

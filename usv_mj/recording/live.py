@@ -210,6 +210,12 @@ class Tee:
             second(*args, **kwargs)
         return both
 
+    def write_block(self, t, fields) -> None:
+        """Many instants to both (one ``write_state`` each to a sink without ``write_block``)."""
+        from usv_mj.fastloop_records import write_block
+        write_block(self._recorder, t, fields)
+        write_block(self._publisher, t, fields)
+
 
 class Pacer:
     """A progress callback ``(t, duration)`` that sleeps so that simulated time ``t`` [s] keeps

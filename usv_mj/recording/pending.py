@@ -42,6 +42,14 @@ class Pending:
         if self.block.add(t, ns, state):
             self.hand_over(flush=False)
 
+    def add_block(self, t, ns, fields) -> None:
+        """Many instants (``t``, ``ns`` (m,), ``fields`` (m, n, k)) into the blocks, as :meth:`add` each."""
+        start = 0
+        while start < len(t):
+            start, full = self.block.add_block(t, ns, fields, start)
+            if full:
+                self.hand_over(flush=False)
+
     def hand_over(self, *, flush: bool) -> None:
         """Encode and write the block (on the thread, if any); ``flush``: then cut the chunk."""
         if self._thread is None:

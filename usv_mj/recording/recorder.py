@@ -206,6 +206,26 @@ class Recorder:
             self.last_time = self._end["last_logged_time"] = t
         else:
             self._write_one(layout, t, ns, state)
+        self._maybe_flush(pending)
+
+    def write_block(self, t, fields: dict[str, np.ndarray]) -> None:
+        """:meth:`write_state` at each instant of ``t`` (m,), with ``fields`` (m, n, k): the same
+        messages; on the bulk path the instants are copied into the writer's blocks at once."""
+        pending, start = self._pending.pending, 0
+        if self._state is None or pending is None:  # the first instant fixes the schema (and the path)
+            self.write_state(float(t[0]), {k: v[0] for k, v in fields.items()})
+            pending, start = self._pending.pending, 1
+        if pending is None:
+            for r in range(start, len(t)):
+                self.write_state(float(t[r]), {k: v[r] for k, v in fields.items()})
+            return
+        if start < len(t):
+            t = np.asarray(t, dtype=float)
+            pending.add_block(t[start:], np.rint(t[start:] * 1e9).astype(np.int64), {k: v[start:] for k, v in fields.items()})
+            self.last_time = self._end["last_logged_time"] = float(t[-1])
+            self._maybe_flush(pending)
+
+    def _maybe_flush(self, pending) -> None:
         now = time.monotonic()
         if now - self._last_flush > FLUSH_INTERVAL_S:
             self._last_flush = now

@@ -240,15 +240,31 @@ class SurfaceRecords:
 
     def write_state(self, t, record) -> None:
         self._rec.write_state(t, record)
-        k = t * SURFACE_HZ
-        if k >= self._next - 1e-6:  # sim time is a sum of steps: 2.9999999999 is t = 3
-            started = time.perf_counter()
-            self._next = int(np.floor(k + 1e-6)) + 1
-            eta = np.asarray(record["eta"], dtype=float)
-            xs, ys, zeta = surface_grid(self._sea, t, eta.reshape(len(eta), -1)[:, :2])
-            self._rec.write_scene_update(t, SURFACE_TOPIC, surface_update(int(round(t * 1e9)), xs, ys, zeta))
-            self.surfaces += 1
-            self.seconds += time.perf_counter() - started
+        if t * SURFACE_HZ >= self._next - 1e-6:  # sim time is a sum of steps: 2.9999999999 is t = 3
+            self._surface(t, record["eta"])
+
+    def write_block(self, t, fields) -> None:
+        """:meth:`write_state` at each instant of ``t`` (m,), ``fields`` (m, n, k), in the same
+        order: the states up to a surface's instant, that surface, and so on."""
+        from usv_mj.fastloop_records import write_block
+        start = 0
+        for r in range(len(t)):
+            if t[r] * SURFACE_HZ >= self._next - 1e-6:
+                write_block(self._rec, t[start:r + 1], {k: v[start:r + 1] for k, v in fields.items()})
+                self._surface(float(t[r]), fields["eta"][r])
+                start = r + 1
+        if start < len(t):
+            write_block(self._rec, t[start:], {k: v[start:] for k, v in fields.items()})
+
+    def _surface(self, t, eta) -> None:
+        """Log the surface around the fleet positions ``eta`` (n, k) at ``t`` [s]."""
+        started = time.perf_counter()
+        self._next = int(np.floor(t * SURFACE_HZ + 1e-6)) + 1
+        eta = np.asarray(eta, dtype=float)
+        xs, ys, zeta = surface_grid(self._sea, t, eta.reshape(len(eta), -1)[:, :2])
+        self._rec.write_scene_update(t, SURFACE_TOPIC, surface_update(int(round(t * 1e9)), xs, ys, zeta))
+        self.surfaces += 1
+        self.seconds += time.perf_counter() - started
 
 
 def log_sea(recorder, sim):

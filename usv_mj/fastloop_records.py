@@ -1,0 +1,177 @@
+"""Log records written by the compiled plant block itself, many log instants per call.
+
+:func:`usv_mj.fastloop_plant.plant_block` records at every log instant what
+``Simulation.log_record`` records (the true and measured state, the applied and commanded tau,
+the true Delta through ``mj_forward``, Delta_hat, ctrl and every law's and guidance's
+``internals``, copied from their arrays' addresses) into the preallocated :class:`Records`, and
+checks what the Python loop checks at that instant (``Simulation._check_state``, the envelope's
+``max_speed``, the run's non-finite records), stopping there. :func:`run_records` is
+``Simulation.run``'s loop around it: one call per up to :data:`CAPACITY` log instants, then the
+block's records go to the envelope, the history and the recorder at once
+(``write_block``). The run, its records and its log are bit for bit the Python loop's
+(``tests/test_fastloop_records.py``); the Python loop stays the reference.
+"""
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+CAPACITY = 50  # log instants per compiled call (0.5 s at 100 Hz): the per-call Python, amortized
+_I = np.int64
+_CORE = ("eta", "nu", "tau", "tau_cmd", "delta", "delta_hat", "eta_meas", "nu_meas")  # Records.core[:, f]
+
+
+class NotCarried(Exception):
+    """A law's or a guidance's ``internals`` value the records cannot copy by address."""
+
+
+class Records:
+    """``capacity`` log instants of one simulation: times, table rows, the (8, n, 3) core fields
+    (:data:`_CORE`), ctrl (n, ka) and the internals' memory, and how to turn them into records."""
+
+    def __init__(self, sim, capacity: int):
+        from usv_mj.sim import NUMERIC_LIMIT  # noqa: PLC0415 (sim imports this module's users)
+        n, ka = sim.n, sim.actuator_ids.shape[1]
+        self.sim, self.capacity, self.limit = sim, capacity, NUMERIC_LIMIT
+        self.times, self.rows = np.zeros(capacity), np.zeros(capacity, _I)
+        self.core, self.ctrl = np.zeros((capacity, 8, n, 3)), np.zeros((capacity, n, ka))
+        self.mass_inv = np.ascontiguousarray(sim.plant.mass_inv, dtype=float)
+        max_speed = sim.scenario.simulation.max_speed
+        self.max_speed = math.inf if max_speed is None else float(max_speed)
+        self.warn = sim.data.warning.number.ctypes.data + 8 * int(mujoco.mjtWarning.mjWARN_BADQPOS)
+        self._bound, self.internals = None, np.zeros((capacity, 0))
+        self._addr = self._length = self._offset = np.zeros(0, _I)
+        try:
+            self.bind()
+            self.carried = True
+        except NotCarried:
+            self.carried = False
+
+    # --- the internals, by address ------------------------------------------------------------
+    def _sources(self) -> list[tuple[str, np.ndarray, object]]:
+        """(key, vessel rows, value) of every internal, in ``Simulation.log_record``'s order."""
+        sim, out = self.sim, []
+        for g in sim.groups:
+            for owner in (g.controller, g.observer):
+                out += [(key, np.asarray(g.index), value) for key, value in getattr(owner, "internals", {}).items()]
+        for reference, index in sim._observed_refs_internals:
+            out += [(key, np.asarray(index), value) for key, value in reference.internals.items()]
+        return out
+
+    def bind(self) -> None:
+        """(Re)read where the internals live; call before every block (a law may rebind them)."""
+        sources = self._sources()
+        if self._bound is not None and len(sources) == len(self._bound) and all(
+                v is b[2] and v.ctypes.data == b[3] for (_, _, v), b in zip(sources, self._bound)):
+            return
+        bound, addr, length, offset, total = [], [], [], [], 0
+        for key, index, value in sources:
+            if not (isinstance(value, np.ndarray) and value.dtype == np.float64 and value.size
+                    and all(s % 8 == 0 for s in value.strides)):
+                raise NotCarried(key)
+            low, high = np.lib.array_utils.byte_bounds(value)
+            words = (high - low) // 8
+            bound.append((key, index, value, value.ctypes.data, total + (value.ctypes.data - low) // 8))
+            addr.append(low), length.append(words), offset.append(total)
+            total += words
+        self._bound = bound
+        self._addr, self._length, self._offset = (np.array(a, _I) for a in (addr, length, offset))
+        self.internals = np.zeros((self.capacity, total))
+
+    def logs(self, phase: int, every: int) -> tuple:
+        """plant_block's ``logs`` argument: record at the periods j with (phase + j) % every == 0."""
+        rec = (self.times, self.rows, self.core, self.ctrl, self._addr, self._length, self._offset, self.internals,
+               self.mass_inv, self.max_speed)
+        return int(phase), int(every), int(self.warn), float(self.limit), rec
+
+    # --- the records of one call --------------------------------------------------------------
+    def block(self, m: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The first ``m`` records: times (m,) and ``Simulation.log_record``'s fields, each (m, n, k)."""
+        sim, core = self.sim, self.core[:m]
+        ref = sim.reference_table.table[self.rows[:m]]
+        out = {"eta": core[:, 0].copy(), "nu": core[:, 1].copy(), "tau": core[:, 2].copy(),
+               "tau_cmd": core[:, 3].copy(), "eta_d": ref[:, :, 0], "eta_d_dot": ref[:, :, 1],
+               "delta": core[:, 4].copy(), "delta_hat": core[:, 5].copy(), "ctrl": self.ctrl[:m].copy()}
+        if sim._has_sensors:
+            out["eta_meas"], out["nu_meas"] = core[:, 6].copy(), core[:, 7].copy()
+        rows, step = self.internals[:m], self.internals.strides[0]
+        for key, index, value, _, start in self._bound:
+            view = np.lib.stride_tricks.as_strided(rows[:, start:], (m,) + value.shape, (step,) + value.strides)
+            value = np.array(view).reshape(m, len(index), -1)
+            out.setdefault(key, np.full((m, sim.n, value.shape[2]), np.nan))[:, index] = value
+        return self.times[:m].copy(), out
+
+
+def covered(sim) -> bool:
+    """True if the records can carry every field of ``sim``'s log record."""
+    return Records(sim, 1).carried
+
+
+def write_block(sink, t: np.ndarray, fields: dict[str, np.ndarray]) -> None:
+    """``sink.write_block(t, fields)``, or one ``write_state`` per instant if it has none."""
+    method = getattr(sink, "write_block", None)
+    if method is not None:
+        return method(t, fields)
+    for r in range(len(t)):
+        sink.write_state(float(t[r]), {k: v[r] for k, v in fields.items()})
+
+
+def _emit(sim, records, m, why, history, recorder, progress, duration) -> None:
+    """A call's records, as the Python loop takes each: envelope, history, recorder, progress."""
+    if not m:
+        return
+    t, fields = records.block(m)
+    last = m - 1 if why == 3 else m  # 3: the last record's speed stops the run in the envelope
+    if last:
+        part = fields if last == m else {k: v[:last] for k, v in fields.items()}
+        sim.envelope.update_block(t[:last], part["nu"], part["tau"])
+        history.extend(t[:last], part)
+        if recorder is not None:
+            write_block(recorder, t[:last], part)
+    if why == 3:
+        row = {k: v[-1] for k, v in fields.items()}
+        sim.envelope.update(float(t[-1]), row["nu"], row["tau"])  # raises SimulationStopped
+        history.append(float(t[-1]), row)
+        if recorder is not None:
+            recorder.write_state(float(t[-1]), row)
+    if progress is not None:
+        progress(float(t[-1]), duration)
+
+
+def run_records(sim, loop, n_control: int, history, recorder, progress, duration: float) -> None:
+    """``Simulation.run``'s loop for a :class:`usv_mj.fastloop_plan.PlantLoop`: the first log
+    instant in Python (it starts the total variation), then calls of up to :data:`CAPACITY` log
+    instants, each ending on a window's end, a contact or a check, as the Python loop would."""
+    table, every, dt = sim.reference_table, sim.log_every, sim.control_dt
+    window = every * max(1, 2000 // every)
+    k_done = int(round(sim.data.time / dt))
+    records = loop.records or Records(sim, CAPACITY)
+    loop.records = records
+    k, skip = 0, 0
+    while True:
+        if table.precomputable and table.window(k_done + k) is None:
+            table.fill(k_done + k, min(window, n_control + 1 - k))
+        if (k == 0 or k >= n_control) and skip == 0 and k % every == 0:  # the run's first or last instant
+            t = sim.data.time
+            sim.log_instant(t, loop.step_control(t), history, recorder, progress, duration)
+            skip = 2
+        if k >= n_control:
+            return
+        periods = min(n_control - k, table.k0 + len(table.table) - k_done - k, every * (CAPACITY - 1))
+        records.bind()
+        first = int(skip >= 1)
+        rewind, xi = loop.draw(periods - first)
+        done, why, m = loop.call(periods, sim.substeps, skip, k_done + k - table.k0, xi,
+                                 records.logs(k % every, every))
+        loop.used(rewind, periods - first, done + (why >= 2) - first)
+        _emit(sim, records, m, why, history, recorder, progress, duration)
+        k += done
+        sim.plant_periods = getattr(sim, "plant_periods", 0) + done  # what ran compiled (tests check the path)
+        sim.plant_records = getattr(sim, "plant_records", 0) + m
+        skip = 0 if why <= 1 else 1 if why == 2 else 2
+        if why == 1:
+            sim.contacts.update(sim.data, recorder)
+        elif why == 2:
+            sim._check_state(sim.data.time)  # raises SimulationDiverged, naming the vessel
