@@ -6,7 +6,8 @@ Prints, all measured side by side in this one process (best of ``--repeats``, in
   * per bundled scenario: ``Simulation.run`` without a recorder (``full``), the same run logged
     to MCAP through ``usv_mj.run.record`` (``logged``), and a bare ``mj_step(nstep=...)`` of the
     same model and data with the hydrodynamic callback installed (``bare``); full / bare,
-    logged / bare and what logging adds;
+    logged / bare, what logging adds, and ``control``: the run's control steps alone in the
+    compiled plant block (no physics), against bare -- what the laws, actuation and fields cost;
   * every suite task, zero action: environment steps/s against bare ``physics.step`` of its
     substeps (``bench/bench_suite.py``, process CPU time);
   * batches: the machine's own two-process ceiling (``bench/bench_sweep.py``) beside K copies of
@@ -86,7 +87,26 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path, scenario=No
         for key, fn in (("full", full), ("logged", logged), ("bare", bare)):
             best[key] = min(best[key], _wall(fn))
     best["bare"] -= min(_wall(sim.reset) for _ in range(repeats))  # bare() includes a reset; the others' runs do too
+    best["control"] = control_only(sim, repeats)
     return {"name": name, "n": n, "seconds": sim_s, "steps": steps, **best}
+
+
+def control_only(sim, repeats: int) -> float:
+    """Wall time of the run's control steps alone in the compiled plant block (every period's
+    measure, laws, actuation and fields, no physics: the state stays put), or NaN where the run
+    does not take that block; what the laws cost beside the physics."""
+    loop = sim._compiled_block()
+    if not hasattr(loop, "call"):
+        return float("nan")
+    periods = int(round(sim.scenario.simulation.duration / sim.control_dt))
+    best = np.inf
+    for _ in range(repeats):
+        sim.reset()
+        sim.reference_table.fill(0, periods + 1)
+        rewind, xi = loop.draw(periods)
+        best = min(best, _wall(lambda: loop.call(periods, 0, 0, 0, xi)))
+    sim.reset()
+    return best
 
 
 def otter_rows(seconds: float, repeats: int, tmp: Path) -> list[dict]:
@@ -101,12 +121,13 @@ def otter_rows(seconds: float, repeats: int, tmp: Path) -> list[dict]:
 
 def scenario_table(rows: list[dict]) -> None:
     print(f"\n{'scenario':38s} {'hulls':>5} {'full RTF':>8} {'logged':>7} {'bare':>7} {'full/bare':>9} "
-          f"{'logged/bare':>11} {'logging adds':>12} {'bare us/hull-step':>17}")
+          f"{'logged/bare':>11} {'logging adds':>12} {'bare us/hull-step':>17} {'control/bare':>12}")
     for r in rows:
         rtf = lambda key: r["seconds"] / r[key]  # noqa: E731
         print(f"{r['name']:38s} {r['n']:5d} {rtf('full'):7.1f}x {rtf('logged'):6.1f}x {rtf('bare'):6.1f}x "
               f"{r['full'] / r['bare']:9.2f} {r['logged'] / r['bare']:11.2f} "
-              f"{r['logged'] / r['full'] - 1:+11.1%} {r['bare'] / r['steps'] / r['n'] * 1e6:17.2f}")
+              f"{r['logged'] / r['full'] - 1:+11.1%} {r['bare'] / r['steps'] / r['n'] * 1e6:17.2f} "
+              f"{r['control'] / r['bare']:12.2f}")
 
 
 def suite_table(steps: int, repeats: int) -> list[dict]:

@@ -36,7 +36,7 @@ def _messages(path):
 
 
 @pytest.mark.parametrize("name", ["paper_fig10_12_tsm", "paper_fig13_15_formation", "paper_fig10_12_tsm_realistic",
-                                  "station_keeping_storm", "fleet_v25"])
+                                  "station_keeping_storm", "fleet_v25", "open_loop_turn", "toml_hull"])
 def test_runs_with_compiled_records_are_the_python_loops(name):
     fast, slow, a, b = _pair(load(name), 1.5)
     _same_run(a, b)

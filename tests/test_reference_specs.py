@@ -222,16 +222,18 @@ def test_formation_spec_defaults_offsets_and_round_trip():
 
 _MEASURED = ("source = \"reference\"  # the paper: slots from the leader's desired trajectory", "source = \"measured\"")
 # sha256 of _slots_digest computed with the pre-refactor usv_mj/formation.py + guidance.py (commit fb7b23c,
-# build_references(scenario, make_reference)); the typed path must reproduce them bit for bit.
+# build_references(scenario, make_reference)); the typed path must reproduce them bit for bit. Four of
+# them (fleet_v25, harbour_obstacles, paper_measured_leader[:tau]) re-recorded from the tree of
+# 6485142 with numpy's X86_V3 kernels (tests/conftest.py): the AVX-512 kernels gave other bits.
 _RECORDED = {
     "paper_fig13_15_formation": "e842ddb990b845a04ae61b4d137f496b65ec172371752fad0014ae07d1567eb5",
-    "fleet_v25": "59b848842172e622f16d49f915dd899790cdb2f1e693cf10a223e16372280b92",
-    "harbour_obstacles": "d2db185d5a3c483babf154e9ea8227227e04aabe51c9c74c286d792e312b5a79",
+    "fleet_v25": "ee8ec7770569b57847ff3d1074bd41ba9c5ee96c331edb2b3d8b74c49c66c9a8",
+    "harbour_obstacles": "deb040ea6fe2c4917d2ee36604889f36a051df44cb77e3425ccd797f6f4580a9",
     "fleet_grid100": "0f0e862fc759ff4e3627b7d67789dfa716499d43dd51e01bd6e87cbd091ffbcf",
     "paper_measured_world": "7aae73902d25d298e706327da35cb835909711c818b94cce859c3088e0177ab0",
     "paper_measured_world:tau": "cc6f2d49f8c69678a57434fd64ce179635889ec464e005b1d420f04a06a9e252",
-    "paper_measured_leader": "84554d130172f9045a3d8dc7d7dee42d9167ab805aef0ef6370eb0f218deed8b",
-    "paper_measured_leader:tau": "27e5f165736eff7d4d9b601a7486578eb954fc9dbfe21af51ae9dc5f98fca253",
+    "paper_measured_leader": "0cfa3be890221b28a4e3c13f2a2ba3220bd5053f2f37fdb7c877b9a8086d5841",
+    "paper_measured_leader:tau": "fdecc392a718d17d0d9a410aa6cdf42f11326b8096524e00af5e77b7d30cb778",
 }
 
 

@@ -25,6 +25,7 @@ import numpy as np
 from usv_mj.environment.current import Current
 from usv_mj.environment.waves import Waves
 from usv_mj.environment.wind import Wind
+from usv_mj.fastloop_records import Records
 from usv_mj.sensors import Sensors
 
 _I = np.int64
@@ -37,7 +38,7 @@ def _empty(*shape):
 def plant_loop(sim) -> "PlantLoop | None":
     """The compiled plant loop for ``sim``, or None if it does not cover the simulation."""
     from usv_mj.fastloop_kernels import BLAS_OK  # noqa: PLC0415
-    if (not BLAS_OK or not sim.allow_compiled or sim._observed_refs or sim.static or not sim.reference_table.precomputable
+    if (not BLAS_OK or not sim.allow_compiled or sim._observed_refs or not sim.reference_table.precomputable
             or not sim.plant.planar_only or (len(sim.groups) > 1 and sim._needs_truth)):
         return None
     if not all(hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec") for g in sim.groups):
@@ -72,7 +73,6 @@ class PlantLoop:
         self.work = np.zeros((5, n, 3))
         self.orc = self._oracle(sim)
         self.ctrl_index = np.ascontiguousarray(sim.actuator_ids, dtype=_I)
-        from usv_mj.fastloop_records import Records  # noqa: PLC0415
         self._no_logs = Records(sim, 0).logs(1, 1 << 62)
         self.records = None  # the run's Records (usv_mj/fastloop_records.py), built on the first run
         self._bind()

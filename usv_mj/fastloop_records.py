@@ -18,6 +18,8 @@ import math
 import mujoco
 import numpy as np
 
+from usv_mj.monitors import NUMERIC_LIMIT
+
 CAPACITY = 50  # log instants per compiled call (0.5 s at 100 Hz): the per-call Python, amortized
 _I = np.int64
 _CORE = ("eta", "nu", "tau", "tau_cmd", "delta", "delta_hat", "eta_meas", "nu_meas")  # Records.core[:, f]
@@ -32,7 +34,6 @@ class Records:
     (:data:`_CORE`), ctrl (n, ka) and the internals' memory, and how to turn them into records."""
 
     def __init__(self, sim, capacity: int):
-        from usv_mj.sim import NUMERIC_LIMIT  # noqa: PLC0415 (sim imports this module's users)
         n, ka = sim.n, sim.actuator_ids.shape[1]
         self.sim, self.capacity, self.limit = sim, capacity, NUMERIC_LIMIT
         self.times, self.rows = np.zeros(capacity), np.zeros(capacity, _I)
@@ -130,20 +131,24 @@ def _emit(sim, records, m, why, history, recorder, progress, duration) -> None:
         history.extend(t[:last], part)
         if recorder is not None:
             write_block(recorder, t[:last], part)
+        for r in range(last if progress is not None else 0):  # at every record, as the Python loop
+            progress(float(t[r]), duration)
     if why == 3:
         row = {k: v[-1] for k, v in fields.items()}
         sim.envelope.update(float(t[-1]), row["nu"], row["tau"])  # raises SimulationStopped
         history.append(float(t[-1]), row)
         if recorder is not None:
             recorder.write_state(float(t[-1]), row)
-    if progress is not None:
-        progress(float(t[-1]), duration)
+        if progress is not None:
+            progress(float(t[-1]), duration)
 
 
-def run_records(sim, loop, n_control: int, history, recorder, progress, duration: float) -> None:
+def run_records(sim, loop, n_control: int, history, recorder, progress, duration: float,
+                per_call: int = CAPACITY - 1) -> None:
     """``Simulation.run``'s loop for a :class:`usv_mj.fastloop_plan.PlantLoop`: the first log
-    instant in Python (it starts the total variation), then calls of up to :data:`CAPACITY` log
-    instants, each ending on a window's end, a contact or a check, as the Python loop would."""
+    instant in Python (it starts the total variation), then calls of ``per_call`` log periods
+    (at most ``CAPACITY - 1``), each ending early on a window's end, a contact or a check, as
+    the Python loop would."""
     table, every, dt = sim.reference_table, sim.log_every, sim.control_dt
     window = every * max(1, 2000 // every)
     k_done = int(round(sim.data.time / dt))
@@ -159,7 +164,7 @@ def run_records(sim, loop, n_control: int, history, recorder, progress, duration
             skip = 2
         if k >= n_control:
             return
-        periods = min(n_control - k, table.k0 + len(table.table) - k_done - k, every * (CAPACITY - 1))
+        periods = min(n_control - k, table.k0 + len(table.table) - k_done - k, every * max(1, min(per_call, CAPACITY - 1)))
         records.bind()
         first = int(skip >= 1)
         rewind, xi = loop.draw(periods - first)

@@ -5,7 +5,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-__all__ = ["ContactMonitor", "EnvelopeMonitor", "SimulationStopped"]
+__all__ = ["ContactMonitor", "EnvelopeMonitor", "SimulationStopped", "NUMERIC_LIMIT"]
+
+NUMERIC_LIMIT = 1e8  # [m, rad, m/s, rad/s] a generalized coordinate or velocity beyond it has exploded
 
 
 class SimulationStopped(RuntimeError):

@@ -77,7 +77,8 @@ def record(sim: Simulation, path: Path, metadata: dict, *, progress=None, live=N
                         obstacles=[obstacle_table(o) for o in scenario.obstacles])
         try:
             every = scenario.simulation.state_every
-            result = sim.run(recorder=FiniteRecords(sea.log_sea(rec, sim), sim.names, every), progress=progress)
+            result = sim.run(recorder=FiniteRecords(sea.log_sea(rec, sim), sim.names, every), progress=progress,
+                             records_per_call=None if live is None else 1)  # live: each record as it is made
         except KeyboardInterrupt:
             rec.set_end("interrupted", reason="SIGINT")
             raise

@@ -15,7 +15,7 @@ from usv_mj.compose import Overrides, compose
 from usv_mj.fastloop import accumulate_tv as _accumulate_tv, control_block
 from usv_mj.fastloop_plan import plant_loop, reset_plant
 from usv_mj.fastloop_records import covered, run_records
-from usv_mj.monitors import ContactMonitor, EnvelopeMonitor, SimulationStopped  # noqa: F401 (re-exported)
+from usv_mj.monitors import NUMERIC_LIMIT, ContactMonitor, EnvelopeMonitor, SimulationStopped  # noqa: F401 (re-exported)
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.scenario import Scenario
 
@@ -25,9 +25,6 @@ class SimulationDiverged(SimulationStopped):
     MuJoCo's bad-state warnings); a fast but finite state is not a divergence."""
 
     verb = "diverged"
-
-
-NUMERIC_LIMIT = 1e8  # [m, rad, m/s, rad/s] a generalized coordinate or velocity beyond it has exploded
 
 
 @dataclass
@@ -225,8 +222,11 @@ class Simulation:
         if progress is not None:
             progress(t, duration)
 
-    def run(self, duration: float | None = None, *, recorder=None, progress=None) -> "RunResult":
-        """Run to ``duration`` (default: the scenario's); log to ``recorder`` as it goes."""
+    def run(self, duration: float | None = None, *, recorder=None, progress=None,
+            records_per_call: int | None = None) -> "RunResult":
+        """Run to ``duration`` (default: the scenario's); log to ``recorder`` as it goes.
+        ``records_per_call``: at most this many log periods per compiled call (a live run takes
+        1, so that its records leave as they are made; default: usv_mj/fastloop_records.py's)."""
         duration = self.scenario.simulation.duration if duration is None else duration
         n_control = int(round(duration / self.control_dt))
         history = History()
@@ -234,7 +234,8 @@ class Simulation:
         compiled = self._compiled_block()
         try:
             if hasattr(compiled, "records") and covered(self):  # the compiled block writes the records too
-                run_records(self, compiled, n_control, history, recorder, progress, duration)
+                run_records(self, compiled, n_control, history, recorder, progress, duration,
+                            **({} if records_per_call is None else {"per_call": records_per_call}))
             else:
                 self._run_loop(compiled, n_control, history, recorder, progress, duration)
         except SimulationStopped as exc:
