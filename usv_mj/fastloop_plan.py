@@ -37,7 +37,7 @@ def _empty(*shape):
 def plant_loop(sim) -> "PlantLoop | None":
     """The compiled plant loop for ``sim``, or None if it does not cover the simulation."""
     from usv_mj.fastloop_kernels import BLAS_OK  # noqa: PLC0415
-    if (not BLAS_OK or not sim.allow_compiled or sim._observed_refs or sim.static or not sim.reference_table.precomputable
+    if (not BLAS_OK or not sim.allow_compiled or sim.static
             or not sim.plant.planar_only or (len(sim.groups) > 1 and sim._needs_truth)):
         return None
     if not all(hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec") for g in sim.groups):
@@ -71,6 +71,7 @@ class PlantLoop:
         self.per_period = 10 * len(self.sen[0]) + 2 * self.cur[6] + (self.wnd[2] == 2)
         self.work = np.zeros((5, n, 3))
         self.orc = self._oracle(sim)
+        self.gui = self._guidance(sim)  # observed references (usv_mj/fastloop_guidance.py)
         self.ctrl_index = np.ascontiguousarray(sim.actuator_ids, dtype=_I)
         self._bind()
 
@@ -84,6 +85,14 @@ class PlantLoop:
         truth = getattr(observer, "delta_true", None)
         _need(truth is not None and any(a is truth for a in observer.kernel_spec()[1]))
         return True, np.ascontiguousarray(sim.plant.mass_inv), truth
+
+    @staticmethod
+    def _guidance(sim):
+        """LOS guidance and measured-leader formations (usv_mj/fastloop_guidance.py)."""
+        from usv_mj.fastloop_guidance import Guidance  # noqa: PLC0415
+        gui = Guidance(sim)
+        _need(gui.covered)
+        return gui
 
     @staticmethod
     def _generalized(sim):
@@ -246,11 +255,16 @@ class PlantLoop:
     def _call(self, periods: int, substeps: int, first: bool, row: int, xi) -> int:
         sim = self.sim
         self._pull()
+        table = sim.reference_table.table
+        if self.gui.on:  # the observed references' rows: a scratch table of the block's periods
+            table, row = self.gui.before(periods, first, substeps)
         got = self._block(sim.model._address, sim.data._address, periods, substeps, first, sim.control_dt,
-                          sim.coupling.dof, sim.bmat, self.ctrl_index, sim.reference_table.table, row, *self._laws,
+                          sim.coupling.dof, sim.bmat, self.ctrl_index, table, row, *self._laws,
                           self.work, sim.delta_hat, sim.tau, sim._held, sim.tv, sim.coupling.current,
                           sim.coupling.external_force, self.gen, self.thr, self.sen, self.cur, self.wnd, self.wav,
-                          self.orc, xi)
+                          self.orc, self.gui.args, xi)
+        if self.gui.on:
+            self.gui.after()
         self._push()
         return got
 
@@ -259,14 +273,14 @@ class PlantLoop:
         in Python for the run's first period (which starts the total variation) or off the table."""
         sim, table = self.sim, self.sim.reference_table
         k = int(round(t / sim.control_dt))
-        if sim._tv_first or table.window(k) is None or abs(k * sim.control_dt - t) >= 1e-9:
+        if sim._tv_first or (table.window(k) is None and not self.gui.on) or abs(k * sim.control_dt - t) >= 1e-9:
             return sim.step_control(t)
         xi = sim.rng.standard_normal(self.per_period) if self.per_period else _NO_XI
         self._call(1, 0, False, k - table.k0, xi)
         sim.plant_log_steps = getattr(sim, "plant_log_steps", 0) + 1
         w = self.work
         return {"eta": w[0].copy(), "nu": w[1].copy(), "eta_meas": w[2].copy(), "nu_meas": w[3].copy(),
-                "ref": table.table[k - table.k0]}
+                "ref": self.gui.table[0].copy() if self.gui.on else table.table[k - table.k0]}
 
     def run(self, k: int, periods: int, recorder) -> None:
         """Periods k .. k + periods - 1 (absolute; the first's control step is done) compiled."""

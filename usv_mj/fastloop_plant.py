@@ -17,6 +17,7 @@ import numpy as np
 from usv_mj.coupling import _f64, _i64
 from usv_mj.fastloop import _OFF_CTRL, _OFF_NCON, _OFF_QPOS, _OFF_QVEL, _OFF_TIME, _i32, accumulate_tv, applied_tau, read_state
 from usv_mj.coupling import _OFFSETS
+from usv_mj.fastloop_guidance import guide
 from usv_mj.fastloop_kernels import (allocate, clip, current_step, current_velocity, lumped_disturbance, mj_forward,
                                      mj_step, propeller_step, sensor_measure, wave_force, wind_gust, wind_load)
 
@@ -124,12 +125,12 @@ def fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0):
 @numba.njit
 def plant_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, bmat, ctrl_index,
                 ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
-                work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav, orc, xi):
+                work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav, orc, gui, xi):
     """Up to ``periods`` control periods with the plant; return how many completed (as
     :func:`usv_mj.fastloop.control_block`: ``step_first`` skips the first period's control step,
     a contact ends the block after its period's physics). ``work`` (5, n, 3) scratch: true eta,
     nu, measured eta, nu, applied tau; ``orc`` = (on, M^-1, the oracle's delta_true): the true Delta
-    through mj_forward before the observer; ``xi`` the block's normals in the Python loop's order."""
+    through mj_forward before the observer; ``gui`` the observed references (fastloop_guidance.guide); ``xi`` the block's normals in the Python loop's order."""
     ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
     big = 1 << 30
     qpos, qvel, ctrl = _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big), _f64(ptrs[_OFF_CTRL // 8], big)
@@ -145,6 +146,7 @@ def plant_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, b
             read_state(qpos, qvel, dof, eta_true, nu_true)
             x0 = measure(t, eta_true, nu_true, eta, nu, sen, xi, x0)
             applied_tau(bmat, ctrl, ctrl_index, tau_applied)
+            guide(t, j, eta, nu, tau_applied, delta_hat, ref_table, ref_row, gui)  # observed references' rows
             if oracle:  # Simulation.lumped_disturbance, then set_truth
                 mj_forward(model_addr, data_addr)
                 lumped_disturbance(qacc, qpos, dof, mass_inv, tau_applied, truth)
