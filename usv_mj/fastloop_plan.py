@@ -3,7 +3,8 @@
 :func:`plant_loop` returns a :class:`PlantLoop` for a simulation the compiled plant loop covers
 (every group's observer and controller have kernels -- several groups only when the kernels are
 importable, as a generated module, usv_mj/fastloop_cache.py -- references from the precomputed
-table, no measured-leader reference; a truth-fed observer, with one group, gets the true Delta
+table, or observed ones: LOS/ILOS/ALOS guidance and measured-leader formations, usv_mj/fastloop_guidance.py;
+a truth-fed observer, with one group, gets the true Delta
 through mj_forward as in the Python loop) and None otherwise. It
 covers generalized forces with or without limits, thrusters (every thruster vessel with the same
 number k of them), navigation sensors without ``wrap_heading``, at most one current (varying or
