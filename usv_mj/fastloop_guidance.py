@@ -172,7 +172,8 @@ def guide(t, j, eta, nu, tau_applied, delta_hat, table, row, gui):
 def _fixed(ref, depth=0) -> bool:
     """``ref`` (and any reference it wraps) samples without observing the fleet: the block may sample
     it beforehand (a slot following an LOS-guided leader, say, may not)."""
-    if depth > 4 or hasattr(ref, "observe") or not getattr(ref, "precomputable", True):
+    observes = hasattr(ref, "observe") and type(ref) is not FormationReference  # (its observe: the leader's)
+    if depth > 4 or observes or not getattr(ref, "precomputable", True):
         return False
     inner = [v for v in vars(ref).values() if hasattr(v, "sample")] if hasattr(ref, "__dict__") else []
     return all(_fixed(v, depth + 1) for v in inner)
