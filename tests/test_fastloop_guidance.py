@@ -162,3 +162,20 @@ def test_reset_repeats_a_compiled_run_bit_for_bit():
     again = los.run(2.0).arrays
     for key in first:
         assert np.array_equal(first[key], again[key], equal_nan=True), key
+
+
+@pytest.mark.parametrize("frame", ["world", "leader"])
+def test_every_reference_kind_samples_the_same_bits_in_a_block(frame):
+    """A block samples the fixed references (any kind) at its clock instants all at once; the Python
+    loop samples them one instant at a time (ReferenceTable.direct): the same bits, bare and as a
+    formation's slots."""
+    from tests.test_reference_specs import TABLES
+    from tests.kinds import make_reference
+    steps = np.full(40 * 20 + 1, 0.001)
+    steps[0] = 3.0
+    times = np.add.accumulate(steps)[::20]  # d.time's sums, off the k dt grid
+    for table in TABLES:
+        for ref in (make_reference(table), FormationReference(make_reference(table), [[-3.0, 1.0], [2.0, -2.0]], frame)):
+            block = np.asarray(ref.sample(times))
+            one_by_one = np.stack([np.asarray(ref.sample(float(t))) for t in times])
+            assert np.array_equal(block, one_by_one), (table, type(ref).__name__)
