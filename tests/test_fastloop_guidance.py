@@ -179,3 +179,10 @@ def test_every_reference_kind_samples_the_same_bits_in_a_block(frame):
             block = np.asarray(ref.sample(times))
             one_by_one = np.stack([np.asarray(ref.sample(float(t))) for t in times])
             assert np.array_equal(block, one_by_one), (table, type(ref).__name__)
+
+
+def test_refilling_the_window_of_predicted_instants_is_bit_identical(monkeypatch):
+    """A window of 7 periods: the blocks (10 periods a log instant here) refill it from the clock."""
+    monkeypatch.setattr(fg, "_WINDOW", 7)
+    _assert_same(_measured("leader", '{ kind = "lemniscate", size = 10.0, period = 7.0 }'), 0.3)
+    _assert_same(load("cybership2_los_formation"), 1.0)

@@ -31,6 +31,7 @@ from usv_mj.los import LOSGuidance
 _I = np.int64
 _METHODS = {"los": 0, "ilos": 1, "alos": 2}
 _INTERNALS = ("cross_track", "along_track", "los_state")
+_WINDOW = 2000  # periods of predicted clock instants (and fixed references' rows) sampled at once
 
 
 # --- kernels -----------------------------------------------------------------------------------
@@ -151,7 +152,7 @@ def guide(t, j, eta, nu, tau_applied, delta_hat, table, row, gui):
     on, times, flag, los, fm = gui
     if not on:
         return
-    if t != times[j]:
+    if t != times[row + j]:
         flag[0] = 1
     rows = table[row + j]
     index, method, par, points, angle, length, start, nseg, seg, st, internals = los
@@ -162,7 +163,7 @@ def guide(t, j, eta, nu, tau_applied, delta_hat, table, row, gui):
     f_on, leader, use_model, mass_inv, fst, fsc, ex, frame, offsets, followers, rot, tmp, raw, out = fm
     if f_on:
         leader_observe(t, eta[leader], nu[leader], tau_applied[leader], delta_hat[leader], use_model, mass_inv,
-                       ex[j], fst, fsc, rot, tmp, raw)
+                       ex[row + j], fst, fsc, rot, tmp, raw)
         formation_rows(t, fst, fsc, frame, offsets, out)
         for s in range(followers.shape[0]):
             rows[followers[s]] = out[s]
@@ -204,6 +205,7 @@ class Guidance:
         self.los_args = self._pack_los(los)
         self.formation = self._pack_formation(slots)
         self.args = (False, _z(1), self.flag, self.los_args, self.formation[1])
+        self._exp_cache: dict[float, float] = {}
 
     def _pack_los(self, los):
         m, kmax = len(los), max([len(g.path.points) for g in los], default=2)
@@ -244,42 +246,56 @@ class Guidance:
 
     # --- one block ------------------------------------------------------------------------------
     def before(self, periods: int, first: bool, substeps: int):
-        """Pull the objects' state; return the block's scratch table (rows: its periods) with the
-        fixed references sampled at the block's clock instants, and its first row (0)."""
-        sim = self.sim
-        steps = np.full(max(periods - 1, 0) * substeps + 1, sim.model.opt.timestep)
-        steps[0] = sim.data.time
-        times = np.add.accumulate(steps)[::max(substeps, 1)][:periods]  # d.time += timestep per mj_step
-        table = np.zeros((periods, sim.n, 3, 3))
-        for ref, index in self.fixed:
-            table[:, index] = np.asarray(ref.sample(times)).reshape(periods, -1, 3, 3)
+        """Pull the objects' state; return the table the block reads (rows: periods, the fixed
+        references sampled at their clock instants) and the row of its first period."""
+        row = self._window(periods)
         _, _, _, _, _, _, _, _, seg, st, _ = self.los_args
         for q, g in enumerate(self.los):
             seg[q] = g.segment
             st[q] = g.state, np.nan if g.t is None else g.t, g.psi_d, g.target[0], g.target[1]
         formation, fm = self.formation
         if formation is not None:
-            fm = self._pull_leader(formation.leader, fm, times, first)
-            self.formation = formation, fm
+            fm = self._pull_leader(formation.leader, fm, row, periods, first)
         self.flag[0] = 0
-        self.args = (True, times, self.flag, self.los_args, fm)
-        self.table = table
-        return table, 0
+        self.args = (True, self.times, self.flag, self.los_args, fm)
+        self.row = row
+        return self.table, row
 
-    @staticmethod
-    def _pull_leader(leader, fm, times, first):
-        fst, fsc = fm[4], fm[5]
+    def _window(self, periods: int) -> int:
+        """The row of the present clock instant in the window of predicted instants (MuJoCo adds
+        the timestep to d.time at each step), refilled from it when it does not hold the block."""
+        sim, t = self.sim, self.sim.data.time
+        times = getattr(self, "times", None)
+        row = int(np.searchsorted(times, t)) if times is not None else 0
+        if times is None or row + periods > len(times) or times[row] != t:
+            count, substeps = max(_WINDOW, periods), sim.substeps
+            steps = np.full((count - 1) * substeps + 1, sim.model.opt.timestep)
+            steps[0] = t
+            self.times = times = np.add.accumulate(steps)[::substeps]
+            self.table = np.zeros((count, sim.n, 3, 3))
+            for ref, index in self.fixed:
+                self.table[:, index] = np.asarray(ref.sample(times)).reshape(count, -1, 3, 3)
+            self.exps, row = np.ones(count), 0
+        return row
+
+    def _pull_leader(self, leader, fm, row, periods, first):
+        """The leader's state into the kernel's arrays, and np.exp(-dt / T_f) of each period's dt."""
+        fst, fsc, ex = fm[4], fm[5], self.exps
         fst[0], fst[1], fst[2] = leader.eta, leader.eta_dot, leader.eta_ddot
         fsc[:] = leader.t, float(leader._observed)
-        prev = times.copy()
-        j0 = 1 if first else 0
-        if j0 < len(times):
-            prev[j0] = leader.t
-            prev[j0 + 1:] = times[j0:-1]
-        arg = -(times - prev) / leader.filter_time  # MeasuredLeader.observe's -dt / T_f, period by period
-        values = np.unique(arg)
-        exps = np.array([np.exp(float(a)) for a in values])  # numpy's exp of each, as the Python loop calls it
-        return fm[:6] + (exps[np.searchsorted(values, arg)],) + fm[7:]
+        fm = fm[:6] + (ex,) + fm[7:]
+        self.formation = self.formation[0], fm
+        j0 = row + (1 if first else 0)
+        if j0 >= row + periods:
+            return fm
+        times = self.times[j0:row + periods]
+        prev = np.concatenate([[leader.t], times[:-1]])
+        cache = self._exp_cache
+        for j, a in enumerate((-(times - prev) / leader.filter_time).tolist()):  # observe's -dt / T_f
+            if a not in cache:
+                cache[a] = np.exp(a)  # numpy's exp of a float, as the Python loop calls it
+            ex[j0 + j] = cache[a]
+        return fm
 
     def after(self) -> None:
         """Push the kernels' state back into the objects."""

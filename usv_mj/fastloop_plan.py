@@ -281,7 +281,7 @@ class PlantLoop:
         sim.plant_log_steps = getattr(sim, "plant_log_steps", 0) + 1
         w = self.work
         return {"eta": w[0].copy(), "nu": w[1].copy(), "eta_meas": w[2].copy(), "nu_meas": w[3].copy(),
-                "ref": self.gui.table[0].copy() if self.gui.on else table.table[k - table.k0]}
+                "ref": self.gui.table[self.gui.row].copy() if self.gui.on else table.table[k - table.k0]}
 
     def run(self, k: int, periods: int, recorder) -> None:
         """Periods k .. k + periods - 1 (absolute; the first's control step is done) compiled."""
