@@ -23,7 +23,8 @@ def test_los_kernel_is_the_guidance_object(method, gain):
     path = spline_path([[0.0, 0.0], [20.0, 5.0], [30.0, 30.0], [10.0, 40.0]]).offset(1.5)
     ref = LOSGuidance(path, lookahead=2.0, speed=0.4, method=method, gain=gain, acceptance=1.0)
     par = np.array([2.0, 0.4, gain, 1.0, 2.0])
-    seg, st, internals, out = np.zeros(1, np.int64), np.array([0.0, np.nan, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros((3, 3))
+    seg, st = np.zeros(1, np.int64), np.array([0.0, np.nan, 0.0, 0.0, 0.0])
+    internals, out = np.zeros(3), np.zeros((3, 3))
     rng = np.random.default_rng(2)
     switched = 0
     for k in range(_WALK):
@@ -175,7 +176,8 @@ def test_every_reference_kind_samples_the_same_bits_in_a_block(frame):
     steps[0] = 3.0
     times = np.add.accumulate(steps)[::20]  # d.time's sums, off the k dt grid
     for table in TABLES:
-        for ref in (make_reference(table), FormationReference(make_reference(table), [[-3.0, 1.0], [2.0, -2.0]], frame)):
+        slots = FormationReference(make_reference(table), [[-3.0, 1.0], [2.0, -2.0]], frame)
+        for ref in (make_reference(table), slots):
             block = np.asarray(ref.sample(times))
             one_by_one = np.stack([np.asarray(ref.sample(float(t))) for t in times])
             assert np.array_equal(block, one_by_one), (table, type(ref).__name__)

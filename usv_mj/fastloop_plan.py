@@ -257,7 +257,7 @@ class PlantLoop:
         sim = self.sim
         self._pull()
         table = sim.reference_table.table
-        if self.gui.on:  # the observed references' rows: a scratch table of the block's periods
+        if self.gui.on:  # the table of the guidance's predicted clock instants, its rows for the observed references
             table, row = self.gui.before(periods, first, substeps)
         got = self._block(sim.model._address, sim.data._address, periods, substeps, first, sim.control_dt,
                           sim.coupling.dof, sim.bmat, self.ctrl_index, table, row, *self._laws,

@@ -130,7 +130,8 @@ def plant_block(model_addr, data_addr, periods, substeps, step_first, dt, dof, b
     :func:`usv_mj.fastloop.control_block`: ``step_first`` skips the first period's control step,
     a contact ends the block after its period's physics). ``work`` (5, n, 3) scratch: true eta,
     nu, measured eta, nu, applied tau; ``orc`` = (on, M^-1, the oracle's delta_true): the true Delta
-    through mj_forward before the observer; ``gui`` the observed references (fastloop_guidance.guide); ``xi`` the block's normals in the Python loop's order."""
+    through mj_forward before the observer; ``gui`` the observed references (fastloop_guidance.guide,
+    which writes their rows of ``ref_table``); ``xi`` the block's normals in the Python loop's order."""
     ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
     big = 1 << 30
     qpos, qvel, ctrl = _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big), _f64(ptrs[_OFF_CTRL // 8], big)
