@@ -3,7 +3,8 @@
 :func:`plant_loop` returns a :class:`PlantLoop` for a simulation the compiled plant loop covers
 (every group's observer and controller have kernels -- several groups only when the kernels are
 importable, as a generated module, usv_mj/fastloop_cache.py -- references from the precomputed
-table, no measured-leader reference; a truth-fed observer, with one group, gets the true Delta
+table, or observed ones: LOS/ILOS/ALOS guidance and measured-leader formations, usv_mj/fastloop_guidance.py;
+a truth-fed observer, with one group, gets the true Delta
 through mj_forward as in the Python loop) and None otherwise. It
 covers generalized forces with or without limits, thrusters (every thruster vessel with the same
 number k of them), navigation sensors without ``wrap_heading``, at most one current (varying or
@@ -38,7 +39,7 @@ def _empty(*shape):
 def plant_loop(sim) -> "PlantLoop | None":
     """The compiled plant loop for ``sim``, or None if it does not cover the simulation."""
     from usv_mj.fastloop_kernels import BLAS_OK  # noqa: PLC0415
-    if (not BLAS_OK or not sim.allow_compiled or sim._observed_refs or not sim.reference_table.precomputable
+    if (not BLAS_OK or not sim.allow_compiled
             or not sim.plant.planar_only or (len(sim.groups) > 1 and sim._needs_truth)):
         return None
     if not all(hasattr(g.observer, "kernel_spec") and hasattr(g.controller, "kernel_spec") for g in sim.groups):
@@ -72,6 +73,7 @@ class PlantLoop:
         self.per_period = 10 * len(self.sen[0]) + 2 * self.cur[6] + (self.wnd[2] == 2)
         self.work = np.zeros((5, n, 3))
         self.orc = self._oracle(sim)
+        self.gui = self._guidance(sim)  # observed references (usv_mj/fastloop_guidance.py)
         self.ctrl_index = np.ascontiguousarray(sim.actuator_ids, dtype=_I)
         self._no_logs = Records(sim, 0).logs(1, 1 << 62)
         self.records = None  # the run's Records (usv_mj/fastloop_records.py), built on the first run
@@ -87,6 +89,14 @@ class PlantLoop:
         truth = getattr(observer, "delta_true", None)
         _need(truth is not None and any(a is truth for a in observer.kernel_spec()[1]))
         return True, np.ascontiguousarray(sim.plant.mass_inv), truth
+
+    @staticmethod
+    def _guidance(sim):
+        """LOS guidance and measured-leader formations (usv_mj/fastloop_guidance.py)."""
+        from usv_mj.fastloop_guidance import Guidance  # noqa: PLC0415
+        gui = Guidance(sim)
+        _need(gui.covered)
+        return gui
 
     @staticmethod
     def _generalized(sim):
@@ -252,11 +262,17 @@ class PlantLoop:
         Returns (periods completed, why it stopped, records written)."""
         sim = self.sim
         self._pull()
+        table = sim.reference_table.table
+        if self.gui.on:  # the table of the guidance's predicted clock instants, its rows for the observed references
+            table, row = self.gui.before(periods, skip >= 1, substeps)
+        self.table = table  # the records' eta_d, eta_d_dot rows index it
         got = self._block(sim.model._address, sim.data._address, periods, substeps, skip, sim.control_dt,
-                          sim.coupling.dof, sim.bmat, self.ctrl_index, sim.reference_table.table, row, *self._laws,
+                          sim.coupling.dof, sim.bmat, self.ctrl_index, table, row, *self._laws,
                           self.work, sim.delta_hat, sim.tau, sim._held, sim.tv, sim.coupling.current,
                           sim.coupling.external_force, self.gen, self.thr, self.sen, self.cur, self.wnd, self.wav,
-                          self.orc, xi, self._no_logs if logs is None else logs)
+                          self.orc, self.gui.args, xi, self._no_logs if logs is None else logs)
+        if self.gui.on:
+            self.gui.after()
         self._push()
         return got
 
@@ -278,14 +294,14 @@ class PlantLoop:
         in Python for the run's first period (which starts the total variation) or off the table."""
         sim, table = self.sim, self.sim.reference_table
         k = int(round(t / sim.control_dt))
-        if sim._tv_first or table.window(k) is None or abs(k * sim.control_dt - t) >= 1e-9:
+        if sim._tv_first or (table.window(k) is None and not self.gui.on) or abs(k * sim.control_dt - t) >= 1e-9:
             return sim.step_control(t)
         xi = sim.rng.standard_normal(self.per_period) if self.per_period else _NO_XI
         self.call(1, 0, 0, k - table.k0, xi)
         sim.plant_log_steps = getattr(sim, "plant_log_steps", 0) + 1
         w = self.work
         return {"eta": w[0].copy(), "nu": w[1].copy(), "eta_meas": w[2].copy(), "nu_meas": w[3].copy(),
-                "ref": table.table[k - table.k0]}
+                "ref": self.gui.table[self.gui.row].copy() if self.gui.on else table.table[k - table.k0]}
 
     def run(self, k: int, periods: int, recorder) -> None:
         """Periods k .. k + periods - 1 (absolute; the first's control step is done) compiled."""

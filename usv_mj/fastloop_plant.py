@@ -17,6 +17,7 @@ import numpy as np
 from usv_mj.coupling import _f64, _i64
 from usv_mj.fastloop import _OFF_CTRL, _OFF_NCON, _OFF_QPOS, _OFF_QVEL, _OFF_TIME, _i32, accumulate_tv, applied_tau, read_state
 from usv_mj.coupling import _OFFSETS
+from usv_mj.fastloop_guidance import guide
 from usv_mj.fastloop_kernels import (allocate, clip, current_step, current_velocity, lumped_disturbance, mj_forward,
                                      mj_step, propeller_step, sensor_measure, wave_force, wind_gust, wind_load)
 
@@ -169,16 +170,17 @@ def record_row(r, t, row, rec, work, held, tau, delta_hat, ctrl, ctrl_index, ref
 @numba.njit(nogil=True)  # the writer thread encodes the log while a block runs
 def plant_block(model_addr, data_addr, periods, substeps, skip, dt, dof, bmat, ctrl_index,
                 ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
-                work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav, orc, xi, logs):
+                work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav, orc, gui, xi, logs):
     """Up to ``periods`` control periods with the plant; return (periods completed, why it
     stopped, records written). ``skip`` 1: the first period's control step is done, 2: its
     record too. ``work`` (5, n, 3) scratch: true eta, nu, measured eta, nu, applied tau; ``orc`` =
     (on, M^-1, the oracle's delta_true): the true Delta through mj_forward before the observer;
-    ``xi`` the block's normals in the Python loop's order. ``logs`` = (period of the first
-    period modulo ``every``, ``every``, warning counters, numeric limit, records): at every
-    ``every``-th period the block records (:func:`record_row`), stopping first on a bad state
-    (why 2, that period's control done) and after the record on a speed above max_speed or a
-    non-finite record (3, 4). Why 1: a contact, after its period's physics; 0: all done."""
+    ``gui`` the observed references (fastloop_guidance.guide, which writes their rows of
+    ``ref_table``); ``xi`` the block's normals in the Python loop's order. ``logs`` = (period of
+    the first period modulo ``every``, ``every``, warning counters, numeric limit, records): at
+    every ``every``-th period the block records (:func:`record_row`), stopping first on a bad
+    state (why 2, that period's control done) and after the record on a speed above max_speed
+    or a non-finite record (3, 4). Why 1: a contact, after its period's physics; 0: all done."""
     ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
     big = 1 << 30
     qpos, qvel, ctrl = _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big), _f64(ptrs[_OFF_CTRL // 8], big)
@@ -195,6 +197,7 @@ def plant_block(model_addr, data_addr, periods, substeps, skip, dt, dof, bmat, c
             read_state(qpos, qvel, dof, eta_true, nu_true)
             x0 = measure(t, eta_true, nu_true, eta, nu, sen, xi, x0)
             applied_tau(bmat, ctrl, ctrl_index, tau_applied)
+            guide(t, j, eta, nu, tau_applied, delta_hat, ref_table, ref_row, gui)  # observed references' rows
             if oracle:  # Simulation.lumped_disturbance, then set_truth
                 mj_forward(model_addr, data_addr)
                 lumped_disturbance(qacc, qpos, dof, mass_inv, tau_applied, truth)

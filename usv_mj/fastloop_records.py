@@ -88,10 +88,11 @@ class Records:
         return int(phase), int(every), int(self.warn), float(self.limit), rec
 
     # --- the records of one call --------------------------------------------------------------
-    def block(self, m: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """The first ``m`` records: times (m,) and ``Simulation.log_record``'s fields, each (m, n, k)."""
+    def block(self, m: int, table: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The first ``m`` records: times (m,) and ``Simulation.log_record``'s fields, each (m, n, k);
+        ``table`` the reference table the call read (its rows hold eta_d, eta_d')."""
         sim, core = self.sim, self.core[:m]
-        ref = sim.reference_table.table[self.rows[:m]]
+        ref = table[self.rows[:m]]
         out = {"eta": core[:, 0].copy(), "nu": core[:, 1].copy(), "tau": core[:, 2].copy(),
                "tau_cmd": core[:, 3].copy(), "eta_d": ref[:, :, 0], "eta_d_dot": ref[:, :, 1],
                "delta": core[:, 4].copy(), "delta_hat": core[:, 5].copy(), "ctrl": self.ctrl[:m].copy()}
@@ -119,11 +120,11 @@ def write_block(sink, t: np.ndarray, fields: dict[str, np.ndarray]) -> None:
         sink.write_state(float(t[r]), {k: v[r] for k, v in fields.items()})
 
 
-def _emit(sim, records, m, why, history, recorder, progress, duration) -> None:
+def _emit(sim, loop, m, why, history, recorder, progress, duration) -> None:
     """A call's records, as the Python loop takes each: envelope, history, recorder, progress."""
     if not m:
         return
-    t, fields = records.block(m)
+    t, fields = loop.records.block(m, loop.table)
     last = m - 1 if why == 3 else m  # 3: the last record's speed stops the run in the envelope
     if last:
         part = fields if last == m else {k: v[:last] for k, v in fields.items()}
@@ -164,14 +165,16 @@ def run_records(sim, loop, n_control: int, history, recorder, progress, duration
             skip = 2
         if k >= n_control:
             return
-        periods = min(n_control - k, table.k0 + len(table.table) - k_done - k, every * max(1, min(per_call, CAPACITY - 1)))
+        periods = min(n_control - k, every * max(1, min(per_call, CAPACITY - 1)))
+        if table.precomputable:  # else the observed references' own window (usv_mj/fastloop_guidance.py)
+            periods = min(periods, table.k0 + len(table.table) - k_done - k)
         records.bind()
         first = int(skip >= 1)
         rewind, xi = loop.draw(periods - first)
         done, why, m = loop.call(periods, sim.substeps, skip, k_done + k - table.k0, xi,
                                  records.logs(k % every, every))
         loop.used(rewind, periods - first, done + (why >= 2) - first)
-        _emit(sim, records, m, why, history, recorder, progress, duration)
+        _emit(sim, loop, m, why, history, recorder, progress, duration)
         k += done
         sim.plant_periods = getattr(sim, "plant_periods", 0) + done  # what ran compiled (tests check the path)
         sim.plant_records = getattr(sim, "plant_records", 0) + m
