@@ -55,6 +55,16 @@ def test_the_log_is_the_python_loops_message_for_message(tmp_path):
     assert "/sea/surface" in topics and "/usv0/state" in topics and len(fast) == 1 + 3 * 126 + 6  # /sea/components, 126 instants at 50 Hz, 2 Hz surfaces
 
 
+def test_a_guided_fleets_log_is_the_python_loops(tmp_path):
+    """ILOS guidance (its internals logged) and thrusters, three hulls: the same messages."""
+    scenario = load("cybership2_los_formation").with_simulation(duration=3.0)
+    fast = Simulation(scenario)
+    usv_run.record(fast, tmp_path / "fast.mcap", {})
+    usv_run.record(Simulation(scenario, compiled=False), tmp_path / "slow.mcap", {})
+    assert _messages(tmp_path / "fast.mcap") == _messages(tmp_path / "slow.mcap")
+    assert fast.plant_records == 31 - 2
+
+
 def test_a_lower_state_rate_logs_the_same_instants(tmp_path):
     scenario = load("paper_fig13_15_formation").with_simulation(duration=1.3, state_rate=20.0)
     usv_run.record(Simulation(scenario), tmp_path / "fast.mcap", {})
