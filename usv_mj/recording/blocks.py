@@ -9,7 +9,7 @@ import struct
 import numpy as np
 
 from usv_mj.recording import bulk
-from usv_mj.recording.channels import StateLayout
+from usv_mj.recording.channels import FULL_STATE, StateLayout
 from usv_mj.recording.poses import POSE_BYTES, POSE_DOUBLE_OFFSETS, POSE_IN_WORLD, frame_fields, pose_doubles
 
 _MESSAGE = struct.Struct("<BQHIQQ")  # as usv_mj.recording.mcap_writer writes a Message record
@@ -27,41 +27,80 @@ def fast_precision(float_format: str) -> int | None:
     return int(match.group(1)) if match and 1 <= int(match.group(1)) <= 15 else None
 
 
-def usable(layout: StateLayout) -> bool:
-    """True if the bulk encoder writes this layout's messages (else the per-record path does)."""
-    return (fast_precision(layout.float_format) is not None and not layout.always_reference()
-            and dict(layout.fields).get("eta") == 3)
+def usable(layout: StateLayout, full_layout: StateLayout | None = None) -> bool:
+    """True if the bulk encoder writes this layout's messages (else the per-record path does);
+    ``full_layout``: the 6-DOF rows' layout of a fleet with 6-DOF vessels (``layout`` the planar one)."""
+    return all(fast_precision(lay.float_format) is not None and not lay.always_reference()
+               and dict(lay.fields).get("eta") == k for lay, k in ((layout, 3), (full_layout, 6)) if lay)
+
+
+def full_rows(record: StateLayout, planar: StateLayout, full_layout: StateLayout, full: np.ndarray) -> list:
+    """Each vessel's ``(message layout, columns of its record row)`` of a fleet with 6-DOF vessels
+    (``full`` its rows): as :func:`usv_mj.recording.channels.split_full_state` splits a record
+    (``record`` its layout), a 6-DOF row's ``eta``, ``nu`` are the record's ``eta6``, ``nu6``."""
+    offsets = dict(zip(record.keys, np.cumsum([0] + [k for _, k in record.fields]).tolist()))
+    rename = dict(zip(("eta", "nu"), FULL_STATE))
+
+    def cols(layout, names):
+        return np.concatenate([np.arange(k) + offsets[names.get(name, name)] for name, k in layout.fields])
+    rows = (cols(planar, {}), cols(full_layout, rename))
+    return [(full_layout, rows[1]) if f else (planar, rows[0]) for f in full]
+
+
+def _state_parts(messages: list) -> tuple:
+    """``(lit, lit_off, cols, widths)`` of :func:`usv_mj.recording.bulk.encode_block` for the rows'
+    ``(layout, cols)``, padded to the widest row."""
+    buffers, base, size = [], {}, 0
+    for layout, _ in messages:
+        if id(layout) not in base:
+            pieces = [piece.encode() for piece in layout.literals()]
+            base[id(layout)] = (size, np.concatenate([[0], np.cumsum([len(p) for p in pieces])]))
+            buffers.append(b"".join(pieces))
+            size += len(buffers[-1])
+    widest = max(len(c) for _, c in messages)
+    lit_off = np.zeros((len(messages), widest + 3), np.int64)
+    cols = np.zeros((len(messages), widest), np.int64)
+    for i, (layout, c) in enumerate(messages):
+        start, off = base[id(layout)]
+        lit_off[i, :off.size], cols[i, :c.size] = start + off, c
+    widths = np.array([c.size for _, c in messages], np.int64)
+    return _bytes(b"".join(buffers)), lit_off, cols, widths
 
 
 class StateBlocks:
     """Up to ``capacity`` log instants of an ``n``-vessel fleet, encoded as one run of MCAP records.
 
     Args:
-        layout: the state messages' layout (see :func:`usable`).
+        layout: the records' layout (see :func:`usable`).
         vessels: vessel names, in row order.
         channels: the ``/<vessel>/state`` ids, the ``/<vessel>/pose`` ids, the ``/tf`` id.
         capacity: instants per block.
+        messages: each vessel's ``(message layout, columns of its record row)`` (:func:`full_rows`,
+            a fleet with 6-DOF vessels); default every row's whole record in ``layout``.
+        full: the 6-DOF rows, whose poses take z and roll, pitch from the record's ``eta6``.
     """
 
-    def __init__(self, layout: StateLayout, vessels: list[str], channels: list[int], capacity: int):
+    def __init__(self, layout: StateLayout, vessels: list[str], channels: list[int], capacity: int,
+                 messages: list | None = None, full: np.ndarray | None = None):
         n, width = layout.n, layout.width
         self.layout, self.capacity, self.n = layout, capacity, n
         self.values = np.empty((capacity, n, width))
         self.ns = np.empty(capacity, np.int64)
         self.t: list[float] = []
         self._precision = fast_precision(layout.float_format)
-        literals = [piece.encode() for piece in layout.literals()]
-        lit_off = np.concatenate([[0], np.cumsum([len(p) for p in literals])]).astype(np.int64)
-        self._state_layout = (_bytes(b"".join(literals)), np.tile(lit_off, (n, 1)),
-                              np.tile(np.arange(width, dtype=np.int64), (n, 1)), np.full(n, width, np.int64))
+        self._messages = messages or [(layout, np.arange(width))] * n
+        self._state_layout = _state_parts(self._messages)
         frames = [frame_fields(v) for v in vessels]
         self._pose_parts = (_bytes(POSE_IN_WORLD), _bytes(POSE_BYTES), np.array(POSE_DOUBLE_OFFSETS, np.int64),
                             _bytes(b"".join(frames)),
                             np.concatenate([[0], np.cumsum([len(f) for f in frames])]).astype(np.int64))
         self._channels = np.array(channels, np.int64)
-        self._eta = sum(k for name, k in layout.fields[:layout.keys.index("eta")])
-        h = bulk.MESSAGE_HEADER
-        per_instant = (n * (h + int(lit_off[-1]) + _MAX_NUMBER_BYTES * (width + 1))
+        column = dict(zip(layout.keys, np.cumsum([0] + [k for _, k in layout.fields]).tolist()))
+        self._eta, self._eta6 = column["eta"], column.get(FULL_STATE[0])
+        self._full = None if full is None or not np.any(full) else np.asarray(full, dtype=bool)
+        h, (_, lit_off, _, widths) = bulk.MESSAGE_HEADER, self._state_layout
+        per_instant = (int(np.sum(h + lit_off[np.arange(n), widths + 2] - lit_off[:, 0]
+                                  + _MAX_NUMBER_BYTES * (widths + 1)))
                        + n * (h + _MAX_STAMP_BYTES + len(POSE_IN_WORLD) + len(POSE_BYTES))
                        + h + sum(3 + _MAX_STAMP_BYTES + len(f) + len(POSE_BYTES) for f in frames))
         self._out = np.empty(int(per_instant) * capacity, np.uint8)
@@ -90,7 +129,8 @@ class StateBlocks:
         per = 2 * n + 1
         starts = np.empty(m * per + 1, np.int64)
         flags = np.zeros((m, n), np.bool_)
-        doubles = pose_doubles(values[:, :, self._eta:self._eta + 3])
+        eta6 = None if self._full is None else values[:, :, self._eta6:self._eta6 + 6]
+        doubles = pose_doubles(values[:, :, self._eta:self._eta + 3], eta6, self._full)
         end = bulk.encode_block(values, ns, _bytes("".join(t_text).encode()), t_off, self._state_layout,
                                 self._precision, bulk.POW10, self._channels, doubles, self._pose_parts,
                                 self._out, starts, flags)
@@ -107,7 +147,8 @@ class StateBlocks:
         pieces, sizes, prev = [], np.diff(starts), 0
         for r, i in zip(*np.nonzero(flags)):
             k = r * per + i
-            payload = self.layout.message(self.t[r], self.values[r, i].tolist())
+            layout, cols = self._messages[i]
+            payload = layout.message(self.t[r], self.values[r, i, cols].tolist())
             record = _MESSAGE.pack(0x05, 22 + len(payload), int(self._channels[i]), 0, int(self.ns[r]),
                                    int(self.ns[r])) + payload
             pieces += (data[prev:starts[k]], record)

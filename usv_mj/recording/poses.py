@@ -50,13 +50,22 @@ def frame_fields(vessel: str) -> bytes:
     return field_bytes(2, WORLD_FRAME.encode()) + field_bytes(3, vessel.encode())
 
 
-def pose_doubles(eta: np.ndarray) -> np.ndarray:
+def pose_doubles(eta: np.ndarray, eta6: np.ndarray | None = None, full: np.ndarray | None = None) -> np.ndarray:
     """``eta`` (..., 3) = ``[x, y, psi]`` -> (..., 7) ``x, y, z, qx, qy, qz, qw`` (planar: z = 0, the
-    rotation about z), exactly as :meth:`PoseEncoder.encode` computes them."""
+    rotation about z), exactly as :meth:`PoseEncoder.encode` computes them. ``eta6`` (..., 6) and
+    ``full`` (the 6-DOF rows, the last axis of ``eta``'s leading ones): where a 6-DOF row's ``eta6`` is
+    finite, its z and the rotation Rz(psi) Ry(theta) Rx(phi) of its angles (x, y stay ``eta``'s)."""
     out = np.zeros(eta.shape[:-1] + (7,))
     half = 0.5 * eta[..., 2]
     out[..., 0], out[..., 1] = eta[..., 0], eta[..., 1]
     out[..., 5], out[..., 6] = np.sin(half), np.cos(half)
+    if eta6 is not None:
+        six = np.asarray(full, dtype=bool) & np.isfinite(eta6).all(-1)
+        if six.any():
+            with np.errstate(invalid="ignore"):  # the other rows' NaN / inf: not used
+                w, x, y, z = _quaternion(eta6[..., 3], eta6[..., 4], eta6[..., 5], scalar=False)
+            for col, value in ((2, eta6[..., 2]), (3, x), (4, y), (5, z), (6, w)):
+                out[..., col] = np.where(six, value, out[..., col])
     return out
 
 
@@ -89,10 +98,12 @@ class PoseEncoder:
         return poses, b"".join(transforms)
 
 
-def _quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """(w, x, y, z) of the ZYX rotation Rz(psi) Ry(theta) Rx(phi)."""
+def _quaternion(phi, theta, psi, scalar: bool = True) -> tuple:
+    """(w, x, y, z) of the ZYX rotation Rz(psi) Ry(theta) Rx(phi): floats, or with ``scalar=False``
+    arrays of the angles' shape (the same operations, element by element)."""
     cf, sf = np.cos(phi / 2), np.sin(phi / 2)
     ct, st = np.cos(theta / 2), np.sin(theta / 2)
     cp, sp = np.cos(psi / 2), np.sin(psi / 2)
-    return (float(cp * ct * cf + sp * st * sf), float(cp * ct * sf - sp * st * cf),
-            float(cp * st * cf + sp * ct * sf), float(sp * ct * cf - cp * st * sf))
+    q = (cp * ct * cf + sp * st * sf, cp * ct * sf - sp * st * cf,
+         cp * st * cf + sp * ct * sf, sp * ct * cf - cp * st * sf)
+    return tuple(float(v) for v in q) if scalar else q

@@ -153,12 +153,16 @@ class Recorder:
                                                    STATE_SCHEMA_NAME, layout.schema())
         self._state = layout
         if self._bulk and blocks.usable(layout):
-            capacity = max(4, min(256, _BLOCK_MESSAGES // (2 * self._n + 1)))
-            channels = [*self._state_channels, *self._pose_channels, self._tf_channel]
-            self._pending.pending = Pending(
-                self._writer, lambda: blocks.StateBlocks(layout, self.vessels, channels, capacity),
-                background=self._background)
+            self._start_blocks(layout)
         return layout
+
+    def _start_blocks(self, layout: StateLayout, messages: list | None = None) -> None:
+        """The bulk encoder's blocks of records of ``layout`` (``messages``: see ``StateBlocks``)."""
+        capacity = max(4, min(256, _BLOCK_MESSAGES // (2 * self._n + 1)))
+        channels = [*self._state_channels, *self._pose_channels, self._tf_channel]
+        self._pending.pending = Pending(
+            self._writer, lambda: blocks.StateBlocks(layout, self.vessels, channels, capacity, messages, self._full),
+            background=self._background)
 
     def _register_full_state(self, state: dict[str, np.ndarray]) -> StateLayout:
         """A fleet with 6-DOF vessels (``eta6``, ``nu6`` finite in their rows at the first write):
@@ -176,6 +180,9 @@ class Recorder:
                 schema = layout.schema(FULL_STATE_DOC if layout is self._full_layout else None)
                 channels.update(zip(topics, self._channels.json(topics, name, schema)))
         self._state_channels = [channels[f"/{v}/state"] for v in self.vessels]
+        if self._bulk and blocks.usable(self._state, self._full_layout):
+            record = StateLayout(state, self._n, self._float_fmt)
+            self._start_blocks(record, blocks.full_rows(record, self._state, self._full_layout, self._full))
         return self._state
 
     def _full_rows(self, state) -> tuple[list, dict]:
@@ -215,8 +222,7 @@ class Recorder:
                 self._writer.flush()
 
     def _write_one(self, layout: StateLayout, t: float, ns: int, state: dict[str, np.ndarray]) -> None:
-        """One instant's messages, encoded in Python (the reference of the bulk encoder; the one
-        path of a fleet with 6-DOF vessels)."""
+        """One instant's messages, encoded in Python (the reference of the bulk encoder)."""
         full = self._full if FULL_STATE[0] in state else None
         rows, eta6 = (layout.rows(state), None) if full is None else self._full_rows(state)
         self.last_time = self._end["last_logged_time"] = t
