@@ -104,12 +104,17 @@ class StateBlocks:
                        + n * (h + _MAX_STAMP_BYTES + len(POSE_IN_WORLD) + len(POSE_BYTES))
                        + h + sum(3 + _MAX_STAMP_BYTES + len(f) + len(POSE_BYTES) for f in frames))
         self._out = np.empty(int(per_instant) * capacity, np.uint8)
+        self._later: list[tuple] = []  # (instant it precedes, channel, ns, make)
 
     def __len__(self) -> int:
-        return len(self.t)
+        return len(self.t) + len(self._later)
 
     def clear(self) -> None:
-        self.t = []
+        self.t, self._later = [], []
+
+    def later(self, channel: int, ns: int, make) -> None:
+        """A message after the instants so far, its payload ``make()`` computed by :meth:`encode`."""
+        self._later.append((len(self.t), channel, ns, make))
 
     def add(self, t: float, ns: int, state: dict[str, np.ndarray]) -> bool:
         """Copy one instant in; True when the block is full."""
@@ -139,8 +144,25 @@ class StateBlocks:
             data, starts = self._splice(data, starts, flags, per)
         channels = np.tile(self._channels, m)
         times = np.repeat(ns, per)
+        if self._later:
+            data, starts, channels, times = self._insert_later(data, starts, channels, times, per)
         self.t = []
         return data, starts, channels, times
+
+    def _insert_later(self, data: bytes, starts: np.ndarray, channels: np.ndarray, times: np.ndarray, per: int):
+        """The :meth:`later` messages, each before the records of the instant it precedes."""
+        later, self._later = self._later, []
+        at = [r * per for r, *_ in later]
+        records = []
+        for _, channel, ns, make in later:
+            payload = make()
+            records.append(_MESSAGE.pack(0x05, 22 + len(payload), channel, 0, ns, ns) + payload)
+        cuts = starts[at].tolist()
+        pieces = [data[a:b] for a, b in zip([0, *cuts], [*cuts, len(data)])]
+        data = b"".join(p for pair in zip(pieces, records) for p in pair) + pieces[-1]
+        sizes = np.insert(np.diff(starts), at, [len(r) for r in records])
+        return (data, np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+                np.insert(channels, at, [c for _, c, _, _ in later]), np.insert(times, at, [t for _, _, t, _ in later]))
 
     def _splice(self, data: bytes, starts: np.ndarray, flags: np.ndarray, per: int):
         """Insert the flagged state messages, encoded by the reference (``null`` for non-finite)."""

@@ -81,6 +81,7 @@ class FastWriter:
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._counts: dict[int, int] = {}
+        self._counted = 0  # channels in _counts before the open chunk
         self._n_messages = self._n_chunks = self._n_metadata = self._n_attachments = 0
         self._start_time = self._end_time = 0
 
@@ -191,6 +192,16 @@ class FastWriter:
                 merged = sorted(zip(index[::2] + entries[::2], index[1::2] + entries[1::2]), key=lambda e: e[1])
                 self._chunk_index[cid] = [v for pair in merged for v in pair]
             self._counts[cid] = self._counts.get(cid, 0) + c
+        self._in_first_order()
+
+    def _in_first_order(self) -> None:
+        """The open chunk's index, and the counts of the channels new in it, in the order of their
+        first message in the chunk: where ``add_message``, one message at a time, puts them."""
+        first = {cid: entries[1] for cid, entries in self._chunk_index.items()}
+        self._chunk_index = dict(sorted(self._chunk_index.items(), key=lambda item: item[1][1]))
+        items = list(self._counts.items())
+        new = sorted(items[self._counted:], key=lambda item: first[item[0]])
+        self._counts = dict(items[:self._counted] + new)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         self._n_metadata += 1
@@ -235,6 +246,7 @@ class FastWriter:
         self._chunk_indexes.append(index)
         self._chunk = bytearray()
         self._chunk_index = {}
+        self._counted = len(self._counts)
         self._chunk_messages = 0
         self._chunk_start = self._chunk_end = 0
 

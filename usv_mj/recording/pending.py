@@ -42,6 +42,10 @@ class Pending:
         if self.block.add(t, ns, state):
             self.hand_over(flush=False)
 
+    def later(self, channel: int, ns: int, make) -> None:
+        """A message whose payload ``make()`` is computed with the block, after its instants so far."""
+        self.block.later(channel, ns, make)
+
     def hand_over(self, *, flush: bool) -> None:
         """Encode and write the block (on the thread, if any); ``flush``: then cut the chunk."""
         if self._thread is None:

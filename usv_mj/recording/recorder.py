@@ -269,28 +269,41 @@ class Recorder:
         """
         if not channel.startswith("/"):
             raise ValueError(f"channel must start with '/', got {channel!r}")
+        self._pending.settle()  # first: the writer thread may be appending to the chunk
         if channel not in self._channels:
             self._channels.json([channel], *event_schema(channel))
         ns = _ns(float(t))
-        self._pending.settle()
         self._writer.add_message(self._channels[channel], ns, event_payload(t, payload), ns)
 
     def write_json(self, t: float, topic: str, data: bytes, schema_name: str, schema: bytes) -> None:
         """Log ``data`` (JSON) on ``topic``, registered with its own JSON schema on first use
         (e.g. ``/sea/components``, :mod:`usv_mj.recording.sea`)."""
+        self._pending.settle()
         if topic not in self._channels:
             self._channels.json([topic], schema_name, schema)
         ns = _ns(float(t))
-        self._pending.settle()
         self._writer.add_message(self._channels[topic], ns, data, ns)
 
     def write_scene_update(self, t: float, topic: str, data: bytes) -> None:
         """Log a serialised ``foxglove.SceneUpdate`` on ``topic`` (e.g. ``/sea/surface``)."""
+        self._pending.settle()
         if topic not in self._channels:
             self._channels.proto(topic, SceneUpdate)
         ns = _ns(float(t))
-        self._pending.settle()
         self._writer.add_message(self._channels[topic], ns, data, ns)
+
+    def write_scene_update_later(self, t: float, topic: str, make) -> None:
+        """Log on ``topic`` the ``SceneUpdate`` bytes ``make()`` returns, where
+        :meth:`write_scene_update` would (after the states logged so far); ``make`` is called when
+        those states are encoded, on the writer thread if there is one: the caller does not wait."""
+        pending = self._pending.pending
+        if pending is None:
+            self.write_scene_update(t, topic, make())
+            return
+        if topic not in self._channels:
+            self._pending.settle()
+            self._channels.proto(topic, SceneUpdate)
+        pending.later(self._channels[topic], _ns(float(t)), make)
 
     def flush(self) -> None:
         """Encode the pending instants, cut the open chunk and hand it to the OS (done by itself

@@ -242,13 +242,21 @@ class SurfaceRecords:
         self._rec.write_state(t, record)
         k = t * SURFACE_HZ
         if k >= self._next - 1e-6:  # sim time is a sum of steps: 2.9999999999 is t = 3
-            started = time.perf_counter()
             self._next = int(np.floor(k + 1e-6)) + 1
-            eta = np.asarray(record["eta"], dtype=float)
-            xs, ys, zeta = surface_grid(self._sea, t, eta.reshape(len(eta), -1)[:, :2])
-            self._rec.write_scene_update(t, SURFACE_TOPIC, surface_update(int(round(t * 1e9)), xs, ys, zeta))
-            self.surfaces += 1
-            self.seconds += time.perf_counter() - started
+            make = functools.partial(self._surface, t, np.array(record["eta"], dtype=float))  # a copy
+            later = getattr(type(self._rec), "write_scene_update_later", None)  # a Recorder's own (not a Tee's)
+            if later is None:
+                self._rec.write_scene_update(t, SURFACE_TOPIC, make())
+            else:  # computed with the states' block, on the recorder's writer thread
+                later(self._rec, t, SURFACE_TOPIC, make)
+
+    def _surface(self, t: float, eta: np.ndarray) -> bytes:
+        started = time.perf_counter()
+        xs, ys, zeta = surface_grid(self._sea, t, eta.reshape(len(eta), -1)[:, :2])
+        data = surface_update(int(round(t * 1e9)), xs, ys, zeta)
+        self.surfaces += 1
+        self.seconds += time.perf_counter() - started
+        return data
 
 
 def log_sea(recorder, sim):
