@@ -5,13 +5,48 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import pytest
+from test_bulk_log import _hard_values
 
 from usv_mj import run as usv_run
-from usv_mj.recording import Recorder, blocks, recorder
+from usv_mj.recording import Recorder, blocks, bulk, recorder
 from usv_mj.scenario import load
 from usv_mj.sim import Simulation
+
+
+@numba.njit
+def _repr_all(values, out, ends):
+    pos = 0
+    for k in range(values.size):
+        end = bulk._format_repr(values[k], bulk.POW10, out, pos)
+        ends[k] = end
+        if end >= 0:
+            pos = end
+
+
+def test_the_compiled_repr_is_pythons_or_hands_the_number_back():
+    """What a state message with a non-finite number holds (the reference's ``null`` template)."""
+    rng = np.random.default_rng(11)
+    hard = _hard_values(rng)
+    ties = np.concatenate([rng.integers(2**50, 2**53, 20_000) + 0.5, rng.integers(2**49, 2**52, 20_000) + 0.25,
+                           rng.integers(1, 2**20, 20_000) * 2.0 ** rng.integers(-30, 30, 20_000)])
+    short = np.array([float(f"{rng.integers(1, 10**4)}e{rng.integers(-8, 8)}") for _ in range(20_000)])
+    values = np.concatenate([hard[np.isfinite(hard)], ties, -ties, short, 10.0 ** np.arange(-249, 16)])
+    out = np.empty(values.size * 32, np.uint8)
+    ends = np.empty(values.size, np.int64)
+    _repr_all(values, out, ends)
+    ok = ends >= 0
+    text = out.tobytes()
+    got = [text[a:b].decode() for a, b in zip(np.concatenate([[0], ends[ok][:-1]]), ends[ok])]
+    assert got == [repr(v) for v in values[ok].tolist()]
+    # handed back: beyond 1e+-250, or within 1e-12 (units of the 17th digit) of an end of the
+    # rounding interval (e.g. integers beyond 2^53); measured: none among state-like values, short
+    # decimals, ties, powers of ten up to 1e15; 0.07 % of the rest in range
+    assert ok[200_000:400_000].all() and ok[-(2 * ties.size + short.size + 265):].all()
+    in_range = ((np.abs(values) >= 1e-250) & (np.abs(values) <= 1e250)) | (values == 0.0)
+    assert (~ok[in_range]).mean() < 0.002 and not ok[~in_range].any()
 
 
 @pytest.fixture
@@ -68,7 +103,8 @@ def test_the_bulk_encoder_takes_6dof_and_mixed_fleets():
 
 def _mixed_states(rng, count: int) -> list[dict]:
     """Vessel a 6-DOF, b planar, c 6-DOF; angles of any size; non-finite values here and there,
-    among them a 6-DOF row's eta6 (its pose then falls back to the planar one, as the reference's)."""
+    among them a 6-DOF row's eta6 (its pose then falls back to the planar one, as the reference's),
+    and numbers the compiled formatters hand back (``StateBlocks._splice``)."""
     states = []
     for k in range(count):
         eta6 = rng.normal(size=(3, 6)) * [5.0, 5.0, 0.3, 2.0, 2.0, 7.0]
@@ -81,6 +117,10 @@ def _mixed_states(rng, count: int) -> list[dict]:
             eta6[2 * (k % 2), 3 + k % 3] = math.nan if k % 3 else math.inf
         if k % 13 == 0:
             nu6[0, k % 6] = -math.inf
+        if k % 17 == 0:  # beyond the compiled formatters' range: the message is the reference's own
+            extra[1, 0] = 1e300
+        if k % 19 == 0:
+            nu6[2, 1] = -1.5e-300
         eta = eta6[:, [0, 1, 5]].copy()
         eta[1] = rng.normal(size=3) * 4.0
         states.append({"eta": eta, "nu": rng.normal(size=(3, 3)), "eta6": eta6, "nu6": nu6, "z_hat": extra})

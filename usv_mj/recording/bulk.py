@@ -3,15 +3,15 @@ transform message at once, in compiled code, byte-identical to the per-record en
 
 The per-record path (:class:`usv_mj.recording.channels.StateLayout` ``.message`` and
 :class:`usv_mj.recording.poses.PoseEncoder`) stays the reference: ``tests/test_bulk_log.py``
-checks every message of a log written through this module against it, byte for byte.
+checks every message of a log written through this module against it (``test_bulk_log6.py``: files).
 
 Numbers: ``"%.<P>g"`` of a double is the exact binary value rounded half-even to P significant
-digits (C and Python agree). :func:`_format_g` computes it with the scaled value in
-double-double arithmetic (error below 1e-30 relative; P <= 15, so that N fits a double), so that the rounding is decided exactly
-except within 1e-9 of a tie; such a number, one out of the fast path's range (|x| outside
-1e-250 .. 1e250), or a non-finite one marks its message, which is then encoded in Python by the
-reference (with its ``null``). The time stamp ``"t"`` is ``repr(t)``, formatted in Python once
-per instant.
+digits (C and Python agree). :func:`_format_g` computes it with the scaled value in double-double
+(error below 1e-30 relative; P <= 15, so that N fits a double): the rounding is decided exactly
+except within 1e-9 of a tie. A message with a non-finite number has ``null`` there and ``repr`` for
+the others, as the reference (:func:`_format_repr`). A number either cannot decide, or one out of
+the fast range (|x| outside 1e-250 .. 1e250), marks its message, then encoded in Python by the
+reference. The time stamp ``"t"`` is ``repr(t)``, formatted in Python once per instant.
 """
 from __future__ import annotations
 
@@ -148,7 +148,12 @@ def _format_g(x, precision, pow10, out, pos):
             out[pos] = 48
             pos += 1
         return _write_digits(out, pos, n, count, -1)
-    pos = _write_digits(out, pos, n, count, 0)
+    return _exponent(out, _write_digits(out, pos, n, count, 0), e)
+
+
+@numba.njit(inline="always")
+def _exponent(out, pos, e):
+    """``e+XX`` / ``e-XX`` (at least two digits) at ``out[pos:]``; the new position."""
     out[pos] = 101  # 'e'
     out[pos + 1] = 45 if e < 0 else 43
     pos += 2
@@ -158,6 +163,95 @@ def _format_g(x, precision, pow10, out, pos):
         pos += 1
     out[pos], out[pos + 1] = 48 + (a // 10) % 10, 48 + a % 10
     return pos + 2
+
+
+@numba.njit(cache=True)
+def _shortest(ax, pow10):
+    """``(N, decpt)`` of ``repr(ax)`` (ax > 0 in the fast range): the shortest digits N that read back
+    as ``ax``, the nearest to it if several (half-even on a tie), ``ax ~= 0.N * 10^decpt``; N = -1
+    within the margin of the rounding interval's ends (the reference path then decides). Exact 17
+    digits of ``ax`` in double-double, the half-gaps to the neighbouring doubles scaled alike, then
+    for P = 1 .. 17 digits the two integers next to ``ax * 10^(P - 1 - e)`` tried against them."""
+    e = int(math.floor((math.frexp(ax)[1] - 1) * _LOG10_2))
+    hi, lo = _scaled(ax, e, 17, pow10)
+    low = hi < 1e16 or (hi == 1e16 and lo < 0.0)
+    if low or hi > 1e17 or (hi == 1e17 and lo >= 0.0):
+        e += -1 if low else 1
+        hi, lo = _scaled(ax, e, 17, pow10)
+    base = math.floor(lo)  # hi >= 1e16 > 2^53: an integer
+    n17, frac = np.int64(hi) + np.int64(base), lo - base
+    mant, ex = math.frexp(ax)
+    odd, j = np.int64(math.ldexp(mant, 53)), ex - 53  # ax = odd * 2^j
+    while odd % 2 == 0:
+        odd //= 2
+        j += 1
+    up = math.ldexp(1.0, ex - 54) * pow10[16 - e - _POW_MIN, 0]  # half the gap to the next double, scaled
+    down = 0.5 * up if mant == 0.5 else up
+    if not 10**16 <= n17 < 10**17:
+        return -1, 0
+    div = np.int64(10**16)
+    for p in range(1, 18):  # distances in units of the 17th digit: error < 1e-13, half-gaps <= 22
+        n, rem = n17 // div, n17 % div
+        below, above, skew = rem + frac, float(div - rem) - frac, float(2 * rem - div) + 2.0 * frac
+        div //= 10
+        amb_lo, amb_hi = abs(below - down) <= 1e-12, abs(above - up) <= 1e-12
+        in_lo, in_hi = below < down and not amb_lo, above < up and not amb_hi
+        if not (in_lo or in_hi or amb_lo or amb_hi):
+            continue
+        s = p - 1 - e  # a tie: ax * 10^s * 2 an odd integer (the exact skew 0)
+        tie = j + s + 1 == 0 and (s >= 0 or (-s <= 22 and odd % 5 ** -s == 0))
+        if abs(skew) <= 1e-12 and not tie:
+            return -1, 0
+        if in_lo and in_hi:
+            digits = n + (n % 2 if tie else 1 if skew > 0.0 else 0)
+        elif in_lo and (not amb_hi or skew < 0.0):
+            digits = n
+        elif in_hi and (not amb_lo or skew > 0.0):
+            digits = n + 1
+        else:
+            return -1, 0
+        decpt = e + 1 + (1 if digits == 10**p else 0)
+        while digits % 10 == 0:
+            digits //= 10
+        return digits, decpt
+    return -1, 0
+
+
+@numba.njit(cache=True)
+def _format_repr(x, pow10, out, pos):
+    """Write ``repr(x)`` (a finite float) at ``out[pos:]``; the new position, or -1 (reference path)."""
+    if abs(x) > _RANGE[1] or (x != 0.0 and abs(x) < _RANGE[0]):
+        return -1
+    if math.copysign(1.0, x) < 0.0:
+        out[pos] = 45
+        pos += 1
+    if x == 0.0:
+        out[pos], out[pos + 1], out[pos + 2] = 48, 46, 48
+        return pos + 3
+    n, decpt = _shortest(abs(x), pow10)
+    if n < 0:
+        return -1
+    count, m = 1, n
+    while m >= 10:
+        m //= 10
+        count += 1
+    if decpt <= -4 or decpt > 16:  # d.ddde+XX, as repr
+        return _exponent(out, _write_digits(out, pos, n, count, 0), decpt - 1)
+    if decpt <= 0:
+        out[pos], out[pos + 1] = 48, 46
+        pos += 2
+        for _ in range(-decpt):
+            out[pos] = 48
+            pos += 1
+        return _write_digits(out, pos, n, count, -1)
+    if decpt >= count:
+        pos = _write_digits(out, pos, n, count, -1)
+        for _ in range(decpt - count):
+            out[pos] = 48
+            pos += 1
+        out[pos], out[pos + 1] = 46, 48
+        return pos + 2
+    return _write_digits(out, pos, n, count, decpt - 1)
 
 
 @numba.njit(inline="always")
@@ -217,12 +311,24 @@ def _stamp(out, ns):
 
 @numba.njit(inline="always")
 def _state(out, pos, row, t_text, t0, t1, lit, lit_off, cols, width, precision, pow10):
-    """One state message's JSON at ``out[pos:]``; the new position, or -1 (reference path)."""
+    """One state message's JSON at ``out[pos:]``; the new position, or -1 (reference path). With a
+    non-finite number, as the reference: ``null`` for each, ``repr`` for the others."""
+    finite = True
+    for j in range(width):
+        if not abs(row[cols[j]]) <= 1.7976931348623157e308:
+            finite = False
     pos = _put(out, pos, lit, lit_off[0], lit_off[1])
     pos = _put(out, pos, t_text, t0, t1)
     for j in range(width):
         pos = _put(out, pos, lit, lit_off[j + 1], lit_off[j + 2])
-        pos = _format_g(row[cols[j]], precision, pow10, out, pos)
+        v = row[cols[j]]
+        if finite:
+            pos = _format_g(v, precision, pow10, out, pos)
+        elif abs(v) <= 1.7976931348623157e308:
+            pos = _format_repr(v, pow10, out, pos)
+        else:
+            out[pos], out[pos + 1], out[pos + 2], out[pos + 3] = 110, 117, 108, 108  # null
+            pos += 4
         if pos < 0:
             return -1
     return _put(out, pos, lit, lit_off[width + 1], lit_off[width + 2])
