@@ -1,15 +1,15 @@
-"""What the recorder costs its caller for the records of a real run: the per-record reference
-encoder (``bulk=False``) against the bulk encoder on its writer thread, for 6-DOF, mixed and
-sea scenarios.
+"""What logging adds to 6-DOF, mixed and sea scenarios, and what the recorder costs its caller for
+a run's records: the per-record reference encoder (``bulk=False``) against the bulk encoder.
 
     python bench/bench_log6.py [--seconds 2] [--repeats 15] [--scenarios ...]
 
-Each scenario runs once to capture its records (``Simulation.run``'s recorder calls, at its own
-``log_rate``); then the same records are written to MCAP by a fresh recorder (opened, fed, closed;
-the sea's ``/sea/components`` and ``/sea/surface`` through ``usv_mj.recording.sea.log_sea`` as
-``usv_mj.run.record`` does), wall clock, best of ``--repeats``, interleaved. Beside them the
-scenario's own ``Simulation.run`` without a recorder (``full``), measured in the same loop, so
-that each logging cost reads as a fraction of the run it is added to.
+Per scenario, interleaved, best of ``--repeats``, each on two clocks (wall; process CPU time, both
+threads, which other jobs on a shared machine inflate less): ``full`` = ``Simulation.run`` without
+a recorder; ``logged`` = the run logged through ``usv_mj.run.record`` (as ``bench/run_all.py``);
+``reference`` / ``bulk`` = the run's records (captured once, at its own ``log_rate``) written to
+MCAP by a fresh recorder, opened, fed and closed, the sea's channels through
+``usv_mj.recording.sea.log_sea`` as ``run.record`` does. "adds" = logged / full - 1; the last
+two columns read each recorder's cost as a fraction of ``full``.
 """
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
+from usv_mj import run as usv_run  # noqa: E402
 from usv_mj.recording import Recorder, sea  # noqa: E402
 from usv_mj.scenario import load  # noqa: E402
 from usv_mj.sim import Simulation  # noqa: E402
@@ -59,15 +60,21 @@ def measure(name: str, seconds: float, repeats: int, tmp: Path) -> dict:
     def full():
         sim.reset()
         sim.run()
-    runs = {"full": full,
+
+    def logged():
+        sim.reset()
+        usv_run.record(sim, tmp / "logged.mcap", {"bench": True})
+    runs = {"full": full, "logged": logged,
             "reference": lambda: _write(sim, capture.records, tmp / "ref.mcap", bulk=False),
             "bulk": lambda: _write(sim, capture.records, tmp / "bulk.mcap")}
-    best = dict.fromkeys(runs, np.inf)
+    logged()
+    best = {(key, clock): np.inf for key in runs for clock in ("wall", "cpu")}
     for _ in range(repeats):
         for key, fn in runs.items():
-            start = time.perf_counter()
+            wall, cpu = time.perf_counter(), time.process_time()
             fn()
-            best[key] = min(best[key], time.perf_counter() - start)
+            best[key, "cpu"] = min(best[key, "cpu"], time.process_time() - cpu)
+            best[key, "wall"] = min(best[key, "wall"], time.perf_counter() - wall)
     return {"name": name, "records": len(capture.records), **best}
 
 
@@ -78,14 +85,16 @@ def main(argv=None) -> None:
     parser.add_argument("--scenarios", nargs="*", default=SCENARIOS)
     args = parser.parse_args(argv)
     print(f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
-          f"{args.seconds:g} s simulated, wall clock, best of {args.repeats}")
-    print(f"{'scenario':30s} {'records':>7} {'full ms':>8} {'reference ms':>12} {'bulk ms':>8} "
-          f"{'reference/full':>14} {'bulk/full':>9}")
+          f"{args.seconds:g} s simulated, best of {args.repeats} on each clock")
+    print(f"{'scenario':30s} {'clock':>5} {'records':>7} {'full ms':>8} {'logged ms':>9} {'adds':>7} "
+          f"{'reference ms':>12} {'bulk ms':>8} {'reference/full':>14} {'bulk/full':>9}")
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.scenarios:
             r = measure(name, args.seconds, args.repeats, Path(tmp))
-            print(f"{name:30s} {r['records']:7d} {r['full'] * 1e3:8.1f} {r['reference'] * 1e3:12.2f} "
-                  f"{r['bulk'] * 1e3:8.2f} {r['reference'] / r['full']:14.1%} {r['bulk'] / r['full']:9.1%}")
+            for clock in ("wall", "cpu"):
+                f, g, ref, bulk = (r[key, clock] for key in ("full", "logged", "reference", "bulk"))
+                print(f"{name:30s} {clock:>5} {r['records']:7d} {f * 1e3:8.1f} {g * 1e3:9.1f} {g / f - 1:+7.1%} "
+                      f"{ref * 1e3:12.2f} {bulk * 1e3:8.2f} {ref / f:14.1%} {bulk / f:9.1%}")
     print(f"load average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
 
 

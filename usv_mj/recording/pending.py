@@ -43,10 +43,10 @@ class Pending:
             self.hand_over(flush=False)
 
     def later(self, channel: int, ns: int, make) -> None:
-        """A message whose payload ``make()`` is computed with the block, after its instants so far;
-        the block is handed over at once, so that the thread computes it while the caller runs on."""
+        """A message whose payload ``make()`` is computed with the block (on the thread, if any),
+        after its instants so far. (Handing the block over at once measured costlier in process CPU
+        time: more blocks, more thread wake-ups.)"""
         self.block.later(channel, ns, make)
-        self.hand_over(flush=False)
 
     def hand_over(self, *, flush: bool) -> None:
         """Encode and write the block (on the thread, if any); ``flush``: then cut the chunk."""
