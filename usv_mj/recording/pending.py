@@ -50,6 +50,12 @@ class Pending:
             if full:
                 self.hand_over(flush=False)
 
+    def later(self, channel: int, ns: int, make) -> None:
+        """A message whose payload ``make()`` is computed with the block (on the thread, if any),
+        after its instants so far. (Handing the block over at once measured costlier in process CPU
+        time: more blocks, more thread wake-ups.)"""
+        self.block.later(channel, ns, make)
+
     def hand_over(self, *, flush: bool) -> None:
         """Encode and write the block (on the thread, if any); ``flush``: then cut the chunk."""
         if self._thread is None:

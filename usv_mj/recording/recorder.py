@@ -153,12 +153,16 @@ class Recorder:
                                                    STATE_SCHEMA_NAME, layout.schema())
         self._state = layout
         if self._bulk and blocks.usable(layout):
-            capacity = max(4, min(256, _BLOCK_MESSAGES // (2 * self._n + 1)))
-            channels = [*self._state_channels, *self._pose_channels, self._tf_channel]
-            self._pending.pending = Pending(
-                self._writer, lambda: blocks.StateBlocks(layout, self.vessels, channels, capacity),
-                background=self._background)
+            self._start_blocks(layout)
         return layout
+
+    def _start_blocks(self, layout: StateLayout, messages: list | None = None) -> None:
+        """The bulk encoder's blocks of records of ``layout`` (``messages``: see ``StateBlocks``)."""
+        capacity = max(4, min(256, _BLOCK_MESSAGES // (2 * self._n + 1)))
+        channels = [*self._state_channels, *self._pose_channels, self._tf_channel]
+        self._pending.pending = Pending(
+            self._writer, lambda: blocks.StateBlocks(layout, self.vessels, channels, capacity, messages, self._full),
+            background=self._background)
 
     def _register_full_state(self, state: dict[str, np.ndarray]) -> StateLayout:
         """A fleet with 6-DOF vessels (``eta6``, ``nu6`` finite in their rows at the first write):
@@ -176,6 +180,9 @@ class Recorder:
                 schema = layout.schema(FULL_STATE_DOC if layout is self._full_layout else None)
                 channels.update(zip(topics, self._channels.json(topics, name, schema)))
         self._state_channels = [channels[f"/{v}/state"] for v in self.vessels]
+        if self._bulk and blocks.usable(self._state, self._full_layout):
+            record = StateLayout(state, self._n, self._float_fmt)
+            self._start_blocks(record, blocks.full_rows(record, self._state, self._full_layout, self._full))
         return self._state
 
     def _full_rows(self, state) -> tuple[list, dict]:
@@ -235,8 +242,7 @@ class Recorder:
                 self._writer.flush()
 
     def _write_one(self, layout: StateLayout, t: float, ns: int, state: dict[str, np.ndarray]) -> None:
-        """One instant's messages, encoded in Python (the reference of the bulk encoder; the one
-        path of a fleet with 6-DOF vessels)."""
+        """One instant's messages, encoded in Python (the reference of the bulk encoder)."""
         full = self._full if FULL_STATE[0] in state else None
         rows, eta6 = (layout.rows(state), None) if full is None else self._full_rows(state)
         self.last_time = self._end["last_logged_time"] = t
@@ -283,28 +289,41 @@ class Recorder:
         """
         if not channel.startswith("/"):
             raise ValueError(f"channel must start with '/', got {channel!r}")
+        self._pending.settle()  # first: the writer thread may be appending to the chunk
         if channel not in self._channels:
             self._channels.json([channel], *event_schema(channel))
         ns = _ns(float(t))
-        self._pending.settle()
         self._writer.add_message(self._channels[channel], ns, event_payload(t, payload), ns)
 
     def write_json(self, t: float, topic: str, data: bytes, schema_name: str, schema: bytes) -> None:
         """Log ``data`` (JSON) on ``topic``, registered with its own JSON schema on first use
         (e.g. ``/sea/components``, :mod:`usv_mj.recording.sea`)."""
+        self._pending.settle()
         if topic not in self._channels:
             self._channels.json([topic], schema_name, schema)
         ns = _ns(float(t))
-        self._pending.settle()
         self._writer.add_message(self._channels[topic], ns, data, ns)
 
     def write_scene_update(self, t: float, topic: str, data: bytes) -> None:
         """Log a serialised ``foxglove.SceneUpdate`` on ``topic`` (e.g. ``/sea/surface``)."""
+        self._pending.settle()
         if topic not in self._channels:
             self._channels.proto(topic, SceneUpdate)
         ns = _ns(float(t))
-        self._pending.settle()
         self._writer.add_message(self._channels[topic], ns, data, ns)
+
+    def write_scene_update_later(self, t: float, topic: str, make) -> None:
+        """Log on ``topic`` the ``SceneUpdate`` bytes ``make()`` returns, where
+        :meth:`write_scene_update` would (after the states logged so far); ``make`` is called when
+        those states are encoded, on the writer thread if there is one: the caller does not wait."""
+        pending = self._pending.pending
+        if pending is None:
+            self.write_scene_update(t, topic, make())
+            return
+        if topic not in self._channels:
+            self._pending.settle()
+            self._channels.proto(topic, SceneUpdate)
+        pending.later(self._channels[topic], _ns(float(t)), make)
 
     def flush(self) -> None:
         """Encode the pending instants, cut the open chunk and hand it to the OS (done by itself
