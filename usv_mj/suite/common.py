@@ -14,7 +14,6 @@ import collections
 import numpy as np
 from dm_control.rl import control
 from dm_control.suite import base
-from dm_control.utils import rewards
 from dm_env import specs
 
 from usv_mj import guidance, vessels
@@ -22,11 +21,13 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.environment import Environment
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.registry import OBSERVERS
+from usv_mj.suite import held
 
 _PREVIEW = (1.0, 2.0, 3.0)  # s ahead of the reference preview points
 _REWARD_RGBA = np.array([0.2, 0.8, 0.3, 1.0])  # hull colour at reward 1 (visualize_reward)
 # FT-DO gains for a 10 Hz loop: linear error polynomial s^2 + 4 s + 4 = (s + 2)^2 (the default's
 # (s + 20)^2 is unstable under forward Euler at dt = 0.1 s).
+_POSE_SCALE = np.sqrt(-2 * np.log(0.1))  # rewards.tolerance's gaussian scale for value_at_margin 0.1
 FTDO_10HZ = {"kind": "ftdo", "alpha1": 1.0, "alpha2": 1.0, "alpha3": 4.0, "gamma1": 1.0, "gamma2": 1.0,
              "gamma3": 4.0}
 
@@ -74,6 +75,7 @@ class VesselTask(base.Task):
         self._scale = None
         self._control_dt = None
         self._held = None  # the environment as the simulation holds it (built with the physics)
+        self._fields = None  # its compiled twin's arguments (usv_mj.suite.held), packed per episode
 
     @property
     def references(self) -> list:
@@ -94,19 +96,24 @@ class VesselTask(base.Task):
         Read from samples on the control grid t_k = k dt, taken vectorized and extended on
         demand (a reference sample costs ~100 us; a step needs four); off the grid, sampled.
         """
+        return np.swapaxes(self._reference_rows(t, ahead), 0, 1)
+
+    def _reference_rows(self, t, ahead) -> np.ndarray:
+        """:meth:`reference` in the table's layout (len(ahead), n_agents, 3, 3)."""
         if not self._references:  # before the first episode (observation_spec): hold the origin
             self.references = [guidance.Line(speed=0.0) for _ in self.agents]
         k = t / self.control_timestep
         step = round(k)
         if abs(k - step) > 1e-6:
-            return np.swapaxes(self._table.direct(t + np.asarray(ahead) * self.control_timestep), 0, 1)
+            return self._table.direct(t + np.asarray(ahead) * self.control_timestep)
         rows = self._table.rows(step, ahead[-1] + 1)
-        return np.swapaxes(rows[list(ahead)], 0, 1)
+        return rows if len(ahead) == 1 and ahead[0] == 0 else rows[list(ahead)]
 
     def initialize_episode(self, physics):
         rng = np.random.default_rng(self.random.randint(2 ** 31))
         for model in self.environment:
             model.reset(rng)
+        self._fields = held.held_fields(self.environment) if self.environment else None  # as redrawn
         self._control_dt = None
         self._hold_environment(physics, 0.0)
         if self.estimator is not None:
@@ -116,10 +123,10 @@ class VesselTask(base.Task):
 
     def before_step(self, action, physics):
         action = np.asarray(action, dtype=float).reshape(len(self.agents), 3)
-        for vessel, a in zip(self.agents, action):
-            physics.set_normalized_thrust(vessel, a)
+        physics.set_normalized_thrusts(self.agents, action)
         self._hold_environment(physics, self._control_dt or 0.0)
-        self._applied_tau = np.stack([physics.tau(v) for v in self.agents])
+        if self.estimator is not None:  # the force the observer is told was applied over the step
+            self._applied_tau = np.stack([physics.tau(v) for v in self.agents])
         self._t_before = physics.data.time
 
     def after_step(self, physics):
@@ -141,10 +148,15 @@ class VesselTask(base.Task):
 
     def _hold_environment(self, physics, dt):
         """Wind/wave forces and current at the start of a control step, held over it: the
-        simulation's own :meth:`usv_mj.environment.Environment.update`."""
+        simulation's own :meth:`usv_mj.environment.Environment.update`, compiled
+        (:mod:`usv_mj.suite.held`) when the models allow."""
         if not self.environment:
             return
         eta, nu = physics.fleet_state(physics.vessels)
+        if self._fields is not None:
+            held.update(physics.data.time, eta, nu, physics.coupling.current, physics.coupling.external_force,
+                        *self._fields)
+            return
         if self._held is None:
             every = np.arange(len(eta))
             self._held = Environment(harmonic=[], currents=[(m, every) for m in self.environment if m.effect == "current"],
@@ -152,37 +164,42 @@ class VesselTask(base.Task):
         self._held.update(physics.data.time, dt, eta, nu, physics.coupling)
 
     def get_observation(self, physics):
-        t = physics.data.time
         eta, nu = physics.fleet_state(self.agents)
-        samples = self.reference(t, self._ahead)
-        ref, preview = samples[:, 0], samples[:, 1:, 0]
+        rows = self._reference_rows(physics.data.time, self._ahead)  # (1 + previews, n, 3, 3)
         c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-        obs = collections.OrderedDict()
-        obs["error"] = body_errors(eta[:, None], ref[:, None, 0])[:, 0]
-        obs["velocity"] = nu
-        obs["heading"] = np.stack([s, c], -1)
-        v = ref[:, 1]
-        obs["reference_velocity"] = np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], -1)
-        obs["preview"] = body_errors(eta[:, None], preview)
+        # body_errors of the reference and its previews at once: (n, 1 + previews, 3)
+        d = np.swapaxes(rows[:, :, 0], 0, 1) - eta[:, None]
+        cc, ss = c[:, None], s[:, None]
+        errors = np.empty(d.shape)
+        errors[..., 0] = cc * d[..., 0] + ss * d[..., 1]
+        errors[..., 1] = -ss * d[..., 0] + cc * d[..., 1]
+        errors[..., 2] = wrap(d[..., 2])
+        heading, reference_velocity, v = np.empty((len(eta), 2)), np.empty((len(eta), 3)), rows[0, :, 1]
+        heading[:, 0], heading[:, 1] = s, c
+        reference_velocity[:, 0] = c * v[:, 0] + s * v[:, 1]
+        reference_velocity[:, 1] = -s * v[:, 0] + c * v[:, 1]
+        reference_velocity[:, 2] = v[:, 2]
+        obs = collections.OrderedDict(error=errors[:, 0], velocity=nu, heading=heading,
+                                      reference_velocity=reference_velocity, preview=errors[:, 1:])
         if self.estimator is not None:
             obs["disturbance"] = self.estimator.delta_hat.copy()
         return obs
 
-    def get_reward(self, physics):
-        eta = np.stack([physics.eta(v) for v in self.agents])
-        d = eta - self.reference(physics.data.time)[:, 0, 0]
+    def _pose_errors(self, physics):
+        """(distance (n,), |wrap(psi_d - psi)| (n,), thrust over its largest magnitude (3n,)) now."""
+        qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
+        d = physics.data.qpos[qpos_index].reshape(-1, 3) - self._reference_rows(physics.data.time, (0,))[0, :, 0]
         distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
-        action = np.concatenate([physics.thrust(v) for v in self.agents]) / self._thrust_scale(physics)
-        return float(np.mean(tracking_reward(distance, np.abs(wrap(d[:, 2])), action)))
+        return distance, np.abs(wrap(d[:, 2])), physics.data.ctrl[ctrl_index] / self._thrust_scale(physics)
+
+    def get_reward(self, physics):
+        return float(np.mean(tracking_reward(*self._pose_errors(physics))))
 
     def agent_rewards(self, physics) -> np.ndarray:
         """(n_agents,): each agent's :func:`tracking_reward` with its own thrusters' small_control
         (the multi-agent reward; :meth:`get_reward` averages over all thrusters)."""
-        eta = np.stack([physics.eta(v) for v in self.agents])
-        d = eta - self.reference(physics.data.time)[:, 0, 0]
-        distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
-        action = (np.concatenate([physics.thrust(v) for v in self.agents]) / self._thrust_scale(physics))
-        return np.concatenate([tracking_reward(distance[i:i + 1], np.abs(wrap(d[i:i + 1, 2])), a)
+        distance, heading, action = self._pose_errors(physics)
+        return np.concatenate([tracking_reward(distance[i:i + 1], heading[i:i + 1], a)
                                for i, a in enumerate(action.reshape(len(self.agents), -1))])
 
     def _thrust_scale(self, physics):
@@ -192,17 +209,20 @@ class VesselTask(base.Task):
 
 
 def tracking_reward(distance, heading_error, action):
-    """position * (3 + heading) / 4 * (4 + small_control) / 5, from ``rewards.tolerance``.
+    """position * (3 + heading) / 4 * (4 + small_control) / 5, as ``rewards.tolerance`` gives them.
 
     position (distance [m]): 1 within 0.1 m, 0.1 at 1.1 m (gaussian); heading (|error| [rad]):
     1 within 0.05 rad, 0.1 at 0.55 rad (the same call on 2 |error|); small_control: mean over
     thrusters of 1 - a^2 (quadratic), a the thrust over its largest magnitude. Shapes (n,), (n,),
-    (k,) -> (n,).
+    (k,) -> (n,). ``rewards.tolerance``'s operations without its argument checks (which cost
+    ~20 us a call): the same bits (tests/test_suite_fast.py compares them).
     """
     n = len(distance)
-    pose = rewards.tolerance(np.concatenate([distance, 2.0 * heading_error]), bounds=(0.0, 0.1), margin=1.0,
-                             value_at_margin=0.1)
-    small_control = rewards.tolerance(action, margin=1.0, value_at_margin=0.0, sigmoid="quadratic").mean()
+    x = np.concatenate([distance, 2.0 * heading_error])  # tolerance(bounds=(0, 0.1), margin=1, gaussian)
+    gaussian = np.exp(-0.5 * (np.where(x < 0.0, 0.0 - x, x - 0.1) * _POSE_SCALE) ** 2)
+    pose = np.where((0.0 <= x) & (x <= 0.1), 1.0, gaussian)
+    # tolerance(bounds=(0, 0), margin=1, value_at_margin=0, quadratic): |a| < 1 -> 1 - a^2, else 0
+    small_control = np.where(np.abs(action) < 1.0, 1.0 - action * action, 0.0).mean()
     return pose[:n] * (3.0 + pose[n:]) / 4.0 * (4.0 + small_control) / 5.0
 
 

@@ -105,6 +105,7 @@ class Physics(dm_mujoco.Physics):
         self._ctrl_range = {v: model.actuator_ctrlrange[ids] for v, ids in self._actuators.items()}
         self._allocators = {}
         self._fleet_dof = {}
+        self._agent_arrays = {}
 
     def copy(self, share_model=False):
         cls = type(self)
@@ -186,6 +187,18 @@ class Physics(dm_mujoco.Physics):
         read_state(self.data.qpos, self.data.qvel, dof, eta, nu)
         return eta, nu
 
+    def agent_arrays(self, vessels) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(qpos index (3n,) of eta, ctrl index, ctrl lower bound, ctrl upper bound (each over the
+        vessels' thrusters in order)) of ``vessels``, built once: one fancy index per step."""
+        key = tuple(vessels)
+        arrays = self._agent_arrays.get(key)
+        if arrays is None:
+            ranges = np.concatenate([self._ctrl_range[v] for v in key])
+            arrays = self._agent_arrays[key] = (np.concatenate([self._qpos[v] for v in key]),
+                                                np.concatenate([self._actuators[v] for v in key]),
+                                                ranges[:, 0].copy(), ranges[:, 1].copy())
+        return arrays
+
     # --- writers ---------------------------------------------------------------------------
     def set_pose(self, vessel: str, eta, nu) -> None:
         self.data.qpos[self._qpos[vessel]] = eta
@@ -195,6 +208,12 @@ class Physics(dm_mujoco.Physics):
         lo, hi = self._ctrl_range[vessel].T
         a = np.clip(action, -1.0, 1.0)
         self.data.ctrl[self._actuators[vessel]] = np.where(a >= 0, a * hi, -a * lo)
+
+    def set_normalized_thrusts(self, vessels, action) -> None:
+        """:meth:`set_normalized_thrust` of each vessel at once, ``action`` its rows in order."""
+        _, ctrl_index, lo, hi = self.agent_arrays(vessels)
+        a = np.clip(np.asarray(action, dtype=float).reshape(len(ctrl_index)), -1.0, 1.0)
+        self.data.ctrl[ctrl_index] = np.where(a >= 0, a * hi, -a * lo)
 
     def set_disturbance(self, harmonics) -> None:
         """Analytic disturbances d(t) per vessel (HarmonicDisturbance or None), exact per stage."""
