@@ -21,7 +21,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.environment import Environment
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.registry import OBSERVERS
-from usv_mj.suite import held
+from usv_mj.suite import held, kernels
 
 _PREVIEW = (1.0, 2.0, 3.0)  # s ahead of the reference preview points
 _REWARD_RGBA = np.array([0.2, 0.8, 0.3, 1.0])  # hull colour at reward 1 (visualize_reward)
@@ -96,18 +96,19 @@ class VesselTask(base.Task):
         Read from samples on the control grid t_k = k dt, taken vectorized and extended on
         demand (a reference sample costs ~100 us; a step needs four); off the grid, sampled.
         """
-        return np.swapaxes(self._reference_rows(t, ahead), 0, 1)
+        rows, index = self._reference_rows(t, ahead)
+        return np.swapaxes(rows[index], 0, 1)
 
-    def _reference_rows(self, t, ahead) -> np.ndarray:
-        """:meth:`reference` in the table's layout (len(ahead), n_agents, 3, 3)."""
+    def _reference_rows(self, t, ahead):
+        """(rows (R, n_agents, 3, 3), index (len(ahead),)): rows[index] are :meth:`reference`'s in
+        the table's layout (a view of the table on the grid)."""
         if not self._references:  # before the first episode (observation_spec): hold the origin
             self.references = [guidance.Line(speed=0.0) for _ in self.agents]
         k = t / self.control_timestep
         step = round(k)
         if abs(k - step) > 1e-6:
-            return self._table.direct(t + np.asarray(ahead) * self.control_timestep)
-        rows = self._table.rows(step, ahead[-1] + 1)
-        return rows if len(ahead) == 1 and ahead[0] == 0 else rows[list(ahead)]
+            return self._table.direct(t + np.asarray(ahead) * self.control_timestep), np.arange(len(ahead))
+        return self._table.rows(step, ahead[-1] + 1), np.asarray(ahead, dtype=np.int64)
 
     def initialize_episode(self, physics):
         rng = np.random.default_rng(self.random.randint(2 ** 31))
@@ -164,23 +165,11 @@ class VesselTask(base.Task):
         self._held.update(physics.data.time, dt, eta, nu, physics.coupling)
 
     def get_observation(self, physics):
-        eta, nu = physics.fleet_state(self.agents)
-        rows = self._reference_rows(physics.data.time, self._ahead)  # (1 + previews, n, 3, 3)
-        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-        # body_errors of the reference and its previews at once: (n, 1 + previews, 3)
-        d = np.swapaxes(rows[:, :, 0], 0, 1) - eta[:, None]
-        cc, ss = c[:, None], s[:, None]
-        errors = np.empty(d.shape)
-        errors[..., 0] = cc * d[..., 0] + ss * d[..., 1]
-        errors[..., 1] = -ss * d[..., 0] + cc * d[..., 1]
-        errors[..., 2] = wrap(d[..., 2])
-        heading, reference_velocity, v = np.empty((len(eta), 2)), np.empty((len(eta), 3)), rows[0, :, 1]
-        heading[:, 0], heading[:, 1] = s, c
-        reference_velocity[:, 0] = c * v[:, 0] + s * v[:, 1]
-        reference_velocity[:, 1] = -s * v[:, 0] + c * v[:, 1]
-        reference_velocity[:, 2] = v[:, 2]
-        obs = collections.OrderedDict(error=errors[:, 0], velocity=nu, heading=heading,
-                                      reference_velocity=reference_velocity, preview=errors[:, 1:])
+        rows, index = self._reference_rows(physics.data.time, self._ahead)
+        error, nu, heading, reference_velocity, preview = kernels.observe(
+            physics.data.qpos, physics.data.qvel, physics.fleet_dof(self.agents), rows, index)
+        obs = collections.OrderedDict(error=error, velocity=nu, heading=heading,
+                                      reference_velocity=reference_velocity, preview=preview)
         if self.estimator is not None:
             obs["disturbance"] = self.estimator.delta_hat.copy()
         return obs
@@ -188,12 +177,20 @@ class VesselTask(base.Task):
     def _pose_errors(self, physics):
         """(distance (n,), |wrap(psi_d - psi)| (n,), thrust over its largest magnitude (3n,)) now."""
         qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
-        d = physics.data.qpos[qpos_index].reshape(-1, 3) - self._reference_rows(physics.data.time, (0,))[0, :, 0]
+        rows, index = self._reference_rows(physics.data.time, (0,))
+        d = physics.data.qpos[qpos_index].reshape(-1, 3) - rows[index[0], :, 0]
         distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
         return distance, np.abs(wrap(d[:, 2])), physics.data.ctrl[ctrl_index] / self._thrust_scale(physics)
 
     def get_reward(self, physics):
-        return float(np.mean(tracking_reward(*self._pose_errors(physics))))
+        qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
+        if len(ctrl_index) > kernels.SUM_MAX:  # numpy sums this many thrusters pairwise
+            return float(np.mean(tracking_reward(*self._pose_errors(physics))))
+        rows, index = self._reference_rows(physics.data.time, (0,))
+        x, exponent, small_control = kernels.reward_terms(physics.data.qpos, qpos_index, rows[index[0], :, 0],
+                                                          physics.data.ctrl, ctrl_index, self._thrust_scale(physics),
+                                                          _POSE_SCALE)
+        return float(kernels.mean(kernels.reward_combine(x, np.exp(exponent), small_control)))
 
     def agent_rewards(self, physics) -> np.ndarray:
         """(n_agents,): each agent's :func:`tracking_reward` with its own thrusters' small_control

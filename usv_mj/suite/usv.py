@@ -26,6 +26,7 @@ from usv_mj import scene, vessels
 from usv_mj.actuation import ThrustAllocator
 from usv_mj.coupling import HydroCoupling
 from usv_mj.fastloop import read_state
+from usv_mj.suite import kernels
 
 _PHYSICS_TIMESTEP = 0.01  # s, RK4 (exact coupling per stage): < 2e-8 from a 0.001 s step over 40 s of random thrust
 _CHASE_PITCH = np.deg2rad(25.0)  # rad, chase camera looks down by this much
@@ -177,13 +178,18 @@ class Physics(dm_mujoco.Physics):
             self._allocators[vessel] = ThrustAllocator(bounds, weights=1.0 / capacity, B=b)
         return self._allocators[vessel]
 
-    def fleet_state(self, vessels) -> tuple[np.ndarray, np.ndarray]:
-        """(eta, nu), each (len(vessels), 3), by the simulation's own state reader."""
+    def fleet_dof(self, vessels) -> np.ndarray:
+        """The first dof (= qpos) address of each vessel's planar joints, built once."""
         key = tuple(vessels)
         dof = self._fleet_dof.get(key)
         if dof is None:
             dof = self._fleet_dof[key] = np.array([self._dof[v][0] for v in key], dtype=np.int64)
-        eta, nu = np.empty((len(key), 3)), np.empty((len(key), 3))
+        return dof
+
+    def fleet_state(self, vessels) -> tuple[np.ndarray, np.ndarray]:
+        """(eta, nu), each (len(vessels), 3), by the simulation's own state reader."""
+        dof = self.fleet_dof(vessels)
+        eta, nu = np.empty((len(dof), 3)), np.empty((len(dof), 3))
         read_state(self.data.qpos, self.data.qvel, dof, eta, nu)
         return eta, nu
 
@@ -212,8 +218,7 @@ class Physics(dm_mujoco.Physics):
     def set_normalized_thrusts(self, vessels, action) -> None:
         """:meth:`set_normalized_thrust` of each vessel at once, ``action`` its rows in order."""
         _, ctrl_index, lo, hi = self.agent_arrays(vessels)
-        a = np.clip(np.asarray(action, dtype=float).reshape(len(ctrl_index)), -1.0, 1.0)
-        self.data.ctrl[ctrl_index] = np.where(a >= 0, a * hi, -a * lo)
+        kernels.set_thrust(np.asarray(action, dtype=float).reshape(len(ctrl_index)), self.data.ctrl, ctrl_index, lo, hi)
 
     def set_disturbance(self, harmonics) -> None:
         """Analytic disturbances d(t) per vessel (HarmonicDisturbance or None), exact per stage."""
