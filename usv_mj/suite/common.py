@@ -72,6 +72,7 @@ class VesselTask(base.Task):
         self.estimator = estimator
         self.references = []  # one guidance.Reference per agent, set by initialize_episode
         self._ahead = (0, *(round(p / control_timestep) for p in _PREVIEW))
+        self._index = {(0,): np.zeros(1, np.int64), self._ahead: np.array(self._ahead, np.int64)}
         self._scale = None
         self._control_dt = None
         self._held = None  # the environment as the simulation holds it (built with the physics)
@@ -108,7 +109,8 @@ class VesselTask(base.Task):
         step = round(k)
         if abs(k - step) > 1e-6:
             return self._table.direct(t + np.asarray(ahead) * self.control_timestep), np.arange(len(ahead))
-        return self._table.rows(step, ahead[-1] + 1), np.asarray(ahead, dtype=np.int64)
+        index = self._index.get(ahead) if isinstance(ahead, tuple) else None
+        return self._table.rows(step, ahead[-1] + 1), np.asarray(ahead, np.int64) if index is None else index
 
     def initialize_episode(self, physics):
         rng = np.random.default_rng(self.random.randint(2 ** 31))
@@ -127,7 +129,7 @@ class VesselTask(base.Task):
         physics.set_normalized_thrusts(self.agents, action)
         self._hold_environment(physics, self._control_dt or 0.0)
         if self.estimator is not None:  # the force the observer is told was applied over the step
-            self._applied_tau = np.stack([physics.tau(v) for v in self.agents])
+            self._applied_tau = physics.applied_taus(self.agents)
         self._t_before = physics.data.time
 
     def after_step(self, physics):
@@ -190,7 +192,7 @@ class VesselTask(base.Task):
         x, exponent, small_control = kernels.reward_terms(physics.data.qpos, qpos_index, rows[index[0], :, 0],
                                                           physics.data.ctrl, ctrl_index, self._thrust_scale(physics),
                                                           _POSE_SCALE)
-        return float(kernels.mean(kernels.reward_combine(x, np.exp(exponent), small_control)))
+        return float(kernels.reward_combine(x, np.exp(exponent), small_control))
 
     def agent_rewards(self, physics) -> np.ndarray:
         """(n_agents,): each agent's :func:`tracking_reward` with its own thrusters' small_control

@@ -205,6 +205,17 @@ class Physics(dm_mujoco.Physics):
                                                 ranges[:, 0].copy(), ranges[:, 1].copy())
         return arrays
 
+    def applied_taus(self, vessels) -> np.ndarray:
+        """np.stack of :meth:`tau` over ``vessels`` (n, 3), compiled when numpy's BLAS is known."""
+        if not kernels.BLAS_OK:
+            return np.stack([self.tau(v) for v in vessels])
+        key = ("tau", *vessels)
+        arrays = self._agent_arrays.get(key)
+        if arrays is None:
+            bmat = np.ascontiguousarray(np.stack([self._bmat[v] for v in vessels]), dtype=float)
+            arrays = self._agent_arrays[key] = (bmat, self.agent_arrays(vessels)[1], np.empty(bmat.shape[2]))
+        return kernels.applied_tau(arrays[0], self.data.ctrl, arrays[1], arrays[2])
+
     # --- writers ---------------------------------------------------------------------------
     def set_pose(self, vessel: str, eta, nu) -> None:
         self.data.qpos[self._qpos[vessel]] = eta

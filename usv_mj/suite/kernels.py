@@ -1,0 +1,128 @@
+"""Compiled twins of :class:`usv_mj.suite.common.VesselTask`'s per-step numpy: the action map,
+the base observation and the tracking reward, operation for operation (the same bits; tests
+tests/test_suite_fast.py compare them with the numpy formulation over every task).
+
+As in :mod:`usv_mj.fastloop_kernels`: elementwise numpy (sin, cos, sqrt, remainder, clip, where)
+gives the bits of the scalar operations numba compiles; ``np.exp`` may not (numpy has its own
+SIMD exp on some CPUs), so the reward's exponentials are taken by the caller in numpy, between
+:func:`reward_terms` and :func:`reward_combine`. A numpy sum of fewer than 8 numbers
+(``np.add.reduce``, behind ``mean``) is the sequential sum from 0.0, which :func:`_sum` repeats;
+longer sums are not (numpy sums pairwise in 8 lanes): the task keeps numpy for them.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from usv_mj.fastloop_kernels import BLAS_OK, NO_TRANS, blas_dgemv
+
+SUM_MAX = 7  # longest sum :func:`_sum` repeats bit for bit
+_TWO_PI = 2 * np.pi
+
+
+@numba.njit(cache=True, inline="always")
+def _wrap(a):
+    return (a + np.pi) % _TWO_PI - np.pi  # common.wrap
+
+
+@numba.njit(cache=True, inline="always")
+def _sum(x, n):
+    total = 0.0
+    for i in range(n):
+        total += x[i]
+    return total
+
+
+@numba.njit(cache=True)
+def set_thrust(action, ctrl, ctrl_index, lo, hi):
+    """Physics.set_normalized_thrusts: ctrl = a hi for a >= 0 else -a lo, a = clip(action, -1, 1)."""
+    for j in range(ctrl_index.shape[0]):
+        a = action[j]
+        if a < -1.0:
+            a = -1.0
+        elif a > 1.0:
+            a = 1.0
+        ctrl[ctrl_index[j]] = a * hi[j] if a >= 0 else -a * lo[j]
+
+
+@numba.njit(cache=True)
+def applied_tau(bmat, ctrl, ctrl_index, scratch):
+    """np.stack of Physics.tau (B ctrl) per vessel: (n, 3), ``bmat`` (n, 3, k) C-contiguous, the
+    product by OpenBLAS's dgemv as numpy's matmul calls it (only with BLAS_OK); ``scratch`` (k,)."""
+    n, k = bmat.shape[0], bmat.shape[2]
+    out = np.empty((n, 3))
+    for i in range(n):
+        for a in range(k):
+            scratch[a] = ctrl[ctrl_index[i * k + a]]
+        blas_dgemv(NO_TRANS, 3, k, bmat[i].ctypes.data, k, scratch.ctypes.data, out[i].ctypes.data)
+    return out
+
+
+@numba.njit(cache=True)
+def observe(qpos, qvel, dof, rows, ahead):
+    """VesselTask.get_observation's base keys: (error (n, 3), velocity (n, 3), heading (n, 2),
+    reference_velocity (n, 3), preview (n, len(ahead) - 1, 3)) of the vessels at qpos/qvel
+    addresses ``dof``, against reference rows ``rows[ahead[p]]`` (each (n, 3, 3))."""
+    n, m = dof.shape[0], ahead.shape[0]
+    error, nu, heading = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2))
+    ref_vel, preview = np.empty((n, 3)), np.empty((n, m - 1, 3))
+    for i in range(n):
+        j = dof[i]
+        x, y, psi = qpos[j], qpos[j + 1], qpos[j + 2]
+        c, s = np.cos(psi), np.sin(psi)
+        nu[i, 0] = c * qvel[j] + s * qvel[j + 1]  # usv_mj.fastloop.read_state
+        nu[i, 1] = -s * qvel[j] + c * qvel[j + 1]
+        nu[i, 2] = qvel[j + 2]
+        heading[i, 0], heading[i, 1] = s, c
+        for p in range(m):
+            eta_d = rows[ahead[p], i, 0]
+            d0, d1, d2 = eta_d[0] - x, eta_d[1] - y, eta_d[2] - psi
+            out = error[i] if p == 0 else preview[i, p - 1]
+            out[0] = c * d0 + s * d1
+            out[1] = -s * d0 + c * d1
+            out[2] = _wrap(d2)
+        v = rows[ahead[0], i, 1]
+        ref_vel[i, 0] = c * v[0] + s * v[1]
+        ref_vel[i, 1] = -s * v[0] + c * v[1]
+        ref_vel[i, 2] = v[2]
+    return error, nu, heading, ref_vel, preview
+
+
+@numba.njit(cache=True)
+def reward_terms(qpos, qpos_index, ref, ctrl, ctrl_index, scale, pose_scale):
+    """The tracking reward up to its exponentials: (x (2n,) = [distance, 2 |heading error|],
+    the gaussian's exponents (2n,), small_control = mean over thrusters of 1 - a^2 (|a| < 1))."""
+    n = ref.shape[0]
+    x, g = np.empty(2 * n), np.empty(2 * n)
+    for i in range(n):
+        d0 = qpos[qpos_index[3 * i]] - ref[i, 0]
+        d1 = qpos[qpos_index[3 * i + 1]] - ref[i, 1]
+        d2 = qpos[qpos_index[3 * i + 2]] - ref[i, 2]
+        x[i] = math.sqrt(d0 * d0 + d1 * d1)
+        x[n + i] = 2.0 * abs(_wrap(d2))
+    for i in range(2 * n):
+        q = (0.0 - x[i] if x[i] < 0.0 else x[i] - 0.1) * pose_scale
+        g[i] = -0.5 * (q * q)
+    k = ctrl_index.shape[0]
+    terms = np.empty(k)
+    for j in range(k):
+        a = ctrl[ctrl_index[j]] / scale[j]
+        terms[j] = 1.0 - a * a if abs(a) < 1.0 else 0.0
+    return x, g, _sum(terms, k) / k
+
+
+@numba.njit(cache=True)
+def reward_combine(x, gaussian, small_control):
+    """The mean over agents of the rewards from :func:`reward_terms`' ``x``, ``small_control`` and
+    its exponents' ``gaussian`` = np.exp: position * (3 + heading) / 4 * (4 + small_control) / 5,
+    a pose term 1 within its bounds (0 <= x <= 0.1), else its gaussian (np.mean: n < 8 agents)."""
+    n = x.shape[0] // 2
+    pose = np.empty(2 * n)
+    for i in range(2 * n):
+        pose[i] = 1.0 if 0.0 <= x[i] and x[i] <= 0.1 else gaussian[i]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = pose[i] * (3.0 + pose[n + i]) / 4.0 * (4.0 + small_control) / 5.0
+    return _sum(out, n) / n
