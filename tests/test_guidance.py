@@ -111,3 +111,23 @@ def test_heading_frame_offset_is_a_rigid_formation_slot():
 def test_bad_specs_name_the_key_and_value(spec, match):
     with pytest.raises(SpecError, match=match):
         make_reference(spec)
+
+
+def _nested_stack(rows):
+    """guidance._stack as it was: nested np.stack of broadcast views (the reference)."""
+    rows = [np.broadcast_arrays(*r) for r in rows]
+    shape = np.broadcast_shapes(*(a.shape for r in rows for a in r))
+    return np.stack([np.stack([np.broadcast_to(a, shape) for a in r], -1) for r in rows], -2)
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=lambda s: s["kind"])
+def test_samples_are_the_nested_stack_bit_for_bit(spec, monkeypatch):
+    """_stack writes each row into its slot; every reference samples the same bits (and dtype)
+    as with the nested np.stack, at one time, a (T,) and a (2, T) array of times."""
+    import usv_mj.guidance as guidance
+    times = [3.7, 0.0, np.linspace(0.0, 40.0, 41), np.linspace(0.0, 40.0, 20).reshape(2, 10)]
+    fast = [make_reference(spec).sample(t) for t in times]
+    monkeypatch.setattr(guidance, "_stack", _nested_stack)
+    slow = [make_reference(spec).sample(t) for t in times]
+    for a, b in zip(fast, slow):
+        assert a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b)

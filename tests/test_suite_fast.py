@@ -17,7 +17,7 @@ from dm_control.utils import rewards  # noqa: E402
 
 from usv_mj import suite  # noqa: E402
 from usv_mj.environment import Environment  # noqa: E402
-from usv_mj.suite import common  # noqa: E402
+from usv_mj.suite import common, formation, kernels, path, usv, waypoints  # noqa: E402
 
 _STEPS = 320  # control steps: past the 30 s episode end of station keeping
 
@@ -95,8 +95,62 @@ def _agent_rewards(self, physics):
                            for i, a in enumerate(action.reshape(len(self.agents), -1))])
 
 
-_REFERENCE = {"before_step": _before_step, "_hold_environment": _hold_environment,
-              "get_observation": _get_observation, "get_reward": _get_reward, "agent_rewards": _agent_rewards}
+# --- the domains' own per-step methods as they were --------------------------------------
+def _formation_before_step(self, action, physics):
+    t = physics.data.time
+    eta, nu = physics.fleet_state(["usv0"])
+    delta_hat = self.leader_observer.update(t, eta, nu, physics.tau("usv0")[None])
+    tau = self.leader_controller.compute(t, eta, nu, self.leader_reference.sample(t)[None], delta_hat)
+    physics.set_normalized_thrust("usv0", usv.normalized_thrust(physics, "usv0", tau[0]))
+    common.VesselTask.before_step(self, action, physics)
+
+
+def _formation_observation(self, physics):
+    obs = common.VesselTask.get_observation(self, physics)
+    leader = physics.eta("usv0")
+    obs["leader"] = np.stack([common.body_errors(physics.eta(v), leader) for v in self.agents])
+    return obs
+
+
+def _waypoints_observation(self, physics):
+    obs = common.VesselTask.get_observation(self, physics)
+    t = physics.data.time
+    k = min(int(np.searchsorted(self.times, t, side="right")), len(self.times) - 1)
+    eta = physics.eta("usv0")
+    target = np.array([*self.points[k], eta[2]])
+    obs["waypoint"] = common.body_errors(eta, target)[None, :2]
+    obs["time_to_waypoint"] = np.array([[max(self.times[k] - t, 0.0)]])
+    return obs
+
+
+def _path_observation(self, physics):
+    obs = common.VesselTask.get_observation(self, physics)
+    eta = physics.eta("usv0")
+    k, x_e, y_e = path.nearest_leg(self.path, eta[:2])
+    left = self.path.start[-1] - self.path.start[k] - x_e
+    obs["path"] = np.array([[y_e, common.wrap(self.path.angle[k] - eta[2]), left]])
+    if self.obstacles:
+        centres = np.array([[*o.pos, eta[2]] for o in self.obstacles])
+        ahead = common.body_errors(eta, centres)[:, :2]
+        obs["obstacles"] = ahead[np.argmin(np.hypot(*ahead.T))][None]
+    return obs
+
+
+def _path_reward(self, physics):
+    eta, nu = physics.fleet_state(self.agents)
+    _, _, y_e = path.nearest_leg(self.path, eta[0, :2])
+    track = rewards.tolerance(abs(y_e), bounds=(0.0, 0.1), margin=1.0, value_at_margin=0.1)
+    speed = rewards.tolerance(abs(nu[0, 0] - path.SPEED), bounds=(0.0, 0.05), margin=0.3, value_at_margin=0.1)
+    touching = self.obstacles and physics.data.ncon > 0
+    return 0.0 if touching else float(track * (3.0 + speed) / 4.0)
+
+
+_REFERENCE = [(common.VesselTask, {"before_step": _before_step, "_hold_environment": _hold_environment,
+                                   "get_observation": _get_observation, "get_reward": _get_reward,
+                                   "agent_rewards": _agent_rewards}),
+              (formation.Formation, {"before_step": _formation_before_step, "get_observation": _formation_observation}),
+              (waypoints.Waypoints, {"get_observation": _waypoints_observation}),
+              (path.PathFollowing, {"get_observation": _path_observation, "get_reward": _path_reward})]
 
 
 def _record(domain, task, seed):
@@ -117,8 +171,9 @@ def _record(domain, task, seed):
 def test_fast_step_is_the_reference_bit_for_bit(domain_task, monkeypatch):
     fast = _record(*domain_task, seed=3)
     with monkeypatch.context() as patch:
-        for name, method in _REFERENCE.items():
-            patch.setattr(common.VesselTask, name, method)
+        for cls, methods in _REFERENCE:
+            for name, method in methods.items():
+                patch.setattr(cls, name, method)
         reference = _record(*domain_task, seed=3)
     assert len(fast) == len(reference) == _STEPS
     for k, (got, want) in enumerate(zip(fast, reference)):
@@ -158,3 +213,24 @@ def test_held_inputs_run_compiled(domain_task):
     _hold_environment(task, physics, 0.1)  # the Python Environment.update at the same instant
     assert np.array_equal(held[0], physics.coupling.current) and np.array_equal(held[1], physics.coupling.external_force)
     assert np.any(held[0] != 0.0) and (domain_task[1] != "rough" or np.all(held[1] != 0.0))
+
+
+def test_scalar_tolerance_and_leg_kernels_bit_for_bit():
+    """gaussian_tolerance is rewards.tolerance of a number (numpy float64 or float; numpy's scalar
+    power differs from x * x in the last bit at some x), the compiled nearest_leg and body_errors
+    are path.nearest_leg and common.body_errors, at many random points."""
+    rng = np.random.default_rng(5)
+    for x in np.concatenate([[0.0, 0.05, 0.1, 2.394683431770644], rng.exponential(1.0, 3000)]):
+        for upper, margin in ((0.1, 1.0), (0.05, 0.3)):
+            want = rewards.tolerance(x, bounds=(0.0, upper), margin=margin, value_at_margin=0.1)
+            assert common.gaussian_tolerance(x, upper, margin) == want
+            assert common.gaussian_tolerance(float(x), upper, margin) == want
+    course = path.los.polyline(np.cumsum(rng.uniform(-3.0, 6.0, (6, 2)), axis=0))
+    for xy in rng.uniform(-10.0, 20.0, (2000, 2)):
+        k, x_e, y_e = path.nearest_leg(course, xy)
+        assert kernels.nearest_leg(course.points, course.angle, course.length, xy[0], xy[1]) == (k, x_e, y_e)
+    for eta in rng.uniform(-20.0, 20.0, (500, 3)):
+        samples = rng.uniform(-20.0, 20.0, (4, 3))
+        got = kernels.body_errors(eta, np.arange(3), samples, 3)[0]
+        assert np.array_equal(got, common.body_errors(eta, samples))
+        assert np.array_equal(kernels.body_errors(eta, np.arange(3), samples[:, :2], 2)[0], got[:, :2])

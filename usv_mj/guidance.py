@@ -36,10 +36,13 @@ class Reference:
 
 
 def _stack(rows):
-    """rows: 3 lists of 3 arrays (broadcast) -> ``shape + (3, 3)``."""
-    rows = [np.broadcast_arrays(*r) for r in rows]
-    shape = np.broadcast_shapes(*(a.shape for r in rows for a in r))
-    return np.stack([np.stack([np.broadcast_to(a, shape) for a in r], -1) for r in rows], -2)
+    """rows: 3 lists of 3 arrays (broadcast) -> ``shape + (3, 3)`` (each written into its slot:
+    the values and dtype of nested ``np.stack``, without its broadcast views)."""
+    items = [np.asarray(a) for r in rows for a in r]
+    out = np.empty(np.broadcast_shapes(*(a.shape for a in items)) + (3, 3), dtype=np.result_type(*items))
+    for slot, a in enumerate(items):
+        out[..., slot // 3, slot % 3] = a
+    return out
 
 
 def _tangent(p, dp, ddp, dddp):

@@ -225,6 +225,15 @@ def tracking_reward(distance, heading_error, action):
     return pose[:n] * (3.0 + pose[n:]) / 4.0 * (4.0 + small_control) / 5.0
 
 
+def gaussian_tolerance(x: float, upper: float, margin: float) -> float:
+    """``rewards.tolerance(x, bounds=(0, upper), margin=margin, value_at_margin=0.1)`` of a number
+    (gaussian), its operations without the argument checks."""
+    if 0.0 <= x <= upper:
+        return 1.0
+    q = (0.0 - x if x < 0.0 else x - upper) / margin * _POSE_SCALE  # a numpy float64
+    return float(np.exp(-0.5 * q ** 2))  # numpy's scalar power (pow), as tolerance's: not q * q
+
+
 def environment(physics, task, *, time_limit, control_timestep, environment_kwargs=None):
     return control.Environment(physics, task, time_limit=time_limit, control_timestep=control_timestep,
                                **(environment_kwargs or {}))

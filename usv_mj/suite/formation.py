@@ -21,7 +21,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.registry import CONTROLLERS
 from usv_mj.environment import analytic
 from usv_mj.formation import shape_offsets
-from usv_mj.suite import common, usv
+from usv_mj.suite import common, kernels, usv
 
 _DEFAULT_TIME_LIMIT = 40.0  # s
 _CONTROL_TIMESTEP = 0.1     # s: 10 RK4 physics steps of 0.01 s
@@ -70,11 +70,11 @@ class Formation(common.VesselTask):
         eta, nu = physics.fleet_state(["usv0"])
         delta_hat = self.leader_observer.update(t, eta, nu, physics.tau("usv0")[None])
         tau = self.leader_controller.compute(t, eta, nu, self.leader_reference.sample(t)[None], delta_hat)
-        physics.set_normalized_thrust("usv0", usv.normalized_thrust(physics, "usv0", tau[0]))
+        physics.set_allocated_thrust("usv0", tau[0])  # usv.normalized_thrust, compiled
         super().before_step(action, physics)
 
     def get_observation(self, physics):
         obs = super().get_observation(physics)
-        leader = physics.eta("usv0")
-        obs["leader"] = np.stack([common.body_errors(physics.eta(v), leader) for v in self.agents])
+        qpos_index = physics.agent_arrays(self.agents)[0]  # body_errors(eta_i, leader) per agent
+        obs["leader"] = kernels.body_errors(physics.data.qpos, qpos_index, physics.eta("usv0")[None], 3)[:, 0]
         return obs

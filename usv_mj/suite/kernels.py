@@ -16,7 +16,7 @@ import math
 import numba
 import numpy as np
 
-from usv_mj.fastloop_kernels import BLAS_OK, NO_TRANS, blas_dgemv
+from usv_mj.fastloop_kernels import BLAS_OK, NO_TRANS, allocate, blas_dgemv
 
 SUM_MAX = 7  # longest sum :func:`_sum` repeats bit for bit
 _TWO_PI = 2 * np.pi
@@ -126,3 +126,54 @@ def reward_combine(x, gaussian, small_control):
     for i in range(n):
         out[i] = pose[i] * (3.0 + pose[n + i]) / 4.0 * (4.0 + small_control) / 5.0
     return _sum(out, n) / n
+
+
+@numba.njit(cache=True)
+def allocated_thrust(tau, weights, gain, offset, gain_flat, amat, tol, wt, cand, f, ctrl, ctrl_index, lo, hi):
+    """Physics.set_normalized_thrust(v, normalized_thrust(physics, v, tau)): the allocation
+    (:func:`usv_mj.fastloop_kernels.allocate`, bounds lo, hi the ctrlrange), normalized, clipped
+    and mapped back to ctrl."""
+    allocate(tau, weights, gain, offset, gain_flat, amat, lo, hi, tol, wt, cand, f)
+    for j in range(f.shape[0]):
+        a = f[j] / hi[j] if f[j] >= 0 else -f[j] / lo[j]
+        if a < -1.0:
+            a = -1.0
+        elif a > 1.0:
+            a = 1.0
+        ctrl[ctrl_index[j]] = a * hi[j] if a >= 0 else -a * lo[j]
+
+
+@numba.njit(cache=True)
+def body_errors(qpos, qpos_index, samples, columns):
+    """common.body_errors(eta_i, samples)[..., :columns] for each vessel i (qpos addresses
+    ``qpos_index[3 i: 3 i + 3]``): (n, m, columns) from ``samples`` (m, 2 or 3); the heading
+    column (2) wraps psi_d - psi."""
+    n, m = qpos_index.shape[0] // 3, samples.shape[0]
+    out = np.empty((n, m, columns))
+    for i in range(n):
+        x, y, psi = qpos[qpos_index[3 * i]], qpos[qpos_index[3 * i + 1]], qpos[qpos_index[3 * i + 2]]
+        c, s = np.cos(psi), np.sin(psi)
+        for p in range(m):
+            d0, d1 = samples[p, 0] - x, samples[p, 1] - y
+            out[i, p, 0] = c * d0 + s * d1
+            out[i, p, 1] = -s * d0 + c * d1
+            if columns > 2:
+                out[i, p, 2] = _wrap(samples[p, 2] - psi)
+    return out
+
+
+@numba.njit(cache=True)
+def nearest_leg(points, angle, length, x, y):
+    """usv_mj.suite.path.nearest_leg: (leg, x_e, y_e) of the leg nearest (x, y), the projection
+    clipped to each leg (los.path_errors per leg; the first of equal distances)."""
+    best, best_distance, best_x, best_y = 0, np.inf, 0.0, 0.0
+    for k in range(length.shape[0]):
+        dx, dy = x - points[k, 0], y - points[k, 1]
+        c, s = np.cos(angle[k]), np.sin(angle[k])
+        x_e, y_e = dx * c + dy * s, -dx * s + dy * c
+        along = x_e if not 0.0 > x_e else 0.0  # Python's max(x_e, 0.0)
+        along = along if not length[k] < along else length[k]  # min(..., length)
+        distance = np.hypot(along - x_e, y_e)
+        if distance < best_distance or k == 0:
+            best, best_distance, best_x, best_y = k, distance, x_e, y_e
+    return best, best_x, best_y

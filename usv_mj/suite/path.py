@@ -17,13 +17,13 @@ autopilot and surge PI, commanding no sway force.
 from __future__ import annotations
 
 import numpy as np
-from dm_control.utils import containers, rewards
+from dm_control.utils import containers
 
 from usv_mj import guidance, los, scene, vessels
 from usv_mj.environment import current
 from usv_mj.environment.hulls import HullGeometry
 from usv_mj.registry import DISTURBANCES
-from usv_mj.suite import common, usv
+from usv_mj.suite import common, kernels, usv
 
 _DEFAULT_TIME_LIMIT = 60.0  # s: 18 m of the 24 m course at U_d
 _CONTROL_TIMESTEP = 0.1     # s
@@ -83,6 +83,7 @@ class PathFollowing(common.VesselTask):
         super().__init__(["usv0"], control_timestep=_CONTROL_TIMESTEP, environment=[self._current],
                          estimator=estimator, random=random)
         self.path = los.polyline([[0.0, 0.0], [_LEG_LENGTH, 0.0]])
+        self._centres = np.array([o.pos for o in self.obstacles], dtype=float).reshape(-1, 2)
 
     def _course(self):
         if self.route is not None:
@@ -105,19 +106,23 @@ class PathFollowing(common.VesselTask):
     def get_observation(self, physics):
         obs = super().get_observation(physics)
         eta = physics.eta("usv0")
-        k, x_e, y_e = nearest_leg(self.path, eta[:2])
+        k, x_e, y_e = self._nearest_leg(eta)
         left = self.path.start[-1] - self.path.start[k] - x_e
         obs["path"] = np.array([[y_e, common.wrap(self.path.angle[k] - eta[2]), left]])
-        if self.obstacles:
-            centres = np.array([[*o.pos, eta[2]] for o in self.obstacles])
-            ahead = common.body_errors(eta, centres)[:, :2]
+        if self.obstacles:  # the nearest centre, body_errors(eta, centre)[:2]
+            ahead = kernels.body_errors(physics.data.qpos, physics.agent_arrays(self.agents)[0], self._centres, 2)[0]
             obs["obstacles"] = ahead[np.argmin(np.hypot(*ahead.T))][None]
         return obs
 
+    def _nearest_leg(self, eta):
+        """:func:`nearest_leg` of ``eta``'s position on ``self.path``, compiled."""
+        path = self.path
+        return kernels.nearest_leg(path.points, path.angle, path.length, eta[0], eta[1])
+
     def get_reward(self, physics):
         eta, nu = physics.fleet_state(self.agents)
-        _, _, y_e = nearest_leg(self.path, eta[0, :2])
-        track = rewards.tolerance(abs(y_e), bounds=(0.0, 0.1), margin=1.0, value_at_margin=0.1)
-        speed = rewards.tolerance(abs(nu[0, 0] - SPEED), bounds=(0.0, 0.05), margin=0.3, value_at_margin=0.1)
+        _, _, y_e = self._nearest_leg(eta[0])
+        track = common.gaussian_tolerance(abs(y_e), 0.1, 1.0)
+        speed = common.gaussian_tolerance(abs(nu[0, 0] - SPEED), 0.05, 0.3)
         touching = self.obstacles and physics.data.ncon > 0   # the hull's only contacts are obstacles
         return 0.0 if touching else float(track * (3.0 + speed) / 4.0)

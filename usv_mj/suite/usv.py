@@ -231,6 +231,24 @@ class Physics(dm_mujoco.Physics):
         _, ctrl_index, lo, hi = self.agent_arrays(vessels)
         kernels.set_thrust(np.asarray(action, dtype=float).reshape(len(ctrl_index)), self.data.ctrl, ctrl_index, lo, hi)
 
+    def set_allocated_thrust(self, vessel: str, tau) -> None:
+        """``set_normalized_thrust(vessel, normalized_thrust(self, vessel, tau))``, compiled when
+        numpy's BLAS is known (:func:`usv_mj.suite.kernels.allocated_thrust`)."""
+        if not kernels.BLAS_OK:
+            return self.set_normalized_thrust(vessel, normalized_thrust(self, vessel, tau))
+        key = ("allocation", vessel)
+        arrays = self._agent_arrays.get(key)
+        if arrays is None:
+            al, (_, ctrl_index, lo, hi) = self.allocator(vessel), self.agent_arrays([vessel])
+            c = np.ascontiguousarray
+            arrays = self._agent_arrays[key] = (
+                c(al.weights), c(al._gain[0]), c(al._offset), c(al._gain_flat), c(al._A), float(al._tol), np.empty(3),
+                np.empty(al._gain_flat.shape[1]), np.empty(len(lo)), ctrl_index, lo, hi)
+        weights, gain, offset, gain_flat, amat, tol, wt, cand, f, ctrl_index, lo, hi = arrays
+        kernels.allocated_thrust(np.asarray(tau, dtype=float), weights, gain, offset, gain_flat, amat, tol, wt, cand, f,
+                                 self.data.ctrl, ctrl_index, lo, hi)
+        return None
+
     def set_disturbance(self, harmonics) -> None:
         """Analytic disturbances d(t) per vessel (HarmonicDisturbance or None), exact per stage."""
         self.coupling.set_disturbance(list(harmonics))

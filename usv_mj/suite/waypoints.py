@@ -10,11 +10,13 @@ estimate ``disturbance``.
 """
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 from dm_control.utils import containers
 
 from usv_mj import guidance
-from usv_mj.suite import common, usv
+from usv_mj.suite import common, kernels, usv
 
 _DEFAULT_TIME_LIMIT = 40.0  # s: the last waypoint is due at 32 s, then hold it
 _CONTROL_TIMESTEP = 0.1     # s: 10 RK4 physics steps of 0.01 s
@@ -57,9 +59,8 @@ class Waypoints(common.VesselTask):
     def get_observation(self, physics):
         obs = super().get_observation(physics)
         t = physics.data.time
-        k = min(int(np.searchsorted(self.times, t, side="right")), len(self.times) - 1)
-        eta = physics.eta("usv0")
-        target = np.array([*self.points[k], eta[2]])
-        obs["waypoint"] = common.body_errors(eta, target)[None, :2]
+        k = min(bisect.bisect_right(self.times, t), len(self.times) - 1)  # np.searchsorted(side="right")
+        qpos_index = physics.agent_arrays(self.agents)[0]
+        obs["waypoint"] = kernels.body_errors(physics.data.qpos, qpos_index, self.points[k:k + 1], 2)[0]
         obs["time_to_waypoint"] = np.array([[max(self.times[k] - t, 0.0)]])
         return obs
