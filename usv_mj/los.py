@@ -30,7 +30,6 @@ import copy
 from typing import Literal
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from usv_mj.registry import REFERENCES
 from usv_mj.specs import SpecError, field, spec
@@ -73,6 +72,8 @@ def polyline(points) -> Path:
 
 def spline_path(points, samples: int = _SPLINE_SAMPLES) -> Path:
     """A C2 cubic spline through the waypoints, parameterised by chord length, as a dense polyline."""
+    from scipy.interpolate import CubicSpline  # noqa: PLC0415 - ~0.2 s to import; most runs have no spline path
+
     p = np.asarray(points, dtype=float)
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
     return Path(CubicSpline(s, p, bc_type="natural")(np.linspace(0.0, s[-1], samples)))

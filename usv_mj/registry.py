@@ -58,6 +58,17 @@ class Kind:
     doc: str = ""
 
 
+_ENTRY_POINTS: list = []  # [metadata.EntryPoints of every group], read once per process
+
+
+def _entry_points(group: str):
+    """The installed entry points of ``group``: one scan of the installed distributions for every
+    family (each ``entry_points(group=...)`` call rescans them all, ~6 ms here)."""
+    if not _ENTRY_POINTS:
+        _ENTRY_POINTS.append(metadata.entry_points())
+    return _ENTRY_POINTS[0].select(group=group)
+
+
 class Registry:
     """The kinds of one family, by name; built-ins load on first use, then the entry points."""
 
@@ -90,7 +101,7 @@ class Registry:
         self._loaded = True
         for module in self.builtins:
             importlib.import_module(module)
-        for entry in metadata.entry_points(group=self.group):
+        for entry in _entry_points(self.group):
             try:
                 entry.load()
             except Exception as exc:  # a broken plugin names itself, once, and does not hide the others

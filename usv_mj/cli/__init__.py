@@ -70,7 +70,6 @@ def _main(argv) -> int:
 
 def _dispatch(args) -> int:
     """Run the command; every failure a user can cause becomes one line on stderr."""
-    from usv_mj.recording import LogError
     try:
         return args.func(args) or 0
     except UsageError as exc:
@@ -83,7 +82,9 @@ def _dispatch(args) -> int:
         if exc.code == 143:
             return _error("terminated by SIGTERM", 143, prefix="usv-mj: ")
         raise
-    except LogError as exc:
+    except ValueError as exc:
+        if not _is_log_error(exc):
+            raise
         return _error(f"{getattr(args, 'log', '')}: not a usable usv-mj log: {exc}", EXIT_USAGE)
     except BrokenPipeError:
         raise
@@ -91,6 +92,13 @@ def _dispatch(args) -> int:
         return _error(os_error_line(exc), EXIT_USAGE)
     except MemoryError:
         return _error("out of memory (the scenario or log is too large for this machine)", EXIT_USAGE)
+
+
+def _is_log_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is a :class:`usv_mj.recording.LogError`, without importing the reader (its
+    mcap and zstandard imports) on paths that never read a log: only the reader raises one."""
+    reader = sys.modules.get("usv_mj.recording.reader")
+    return reader is not None and isinstance(exc, reader.LogError)
 
 
 def _error(message: str, code: int, prefix: str = "usv-mj: error: ") -> int:
