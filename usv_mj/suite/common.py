@@ -77,6 +77,7 @@ class VesselTask(base.Task):
         self._control_dt = None
         self._held = None  # the environment as the simulation holds it (built with the physics)
         self._fields = None  # its compiled twin's arguments (usv_mj.suite.held), packed per episode
+        self._reward_scratch = None  # get_reward's x, exponents, gaussians (never returned)
 
     @property
     def references(self) -> list:
@@ -116,7 +117,7 @@ class VesselTask(base.Task):
         rng = np.random.default_rng(self.random.randint(2 ** 31))
         for model in self.environment:
             model.reset(rng)
-        self._fields = held.held_fields(self.environment) if self.environment else None  # as redrawn
+        self._fields = held.held_fields(self.environment, len(physics.vessels)) if self.environment else None
         self._control_dt = None
         self._hold_environment(physics, 0.0)
         if self.estimator is not None:
@@ -155,11 +156,11 @@ class VesselTask(base.Task):
         (:mod:`usv_mj.suite.held`) when the models allow."""
         if not self.environment:
             return
-        eta, nu = physics.fleet_state(physics.vessels)
         if self._fields is not None:
-            held.update(physics.data.time, eta, nu, physics.coupling.current, physics.coupling.external_force,
-                        *self._fields)
+            held.update(physics.data.time, physics.data.qpos, physics.data.qvel, physics.fleet_dof(physics.vessels),
+                        physics.coupling.current, physics.coupling.external_force, *self._fields)
             return
+        eta, nu = physics.fleet_state(physics.vessels)
         if self._held is None:
             every = np.arange(len(eta))
             self._held = Environment(harmonic=[], currents=[(m, every) for m in self.environment if m.effect == "current"],
@@ -168,10 +169,11 @@ class VesselTask(base.Task):
 
     def get_observation(self, physics):
         rows, index = self._reference_rows(physics.data.time, self._ahead)
-        error, nu, heading, reference_velocity, preview = kernels.observe(
-            physics.data.qpos, physics.data.qvel, physics.fleet_dof(self.agents), rows, index)
-        obs = collections.OrderedDict(error=error, velocity=nu, heading=heading,
-                                      reference_velocity=reference_velocity, preview=preview)
+        n = len(self.agents)
+        obs = collections.OrderedDict(error=np.empty((n, 3)), velocity=np.empty((n, 3)), heading=np.empty((n, 2)),
+                                      reference_velocity=np.empty((n, 3)), preview=np.empty((n, len(index) - 1, 3)))
+        kernels.observe(physics.data.qpos, physics.data.qvel, physics.fleet_dof(self.agents), rows, index,
+                        *obs.values())
         if self.estimator is not None:
             obs["disturbance"] = self.estimator.delta_hat.copy()
         return obs
@@ -189,10 +191,12 @@ class VesselTask(base.Task):
         if len(ctrl_index) > kernels.SUM_MAX:  # numpy sums this many thrusters pairwise
             return float(np.mean(tracking_reward(*self._pose_errors(physics))))
         rows, index = self._reference_rows(physics.data.time, (0,))
-        x, exponent, small_control = kernels.reward_terms(physics.data.qpos, qpos_index, rows[index[0], :, 0],
-                                                          physics.data.ctrl, ctrl_index, self._thrust_scale(physics),
-                                                          _POSE_SCALE)
-        return float(kernels.reward_combine(x, np.exp(exponent), small_control))
+        if self._reward_scratch is None:
+            self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
+        x, exponent, gaussian = self._reward_scratch
+        small_control = kernels.reward_terms(physics.data.qpos, qpos_index, rows[index[0], :, 0], physics.data.ctrl,
+                                             ctrl_index, self._thrust_scale(physics), _POSE_SCALE, x, exponent)
+        return float(kernels.reward_combine(x, np.exp(exponent, out=gaussian), small_control))
 
     def agent_rewards(self, physics) -> np.ndarray:
         """(n_agents,): each agent's :func:`tracking_reward` with its own thrusters' small_control

@@ -18,16 +18,19 @@ import numpy as np
 from usv_mj.environment.current import Current
 from usv_mj.environment.waves import Waves
 from usv_mj.environment.wind import Wind
+from usv_mj.fastloop import read_state
 from usv_mj.fastloop_kernels import BLAS_OK, current_velocity, wave_force, wind_gust, wind_load
 
 _I = np.int64
 
 
 @numba.njit(cache=True)
-def update(t, eta, nu, current, external, cur_on, cstate, cparams, gradient, origin, cscratch, vel, order, mode,
-           omega, phase, amplitude, wparams, coef, wscratch, comp, fk, drift, hull, flags, vscratch, force):
+def update(t, qpos, qvel, dof, current, external, eta, nu, cur_on, cstate, cparams, gradient, origin, cscratch, vel,
+           order, mode, omega, phase, amplitude, wparams, coef, wscratch, comp, fk, drift, hull, flags, vscratch, force):
     """Environment.update of a constant current, then the wind and the waves in ``order`` (1 wind,
-    2 waves; [0]: no force) on every vessel, into ``current`` (n, 2) and ``external`` (n, 3)."""
+    2 waves; [0]: no force) on every vessel, into ``current`` (n, 2) and ``external`` (n, 3); the
+    state (``eta``, ``nu`` scratch) read as Physics.fleet_state reads it (addresses ``dof``)."""
+    read_state(qpos, qvel, dof, eta, nu)
     if cur_on:
         current[:] = 0.0
         for i in range(eta.shape[0]):
@@ -99,9 +102,9 @@ def _waves(models):
             np.array([sea.first_order, sea.drift]), _empty(5, comp.shape[1]))
 
 
-def held_fields(models):
+def held_fields(models, n: int):
     """The arguments of :func:`update` after ``current`` and ``external`` for ``models`` (the
-    task's environment, every model on every vessel) as they are now, or None."""
+    task's environment, every model on each of the ``n`` vessels) as they are now, or None."""
     if not BLAS_OK:
         return None
     currents = [m for m in models if m.effect == "current"]
@@ -114,4 +117,4 @@ def held_fields(models):
         return None
     order = np.array([1 if isinstance(m, Wind) else 2 for m in forces] or [0], dtype=_I)
     cur, wnd, wav = parts
-    return (*cur, order, *wnd, *wav, _empty(3))
+    return (_empty(n, 3), _empty(n, 3), *cur, order, *wnd, *wav, _empty(3))

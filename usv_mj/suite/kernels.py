@@ -61,14 +61,12 @@ def applied_tau(bmat, ctrl, ctrl_index, scratch):
 
 
 @numba.njit(cache=True)
-def observe(qpos, qvel, dof, rows, ahead):
-    """VesselTask.get_observation's base keys: (error (n, 3), velocity (n, 3), heading (n, 2),
-    reference_velocity (n, 3), preview (n, len(ahead) - 1, 3)) of the vessels at qpos/qvel
-    addresses ``dof``, against reference rows ``rows[ahead[p]]`` (each (n, 3, 3))."""
-    n, m = dof.shape[0], ahead.shape[0]
-    error, nu, heading = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2))
-    ref_vel, preview = np.empty((n, 3)), np.empty((n, m - 1, 3))
-    for i in range(n):
+def observe(qpos, qvel, dof, rows, ahead, error, nu, heading, ref_vel, preview):
+    """VesselTask.get_observation's base keys into error (n, 3), velocity ``nu`` (n, 3), heading
+    (n, 2), reference_velocity (n, 3), preview (n, len(ahead) - 1, 3) (allocated by the caller:
+    numba boxes a returned array in ~1 us) of the vessels at qpos/qvel addresses ``dof``,
+    against reference rows ``rows[ahead[p]]`` (each (n, 3, 3))."""
+    for i in range(dof.shape[0]):
         j = dof[i]
         x, y, psi = qpos[j], qpos[j + 1], qpos[j + 2]
         c, s = np.cos(psi), np.sin(psi)
@@ -76,7 +74,7 @@ def observe(qpos, qvel, dof, rows, ahead):
         nu[i, 1] = -s * qvel[j] + c * qvel[j + 1]
         nu[i, 2] = qvel[j + 2]
         heading[i, 0], heading[i, 1] = s, c
-        for p in range(m):
+        for p in range(ahead.shape[0]):
             eta_d = rows[ahead[p], i, 0]
             d0, d1, d2 = eta_d[0] - x, eta_d[1] - y, eta_d[2] - psi
             out = error[i] if p == 0 else preview[i, p - 1]
@@ -87,15 +85,14 @@ def observe(qpos, qvel, dof, rows, ahead):
         ref_vel[i, 0] = c * v[0] + s * v[1]
         ref_vel[i, 1] = -s * v[0] + c * v[1]
         ref_vel[i, 2] = v[2]
-    return error, nu, heading, ref_vel, preview
 
 
 @numba.njit(cache=True)
-def reward_terms(qpos, qpos_index, ref, ctrl, ctrl_index, scale, pose_scale):
-    """The tracking reward up to its exponentials: (x (2n,) = [distance, 2 |heading error|],
-    the gaussian's exponents (2n,), small_control = mean over thrusters of 1 - a^2 (|a| < 1))."""
+def reward_terms(qpos, qpos_index, ref, ctrl, ctrl_index, scale, pose_scale, x, g):
+    """The tracking reward up to its exponentials: x (2n,) = [distance, 2 |heading error|] and
+    the gaussian's exponents g (2n,) in place; returns small_control, the mean over thrusters
+    of 1 - a^2 (|a| < 1, else 0; numpy's sum of fewer than 8)."""
     n = ref.shape[0]
-    x, g = np.empty(2 * n), np.empty(2 * n)
     for i in range(n):
         d0 = qpos[qpos_index[3 * i]] - ref[i, 0]
         d1 = qpos[qpos_index[3 * i + 1]] - ref[i, 1]
@@ -106,11 +103,11 @@ def reward_terms(qpos, qpos_index, ref, ctrl, ctrl_index, scale, pose_scale):
         q = (0.0 - x[i] if x[i] < 0.0 else x[i] - 0.1) * pose_scale
         g[i] = -0.5 * (q * q)
     k = ctrl_index.shape[0]
-    terms = np.empty(k)
+    total = 0.0
     for j in range(k):
         a = ctrl[ctrl_index[j]] / scale[j]
-        terms[j] = 1.0 - a * a if abs(a) < 1.0 else 0.0
-    return x, g, _sum(terms, k) / k
+        total += 1.0 - a * a if abs(a) < 1.0 else 0.0
+    return total / k
 
 
 @numba.njit(cache=True)
