@@ -21,7 +21,7 @@ from usv_mj import scene  # noqa: E402
 from usv_mj import suite  # noqa: E402
 from usv_mj.coupling import HydroCoupling  # noqa: E402
 from usv_mj.environment import analytic  # noqa: E402
-from usv_mj.suite import baselines, usv  # noqa: E402
+from usv_mj.suite import baselines, held, usv  # noqa: E402
 import kinds  # noqa: E402
 from kinds import CS2  # noqa: E402
 
@@ -199,9 +199,19 @@ def test_copies_and_pickles_keep_the_hydrodynamics():
     assert np.abs(bare_state - reference[-1]).max() > 0.05  # the hydrodynamics matter here
 
 
-def test_held_inputs_sampled_once_per_control_step():
+def test_held_inputs_sampled_once_per_control_step(monkeypatch):
+    """Once per control step: the compiled held inputs (usv_mj.suite.held.update, one call for all
+    models) and, where they do not apply, each Python model."""
     env = suite.load("station_keeping", "rough", task_kwargs={"random": 0})
     env.reset()
+    assert env.task._fields is not None  # the compiled path
+    compiled = []
+    update = held.update
+    monkeypatch.setattr(held, "update", lambda *a: compiled.append(1) or update(*a))
+    for _ in range(5):
+        env.step(np.zeros(3))
+    assert len(compiled) == 5
+    env.task._fields = None  # the Python path (Environment.update)
     calls = []
     for model in env.task.environment:
         sample = getattr(model, "force", None) or model.velocity
@@ -209,7 +219,7 @@ def test_held_inputs_sampled_once_per_control_step():
         setattr(model, name, lambda *a, _f=sample, **k: calls.append(1) or _f(*a, **k))
     for _ in range(5):
         env.step(np.zeros(3))
-    assert len(calls) == 5 * len(env.task.environment)
+    assert len(calls) == 5 * len(env.task.environment) and len(compiled) == 5
 
 
 def test_ftfism_baseline_beats_random_on_station_keeping():
