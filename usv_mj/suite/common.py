@@ -14,7 +14,6 @@ import collections
 import numpy as np
 from dm_control.rl import control
 from dm_control.suite import base
-from dm_control.utils import rewards
 from dm_env import specs
 
 from usv_mj import guidance, vessels
@@ -22,11 +21,13 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.environment import Environment
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.registry import OBSERVERS
+from usv_mj.suite import held, kernels
 
 _PREVIEW = (1.0, 2.0, 3.0)  # s ahead of the reference preview points
 _REWARD_RGBA = np.array([0.2, 0.8, 0.3, 1.0])  # hull colour at reward 1 (visualize_reward)
 # FT-DO gains for a 10 Hz loop: linear error polynomial s^2 + 4 s + 4 = (s + 2)^2 (the default's
 # (s + 20)^2 is unstable under forward Euler at dt = 0.1 s).
+_POSE_SCALE = np.sqrt(-2 * np.log(0.1))  # rewards.tolerance's gaussian scale for value_at_margin 0.1
 FTDO_10HZ = {"kind": "ftdo", "alpha1": 1.0, "alpha2": 1.0, "alpha3": 4.0, "gamma1": 1.0, "gamma2": 1.0,
              "gamma3": 4.0}
 
@@ -71,9 +72,12 @@ class VesselTask(base.Task):
         self.estimator = estimator
         self.references = []  # one guidance.Reference per agent, set by initialize_episode
         self._ahead = (0, *(round(p / control_timestep) for p in _PREVIEW))
+        self._index = {(0,): np.zeros(1, np.int64), self._ahead: np.array(self._ahead, np.int64)}
         self._scale = None
         self._control_dt = None
         self._held = None  # the environment as the simulation holds it (built with the physics)
+        self._fields = None  # its compiled twin's arguments (usv_mj.suite.held), packed per episode
+        self._reward_scratch = None  # get_reward's x, exponents, gaussians (never returned)
 
     @property
     def references(self) -> list:
@@ -94,19 +98,26 @@ class VesselTask(base.Task):
         Read from samples on the control grid t_k = k dt, taken vectorized and extended on
         demand (a reference sample costs ~100 us; a step needs four); off the grid, sampled.
         """
+        rows, index = self._reference_rows(t, ahead)
+        return np.swapaxes(rows[index], 0, 1)
+
+    def _reference_rows(self, t, ahead):
+        """(rows (R, n_agents, 3, 3), index (len(ahead),)): rows[index] are :meth:`reference`'s in
+        the table's layout (a view of the table on the grid)."""
         if not self._references:  # before the first episode (observation_spec): hold the origin
             self.references = [guidance.Line(speed=0.0) for _ in self.agents]
         k = t / self.control_timestep
         step = round(k)
         if abs(k - step) > 1e-6:
-            return np.swapaxes(self._table.direct(t + np.asarray(ahead) * self.control_timestep), 0, 1)
-        rows = self._table.rows(step, ahead[-1] + 1)
-        return np.swapaxes(rows[list(ahead)], 0, 1)
+            return self._table.direct(t + np.asarray(ahead) * self.control_timestep), np.arange(len(ahead))
+        index = self._index.get(ahead) if isinstance(ahead, tuple) else None
+        return self._table.rows(step, ahead[-1] + 1), np.asarray(ahead, np.int64) if index is None else index
 
     def initialize_episode(self, physics):
         rng = np.random.default_rng(self.random.randint(2 ** 31))
         for model in self.environment:
             model.reset(rng)
+        self._fields = held.held_fields(self.environment, len(physics.vessels)) if self.environment else None
         self._control_dt = None
         self._hold_environment(physics, 0.0)
         if self.estimator is not None:
@@ -116,10 +127,10 @@ class VesselTask(base.Task):
 
     def before_step(self, action, physics):
         action = np.asarray(action, dtype=float).reshape(len(self.agents), 3)
-        for vessel, a in zip(self.agents, action):
-            physics.set_normalized_thrust(vessel, a)
+        physics.set_normalized_thrusts(self.agents, action)
         self._hold_environment(physics, self._control_dt or 0.0)
-        self._applied_tau = np.stack([physics.tau(v) for v in self.agents])
+        if self.estimator is not None:  # the force the observer is told was applied over the step
+            self._applied_tau = physics.applied_taus(self.agents)
         self._t_before = physics.data.time
 
     def after_step(self, physics):
@@ -141,8 +152,13 @@ class VesselTask(base.Task):
 
     def _hold_environment(self, physics, dt):
         """Wind/wave forces and current at the start of a control step, held over it: the
-        simulation's own :meth:`usv_mj.environment.Environment.update`."""
+        simulation's own :meth:`usv_mj.environment.Environment.update`, compiled
+        (:mod:`usv_mj.suite.held`) when the models allow."""
         if not self.environment:
+            return
+        if self._fields is not None:
+            held.update(physics.data.time, physics.data.qpos, physics.data.qvel, physics.fleet_dof(physics.vessels),
+                        physics.coupling.current, physics.coupling.external_force, *self._fields)
             return
         eta, nu = physics.fleet_state(physics.vessels)
         if self._held is None:
@@ -152,37 +168,41 @@ class VesselTask(base.Task):
         self._held.update(physics.data.time, dt, eta, nu, physics.coupling)
 
     def get_observation(self, physics):
-        t = physics.data.time
-        eta, nu = physics.fleet_state(self.agents)
-        samples = self.reference(t, self._ahead)
-        ref, preview = samples[:, 0], samples[:, 1:, 0]
-        c, s = np.cos(eta[:, 2]), np.sin(eta[:, 2])
-        obs = collections.OrderedDict()
-        obs["error"] = body_errors(eta[:, None], ref[:, None, 0])[:, 0]
-        obs["velocity"] = nu
-        obs["heading"] = np.stack([s, c], -1)
-        v = ref[:, 1]
-        obs["reference_velocity"] = np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], -1)
-        obs["preview"] = body_errors(eta[:, None], preview)
+        rows, index = self._reference_rows(physics.data.time, self._ahead)
+        n = len(self.agents)
+        obs = collections.OrderedDict(error=np.empty((n, 3)), velocity=np.empty((n, 3)), heading=np.empty((n, 2)),
+                                      reference_velocity=np.empty((n, 3)), preview=np.empty((n, len(index) - 1, 3)))
+        kernels.observe(physics.data.qpos, physics.data.qvel, physics.fleet_dof(self.agents), rows, index,
+                        *obs.values())
         if self.estimator is not None:
             obs["disturbance"] = self.estimator.delta_hat.copy()
         return obs
 
-    def get_reward(self, physics):
-        eta = np.stack([physics.eta(v) for v in self.agents])
-        d = eta - self.reference(physics.data.time)[:, 0, 0]
+    def _pose_errors(self, physics):
+        """(distance (n,), |wrap(psi_d - psi)| (n,), thrust over its largest magnitude (3n,)) now."""
+        qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
+        rows, index = self._reference_rows(physics.data.time, (0,))
+        d = physics.data.qpos[qpos_index].reshape(-1, 3) - rows[index[0], :, 0]
         distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
-        action = np.concatenate([physics.thrust(v) for v in self.agents]) / self._thrust_scale(physics)
-        return float(np.mean(tracking_reward(distance, np.abs(wrap(d[:, 2])), action)))
+        return distance, np.abs(wrap(d[:, 2])), physics.data.ctrl[ctrl_index] / self._thrust_scale(physics)
+
+    def get_reward(self, physics):
+        qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
+        if len(ctrl_index) > kernels.SUM_MAX:  # numpy sums this many thrusters pairwise
+            return float(np.mean(tracking_reward(*self._pose_errors(physics))))
+        rows, index = self._reference_rows(physics.data.time, (0,))
+        if self._reward_scratch is None:
+            self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
+        x, exponent, gaussian = self._reward_scratch
+        small_control = kernels.reward_terms(physics.data.qpos, qpos_index, rows[index[0], :, 0], physics.data.ctrl,
+                                             ctrl_index, self._thrust_scale(physics), _POSE_SCALE, x, exponent)
+        return float(kernels.reward_combine(x, np.exp(exponent, out=gaussian), small_control))
 
     def agent_rewards(self, physics) -> np.ndarray:
         """(n_agents,): each agent's :func:`tracking_reward` with its own thrusters' small_control
         (the multi-agent reward; :meth:`get_reward` averages over all thrusters)."""
-        eta = np.stack([physics.eta(v) for v in self.agents])
-        d = eta - self.reference(physics.data.time)[:, 0, 0]
-        distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
-        action = (np.concatenate([physics.thrust(v) for v in self.agents]) / self._thrust_scale(physics))
-        return np.concatenate([tracking_reward(distance[i:i + 1], np.abs(wrap(d[i:i + 1, 2])), a)
+        distance, heading, action = self._pose_errors(physics)
+        return np.concatenate([tracking_reward(distance[i:i + 1], heading[i:i + 1], a)
                                for i, a in enumerate(action.reshape(len(self.agents), -1))])
 
     def _thrust_scale(self, physics):
@@ -192,18 +212,30 @@ class VesselTask(base.Task):
 
 
 def tracking_reward(distance, heading_error, action):
-    """position * (3 + heading) / 4 * (4 + small_control) / 5, from ``rewards.tolerance``.
+    """position * (3 + heading) / 4 * (4 + small_control) / 5, as ``rewards.tolerance`` gives them.
 
     position (distance [m]): 1 within 0.1 m, 0.1 at 1.1 m (gaussian); heading (|error| [rad]):
     1 within 0.05 rad, 0.1 at 0.55 rad (the same call on 2 |error|); small_control: mean over
     thrusters of 1 - a^2 (quadratic), a the thrust over its largest magnitude. Shapes (n,), (n,),
-    (k,) -> (n,).
+    (k,) -> (n,). ``rewards.tolerance``'s operations without its argument checks (which cost
+    ~20 us a call): the same bits (tests/test_suite_fast.py compares them).
     """
     n = len(distance)
-    pose = rewards.tolerance(np.concatenate([distance, 2.0 * heading_error]), bounds=(0.0, 0.1), margin=1.0,
-                             value_at_margin=0.1)
-    small_control = rewards.tolerance(action, margin=1.0, value_at_margin=0.0, sigmoid="quadratic").mean()
+    x = np.concatenate([distance, 2.0 * heading_error])  # tolerance(bounds=(0, 0.1), margin=1, gaussian)
+    gaussian = np.exp(-0.5 * (np.where(x < 0.0, 0.0 - x, x - 0.1) * _POSE_SCALE) ** 2)
+    pose = np.where((0.0 <= x) & (x <= 0.1), 1.0, gaussian)
+    # tolerance(bounds=(0, 0), margin=1, value_at_margin=0, quadratic): |a| < 1 -> 1 - a^2, else 0
+    small_control = np.where(np.abs(action) < 1.0, 1.0 - action * action, 0.0).mean()
     return pose[:n] * (3.0 + pose[n:]) / 4.0 * (4.0 + small_control) / 5.0
+
+
+def gaussian_tolerance(x: float, upper: float, margin: float) -> float:
+    """``rewards.tolerance(x, bounds=(0, upper), margin=margin, value_at_margin=0.1)`` of a number
+    (gaussian), its operations without the argument checks."""
+    if 0.0 <= x <= upper:
+        return 1.0
+    q = (0.0 - x if x < 0.0 else x - upper) / margin * _POSE_SCALE  # a numpy float64
+    return float(np.exp(-0.5 * q ** 2))  # numpy's scalar power (pow), as tolerance's: not q * q
 
 
 def environment(physics, task, *, time_limit, control_timestep, environment_kwargs=None):

@@ -26,6 +26,7 @@ from usv_mj import scene, vessels
 from usv_mj.actuation import ThrustAllocator
 from usv_mj.coupling import HydroCoupling
 from usv_mj.fastloop import read_state
+from usv_mj.suite import kernels
 
 _PHYSICS_TIMESTEP = 0.01  # s, RK4 (exact coupling per stage): < 2e-8 from a 0.001 s step over 40 s of random thrust
 _CHASE_PITCH = np.deg2rad(25.0)  # rad, chase camera looks down by this much
@@ -105,6 +106,7 @@ class Physics(dm_mujoco.Physics):
         self._ctrl_range = {v: model.actuator_ctrlrange[ids] for v, ids in self._actuators.items()}
         self._allocators = {}
         self._fleet_dof = {}
+        self._agent_arrays = {}
 
     def copy(self, share_model=False):
         cls = type(self)
@@ -176,15 +178,43 @@ class Physics(dm_mujoco.Physics):
             self._allocators[vessel] = ThrustAllocator(bounds, weights=1.0 / capacity, B=b)
         return self._allocators[vessel]
 
-    def fleet_state(self, vessels) -> tuple[np.ndarray, np.ndarray]:
-        """(eta, nu), each (len(vessels), 3), by the simulation's own state reader."""
+    def fleet_dof(self, vessels) -> np.ndarray:
+        """The first dof (= qpos) address of each vessel's planar joints, built once."""
         key = tuple(vessels)
         dof = self._fleet_dof.get(key)
         if dof is None:
             dof = self._fleet_dof[key] = np.array([self._dof[v][0] for v in key], dtype=np.int64)
-        eta, nu = np.empty((len(key), 3)), np.empty((len(key), 3))
+        return dof
+
+    def fleet_state(self, vessels) -> tuple[np.ndarray, np.ndarray]:
+        """(eta, nu), each (len(vessels), 3), by the simulation's own state reader."""
+        dof = self.fleet_dof(vessels)
+        eta, nu = np.empty((len(dof), 3)), np.empty((len(dof), 3))
         read_state(self.data.qpos, self.data.qvel, dof, eta, nu)
         return eta, nu
+
+    def agent_arrays(self, vessels) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(qpos index (3n,) of eta, ctrl index, ctrl lower bound, ctrl upper bound (each over the
+        vessels' thrusters in order)) of ``vessels``, built once: one fancy index per step."""
+        key = tuple(vessels)
+        arrays = self._agent_arrays.get(key)
+        if arrays is None:
+            ranges = np.concatenate([self._ctrl_range[v] for v in key])
+            arrays = self._agent_arrays[key] = (np.concatenate([self._qpos[v] for v in key]),
+                                                np.concatenate([self._actuators[v] for v in key]),
+                                                ranges[:, 0].copy(), ranges[:, 1].copy())
+        return arrays
+
+    def applied_taus(self, vessels) -> np.ndarray:
+        """np.stack of :meth:`tau` over ``vessels`` (n, 3), compiled when numpy's BLAS is known."""
+        if not kernels.BLAS_OK:
+            return np.stack([self.tau(v) for v in vessels])
+        key = ("tau", *vessels)
+        arrays = self._agent_arrays.get(key)
+        if arrays is None:
+            bmat = np.ascontiguousarray(np.stack([self._bmat[v] for v in vessels]), dtype=float)
+            arrays = self._agent_arrays[key] = (bmat, self.agent_arrays(vessels)[1], np.empty(bmat.shape[2]))
+        return kernels.applied_tau(arrays[0], self.data.ctrl, arrays[1], arrays[2])
 
     # --- writers ---------------------------------------------------------------------------
     def set_pose(self, vessel: str, eta, nu) -> None:
@@ -195,6 +225,29 @@ class Physics(dm_mujoco.Physics):
         lo, hi = self._ctrl_range[vessel].T
         a = np.clip(action, -1.0, 1.0)
         self.data.ctrl[self._actuators[vessel]] = np.where(a >= 0, a * hi, -a * lo)
+
+    def set_normalized_thrusts(self, vessels, action) -> None:
+        """:meth:`set_normalized_thrust` of each vessel at once, ``action`` its rows in order."""
+        _, ctrl_index, lo, hi = self.agent_arrays(vessels)
+        kernels.set_thrust(np.asarray(action, dtype=float).reshape(len(ctrl_index)), self.data.ctrl, ctrl_index, lo, hi)
+
+    def set_allocated_thrust(self, vessel: str, tau) -> None:
+        """``set_normalized_thrust(vessel, normalized_thrust(self, vessel, tau))``, compiled when
+        numpy's BLAS is known (:func:`usv_mj.suite.kernels.allocated_thrust`)."""
+        if not kernels.BLAS_OK:
+            return self.set_normalized_thrust(vessel, normalized_thrust(self, vessel, tau))
+        key = ("allocation", vessel)
+        arrays = self._agent_arrays.get(key)
+        if arrays is None:
+            al, (_, ctrl_index, lo, hi) = self.allocator(vessel), self.agent_arrays([vessel])
+            c = np.ascontiguousarray
+            arrays = self._agent_arrays[key] = (
+                c(al.weights), c(al._gain[0]), c(al._offset), c(al._gain_flat), c(al._A), float(al._tol), np.empty(3),
+                np.empty(al._gain_flat.shape[1]), np.empty(len(lo)), ctrl_index, lo, hi)
+        weights, gain, offset, gain_flat, amat, tol, wt, cand, f, ctrl_index, lo, hi = arrays
+        kernels.allocated_thrust(np.asarray(tau, dtype=float), weights, gain, offset, gain_flat, amat, tol, wt, cand, f,
+                                 self.data.ctrl, ctrl_index, lo, hi)
+        return None
 
     def set_disturbance(self, harmonics) -> None:
         """Analytic disturbances d(t) per vessel (HarmonicDisturbance or None), exact per stage."""
