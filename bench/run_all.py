@@ -94,9 +94,9 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path, scenario=No
 def control_only(sim, repeats: int) -> float:
     """Wall time of the run's control steps alone in the compiled plant block (every period's
     measure, laws, actuation and fields, no physics: the state stays put), or NaN where the run
-    does not take that block; what the laws cost beside the physics."""
+    does not take that block or has observed references; what the laws cost beside the physics."""
     loop = sim._compiled_block()
-    if not hasattr(loop, "call"):
+    if not hasattr(loop, "call") or loop.gui.on:  # observed references need the clock to move
         return float("nan")
     periods = int(round(sim.scenario.simulation.duration / sim.control_dt))
     best = np.inf

@@ -21,6 +21,7 @@ import numpy as np
 from usv_mj.monitors import NUMERIC_LIMIT
 
 CAPACITY = 50  # log instants per compiled call (0.5 s at 100 Hz): the per-call Python, amortized
+HULL_STEPS = 40_000  # at most this many hull-steps per call (~0.25 s of wall time): a killed run loses little
 _I = np.int64
 _CORE = ("eta", "nu", "tau", "tau_cmd", "delta", "delta_hat", "eta_meas", "nu_meas")  # Records.core[:, f]
 
@@ -148,13 +149,14 @@ def run_records(sim, loop, n_control: int, history, recorder, progress, duration
                 per_call: int = CAPACITY - 1) -> None:
     """``Simulation.run``'s loop for a :class:`usv_mj.fastloop_plan.PlantLoop`: the first log
     instant in Python (it starts the total variation), then calls of ``per_call`` log periods
-    (at most ``CAPACITY - 1``), each ending early on a window's end, a contact or a check, as
-    the Python loop would."""
+    (at most ``CAPACITY - 1``, and :data:`HULL_STEPS` hull-steps), each ending early on a
+    window's end, a contact or a check, as the Python loop would."""
     table, every, dt = sim.reference_table, sim.log_every, sim.control_dt
     window = every * max(1, 2000 // every)
     k_done = int(round(sim.data.time / dt))
     records = loop.records or Records(sim, CAPACITY)
     loop.records = records
+    cap = HULL_STEPS // (every * sim.substeps * sim.n)  # log periods per call
     k, skip = 0, 0
     while True:
         if table.precomputable and table.window(k_done + k) is None:
@@ -165,7 +167,7 @@ def run_records(sim, loop, n_control: int, history, recorder, progress, duration
             skip = 2
         if k >= n_control:
             return
-        periods = min(n_control - k, every * max(1, min(per_call, CAPACITY - 1)))
+        periods = min(n_control - k, every * max(1, min(per_call, CAPACITY - 1, cap)))
         if table.precomputable:  # else the observed references' own window (usv_mj/fastloop_guidance.py)
             periods = min(periods, table.k0 + len(table.table) - k_done - k)
         records.bind()
