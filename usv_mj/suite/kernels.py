@@ -35,16 +35,21 @@ def _sum(x, n):
     return total
 
 
+@numba.njit(inline="always")
+def _thrust(a, lo, hi):
+    """A normalized command a clipped to [-1, 1], mapped to ctrl: a hi for a >= 0 else -a lo."""
+    if a < -1.0:
+        a = -1.0
+    elif a > 1.0:
+        a = 1.0
+    return a * hi if a >= 0 else -a * lo
+
+
 @numba.njit(cache=True)
 def set_thrust(action, ctrl, ctrl_index, lo, hi):
     """Physics.set_normalized_thrusts: ctrl = a hi for a >= 0 else -a lo, a = clip(action, -1, 1)."""
     for j in range(ctrl_index.shape[0]):
-        a = action[j]
-        if a < -1.0:
-            a = -1.0
-        elif a > 1.0:
-            a = 1.0
-        ctrl[ctrl_index[j]] = a * hi[j] if a >= 0 else -a * lo[j]
+        ctrl[ctrl_index[j]] = _thrust(action[j], lo[j], hi[j])
 
 
 @numba.njit(cache=True)
@@ -132,12 +137,7 @@ def allocated_thrust(tau, weights, gain, offset, gain_flat, amat, tol, wt, cand,
     and mapped back to ctrl."""
     allocate(tau, weights, gain, offset, gain_flat, amat, lo, hi, tol, wt, cand, f)
     for j in range(f.shape[0]):
-        a = f[j] / hi[j] if f[j] >= 0 else -f[j] / lo[j]
-        if a < -1.0:
-            a = -1.0
-        elif a > 1.0:
-            a = 1.0
-        ctrl[ctrl_index[j]] = a * hi[j] if a >= 0 else -a * lo[j]
+        ctrl[ctrl_index[j]] = _thrust(f[j] / hi[j] if f[j] >= 0 else -f[j] / lo[j], lo[j], hi[j])
 
 
 @numba.njit(cache=True)
