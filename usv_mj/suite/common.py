@@ -21,7 +21,8 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.environment import Environment
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.registry import OBSERVERS
-from usv_mj.suite import held, kernels
+import usv_mj.suite.held as held  # the submodules, not the package (which imports the domains)
+import usv_mj.suite.kernels as kernels
 
 _PREVIEW = (1.0, 2.0, 3.0)  # s ahead of the reference preview points
 _REWARD_RGBA = np.array([0.2, 0.8, 0.3, 1.0])  # hull colour at reward 1 (visualize_reward)

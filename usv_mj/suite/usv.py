@@ -26,7 +26,7 @@ from usv_mj import scene, vessels
 from usv_mj.actuation import ThrustAllocator
 from usv_mj.coupling import HydroCoupling
 from usv_mj.fastloop import read_state
-from usv_mj.suite import kernels
+import usv_mj.suite.kernels as kernels  # the submodule, not the package (which imports the domains)
 
 _PHYSICS_TIMESTEP = 0.01  # s, RK4 (exact coupling per stage): < 2e-8 from a 0.001 s step over 40 s of random thrust
 _CHASE_PITCH = np.deg2rad(25.0)  # rad, chase camera looks down by this much
