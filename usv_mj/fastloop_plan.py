@@ -76,7 +76,6 @@ class PlantLoop:
         self.gui = self._guidance(sim)  # observed references (usv_mj/fastloop_guidance.py)
         self.ctrl_index = np.ascontiguousarray(sim.actuator_ids, dtype=_I)
         self._no_logs = Records(sim, 0).logs(1, 1 << 62)
-        self.records = None  # the run's Records (usv_mj/fastloop_records.py), built on the first run
         self._bind()
 
     # --- packing ----------------------------------------------------------------------------

@@ -23,7 +23,6 @@ from usv_mj.monitors import NUMERIC_LIMIT
 CAPACITY = 50  # log instants per compiled call (0.5 s at 100 Hz): the per-call Python, amortized
 HULL_STEPS = 40_000  # at most this many hull-steps per call (~0.25 s of wall time): a killed run loses little
 _I = np.int64
-_CORE = ("eta", "nu", "tau", "tau_cmd", "delta", "delta_hat", "eta_meas", "nu_meas")  # Records.core[:, f]
 
 
 class NotCarried(Exception):
@@ -32,7 +31,7 @@ class NotCarried(Exception):
 
 class Records:
     """``capacity`` log instants of one simulation: times, table rows, the (8, n, 3) core fields
-    (:data:`_CORE`), ctrl (n, ka) and the internals' memory, and how to turn them into records."""
+    (eta, nu, tau, tau_cmd, Delta, Delta_hat, measured eta, nu), ctrl (n, ka) and the internals' memory, and how to turn them into records."""
 
     def __init__(self, sim, capacity: int):
         n, ka = sim.n, sim.actuator_ids.shape[1]
@@ -107,11 +106,6 @@ class Records:
         return self.times[:m].copy(), out
 
 
-def covered(sim) -> bool:
-    """True if the records can carry every field of ``sim``'s log record."""
-    return Records(sim, 1).carried
-
-
 def write_block(sink, t: np.ndarray, fields: dict[str, np.ndarray]) -> None:
     """``sink.write_block(t, fields)``, or one ``write_state`` per instant if it has none."""
     method = getattr(sink, "write_block", None)
@@ -121,11 +115,11 @@ def write_block(sink, t: np.ndarray, fields: dict[str, np.ndarray]) -> None:
         sink.write_state(float(t[r]), {k: v[r] for k, v in fields.items()})
 
 
-def _emit(sim, loop, m, why, history, recorder, progress, duration) -> None:
+def _emit(sim, loop, records, m, why, history, recorder, progress, duration) -> None:
     """A call's records, as the Python loop takes each: envelope, history, recorder, progress."""
     if not m:
         return
-    t, fields = loop.records.block(m, loop.table)
+    t, fields = records.block(m, loop.table)
     last = m - 1 if why == 3 else m  # 3: the last record's speed stops the run in the envelope
     if last:
         part = fields if last == m else {k: v[:last] for k, v in fields.items()}
@@ -145,17 +139,16 @@ def _emit(sim, loop, m, why, history, recorder, progress, duration) -> None:
             progress(float(t[-1]), duration)
 
 
-def run_records(sim, loop, n_control: int, history, recorder, progress, duration: float,
+def run_records(sim, loop, records: Records, n_control: int, history, recorder, progress, duration: float,
                 per_call: int = CAPACITY - 1) -> None:
     """``Simulation.run``'s loop for a :class:`usv_mj.fastloop_plan.PlantLoop`: the first log
     instant in Python (it starts the total variation), then calls of ``per_call`` log periods
+    into ``records`` (``Records(sim, CAPACITY)``, :attr:`Records.carried`)
     (at most ``CAPACITY - 1``, and :data:`HULL_STEPS` hull-steps), each ending early on a
     window's end, a contact or a check, as the Python loop would."""
     table, every, dt = sim.reference_table, sim.log_every, sim.control_dt
     window = every * max(1, 2000 // every)
     k_done = int(round(sim.data.time / dt))
-    records = loop.records or Records(sim, CAPACITY)
-    loop.records = records
     cap = HULL_STEPS // (every * sim.substeps * sim.n)  # log periods per call
     k, skip = 0, 0
     while True:
@@ -176,7 +169,7 @@ def run_records(sim, loop, n_control: int, history, recorder, progress, duration
         done, why, m = loop.call(periods, sim.substeps, skip, k_done + k - table.k0, xi,
                                  records.logs(k % every, every))
         loop.used(rewind, periods - first, done + (why >= 2) - first)
-        _emit(sim, loop, m, why, history, recorder, progress, duration)
+        _emit(sim, loop, records, m, why, history, recorder, progress, duration)
         k += done
         sim.plant_periods = getattr(sim, "plant_periods", 0) + done  # what ran compiled (tests check the path)
         sim.plant_records = getattr(sim, "plant_records", 0) + m

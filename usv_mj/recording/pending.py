@@ -37,11 +37,6 @@ class Pending:
             self._thread = threading.Thread(target=self._run, name="usv-mj recorder", daemon=True)
             self._thread.start()
 
-    @property
-    def background(self) -> bool:
-        """True if a writer thread encodes the blocks."""
-        return self._thread is not None
-
     def add(self, t: float, ns: int, state) -> None:
         """One instant into the block; a full block is handed over."""
         if self.block.add(t, ns, state):

@@ -24,7 +24,6 @@ from usv_mj.recording.scene_update import scene_update
 
 # Longest wall-clock time a message may sit in the in-memory chunk: bounds what SIGKILL loses.
 FLUSH_INTERVAL_S = 0.5
-HAND_OVER_INSTANTS = 32  # write_block hands a block with this many instants to the writer thread at once
 # Significant digits of the JSON state: 1e-12 relative, far below anything a state means, and
 # ~3x cheaper to format than repr(float). Pass float_digits=17 for a bit-exact round trip.
 FLOAT_DIGITS = 12
@@ -231,8 +230,6 @@ class Recorder:
             t = np.asarray(t, dtype=float)
             pending.add_block(t[start:], np.rint(t[start:] * 1e9).astype(np.int64), {k: v[start:] for k, v in fields.items()})
             self.last_time = self._end["last_logged_time"] = float(t[-1])
-            if pending.background and len(pending.block) >= HAND_OVER_INSTANTS:
-                pending.hand_over(flush=False)  # encoded while the run goes on: a short tail at close
             self._maybe_flush(pending)
 
     def _maybe_flush(self, pending) -> None:
