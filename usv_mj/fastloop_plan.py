@@ -295,8 +295,7 @@ class PlantLoop:
         k = int(round(t / sim.control_dt))
         if sim._tv_first or (table.window(k) is None and not self.gui.on) or abs(k * sim.control_dt - t) >= 1e-9:
             return sim.step_control(t)
-        xi = sim.rng.standard_normal(self.per_period) if self.per_period else _NO_XI
-        self.call(1, 0, 0, k - table.k0, xi)
+        self.call(1, 0, 0, k - table.k0, self.draw(1)[1])
         sim.plant_log_steps = getattr(sim, "plant_log_steps", 0) + 1
         w = self.work
         return {"eta": w[0].copy(), "nu": w[1].copy(), "eta_meas": w[2].copy(), "nu_meas": w[3].copy(),
