@@ -9,7 +9,11 @@ MuJoCo stage on (``before``) and with the switches ``usv_mj.scene.switch_off_unu
 (``after``), and whether the trajectory is bit-identical. With ``--flags``, each candidate disable flag
 alone: its cost per hull-step beside the model as built (interleaved, best of 3) and whether the
 trajectory (qpos, qvel after ``--steps`` steps from the scenario's start, with the control the
-scenario's first control step sets) stays bit-identical.
+scenario's first control step sets) stays bit-identical. Last, the CPU cost per hull-step with
+MuJoCo's own stage timers (its system clock, ``clock on``) against usv_mj's default clock that
+reads 0 (``usv_mj/clock.py``, ``clock off``), interleaved, best of 5, and whether the trajectory is
+bit-identical. (The timers table runs with MuJoCo's clock on; every other table with it off, as
+``Simulation`` runs.)
 """
 from __future__ import annotations
 
@@ -22,6 +26,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from usv_mj import clock  # noqa: E402
 from usv_mj.scenario import ScenarioError, bundled, load  # noqa: E402
 from usv_mj.sim import Simulation  # noqa: E402
 
@@ -43,11 +48,13 @@ def timers(sim: Simulation, steps: int) -> dict[str, float]:
     sim.reset()
     sim.step_control(0.0)
     m, d = sim.model, sim.data
+    clock.mujoco_timers(True)
     for t in d.timer:
         t.duration, t.number = 0.0, 0
     start = time.perf_counter()
     mujoco.mj_step(m, d, nstep=steps)
     wall = time.perf_counter() - start
+    clock.mujoco_timers(False)
     out = {name: d.timer[getattr(mujoco.mjtTimer, f"mjTIMER_{name}")].duration * 1e6 / steps / sim.n
            for name in TIMERS}
     out["wall"] = wall * 1e6 / steps / sim.n
@@ -78,6 +85,18 @@ def before_after(sim: Simulation, steps: int, repeats: int = 5) -> tuple[float, 
     if again != states[1]:
         return best[0], best[1], None  # the bare step from a reset is not reproducible (state kept over reset)
     return best[0], best[1], states[0] == states[1]
+
+
+def clock_cost(sim: Simulation, steps: int, repeats: int = 5) -> tuple[float, float, bool]:
+    """CPU us per hull-step with MuJoCo's clock timing each stage, and with usv_mj's (reads 0)."""
+    best, states = {True: np.inf, False: np.inf}, {}
+    for _ in range(repeats):
+        for on in (True, False):
+            clock.mujoco_timers(on)
+            states[on], cost = trajectory(sim, steps)
+            best[on] = min(best[on], cost)
+    clock.mujoco_timers(False)
+    return best[True], best[False], states[True] == states[False]
 
 
 def flag_table(sim: Simulation, steps: int) -> list[tuple[str, float, float, bool]]:
@@ -125,6 +144,10 @@ def main(argv=None) -> None:
         before, after, same = before_after(sim, args.steps if sim.n < 50 else args.steps // 10)
         same = "n/a: not reproducible after reset" if same is None else same
         print(f"{name:38s} {before:7.2f} {after:7.2f} {1 - after / before:+6.0%} {same}")
+    print(f"\n{'scenario':38s} {'clock on':>8} {'clock off':>9} {'saves':>6} bit-identical   (CPU us per hull-step)")
+    for name, sim in sims.items():
+        on, off, same = clock_cost(sim, args.steps if sim.n < 50 else args.steps // 10)
+        print(f"{name:38s} {on:8.2f} {off:9.2f} {1 - off / on:+6.0%} {same}")
     if args.flags:
         print(f"\n{'scenario':38s} {'flag':>12} {'with':>7} {'without':>7} {'saves':>6} bit-identical")
         for name, sim in sims.items():

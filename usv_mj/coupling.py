@@ -32,6 +32,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from usv_mj import clock
 from usv_mj import hydrodynamics as hd
 
 # --- packed layouts ------------------------------------------------------------------------
@@ -295,6 +296,7 @@ def _install() -> None:
     if current is not None:
         raise RuntimeError("another mjcb_passive callback is installed; usv_mj needs that slot")
     mujoco.set_mjcb_passive(_passive_callback.ctypes)
+    clock.install()  # MuJoCo's stage timers off (~25 % of a bare step): usv_mj/clock.py
     _installed = True
 
 
