@@ -86,7 +86,9 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path, scenario=No
     for _ in range(repeats):
         for key, fn in (("full", full), ("logged", logged), ("bare", bare)):
             best[key] = min(best[key], _wall(fn))
-    best["bare"] -= min(_wall(sim.reset) for _ in range(repeats))  # bare() includes a reset; the others' runs do too
+    reset = min(_wall(sim.reset) for _ in range(repeats))  # each of the three includes one: not the run's
+    for key in ("full", "logged", "bare"):
+        best[key] -= reset
     best["control"] = control_only(sim, repeats)
     return {"name": name, "n": n, "seconds": sim_s, "steps": steps, **best}
 

@@ -20,9 +20,14 @@ import numpy as np
 
 from usv_mj.monitors import NUMERIC_LIMIT
 
-CAPACITY = 50  # log instants per compiled call (0.5 s at 100 Hz): the per-call Python, amortized
+CAPACITY = 400  # log instants per compiled call (4 s at 100 Hz): the per-call Python, amortized (50: +10 % run time)
 HULL_STEPS = 40_000  # at most this many hull-steps per call (~0.25 s of wall time): a killed run loses little
 _I = np.int64
+
+
+def capacity(sim) -> int:
+    """The records one call can fill: :data:`CAPACITY`, or fewer where :data:`HULL_STEPS` ends it first."""
+    return max(2, min(CAPACITY, HULL_STEPS // (sim.log_every * sim.substeps * sim.n) + 1))
 
 
 class NotCarried(Exception):
@@ -140,14 +145,15 @@ def _emit(sim, loop, records, m, why, history, recorder, progress, duration) -> 
 
 
 def run_records(sim, loop, records: Records, n_control: int, history, recorder, progress, duration: float,
-                per_call: int = CAPACITY - 1) -> None:
+                per_call: int | None = None) -> None:
     """``Simulation.run``'s loop for a :class:`usv_mj.fastloop_plan.PlantLoop`: the first log
     instant in Python (it starts the total variation), then calls of ``per_call`` log periods
-    into ``records`` (``Records(sim, CAPACITY)``, :attr:`Records.carried`)
-    (at most ``CAPACITY - 1``, and :data:`HULL_STEPS` hull-steps), each ending early on a
-    window's end, a contact or a check, as the Python loop would."""
+    into ``records`` (``Records(sim, capacity(sim))``, :attr:`Records.carried`)
+    (at most its capacity - 1, the default, and :data:`HULL_STEPS` hull-steps), each ending early on
+    a reference window's end, a contact or a check, as the Python loop would."""
     table, every, dt = sim.reference_table, sim.log_every, sim.control_dt
-    window = every * max(1, 2000 // every)
+    most = records.capacity - 1 if per_call is None else min(per_call, records.capacity - 1)
+    window = every * max(1, 2000 // every, most)  # reference rows sampled at once: a call's worth
     k_done = int(round(sim.data.time / dt))
     cap = HULL_STEPS // (every * sim.substeps * sim.n)  # log periods per call
     k, skip = 0, 0
@@ -160,7 +166,7 @@ def run_records(sim, loop, records: Records, n_control: int, history, recorder, 
             skip = 2
         if k >= n_control:
             return
-        periods = min(n_control - k, every * max(1, min(per_call, CAPACITY - 1, cap)))
+        periods = min(n_control - k, every * max(1, min(most, cap)))
         if table.precomputable:  # else the observed references' own window (usv_mj/fastloop_guidance.py)
             periods = min(periods, table.k0 + len(table.table) - k_done - k)
         records.bind()

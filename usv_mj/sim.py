@@ -14,7 +14,7 @@ import numpy as np
 from usv_mj.compose import Overrides, compose
 from usv_mj.fastloop import accumulate_tv as _accumulate_tv, control_block
 from usv_mj.fastloop_plan import plant_loop, reset_plant
-from usv_mj.fastloop_records import CAPACITY, Records, run_records
+from usv_mj.fastloop_records import Records, capacity, run_records
 from usv_mj.monitors import NUMERIC_LIMIT, ContactMonitor, EnvelopeMonitor, SimulationStopped  # noqa: F401 (re-exported)
 from usv_mj.reference_table import ReferenceTable
 from usv_mj.scenario import Scenario
@@ -233,10 +233,10 @@ class Simulation:
         stopped = None
         compiled = self._compiled_block()
         try:
-            records = Records(self, CAPACITY) if hasattr(compiled, "call") else None
+            records = Records(self, capacity(self)) if hasattr(compiled, "call") else None
             if records is not None and records.carried:  # the compiled block writes the records too
                 run_records(self, compiled, records, n_control, history, recorder, progress, duration,
-                            CAPACITY - 1 if records_per_call is None else records_per_call)
+                            records_per_call)
             else:
                 self._run_loop(compiled, n_control, history, recorder, progress, duration)
         except SimulationStopped as exc:
