@@ -88,7 +88,7 @@ def _specialize(loop, pairs, grouped):
         return None
     funcs = [(o.py_func, c.py_func) for o, c in pairs]
     modules = {loop.py_func.__module__, "usv_mj.fastloop", "usv_mj.fastloop_kernels", "usv_mj.fastloop_plant",
-               "usv_mj.coupling", "usv_mj.fastloop_guidance"} | {f.__module__ for pair in funcs for f in pair}
+               "usv_mj.coupling", "usv_mj.fastloop_guidance", "usv_mj.fastloop_borrow"} | {f.__module__ for pair in funcs for f in pair}
     try:
         body = _source(loop)
     except (OSError, TypeError, ValueError):  # no source to read (e.g. edited under a running process)
@@ -103,6 +103,7 @@ def _specialize(loop, pairs, grouped):
                             "_LAWS(eta, nu, tau_applied, ref_table[ref_row + j], dt, delta_hat, tau, laws)")
         body = body.replace("            _CTL_KERNEL(eta, nu, ref_table[ref_row + j], delta_hat, dt, tau, *ctl_state)\n", "")
         body = body.replace("obs_state, ctl_state", "laws", 1)
+        body = body.replace("obs_state, ctl_state = borrowed((obs_state, ctl_state))", "laws = borrowed(laws)", 1)
         laws = _laws_source(len(funcs))
     digest = hashlib.sha256(numba.__version__.encode() + body.encode() + laws.encode())
     for name in sorted(modules):

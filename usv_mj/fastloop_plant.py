@@ -17,6 +17,7 @@ import numpy as np
 from usv_mj.coupling import _f64, _i64
 from usv_mj.fastloop import _OFF_CTRL, _OFF_NCON, _OFF_QPOS, _OFF_QVEL, _OFF_TIME, _i32, accumulate_tv, applied_tau, read_state
 from usv_mj.coupling import _OFFSETS
+from usv_mj.fastloop_borrow import borrowed
 from usv_mj.fastloop_guidance import guide
 from usv_mj.fastloop_kernels import (allocate, clip, current_step, current_velocity, lumped_disturbance, mj_forward,
                                      mj_step, propeller_step, sensor_measure, wave_force, wind_gust, wind_load)
@@ -181,6 +182,11 @@ def plant_block(model_addr, data_addr, periods, substeps, skip, dt, dof, bmat, c
     every ``every``-th period the block records (:func:`record_row`), stopping first on a bad
     state (why 2, that period's control done) and after the record on a speed above max_speed
     or a non-finite record (3, 4). Why 1: a contact, after its period's physics; 0: all done."""
+    # Without reference counts (usv_mj/fastloop_borrow.py): the caller holds every array meanwhile.
+    obs_state, ctl_state = borrowed((obs_state, ctl_state))
+    (dof, bmat, ctrl_index, ref_table, work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav,
+     orc, gui, xi, logs) = borrowed((dof, bmat, ctrl_index, ref_table, work, delta_hat, tau, held, tv, current,
+                                     external, gen, thr, sen, cur, wnd, wav, orc, gui, xi, logs))
     ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
     big = 1 << 30
     qpos, qvel, ctrl = _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big), _f64(ptrs[_OFF_CTRL // 8], big)
