@@ -93,6 +93,44 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path, scenario=No
     return {"name": name, "n": n, "seconds": sim_s, "steps": steps, **best}
 
 
+def logging_row(name: str, cap: float, repeats: int, tmp: Path) -> dict | None:
+    """``full`` and ``logged`` of ``name`` at its own duration (at most ``cap`` simulated seconds,
+    ``cap / 10`` for 100 hulls and more), best of ``repeats``, interleaved, one reset subtracted."""
+    try:
+        base = load(name)
+    except ScenarioError:
+        return None
+    n = len(base.vessels)
+    sim_s = min(base.simulation.duration, cap if n < 50 else cap / 10)
+    sim = Simulation(base.with_simulation(duration=sim_s))
+    sim.run(min(sim_s, 0.1))
+    sim.reset()
+    usv_run.record(sim, tmp / "warmup.mcap", {"bench": True})
+    best = {"full": np.inf, "logged": np.inf}
+    for _ in range(repeats):
+        best["full"] = min(best["full"], _wall(lambda: (sim.reset(), sim.run())))
+        best["logged"] = min(best["logged"], _wall(lambda: (sim.reset(), usv_run.record(sim, tmp / f"{name}.mcap",
+                                                                                       {"bench": True}))))
+    reset = min(_wall(sim.reset) for _ in range(repeats))
+    return {"name": name, "n": n, "seconds": sim_s, "full": best["full"] - reset, "logged": best["logged"] - reset}
+
+
+def logging_table(cap: float, repeats: int, names) -> list[dict]:
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            row = logging_row(name, cap, repeats, Path(tmp))
+            if row:
+                rows.append(row)
+    print(f"\nlogging at each scenario's own duration (at most {cap:g} s simulated, {cap / 10:g} s for 100 hulls;"
+          f" best of {repeats})")
+    print(f"{'scenario':38s} {'hulls':>5} {'sim s':>6} {'full s':>7} {'logged s':>8} {'logging adds':>12}")
+    for r in rows:
+        print(f"{r['name']:38s} {r['n']:5d} {r['seconds']:6.1f} {r['full']:7.3f} {r['logged']:8.3f} "
+              f"{r['logged'] / r['full'] - 1:+12.1%}")
+    return rows
+
+
 def control_only(sim, repeats: int) -> float:
     """Wall time of the run's control steps alone in the compiled plant block (every period's
     measure, laws, actuation and fields, no physics: the state stays put), or NaN where the run
@@ -198,7 +236,7 @@ def verdict(ok: bool) -> str:
     return "met" if ok else "NOT MET"
 
 
-def targets(rows, suite_rows, batch, start) -> None:
+def targets(rows, suite_rows, batch, start, long_rows=()) -> None:
     print("\ntargets (issue 17)")
     for r in rows:
         realistic = any(s in r["name"] for s in REALISTIC)
@@ -209,8 +247,13 @@ def targets(rows, suite_rows, batch, start) -> None:
     if rows:
         worst = max(rows, key=lambda r: r["logged"] / r["full"])
         added = worst["logged"] / worst["full"] - 1
-        print(f"  logging adds <= 5 % to every scenario: worst {worst['name']} {added:+.1%}: "
-              f"{verdict(added <= TARGETS['logging'])}")
+        print(f"  logging adds <= 5 % to every scenario, {rows[0]['seconds']:g} s runs: worst {worst['name']} "
+              f"{added:+.1%}: {verdict(added <= TARGETS['logging'])}")
+    if long_rows:
+        worst = max(long_rows, key=lambda r: r["logged"] / r["full"])
+        added = worst["logged"] / worst["full"] - 1
+        print(f"  logging adds <= 5 % to every scenario, at its own duration: worst {worst['name']} "
+              f"({worst['seconds']:g} s) {added:+.1%}: {verdict(added <= TARGETS['logging'])}")
     if suite_rows:
         w = max(suite_rows, key=lambda r: r["ratio"])
         print(f"  suite env/physics <= 1.3 on every task: worst {w['task']} {w['ratio']:.2f}: "
@@ -255,7 +298,9 @@ def main(argv=None) -> None:
     parser.add_argument("--suite-steps", type=int, default=1000)
     parser.add_argument("--batch", type=int, default=16, help="K copies in the batch")
     parser.add_argument("--scenarios", nargs="*", default=None)
-    parser.add_argument("--skip", nargs="*", default=(), choices=("scenarios", "otter", "suite", "batch", "start"))
+    parser.add_argument("--logging-cap", type=float, default=20.0,
+                        help="the own-duration logging table: at most this many simulated seconds (100 hulls: /10)")
+    parser.add_argument("--skip", nargs="*", default=(), choices=("scenarios", "logging", "otter", "suite", "batch", "start"))
     args = parser.parse_args(argv)
     print(f"MuJoCo {mujoco.__version__}, {os.cpu_count()} CPUs ({cpu_model()}), load {os.getloadavg()[0]:.1f}, "
           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; wall clock, best of {args.repeats}")
@@ -267,6 +312,9 @@ def main(argv=None) -> None:
                 if row:
                     rows.append(row)
         scenario_table(rows)
+    long_rows = []
+    if "logging" not in args.skip:
+        long_rows = logging_table(args.logging_cap, min(args.repeats, 3), args.scenarios or bundled())
     otter = []
     if "otter" not in args.skip:
         with tempfile.TemporaryDirectory() as tmp:
@@ -287,7 +335,7 @@ def main(argv=None) -> None:
     if start:
         print(f"\nstart: usv-mj --help {start['help']:.2f} s, 1 s usv-mj run open_loop_turn {start['run']:.2f} s "
               f"(best of {args.repeats}, warm caches)")
-    targets(rows, suite_rows, batch, start)
+    targets(rows, suite_rows, batch, start, long_rows)
     otter_targets(otter)
     print(f"\nload average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
 
