@@ -153,7 +153,9 @@ class FiniteRecords:
             finite = np.zeros(len(t), bool)  # not (m, n, k): the per-instant check names it
         good = len(t) if finite.all() else int(np.argmin(finite))
         keep = (self._count + np.arange(good)) % self._every == 0
-        if keep.any():
+        if good == len(t) and self._every == 1:  # logcost: every instant kept, no copies
+            write_block(self._rec, t, fields)
+        elif keep.any():
             write_block(self._rec, t[:good][keep], {k: v[:good][keep] for k, v in fields.items()})
         self._count += good
         if good < len(t):

@@ -3,6 +3,7 @@ state, pose and transform message of the block encoded at once (usv_mj.recording
 """
 from __future__ import annotations
 
+import copy
 import re
 import struct
 
@@ -108,6 +109,13 @@ class StateBlocks:
 
     def __len__(self) -> int:
         return len(self.t) + len(self._later)
+
+    def spare(self) -> StateBlocks:
+        """An empty block like this one: the encoding's parts shared (read only), its own buffers."""
+        other = copy.copy(self)
+        other.values, other.ns, other._out = np.empty_like(self.values), np.empty_like(self.ns), np.empty_like(self._out)
+        other.t, other._later = [], []
+        return other
 
     def clear(self) -> None:
         self.t, self._later = [], []

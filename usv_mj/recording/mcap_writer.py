@@ -6,6 +6,7 @@ the library's order, so readers see a file ``mcap.Writer`` could have made.
 """
 from __future__ import annotations
 
+import functools
 import struct
 import zlib
 
@@ -75,8 +76,8 @@ class FastWriter:
         self._zstd = zstandard.ZstdCompressor()
         self._chunk_messages = 0
         self._chunk_start = self._chunk_end = 0
-        self._schemas: dict[int, Schema] = {}
-        self._channels: dict[int, Channel] = {}
+        self._schemas: dict[int, bytes] = {}  # id -> the serialized record
+        self._channels: dict[int, bytes] = {}
         self._chunk_indexes: list[ChunkIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
@@ -88,11 +89,9 @@ class FastWriter:
     def _flush_records(self) -> None:
         self._stream.write(self._rb.end())
 
-    def _chunk_record(self, record) -> None:
+    def _chunk_record(self, data: bytes) -> None:
         """Append a schema or channel record to the open chunk (cut if it is full)."""
-        rb = RecordBuilder()
-        record.write(rb)
-        self._chunk += rb.end()
+        self._chunk += data
         if len(self._chunk) > self._chunk_size:
             self._finalize_chunk()
 
@@ -111,19 +110,18 @@ class FastWriter:
         self._flush_records()
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
-        schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
-        self._schemas[schema.id] = schema
-        self._chunk_record(schema)
-        return schema.id
+        schema_id = len(self._schemas) + 1
+        self._schemas[schema_id] = record = _schema_record(schema_id, data, encoding, name)
+        self._chunk_record(record)
+        return schema_id
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int,
                          metadata: dict[str, str] | None = None) -> int:
-        channel = Channel(id=len(self._channels) + 1, topic=topic,
-                          message_encoding=message_encoding, schema_id=schema_id,
-                          metadata=dict(metadata or {}))
-        self._channels[channel.id] = channel
-        self._chunk_record(channel)
-        return channel.id
+        channel_id = len(self._channels) + 1
+        self._channels[channel_id] = record = _channel_record(channel_id, topic, message_encoding, schema_id,
+                                                              tuple((metadata or {}).items()))
+        self._chunk_record(record)
+        return channel_id
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int) -> None:
         chunk = self._chunk
@@ -276,8 +274,8 @@ class FastWriter:
         offsets = []
         for opcode, records in self._summary_groups():
             start = summary.count
-            for record in records:
-                record.write(summary)
+            for record in records:  # a schema or channel record is its bytes
+                summary.write(record) if isinstance(record, bytes) else record.write(summary)
             offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
                                          group_length=summary.count - start))
         offset_start = summary_start + summary.count
@@ -305,6 +303,24 @@ class FastWriter:
                 (Opcode.CHUNK_INDEX, self._chunk_indexes),
                 (Opcode.ATTACHMENT_INDEX, self._attachment_indexes),
                 (Opcode.METADATA_INDEX, self._metadata_indexes)]
+
+
+@functools.lru_cache(maxsize=64)
+def _schema_record(schema_id: int, data: bytes, encoding: str, name: str) -> bytes:
+    """The serialized Schema record, as ``mcap`` writes it (once per process: a run repeated in
+    one process registers the same schemas)."""
+    rb = RecordBuilder()
+    Schema(id=schema_id, data=data, encoding=encoding, name=name).write(rb)
+    return rb.end()
+
+
+@functools.lru_cache(maxsize=1024)
+def _channel_record(channel_id: int, topic: str, encoding: str, schema_id: int, metadata: tuple) -> bytes:
+    """The serialized Channel record (``metadata`` its items), as ``mcap`` writes it (once per process)."""
+    rb = RecordBuilder()
+    Channel(id=channel_id, topic=topic, message_encoding=encoding, schema_id=schema_id,
+            metadata=dict(metadata)).write(rb)
+    return rb.end()
 
 
 def finish(writer: FastWriter, stream: WriteThrough, end: dict | None = None,

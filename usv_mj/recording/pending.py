@@ -1,17 +1,25 @@
 """The recorder's instants between ``write_state`` and the file: a block being filled, and (with
-``background=True``) a writer thread that encodes and writes full blocks off the caller's thread.
+``background=True``) the process's writer thread, which encodes and writes full blocks off the
+caller's thread.
 
 The thread spends most of a block in code that releases the GIL (the compiled encoder,
 ``usv_mj.recording.bulk.encode_block``; zstd; the file write). It and the caller never touch the
 MCAP writer at the same time: before the recorder writes anything itself (scene, event, flush,
-the footer) it waits until the thread has written every block handed over (:meth:`Pending.settle`).
-At most ``DEPTH`` full blocks wait for the thread; a caller that outruns it waits for a free one,
-so a SIGKILL loses at most those, the block being filled and the open chunk (each block is also
-handed over every ``FLUSH_INTERVAL_S`` of wall time, see ``usv_mj.recording.recorder``).
+the footer) it waits until the thread has written every block handed over (:meth:`Pending.settle`);
+a block still in the caller's hands when the thread is idle is then written by the caller itself
+(no thread wake-up to wait for). At most ``DEPTH`` full blocks wait for the thread; a caller that
+outruns it waits for a free one, so a SIGKILL loses at most those, the block being filled and the
+open chunk (each block is also handed over every ``FLUSH_INTERVAL_S`` of wall time, see
+``usv_mj.recording.recorder``, and whenever the caller offers it to an idle thread, :meth:`Pending.offer`).
 An error on the thread (e.g. a full disk) is raised in the caller at its next hand-over.
+
+One writer thread serves every recorder of a process (started with the first, in order of
+hand-over; a forked child starts its own): starting a thread per run cost ~0.6 ms of the
+caller's time (``bench/bench_logcost.py``).
 """
 from __future__ import annotations
 
+import os
 import queue
 import signal
 import threading
@@ -19,23 +27,56 @@ import threading
 DEPTH = 2  # full blocks that may wait for the writer thread
 
 
+class _Thread:
+    """The process's writer thread: runs ``pending._write(block, flush)`` of each job, in order."""
+
+    jobs: queue.SimpleQueue | None = None
+    lock = threading.Lock()
+
+    @classmethod
+    def submit(cls, job) -> None:
+        if cls.jobs is None:
+            with cls.lock:
+                if cls.jobs is None:
+                    jobs: queue.SimpleQueue = queue.SimpleQueue()
+                    threading.Thread(target=cls._run, args=(jobs,), name="usv-mj recorder", daemon=True).start()
+                    cls.jobs = jobs
+        cls.jobs.put(job)
+
+    @staticmethod
+    def _run(jobs) -> None:
+        # SIGINT/SIGTERM go to the caller's thread only: the recorder holds them off there while it
+        # writes the footer, which a signal taken by this thread would otherwise interrupt.
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        while True:
+            pending, block, flush = jobs.get()
+            pending._written(block, flush)
+            del pending, block
+
+    @classmethod
+    def forget(cls) -> None:  # in a forked child: the parent's thread is not there
+        cls.jobs, cls.lock = None, threading.Lock()
+
+
+os.register_at_fork(after_in_child=_Thread.forget)
+
+
 class Pending:
     """The blocks of one recorder; ``make_block()`` builds an empty
-    :class:`usv_mj.recording.blocks.StateBlocks`."""
+    :class:`usv_mj.recording.blocks.StateBlocks` (whose ``spare()`` builds another like it)."""
 
     def __init__(self, writer, make_block, *, background: bool):
         self.writer = writer
         self.block = make_block()
-        self._thread = None
+        self._background = background
         if background:
-            self._free: queue.Queue = queue.Queue()
+            self._free: queue.SimpleQueue = queue.SimpleQueue()
             for _ in range(DEPTH):
-                self._free.put(make_block())
-            self._todo: queue.Queue = queue.Queue()
+                self._free.put(self.block.spare())
+            self._busy = 0  # blocks handed over and not yet written
+            self._idle = threading.Condition(threading.Lock())
             self._error: BaseException | None = None
             self._failed = False
-            self._thread = threading.Thread(target=self._run, name="usv-mj recorder", daemon=True)
-            self._thread.start()
 
     def add(self, t: float, ns: int, state) -> None:
         """One instant into the block; a full block is handed over."""
@@ -50,6 +91,14 @@ class Pending:
             if full:
                 self.hand_over(flush=False)
 
+    def offer(self) -> None:
+        """Hand the block over now if the thread is idle (nothing handed over still unwritten): it
+        encodes while the caller computes (a compiled call releases the GIL) instead of at the next
+        full block or at ``close``, where the caller would wait for it; a busy thread is left alone
+        (the block grows: fewer, larger hand-overs)."""
+        if self._background and len(self.block) and not self._busy:
+            self.hand_over(flush=False)
+
     def later(self, channel: int, ns: int, make) -> None:
         """A message whose payload ``make()`` is computed with the block (on the thread, if any),
         after its instants so far. (Handing the block over at once measured costlier in process CPU
@@ -58,59 +107,60 @@ class Pending:
 
     def hand_over(self, *, flush: bool) -> None:
         """Encode and write the block (on the thread, if any); ``flush``: then cut the chunk."""
-        if self._thread is None:
+        if not self._background:
             if len(self.block):
                 self.writer.add_encoded(*self.block.encode())
             if flush:
                 self.writer.flush()
             return
         self._raise()
-        self._todo.put((self.block, flush))
+        with self._idle:
+            self._busy += 1
+        _Thread.submit((self, self.block, flush))
         self.block = self._free.get()
 
     def settle(self) -> None:
-        """Everything added so far is in the writer's chunk; the thread is idle."""
-        if self._thread is None:
+        """Everything added so far is in the writer's chunk; the thread has nothing of it left."""
+        if not self._background:
             self.hand_over(flush=False)
             return
-        if len(self.block):
-            self.hand_over(flush=False)
-        self._todo.join()
+        with self._idle:
+            while self._busy:
+                self._idle.wait()
         self._raise()
+        if len(self.block):  # the thread is idle: the caller writes the block itself
+            self._write(self.block, False)
+            self._raise()
 
     def close(self) -> None:
-        """Settle and stop the thread (the recorder's finalizer, before the footer)."""
-        try:
-            self.settle()
-        finally:
-            if self._thread is not None and self._thread.is_alive():
-                self._todo.put(None)
-                self._thread.join()
+        """Settle (the recorder's finalizer, before the footer)."""
+        self.settle()
 
     def _raise(self) -> None:
         if self._error is not None:
             error, self._error = self._error, None
             raise error
 
-    def _run(self) -> None:
-        # SIGINT/SIGTERM go to the caller's thread only: the recorder holds them off there while it
-        # writes the footer, which a signal taken by this thread would otherwise interrupt.
-        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-        while True:
-            item = self._todo.get()
-            if item is None:
-                self._todo.task_done()
-                return
-            block, flush = item
-            try:
-                if not self._failed:  # after an error the file is lost: drop what comes
-                    if len(block):
-                        self.writer.add_encoded(*block.encode())
-                    if flush:
-                        self.writer.flush()
-            except BaseException as exc:  # raised in the caller (_raise)
-                self._error, self._failed = exc, True
-            finally:
-                block.clear()
-                self._free.put(block)
-                self._todo.task_done()
+    def _write(self, block, flush: bool) -> None:
+        """Encode and write ``block`` (then cut the chunk if ``flush``) and empty it; an error is
+        kept for the caller (:meth:`_raise`) and the blocks after it are dropped (the file is lost)."""
+        try:
+            if not self._failed:
+                if len(block):
+                    self.writer.add_encoded(*block.encode())
+                if flush:
+                    self.writer.flush()
+        except BaseException as exc:  # raised in the caller (_raise)
+            self._error, self._failed = exc, True
+        finally:
+            block.clear()
+
+    def _written(self, block, flush: bool) -> None:
+        """The writer thread's job: :meth:`_write`, then ``block`` is free again."""
+        try:
+            self._write(block, flush)
+        finally:
+            self._free.put(block)
+            with self._idle:
+                self._busy -= 1
+                self._idle.notify_all()

@@ -231,6 +231,7 @@ class Recorder:
             pending.add_block(t[start:], np.rint(t[start:] * 1e9).astype(np.int64), {k: v[start:] for k, v in fields.items()})
             self.last_time = self._end["last_logged_time"] = float(t[-1])
             self._maybe_flush(pending)
+        pending.offer()  # a block of instants: the caller is about to compute the next one
 
     def _maybe_flush(self, pending) -> None:
         now = time.monotonic()

@@ -121,16 +121,17 @@ class SeaComponents:
         """zeta [m] ``(len(ys), len(xs))`` at time ``t`` [s] at the points ``(origin[0] + xs[i],
         origin[1] + ys[j])`` [m]: ``Re(E_y diag(A) E_x)``, ``E_x = e^{-i k_x xs}``, ``A = a e^{i(omega t
         - k_x x_0 - k_y y_0 + phase)}``, as real matrix products. The factors of ``xs`` and ``ys`` are
-        cached, the origin is folded into ``A``: a grid that moves keeps them. Not thread-safe."""
+        cached, the origin is folded into ``A``: a grid that moves keeps them."""
         xs, ys = np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)
         key = (xs.tobytes(), ys.tobytes())
         k = self.omega ** 2 / self.g
         kx, ky = k * np.cos(self.theta), k * np.sin(self.theta)
-        if getattr(self, "_key", None) != key:
+        cached = getattr(self, "_factors", None)  # (key, factors): one attribute, set at once
+        if cached is None or cached[0] != key:
             px, py = np.multiply.outer(kx, xs), np.multiply.outer(ys, ky)   # (K, nx), (ny, K)
-            object.__setattr__(self, "_factors", (np.cos(px), np.sin(px), np.cos(py), np.sin(py)))
-            object.__setattr__(self, "_key", key)
-        cx, sx, cy, sy = self._factors
+            cached = (key, (np.cos(px), np.sin(px), np.cos(py), np.sin(py)))
+            object.__setattr__(self, "_factors", cached)
+        cx, sx, cy, sy = cached[1]
         arg = self.omega * float(t) - kx * float(origin[0]) - ky * float(origin[1]) + self.phase
         ar, ai = self.amplitude * np.cos(arg), self.amplitude * np.sin(arg)
         # e^{-i k_y y} A e^{-i k_x x}: real part of (cy - i sy)(ar + i ai)(cx - i sx)
@@ -151,15 +152,42 @@ class SeaComponents:
         return c[0] + offsets, c[1] + offsets, self.grid(t, offsets, offsets, origin=c)
 
 
+_SEEN: dict[tuple, SeaComponents] = {}  # the seas logged lately, by content: their grid factors and JSON kept
+_SEEN_MAX = 8
+
+
+def _seen(sea: SeaComponents) -> SeaComponents:
+    """``sea``, or the equal sea logged before (whose grid factors and JSON are computed: a run
+    repeated in one process, e.g. a benchmark's or a sweep's, pays them once)."""
+    key = (sea.omega.tobytes(), sea.theta.tobytes(), sea.phase.tobytes(), sea.amplitude.tobytes(), sea.g,
+           repr(sea.spectrum), sea.vessels)
+    found = _SEEN.get(key)
+    if found is None:
+        while len(_SEEN) >= _SEEN_MAX:
+            _SEEN.pop(next(iter(_SEEN)))
+        found = _SEEN[key] = sea
+    return found
+
+
 def seas(sim) -> list[SeaComponents]:
     """The seas of a simulation: every :class:`Waves` among its environment's body forces."""
     names = list(sim.names)
-    return [SeaComponents.of(model, [names[i] for i in index])
+    return [_seen(SeaComponents.of(model, [names[i] for i in index]))
             for model, index in getattr(sim.environment, "forces", ()) if isinstance(model, Waves)]
 
 
+def _sea_json(sea: SeaComponents) -> str:
+    text = getattr(sea, "_json", None)
+    if text is None:
+        text = json.dumps(sea.to_dict())
+        object.__setattr__(sea, "_json", text)
+    return text
+
+
 def components_message(t: float, sea_list: list[SeaComponents]) -> bytes:
-    return json.dumps({"t": float(t), "seas": [s.to_dict() for s in sea_list]}).encode()
+    """``json.dumps({"t": t, "seas": [s.to_dict() ...]})``, each sea's part dumped once per sea."""
+    return ('{"t": ' + json.dumps(float(t)) + ', "seas": [' + ", ".join(_sea_json(s) for s in sea_list)
+            + "]}").encode()
 
 
 def read_components(path: str | PathLike) -> list[SeaComponents]:
