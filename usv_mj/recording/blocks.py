@@ -96,6 +96,7 @@ class StateBlocks:
                             _bytes(b"".join(frames)),
                             np.concatenate([[0], np.cumsum([len(f) for f in frames])]).astype(np.int64))
         self._channels = np.array(channels, np.int64)
+        self._channel_rows = np.tile(self._channels, capacity)  # every instant's channels (read only, shared)
         column = dict(zip(layout.keys, np.cumsum([0] + [k for _, k in layout.fields]).tolist()))
         self._eta, self._eta6 = column["eta"], column.get(FULL_STATE[0])
         self._full = None if full is None or not np.any(full) else np.asarray(full, dtype=bool)
@@ -167,7 +168,7 @@ class StateBlocks:
         data = self._out[:end].tobytes()
         if flags.any():
             data, starts = self._splice(data, starts, flags, per)
-        channels = np.tile(self._channels, m)
+        channels = self._channel_rows[:m * per]
         times = np.repeat(ns, per)
         if self._later:
             data, starts, channels, times = self._insert_later(data, starts, channels, times, per)

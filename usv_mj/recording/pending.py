@@ -25,6 +25,7 @@ import signal
 import threading
 
 DEPTH = 2  # full blocks that may wait for the writer thread
+OFFER_FRACTION = 4  # Pending.offer hands a block over from capacity // OFFER_FRACTION instants on
 
 
 class _Thread:
@@ -74,6 +75,8 @@ class Pending:
             for _ in range(DEPTH):
                 self._free.put(self.block.spare())
             self._busy = 0  # blocks handed over and not yet written
+            # a block is offered once a quarter full: each block costs ~0.15 ms of encoder set-up
+            self._offered = max(1, self.block.capacity // OFFER_FRACTION)
             self._idle = threading.Condition(threading.Lock())
             self._error: BaseException | None = None
             self._failed = False
@@ -92,11 +95,12 @@ class Pending:
                 self.hand_over(flush=False)
 
     def offer(self) -> None:
-        """Hand the block over now if the thread is idle (nothing handed over still unwritten): it
-        encodes while the caller computes (a compiled call releases the GIL) instead of at the next
-        full block or at ``close``, where the caller would wait for it; a busy thread is left alone
-        (the block grows: fewer, larger hand-overs)."""
-        if self._background and len(self.block) and not self._busy:
+        """Hand the block over now if the thread is idle (nothing handed over still unwritten) and the
+        block holds at least ``capacity // OFFER_FRACTION`` instants: it encodes while the caller
+        computes (a compiled call releases the GIL) instead of at the next full block or at
+        ``close``, where the caller would wait for it; a busy thread is left alone (the block
+        grows: fewer, larger hand-overs)."""
+        if self._background and len(self.block) >= self._offered and not self._busy:
             self.hand_over(flush=False)
 
     def later(self, channel: int, ns: int, make) -> None:
