@@ -12,7 +12,9 @@ the same simulation, 2 s simulated, 0.2 s for 100 hulls, interleaved, best of ``
   first compiled call (``setup``: file, metadata, scene, schemas, the first instant), the Python
   between the compiled calls beyond the unlogged run's, after the last call (``close``: the last
   block, the last chunk's zstd, the summary), and the writer thread's CPU time per run
-  (``usv_mj.recording.pending``'s jobs; ``surfaces`` the ``/sea/surface`` messages among it).
+  (``usv_mj.recording.pending``'s jobs; ``surfaces`` the ``/sea/surface`` messages among it); the
+  same phases in the main thread's CPU time (what it costs there, waits for the writer or the GIL
+  left out).
 """
 from __future__ import annotations
 
@@ -47,11 +49,11 @@ class Probe:
         probe = self
 
         def call(self, *a, **k):
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.thread_time()
             try:
                 return real_call(self, *a, **k)
             finally:
-                probe.calls.append((start, time.perf_counter()))
+                probe.calls.append((start, time.perf_counter(), cpu, time.thread_time()))
 
         def on_thread(real, attr):
             def timed(self, *a, **k):
@@ -69,14 +71,19 @@ class Probe:
         sea_log.SurfaceRecords._surface = on_thread(real_surface, "surface_cpu")
 
     def run(self, fn) -> tuple:
-        """(wall, process cpu, main cpu, before the first call, between calls, after the last)."""
+        """(wall, process cpu, main cpu, then before the first call, between calls, after the last
+        call: in wall time, then in the main thread's cpu time)."""
         self.calls.clear()
         w, c, m = time.perf_counter(), time.process_time(), time.thread_time()
         fn()
         w1, c1, m1 = time.perf_counter(), time.process_time(), time.thread_time()
-        first, last = (self.calls[0][0], self.calls[-1][1]) if self.calls else (w1, w1)
-        inside = sum(b - a for a, b in self.calls)
-        return w1 - w, c1 - c, m1 - m, first - w, (last - first) - inside, w1 - last
+        calls = self.calls or [(w1, w1, m1, m1)]
+        out = [w1 - w, c1 - c, m1 - m]
+        for start, end, a, b in ((w, w1, 0, 1), (m, m1, 2, 3)):
+            first, last = calls[0][a], calls[-1][b]
+            inside = sum(x[b] - x[a] for x in calls)
+            out += [first - start, (last - first) - inside, end - last]
+        return tuple(out)
 
 
 def measure(name: str, seconds: float, repeats: int, tmp: Path, probe: Probe) -> None:
@@ -93,7 +100,7 @@ def measure(name: str, seconds: float, repeats: int, tmp: Path, probe: Probe) ->
         usv_run.record(sim, tmp / f"{name}.mcap", {"bench": True})
     logged()  # the encoder's numba cache, the writer thread
     full()
-    best = {"full": [float("inf")] * 6, "logged": [float("inf")] * 6}
+    best = {"full": [float("inf")] * 9, "logged": [float("inf")] * 9}
     thread = surface = float("inf")
     for _ in range(repeats):
         for key, fn in (("full", full), ("logged", logged)):
@@ -105,7 +112,9 @@ def measure(name: str, seconds: float, repeats: int, tmp: Path, probe: Probe) ->
           f"logging adds {g[0] / f[0] - 1:+.1%} wall, {g[1] / f[1] - 1:+.1%} process cpu, "
           f"{g[2] / f[2] - 1:+.1%} main-thread cpu")
     print(f"  main thread, logged - full [ms]: setup {(g[3] - f[3]) * 1e3:+.2f}, between calls {(g[4] - f[4]) * 1e3:+.2f}, "
-          f"close {(g[5] - f[5]) * 1e3:+.2f}; writer thread cpu {thread * 1e3:.2f} ms (surfaces {surface * 1e3:.2f})")
+          f"close {(g[5] - f[5]) * 1e3:+.2f}; in main-thread cpu: setup {(g[6] - f[6]) * 1e3:+.2f}, between calls "
+          f"{(g[7] - f[7]) * 1e3:+.2f}, close {(g[8] - f[8]) * 1e3:+.2f}; writer thread cpu {thread * 1e3:.2f} ms "
+          f"(surfaces {surface * 1e3:.2f})")
 
 
 def main() -> None:

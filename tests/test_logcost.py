@@ -43,19 +43,19 @@ def test_offered_blocks_and_the_shared_thread_write_the_reference_bytes(tmp_path
     assert pending._Thread.jobs is not None
 
 
-def test_a_block_is_offered_to_the_idle_thread_at_a_quarter_full(tmp_path):
+def test_a_block_is_offered_to_the_idle_thread_once_it_holds_a_few_instants(tmp_path):
     rec = Recorder(tmp_path / "offer.mcap", vessels=["a", "b"])
     rec._pending.settle()
     fields = {"eta": np.zeros((3, 2, 3)), "nu": np.zeros((3, 2, 3))}
-    rec.write_block(np.arange(3) / 100, fields)  # the first instant fixes the layout; 3 < a quarter
+    rec.write_block(np.arange(3) / 100, fields)  # the first instant fixes the layout; 3 < capacity // OFFER_FRACTION
     block = rec._pending.pending.block
     assert len(block) == 3 and block.capacity // pending.OFFER_FRACTION > 3
-    quarter = block.capacity // pending.OFFER_FRACTION
-    fields = {k: np.zeros((quarter, 2, 3)) for k in fields}
-    rec.write_block(np.arange(3, 3 + quarter) / 100, fields)
+    few = block.capacity // pending.OFFER_FRACTION
+    fields = {k: np.zeros((few, 2, 3)) for k in fields}
+    rec.write_block(np.arange(3, 3 + few) / 100, fields)
     assert rec._pending.pending.block is not block  # handed over (the thread was idle)
     rec.close()
-    assert len(list(make_reader(open(tmp_path / "offer.mcap", "rb")).iter_messages())) == (3 + quarter) * 5
+    assert len(list(make_reader(open(tmp_path / "offer.mcap", "rb")).iter_messages())) == (3 + few) * 5
 
 
 def _child(path, states, out) -> None:
@@ -102,3 +102,20 @@ def test_a_repeated_logged_run_writes_the_same_messages(tmp_path):
             logs.append([(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages()])
     assert logs[0] == logs[1]
     assert sum(topic == sea_log.SURFACE_TOPIC for topic, *_ in logs[0]) == 3
+
+
+def test_a_scene_built_again_is_the_same_bytes_and_new_content_is_built_anew():
+    from usv_mj.recording import scene_update as scene
+    hulls = {"a": (2.0, 1.0, 0.5)}
+    track = np.column_stack([np.linspace(0, 5, 50), np.zeros(50)])
+    first = scene.scene_update(0, hulls=hulls, references={"a": track}, obstacles=[{"kind": "sphere", "pos": [1, 2], "radius": 0.5}])
+    assert first == scene._build(0, hulls, {"a": track}, [{"kind": "sphere", "pos": [1, 2], "radius": 0.5}])
+    assert scene.scene_update(0, hulls=dict(hulls), references={"a": track.copy()},
+                              obstacles=[{"kind": "sphere", "pos": [1, 2], "radius": 0.5}]) == first
+    moved = track.copy()
+    moved[7, 1] = 1e-9
+    assert scene.scene_update(0, hulls=hulls, references={"a": moved}, obstacles=[
+        {"kind": "sphere", "pos": [1, 2], "radius": 0.5}]) == scene._build(0, hulls, {"a": moved}, [
+        {"kind": "sphere", "pos": [1, 2], "radius": 0.5}]) != first
+    with pytest.raises(ValueError, match="expected"):
+        scene.scene_update(0, hulls=hulls, references={"a": np.zeros(3)})

@@ -25,7 +25,7 @@ import signal
 import threading
 
 DEPTH = 2  # full blocks that may wait for the writer thread
-OFFER_FRACTION = 4  # Pending.offer hands a block over from capacity // OFFER_FRACTION instants on
+OFFER_FRACTION = 16  # Pending.offer hands a block over from capacity // OFFER_FRACTION instants on
 
 
 class _Thread:
@@ -75,7 +75,8 @@ class Pending:
             for _ in range(DEPTH):
                 self._free.put(self.block.spare())
             self._busy = 0  # blocks handed over and not yet written
-            # a block is offered once a quarter full: each block costs ~0.15 ms of encoder set-up
+            # a block is offered from 1/16 full on: each block costs ~0.15 ms of encoder set-up, a block
+            # left for close costs its whole encoding there (serialized, with its sea surfaces)
             self._offered = max(1, self.block.capacity // OFFER_FRACTION)
             self._idle = threading.Condition(threading.Lock())
             self._error: BaseException | None = None

@@ -20,10 +20,27 @@ _DEFAULT_OBSTACLE_HEIGHT_M = 0.5  # the scenario's default (usv_mj.scenario)
 _POINTS = np.dtype([("tag", "u1"), ("len", "u1"), ("tx", "u1"), ("x", "<f8"), ("ty", "u1"), ("y", "<f8")])
 
 
+_BUILT: dict[tuple, bytes] = {}  # the scenes built lately, by content (a run repeated in one process)
+_BUILT_MAX = 4
+
+
 def scene_update(ns: int, *, hulls: dict[str, tuple[float, float, float]],
                  references: dict[str, np.ndarray] | None = None,
                  obstacles: list[dict] | None = None) -> bytes:
-    """The serialised ``SceneUpdate`` at ``ns`` [ns]; see :meth:`Recorder.write_scene`."""
+    """The serialised ``SceneUpdate`` at ``ns`` [ns]; see :meth:`Recorder.write_scene`. The same
+    content again is the same bytes, built once (100 hulls' tracks: ~6 ms of protobuf)."""
+    tracks = tuple((name, np.shape(xy), np.asarray(xy, dtype=float).tobytes()) for name, xy in (references or {}).items())
+    key = (int(ns), repr(list(hulls.items())), tracks, repr(obstacles))
+    data = _BUILT.get(key)
+    if data is None:
+        data = _build(ns, hulls, references, obstacles)
+        while len(_BUILT) >= _BUILT_MAX:
+            _BUILT.pop(next(iter(_BUILT)))
+        _BUILT[key] = data
+    return data
+
+
+def _build(ns: int, hulls, references, obstacles) -> bytes:
     update = SceneUpdate()
     for vessel, size in hulls.items():
         _add_hull(_entity(update, ns, vessel, f"{vessel}/hull", frame_locked=True), size)
