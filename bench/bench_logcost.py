@@ -14,7 +14,7 @@ the same simulation, 2 s simulated, 0.2 s for 100 hulls, interleaved, best of ``
   block, the last chunk's zstd, the summary), and the writer thread's CPU time per run
   (``usv_mj.recording.pending``'s jobs; ``surfaces`` the ``/sea/surface`` messages among it); the
   same phases in the main thread's CPU time (what it costs there, waits for the writer or the GIL
-  left out).
+  left out), and how many blocks the recorder handed to its writer thread in the last logged run.
 """
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from usv_mj import run as usv_run  # noqa: E402
 from usv_mj.fastloop_plan import PlantLoop  # noqa: E402
-from usv_mj.recording import blocks, mcap_writer  # noqa: E402
+from usv_mj.recording import blocks, mcap_writer, pending  # noqa: E402
 from usv_mj.recording import sea as sea_log  # noqa: E402
 from usv_mj.scenario import load  # noqa: E402
 from usv_mj.sim import Simulation  # noqa: E402
@@ -43,7 +43,7 @@ class Probe:
     """Wall time of the compiled calls (first start, last end, sum) and the writer thread's CPU."""
 
     def __init__(self):
-        self.calls, self.thread_cpu, self.surface_cpu = [], 0.0, 0.0
+        self.calls, self.thread_cpu, self.surface_cpu, self.hand_overs = [], 0.0, 0.0, 0
         real_call, real_encode = PlantLoop.call, blocks.StateBlocks.encode
         real_add, real_surface = mcap_writer.FastWriter.add_encoded, sea_log.SurfaceRecords._surface
         probe = self
@@ -66,6 +66,12 @@ class Probe:
                     setattr(probe, attr, getattr(probe, attr) + time.thread_time() - start)
             return timed
         PlantLoop.call = call
+        real_hand = pending.Pending.hand_over
+
+        def hand_over(self, *a, **k):
+            probe.hand_overs += 1
+            return real_hand(self, *a, **k)
+        pending.Pending.hand_over = hand_over
         blocks.StateBlocks.encode = on_thread(real_encode, "thread_cpu")
         mcap_writer.FastWriter.add_encoded = on_thread(real_add, "thread_cpu")
         sea_log.SurfaceRecords._surface = on_thread(real_surface, "surface_cpu")
@@ -105,8 +111,10 @@ def measure(name: str, seconds: float, repeats: int, tmp: Path, probe: Probe) ->
     for _ in range(repeats):
         for key, fn in (("full", full), ("logged", logged)):
             probe.thread_cpu = probe.surface_cpu = 0.0
+            probe.hand_overs = 0
             best[key] = [min(b, x) for b, x in zip(best[key], probe.run(fn))]
         thread, surface = min(thread, probe.thread_cpu), min(surface, probe.surface_cpu)
+        hand_overs = probe.hand_overs
     f, g = best["full"], best["logged"]
     print(f"{name}: {len(base.vessels)} hull(s), {sim_s:g} s; full {f[0] * 1e3:.1f} ms wall {f[1] * 1e3:.1f} ms cpu; "
           f"logging adds {g[0] / f[0] - 1:+.1%} wall, {g[1] / f[1] - 1:+.1%} process cpu, "
@@ -114,7 +122,7 @@ def measure(name: str, seconds: float, repeats: int, tmp: Path, probe: Probe) ->
     print(f"  main thread, logged - full [ms]: setup {(g[3] - f[3]) * 1e3:+.2f}, between calls {(g[4] - f[4]) * 1e3:+.2f}, "
           f"close {(g[5] - f[5]) * 1e3:+.2f}; in main-thread cpu: setup {(g[6] - f[6]) * 1e3:+.2f}, between calls "
           f"{(g[7] - f[7]) * 1e3:+.2f}, close {(g[8] - f[8]) * 1e3:+.2f}; writer thread cpu {thread * 1e3:.2f} ms "
-          f"(surfaces {surface * 1e3:.2f})")
+          f"(surfaces {surface * 1e3:.2f}); {hand_overs} blocks handed to it")
 
 
 def main() -> None:
