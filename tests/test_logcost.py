@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import threading
 
 import numpy as np
 import pytest
@@ -119,3 +120,27 @@ def test_a_scene_built_again_is_the_same_bytes_and_new_content_is_built_anew():
         {"kind": "sphere", "pos": [1, 2], "radius": 0.5}]) != first
     with pytest.raises(ValueError, match="expected"):
         scene.scene_update(0, hulls=hulls, references={"a": np.zeros(3)})
+
+
+def test_a_recorder_finalized_on_the_writer_thread_does_not_wait_for_itself(tmp_path):
+    """The garbage collector may finish a recorder on the writer thread while that recorder's
+    blocks wait behind the running job: its finish is queued behind them, not waited for."""
+    rec = Recorder(tmp_path / "gc.mcap", vessels=["a", "b"])
+    states = _states(40)
+    for k, state in enumerate(states):
+        rec.write_state(k / 100, state)
+    go, finished = threading.Event(), threading.Event()
+
+    def job():  # a job ahead of the recorder's block, in which the recorder is finalized
+        go.wait(10)
+        rec._finalizer()
+        finished.set()
+    pending._Thread.submit(job)
+    rec._pending.pending.hand_over(flush=False)  # the block, queued behind the job
+    go.set()
+    assert finished.wait(10)
+    done = threading.Event()
+    pending._Thread.submit(done.set)  # after the queued finish
+    assert done.wait(10) and rec.closed
+    with open(tmp_path / "gc.mcap", "rb") as f:
+        assert sum(1 for _ in make_reader(f).iter_messages()) == 40 * 5

@@ -19,6 +19,7 @@ caller's time (``bench/bench_logcost.py``).
 """
 from __future__ import annotations
 
+import functools
 import os
 import queue
 import signal
@@ -29,9 +30,10 @@ OFFER_FRACTION = 16  # Pending.offer hands a block over from capacity // OFFER_F
 
 
 class _Thread:
-    """The process's writer thread: runs ``pending._write(block, flush)`` of each job, in order."""
+    """The process's writer thread: runs each job (a callable that raises nothing), in order."""
 
     jobs: queue.SimpleQueue | None = None
+    thread: threading.Thread | None = None
     lock = threading.Lock()
 
     @classmethod
@@ -40,7 +42,8 @@ class _Thread:
             with cls.lock:
                 if cls.jobs is None:
                     jobs: queue.SimpleQueue = queue.SimpleQueue()
-                    threading.Thread(target=cls._run, args=(jobs,), name="usv-mj recorder", daemon=True).start()
+                    cls.thread = threading.Thread(target=cls._run, args=(jobs,), name="usv-mj recorder", daemon=True)
+                    cls.thread.start()
                     cls.jobs = jobs
         cls.jobs.put(job)
 
@@ -50,16 +53,32 @@ class _Thread:
         # writes the footer, which a signal taken by this thread would otherwise interrupt.
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
         while True:
-            pending, block, flush = jobs.get()
-            pending._written(block, flush)
-            del pending, block
+            job = jobs.get()
+            job()
+            del job
 
     @classmethod
     def forget(cls) -> None:  # in a forked child: the parent's thread is not there
-        cls.jobs, cls.lock = None, threading.Lock()
+        cls.jobs, cls.thread, cls.lock = None, None, threading.Lock()
 
 
 os.register_at_fork(after_in_child=_Thread.forget)
+
+
+def off_writer_thread(fn, *args) -> None:
+    """``fn(*args)`` (a recorder's finalizer), or, called on the writer thread itself (the garbage
+    collector finalizing a recorder there), queued behind the blocks already handed to it, which
+    it would otherwise wait for forever; an error there leaves the file unfinished (recoverable)."""
+    if threading.current_thread() is not _Thread.thread:
+        fn(*args)
+        return
+
+    def job():
+        try:
+            fn(*args)
+        except BaseException:  # noqa: BLE001 (no caller to raise it in)
+            pass
+    _Thread.submit(job)
 
 
 class Pending:
@@ -121,7 +140,7 @@ class Pending:
         self._raise()
         with self._idle:
             self._busy += 1
-        _Thread.submit((self, self.block, flush))
+        _Thread.submit(functools.partial(self._written, self.block, flush))
         self.block = self._free.get()
 
     def settle(self) -> None:

@@ -17,7 +17,7 @@ from usv_mj.recording import blocks
 from usv_mj.recording.channels import (FULL_STATE, FULL_STATE_DOC, STATE6_SCHEMA_NAME, STATE_SCHEMA_NAME, Channels,
                                        StateLayout, event_payload, event_schema, split_full_state)
 from usv_mj.recording.mcap_writer import FastWriter, WriteThrough, finish
-from usv_mj.recording.pending import Pending
+from usv_mj.recording.pending import Pending, off_writer_thread
 from usv_mj.recording.poses import PoseEncoder
 from usv_mj.recording.provenance import METADATA_NAME, default_metadata, version
 from usv_mj.recording.scene_update import scene_update
@@ -114,8 +114,9 @@ class Recorder:
         self._end = {"status": "interrupted"}
         self._bulk, self._background = bulk, background
         self._pending = _Slot()  # the instants not yet written
-        self._finalizer = weakref.finalize(self, finish, self._writer, self._stream, (END_NAME, self._end),
-                                           (self.path, final) if partial else None, self._pending.close)
+        self._finalizer = weakref.finalize(self, off_writer_thread, finish, self._writer, self._stream,
+                                           (END_NAME, self._end), (self.path, final) if partial else None,
+                                           self._pending.close)
         self.final_path = final
         try:
             self._start(metadata, scenario_text, scenario_name)
