@@ -15,7 +15,8 @@ An error on the thread (e.g. a full disk) is raised in the caller at its next ha
 
 One writer thread serves every recorder of a process (started with the first, in order of
 hand-over; a forked child starts its own): starting a thread per run cost ~0.6 ms of the
-caller's time (``bench/bench_logcost.py``).
+caller's time (cProfile of repeated logged runs, 2026-12-24). A recorder finalized on that thread
+(by the garbage collector there) is finished behind its own blocks (:func:`off_writer_thread`).
 """
 from __future__ import annotations
 
