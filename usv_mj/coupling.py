@@ -33,6 +33,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from usv_mj import hydrodynamics as hd
+from usv_mj.numba_start import blas_check_by_file  # coldstart: see the cfunc below
 
 # --- packed layouts ------------------------------------------------------------------------
 # Hull row: M (9), M^-1 (9), m, x_g, I_z, X_udot, Y_vdot, Y_rdot, N_vdot, N_rdot, damping (15).
@@ -262,7 +263,6 @@ _registry_address = _symbol("usv_mj_hydro_registry")
 _offsets_address = _symbol("usv_mj_mjdata_offsets")
 
 
-@numba.cfunc(types.void(types.intp, types.intp), cache=True)
 def _passive_callback(model_addr, data_addr):
     registry = _i64(_registry_address(), _MAX_SLOTS * _REGISTRY_WIDTH)
     off = _i64(_offsets_address(), 5)
@@ -281,6 +281,10 @@ def _passive_callback(model_addr, data_addr):
                     _f64(row[_F_DIST], n * (6 + 9 * k)), _f64(row[_F_EXT], 3 * n), _f64(row[_F_CUR], 2 * n),
                     _f64(row[_F_RANGE], max(2 * n * ka, 1)))
         return
+
+
+with blas_check_by_file():  # coldstart: numba starts here (its first load) without importing scipy.linalg
+    _passive_callback = numba.cfunc(types.void(types.intp, types.intp), cache=True)(_passive_callback)
 
 
 _installed = False

@@ -30,8 +30,14 @@ def _on_signal(signum, frame):
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``usv-mj`` command; without ``argv`` (the command line's own process) also the
+    process's start and end of :mod:`usv_mj.cli.startup` (the garbage collector)."""
     import signal
     import threading
+
+    from usv_mj.cli import startup
+    if argv is None:
+        startup.begin()
     old = {}
     if threading.current_thread() is threading.main_thread():
         _SIGNALLED.clear()
@@ -45,11 +51,16 @@ def main(argv: list[str] | None = None) -> int:
             # After a signal, later ones are ignored until exit (SIG_IGN, which the interpreter's
             # finalization keeps: a Python handler would be reset to the default, fatal action).
             signal.signal(signum, signal.SIG_IGN if _SIGNALLED else handler)
+        if argv is None:
+            startup.end()
 
 
 def _main(argv) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if not getattr(args, "imports_first", False):  # the command imports nothing heavy before its work
+        from usv_mj.cli import startup
+        startup.imports_done()
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
@@ -125,7 +136,7 @@ def _parser() -> argparse.ArgumentParser:
     common.video_options(run)
     run.add_argument("--figures", action="store_true", help="also draw the paper-style figures into DIR")
     live_commands.serve_options(run)
-    run.set_defaults(func=commands.cmd_run)
+    run.set_defaults(func=commands.cmd_run, imports_first=True)  # cmd_run calls startup.imports_done()
 
     cmp = sub.add_parser("compare", help="run controller x observer combinations under identical conditions")
     cmp.add_argument("scenario", help=_SCENARIO_HELP)
