@@ -32,7 +32,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from usv_mj import hydrodynamics as hd
+from usv_mj import hydrodynamics as hd, layout_cache  # coldstart: layout_cache
 from usv_mj.numba_start import blas_check_by_file  # coldstart: see the cfunc below
 
 # --- packed layouts ------------------------------------------------------------------------
@@ -151,7 +151,7 @@ def check_layout(model: mujoco.MjModel) -> None:
             raise RuntimeError(f"mjData layout check failed for {name!r} on this MuJoCo build")
 
 
-_OFFSETS = _discover_offsets()
+_OFFSETS = layout_cache.offsets(_discover_offsets, ("qpos", "qvel", "qacc", "qfrc_passive", "ctrl", "time", "ncon"))  # coldstart: measured once per MuJoCo build
 _OFF_QPOS, _OFF_QVEL, _OFF_QFRC, _OFF_CTRL, _OFF_TIME = (
     _OFFSETS[k] for k in ("qpos", "qvel", "qfrc_passive", "ctrl", "time"))
 
