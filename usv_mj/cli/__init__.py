@@ -126,7 +126,7 @@ def _parser() -> argparse.ArgumentParser:
     from usv_mj.cli import (catalog_commands, commands, common, export_commands, live_commands, logs,
                             reproduce_commands, sweep_commands, trials_commands, view_commands)
     p = argparse.ArgumentParser(prog="usv-mj", description=__doc__.splitlines()[0])
-    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    p.add_argument("--version", action=_VersionAction, nargs=0, help="show program's version number and exit")
     sub = p.add_subparsers(metavar="COMMAND")
 
     run = sub.add_parser("run", help="run a scenario: DIR/run.mcap, DIR/metrics.json (and video, figures)")
@@ -181,6 +181,15 @@ def _parser() -> argparse.ArgumentParser:
     view_commands.add_subcommands(sub)
     live_commands.add_subcommands(sub)
     return p
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the distribution's version looked up only when asked (``importlib.metadata``
+    costs ~25 ms of CPU that ``--help`` need not pay)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog} {_version()}")
+        parser.exit()
 
 
 def _version() -> str:
