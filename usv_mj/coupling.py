@@ -151,7 +151,8 @@ def check_layout(model: mujoco.MjModel) -> None:
             raise RuntimeError(f"mjData layout check failed for {name!r} on this MuJoCo build")
 
 
-_OFFSETS = layout_cache.offsets(_discover_offsets, ("qpos", "qvel", "qacc", "qfrc_passive", "ctrl", "time", "ncon"))  # coldstart: measured once per MuJoCo build
+_OFFSETS = layout_cache.offsets(  # coldstart: measured once per MuJoCo build, kept on disk
+    _discover_offsets, ("qpos", "qvel", "qacc", "qfrc_passive", "ctrl", "time", "ncon"))
 _OFF_QPOS, _OFF_QVEL, _OFF_QFRC, _OFF_CTRL, _OFF_TIME = (
     _OFFSETS[k] for k in ("qpos", "qvel", "qfrc_passive", "ctrl", "time"))
 

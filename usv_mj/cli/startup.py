@@ -13,9 +13,10 @@ Only the command line's own process does this (:func:`usv_mj.cli.main` called wi
   otherwise scans numba's objects again (~0.25 s of CPU after a 1 s run's last line).
 - :func:`import_mujoco` imports MuJoCo without a GL context when the command renders nothing
   and ``MUJOCO_GL`` is unset (``MUJOCO_GL=disable`` while ``mujoco`` imports; then unset again):
-  unset, ``import mujoco`` imports GLFW (~0.1 s of CPU), which no command of usv-mj uses for
-  offscreen frames anyway (:mod:`usv_mj.rendering.backend` points ``mujoco.GLContext`` at the
-  backend it chooses, whenever ``mujoco`` was imported).
+  unset, ``import mujoco`` imports GLFW, which no command of usv-mj uses for offscreen frames
+  (~0.05 s of CPU, ~0.02 s net: numba's start imports the ``cffi`` and ``pycparser`` it pulls
+  in); :mod:`usv_mj.rendering.backend` points ``mujoco.GLContext`` at the backend it chooses,
+  whenever ``mujoco`` was imported.
 
 ``bench/profile_coldstart.py`` prints the phases of a cold run; ``tests/test_startup.py`` checks this.
 """
