@@ -6,8 +6,10 @@ x, y, yaw at the body origin with the CG at x_g give Fossen's M_RB and C_RB). Th
     (M_RB + M_A) nu' + C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + M_A S(r) nu_c = tau + delta
 
 (Fossen 2021, eq. 10.138, with an irrotational current nu_c = R^T V_c). Its acceleration nu'* is
-solved here, and the passive force f = M_RB nu'* + C_RB nu - tau is applied, which makes MuJoCo's
-rigid body follow nu'* exactly; no acceleration is lagged. The force is recomputed inside
+solved here, and the passive force f = M_RB nu'* + C_RB nu is applied, which makes MuJoCo's
+rigid body follow nu'* exactly; no acceleration is lagged. tau = B ctrl is part of it: the hulls'
+actuators push through no MuJoCo transmission (usv_mj/hull_actuators.py), so that MuJoCo does not
+build two dense site Jacobians per actuator and stage. The force is recomputed inside
 mjcb_passive, i.e. at every Runge-Kutta stage, so RK4 stays fourth order (forces written to
 qfrc_applied once per step would be held across stages: first order).
 
@@ -34,6 +36,7 @@ from numba.extending import intrinsic
 
 from usv_mj import clock
 from usv_mj import hydrodynamics as hd
+from usv_mj.hull_actuators import configuration_matrices, no_transmission
 
 # --- packed layouts ------------------------------------------------------------------------
 # Hull row: M (9), M^-1 (9), m, x_g, I_z, X_udot, Y_vdot, Y_rdot, N_vdot, N_rdot, damping (15).
@@ -228,10 +231,11 @@ def hull_forces(t, qpos, qvel, qfrc, ctrl, n, ka, k, dof, act, bmat, hull, dist,
         a0 = h[9] * g0 + h[10] * g1 + h[11] * g2
         a1 = h[12] * g0 + h[13] * g1 + h[14] * g2
         a2 = h[15] * g0 + h[16] * g1 + h[17] * g2
-        # f = M_RB nu'* + C_RB nu - tau, rotated to the joint coordinates
-        f0 = m * a0 + cr0 - t0
-        f1 = m * a1 + m * x_g * a2 + cr1 - t1
-        f2 = m * x_g * a1 + I_z * a2 + cr2 - t2
+        # f = M_RB nu'* + C_RB nu, rotated to the joint coordinates: MuJoCo's rigid body gets the
+        # whole force here, tau included (the actuators push through no transmission: usv_mj/hull_actuators.py)
+        f0 = m * a0 + cr0
+        f1 = m * a1 + m * x_g * a2 + cr1
+        f2 = m * x_g * a1 + I_z * a2 + cr2
         qfrc[j] += c * f0 - s * f1
         qfrc[j + 1] += s * f0 + c * f1
         qfrc[j + 2] += f2
@@ -309,7 +313,7 @@ class HydroCoupling:
     """
 
     def __init__(self, model: mujoco.MjModel, vessels: list[str], params: list[hd.HullParams],
-                 actuators: list[list[str]]):
+                 actuators: list[list[str]], bmat: np.ndarray | None = None):
         n = len(vessels)
         self.model, self.vessels, self.n = model, list(vessels), n
         self.dof = np.array([model.jnt_dofadr[model.joint(f"{v}_x").id] for v in vessels], dtype=np.int64)
@@ -322,7 +326,11 @@ class HydroCoupling:
         self.ka = ka
         self.actuator_ids = np.array([[model.actuator(a).id for a in acts] for acts in actuators],
                                      dtype=np.int64).reshape(n, ka)
-        self.bmat = configuration_matrices(model, self.dof, self.actuator_ids)
+        # B measured from the actuators' transmission, which is then taken away; a copy of a coupled
+        # model (no transmission left to measure) is given its original's B.
+        self.bmat = configuration_matrices(model, self.dof, self.actuator_ids) if bmat is None else \
+            np.ascontiguousarray(np.broadcast_to(bmat, (n, 3, ka)), dtype=float)
+        no_transmission(model, self.dof, self.actuator_ids, copied=bmat is not None)
         limited = model.actuator_ctrllimited[self.actuator_ids].astype(bool)
         ranges = model.actuator_ctrlrange[self.actuator_ids]
         ranges[~limited] = (-np.inf, np.inf)
@@ -373,24 +381,3 @@ def _deregister(model_addr: int) -> None:
         _REGISTRY[_REGISTRY[:, _F_MODEL] == model_addr] = 0
 
 
-def configuration_matrices(model, dof, actuator_ids) -> np.ndarray:
-    """B (n, 3, ka): the body-frame wrench [X, Y, N] at the origin per unit of each actuator's ctrl.
-
-    Measured from MuJoCo's own transmission at psi = 0 (body and world frames coincide there),
-    so it holds for any site, gear or actuator type with unit gain.
-    """
-    n, ka = actuator_ids.shape
-    data = mujoco.MjData(model)
-    out = np.zeros((n, 3, ka))
-    # A probe ctrl inside every range (a clamped probe would scale the column).
-    lo, hi = model.actuator_ctrlrange.T
-    probe = np.where(model.actuator_ctrllimited.astype(bool), 0.5 * np.minimum(np.abs(lo), np.abs(hi)), 1.0)
-    probe[probe == 0] = 1.0
-    for a in range(ka):
-        data.ctrl[:] = 0
-        ids = actuator_ids[:, a]
-        data.ctrl[ids] = probe[ids]
-        mujoco.mj_forward(model, data)
-        for i in range(n):
-            out[i, :, a] = data.qfrc_actuator[dof[i]:dof[i] + 3] / probe[ids[i]]
-    return np.ascontiguousarray(out)

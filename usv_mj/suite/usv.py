@@ -93,7 +93,8 @@ class Physics(dm_mujoco.Physics):
             names = vessel_names(model)
             definition, actuators = _vessel()
             hulls = list(self._hulls or [definition.hull] * len(names))
-            coupling = HydroCoupling(model, names, hulls, [scene.vessel_actuators(model, v, actuators) for v in names])
+            coupling = HydroCoupling(model, names, hulls, [scene.vessel_actuators(model, v, actuators) for v in names],
+                                     bmat=self.__dict__.pop("_bmat_of_original", None))  # a copy: its B
             coupling.harmonics = [None] * len(names)
             _COUPLINGS[model._address] = coupling
         self.coupling = coupling
@@ -113,15 +114,17 @@ class Physics(dm_mujoco.Physics):
         new = cls.__new__(cls)
         new._warnings_cause_exception = True
         new._hulls = self._hulls
+        new._bmat_of_original = self.coupling.bmat  # the copied model's actuators have no transmission
         new._reload_from_data(self.data._make_copy(share_model=share_model))  # noqa: SLF001
         new._take_inputs(self._held_inputs())
         return new
 
     def __getstate__(self):
-        return {"data": self.data, "hulls": self._hulls, "inputs": self._held_inputs()}
+        return {"data": self.data, "hulls": self._hulls, "inputs": self._held_inputs(), "bmat": self.coupling.bmat}
 
     def __setstate__(self, state):
         self._hulls = state["hulls"]
+        self._bmat_of_original = state["bmat"]
         super().__setstate__(state["data"])
         self._take_inputs(state["inputs"])
 
