@@ -79,6 +79,7 @@ class VesselTask(base.Task):
         self._held = None  # the environment as the simulation holds it (built with the physics)
         self._fields = None  # its compiled twin's arguments (usv_mj.suite.held), packed per episode
         self._reward_scratch = None  # get_reward's x, exponents, gaussians (never returned)
+        self._bound = None  # (physics, its data, the arrays a step reads: see _arrays)
 
     @property
     def references(self) -> list:
@@ -99,20 +100,35 @@ class VesselTask(base.Task):
         Read from samples on the control grid t_k = k dt, taken vectorized and extended on
         demand (a reference sample costs ~100 us; a step needs four); off the grid, sampled.
         """
-        rows, index = self._reference_rows(t, ahead)
-        return np.swapaxes(rows[index], 0, 1)
+        rows, row, index = self._reference_rows(t, ahead)
+        return np.swapaxes(rows[row + index], 0, 1)
 
     def _reference_rows(self, t, ahead):
-        """(rows (R, n_agents, 3, 3), index (len(ahead),)): rows[index] are :meth:`reference`'s in
-        the table's layout (a view of the table on the grid)."""
+        """(rows (R, n_agents, 3, 3), row, index (len(ahead),)): rows[row + index] are
+        :meth:`reference`'s in the table's layout (on the grid: the table's window itself, whose
+        rows ``ReferenceTable.rows`` would return as a view)."""
         if not self._references:  # before the first episode (observation_spec): hold the origin
             self.references = [guidance.Line(speed=0.0) for _ in self.agents]
         k = t / self.control_timestep
         step = round(k)
         if abs(k - step) > 1e-6:
-            return self._table.direct(t + np.asarray(ahead) * self.control_timestep), np.arange(len(ahead))
+            return self._table.direct(t + np.asarray(ahead) * self.control_timestep), 0, np.arange(len(ahead))
         index = self._index.get(ahead) if isinstance(ahead, tuple) else None
-        return self._table.rows(step, ahead[-1] + 1), np.asarray(ahead, np.int64) if index is None else index
+        table, count = self._table, ahead[-1] + 1
+        if step < table.k0 or step + count > table.k0 + len(table.table):  # ReferenceTable.rows's refill
+            table.fill(step, max(table.block, count))
+        return table.table, step - table.k0, np.asarray(ahead, np.int64) if index is None else index
+
+    def _arrays(self, physics):
+        """(qpos, qvel, ctrl, dof, qpos index, ctrl index, ctrl lower, upper bound) of the agents
+        on ``physics`` (dm_control's MjData keeps one array object per field), bound once per
+        physics and data."""
+        bound = self._bound
+        if bound is None or bound[0] is not physics or bound[1] is not physics.data:
+            data = physics.data
+            self._bound = bound = (physics, data, (data.qpos, data.qvel, data.ctrl, physics.fleet_dof(self.agents),
+                                                   *physics.agent_arrays(self.agents)))
+        return bound[2]
 
     def initialize_episode(self, physics):
         rng = np.random.default_rng(self.random.randint(2 ** 31))
@@ -127,9 +143,10 @@ class VesselTask(base.Task):
             self._show_reward(physics)
 
     def before_step(self, action, physics):
-        action = np.asarray(action, dtype=float).reshape(len(self.agents), 3)
-        physics.set_normalized_thrusts(self.agents, action)
-        self._hold_environment(physics, self._control_dt or 0.0)
+        _, _, ctrl, _, _, ctrl_index, lo, hi = self._arrays(physics)  # physics.set_normalized_thrusts
+        kernels.set_thrust(np.asarray(action, dtype=float).reshape(len(ctrl_index)), ctrl, ctrl_index, lo, hi)
+        if self.environment:
+            self._hold_environment(physics, self._control_dt or 0.0)
         if self.estimator is not None:  # the force the observer is told was applied over the step
             self._applied_tau = physics.applied_taus(self.agents)
         self._t_before = physics.data.time
@@ -169,12 +186,14 @@ class VesselTask(base.Task):
         self._held.update(physics.data.time, dt, eta, nu, physics.coupling)
 
     def get_observation(self, physics):
-        rows, index = self._reference_rows(physics.data.time, self._ahead)
-        n = len(self.agents)
-        obs = collections.OrderedDict(error=np.empty((n, 3)), velocity=np.empty((n, 3)), heading=np.empty((n, 2)),
-                                      reference_velocity=np.empty((n, 3)), preview=np.empty((n, len(index) - 1, 3)))
-        kernels.observe(physics.data.qpos, physics.data.qvel, physics.fleet_dof(self.agents), rows, index,
-                        *obs.values())
+        qpos, qvel, _, dof, _, _, _, _ = self._arrays(physics)
+        rows, row, index = self._reference_rows(physics.data.time, self._ahead)
+        n = len(dof)
+        error, nu, heading, ref_vel = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2)), np.empty((n, 3))
+        preview = np.empty((n, len(index) - 1, 3))
+        kernels.observe(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview)
+        obs = collections.OrderedDict(error=error, velocity=nu, heading=heading, reference_velocity=ref_vel,
+                                      preview=preview)
         if self.estimator is not None:
             obs["disturbance"] = self.estimator.delta_hat.copy()
         return obs
@@ -182,21 +201,21 @@ class VesselTask(base.Task):
     def _pose_errors(self, physics):
         """(distance (n,), |wrap(psi_d - psi)| (n,), thrust over its largest magnitude (3n,)) now."""
         qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
-        rows, index = self._reference_rows(physics.data.time, (0,))
-        d = physics.data.qpos[qpos_index].reshape(-1, 3) - rows[index[0], :, 0]
+        rows, row, index = self._reference_rows(physics.data.time, (0,))
+        d = physics.data.qpos[qpos_index].reshape(-1, 3) - rows[row + index[0], :, 0]
         distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
         return distance, np.abs(wrap(d[:, 2])), physics.data.ctrl[ctrl_index] / self._thrust_scale(physics)
 
     def get_reward(self, physics):
-        qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
+        qpos, _, ctrl, _, qpos_index, ctrl_index, _, _ = self._arrays(physics)
         if len(ctrl_index) > kernels.SUM_MAX:  # numpy sums this many thrusters pairwise
             return float(np.mean(tracking_reward(*self._pose_errors(physics))))
-        rows, index = self._reference_rows(physics.data.time, (0,))
+        rows, row, index = self._reference_rows(physics.data.time, (0,))
         if self._reward_scratch is None:
             self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
         x, exponent, gaussian = self._reward_scratch
-        small_control = kernels.reward_terms(physics.data.qpos, qpos_index, rows[index[0], :, 0], physics.data.ctrl,
-                                             ctrl_index, self._thrust_scale(physics), _POSE_SCALE, x, exponent)
+        small_control = kernels.reward_terms(qpos, qpos_index, rows, row + index[0], ctrl, ctrl_index,
+                                             self._thrust_scale(physics), _POSE_SCALE, x, exponent)
         return float(kernels.reward_combine(x, np.exp(exponent, out=gaussian), small_control))
 
     def agent_rewards(self, physics) -> np.ndarray:

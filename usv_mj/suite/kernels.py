@@ -66,11 +66,11 @@ def applied_tau(bmat, ctrl, ctrl_index, scratch):
 
 
 @numba.njit(cache=True)
-def observe(qpos, qvel, dof, rows, ahead, error, nu, heading, ref_vel, preview):
+def observe(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview):
     """VesselTask.get_observation's base keys into error (n, 3), velocity ``nu`` (n, 3), heading
     (n, 2), reference_velocity (n, 3), preview (n, len(ahead) - 1, 3) (allocated by the caller:
     numba boxes a returned array in ~1 us) of the vessels at qpos/qvel addresses ``dof``,
-    against reference rows ``rows[ahead[p]]`` (each (n, 3, 3))."""
+    against reference rows ``rows[row + ahead[p]]`` (each (n, 3, 3))."""
     for i in range(dof.shape[0]):
         j = dof[i]
         x, y, psi = qpos[j], qpos[j + 1], qpos[j + 2]
@@ -80,28 +80,29 @@ def observe(qpos, qvel, dof, rows, ahead, error, nu, heading, ref_vel, preview):
         nu[i, 2] = qvel[j + 2]
         heading[i, 0], heading[i, 1] = s, c
         for p in range(ahead.shape[0]):
-            eta_d = rows[ahead[p], i, 0]
+            eta_d = rows[row + ahead[p], i, 0]
             d0, d1, d2 = eta_d[0] - x, eta_d[1] - y, eta_d[2] - psi
             out = error[i] if p == 0 else preview[i, p - 1]
             out[0] = c * d0 + s * d1
             out[1] = -s * d0 + c * d1
             out[2] = _wrap(d2)
-        v = rows[ahead[0], i, 1]
+        v = rows[row + ahead[0], i, 1]
         ref_vel[i, 0] = c * v[0] + s * v[1]
         ref_vel[i, 1] = -s * v[0] + c * v[1]
         ref_vel[i, 2] = v[2]
 
 
 @numba.njit(cache=True)
-def reward_terms(qpos, qpos_index, ref, ctrl, ctrl_index, scale, pose_scale, x, g):
-    """The tracking reward up to its exponentials: x (2n,) = [distance, 2 |heading error|] and
-    the gaussian's exponents g (2n,) in place; returns small_control, the mean over thrusters
-    of 1 - a^2 (|a| < 1, else 0; numpy's sum of fewer than 8)."""
-    n = ref.shape[0]
+def reward_terms(qpos, qpos_index, rows, row, ctrl, ctrl_index, scale, pose_scale, x, g):
+    """The tracking reward up to its exponentials against eta_d = ``rows[row, i, 0]``: x (2n,) =
+    [distance, 2 |heading error|] and the gaussian's exponents g (2n,) in place; returns
+    small_control, the mean over thrusters of 1 - a^2 (|a| < 1, else 0; numpy's sum of fewer than 8)."""
+    n = qpos_index.shape[0] // 3
     for i in range(n):
-        d0 = qpos[qpos_index[3 * i]] - ref[i, 0]
-        d1 = qpos[qpos_index[3 * i + 1]] - ref[i, 1]
-        d2 = qpos[qpos_index[3 * i + 2]] - ref[i, 2]
+        ref = rows[row, i, 0]
+        d0 = qpos[qpos_index[3 * i]] - ref[0]
+        d1 = qpos[qpos_index[3 * i + 1]] - ref[1]
+        d2 = qpos[qpos_index[3 * i + 2]] - ref[2]
         x[i] = math.sqrt(d0 * d0 + d1 * d1)
         x[n + i] = 2.0 * abs(_wrap(d2))
     for i in range(2 * n):
