@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import collections
 
+import dm_env
 import numpy as np
 from dm_control.rl import control
 from dm_control.suite import base
@@ -78,6 +79,7 @@ class VesselTask(base.Task):
         self._control_dt = None
         self._held = None  # the environment as the simulation holds it (built with the physics)
         self._fields = None  # its compiled twin's arguments (usv_mj.suite.held), packed per episode
+        self._held_call = None  # (fields, physics, data, kernel, its arguments): held.bind of them
         self._reward_scratch = None  # get_reward's x, exponents, gaussians (never returned)
         self._bound = None  # (physics, its data, the arrays a step reads: see _arrays)
 
@@ -175,8 +177,13 @@ class VesselTask(base.Task):
         if not self.environment:
             return
         if self._fields is not None:
-            held.update(physics.data.time, physics.data.qpos, physics.data.qvel, physics.fleet_dof(physics.vessels),
-                        physics.coupling.current, physics.coupling.external_force, *self._fields)
+            call = self._held_call
+            if call is None or call[0] is not self._fields or call[1] is not physics or call[2] is not physics.data:
+                data, coupling = physics.data, physics.coupling
+                call = self._held_call = (self._fields, physics, data, *held.bind(
+                    data.qpos, data.qvel, physics.fleet_dof(physics.vessels), coupling.current,
+                    coupling.external_force, self._fields))
+            call[3](physics.data.time, *call[4])
             return
         eta, nu = physics.fleet_state(physics.vessels)
         if self._held is None:
@@ -192,11 +199,39 @@ class VesselTask(base.Task):
         error, nu, heading, ref_vel = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2)), np.empty((n, 3))
         preview = np.empty((n, len(index) - 1, 3))
         kernels.observe(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview)
+        return self._observation(physics, error, nu, heading, ref_vel, preview)
+
+    def _observation(self, physics, error, nu, heading, ref_vel, preview):
         obs = collections.OrderedDict(error=error, velocity=nu, heading=heading, reference_velocity=ref_vel,
                                       preview=preview)
         if self.estimator is not None:
             obs["disturbance"] = self.estimator.delta_hat.copy()
+        self._observe_more(physics, obs)
         return obs
+
+    def _observe_more(self, physics, obs) -> None:
+        """A domain's own observation keys, added to the base ``obs`` in place."""
+
+    def reward_and_observation(self, physics):
+        """(:meth:`get_reward`, :meth:`get_observation`) of the same instant, the base task's
+        reward and observation in one compiled call (:class:`SuiteEnvironment` steps by it)."""
+        cls = type(self)
+        qpos, qvel, ctrl, dof, qpos_index, ctrl_index, _, _ = self._arrays(physics)
+        if (cls.get_reward is not _GET_REWARD or cls.get_observation is not _GET_OBSERVATION
+                or len(ctrl_index) > kernels.SUM_MAX):
+            return self.get_reward(physics), self.get_observation(physics)
+        rows, row, index = self._reference_rows(physics.data.time, self._ahead)
+        n = len(dof)
+        error, nu, heading, ref_vel = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2)), np.empty((n, 3))
+        preview = np.empty((n, len(index) - 1, 3))
+        if self._reward_scratch is None:
+            self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
+        x, exponent, gaussian = self._reward_scratch
+        small_control = kernels.observe_reward(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview,
+                                               qpos_index, ctrl, ctrl_index, self._thrust_scale(physics), _POSE_SCALE,
+                                               x, exponent)
+        reward = float(kernels.reward_combine(x, np.exp(exponent, out=gaussian), small_control))
+        return reward, self._observation(physics, error, nu, heading, ref_vel, preview)
 
     def _pose_errors(self, physics):
         """(distance (n,), |wrap(psi_d - psi)| (n,), thrust over its largest magnitude (3n,)) now."""
@@ -231,6 +266,32 @@ class VesselTask(base.Task):
         return self._scale
 
 
+_GET_REWARD, _GET_OBSERVATION = VesselTask.get_reward, VesselTask.get_observation  # as defined here
+
+
+class SuiteEnvironment(control.Environment):
+    """dm_control's Environment whose step takes reward and observation from the task's
+    ``reward_and_observation`` (one compiled call for a :class:`VesselTask`); the same TimeSteps."""
+
+    def step(self, action):
+        task, physics = self._task, self._physics
+        fused = getattr(task, "reward_and_observation", None)
+        if self._reset_next_step or fused is None:
+            return super().step(action)
+        task.before_step(action, physics)
+        physics.step(self._n_sub_steps)
+        task.after_step(physics)
+        reward, observation = fused(physics)
+        if self._flat_observation:
+            observation = control.flatten_observation(observation)
+        self._step_count += 1
+        discount = 1.0 if self._step_count >= self._step_limit else task.get_termination(physics)
+        if discount is not None:
+            self._reset_next_step = True
+            return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
+        return dm_env.TimeStep(dm_env.StepType.MID, reward, 1.0, observation)
+
+
 def tracking_reward(distance, heading_error, action):
     """position * (3 + heading) / 4 * (4 + small_control) / 5, as ``rewards.tolerance`` gives them.
 
@@ -259,8 +320,8 @@ def gaussian_tolerance(x: float, upper: float, margin: float) -> float:
 
 
 def environment(physics, task, *, time_limit, control_timestep, environment_kwargs=None):
-    return control.Environment(physics, task, time_limit=time_limit, control_timestep=control_timestep,
-                               **(environment_kwargs or {}))
+    return SuiteEnvironment(physics, task, time_limit=time_limit, control_timestep=control_timestep,
+                            **(environment_kwargs or {}))
 
 
 def start_near_reference(physics, task, pose_noise, speed_noise):

@@ -73,8 +73,6 @@ class Formation(common.VesselTask):
         physics.set_allocated_thrust("usv0", tau[0])  # usv.normalized_thrust, compiled
         super().before_step(action, physics)
 
-    def get_observation(self, physics):
-        obs = super().get_observation(physics)
+    def _observe_more(self, physics, obs):
         qpos_index = physics.agent_arrays(self.agents)[0]  # body_errors(eta_i, leader) per agent
         obs["leader"] = kernels.body_errors(physics.data.qpos, qpos_index, physics.eta("usv0")[None], 3)[:, 0]
-        return obs

@@ -55,6 +55,28 @@ def update(t, qpos, qvel, dof, current, external, eta, nu, cur_on, cstate, cpara
                     external[i, a] = external[i, a] + force[a]
 
 
+@numba.njit(cache=True)
+def update_current(t, qpos, qvel, dof, current, eta, nu, cstate, cparams, gradient, origin, cscratch, vel):
+    """:func:`update` of a constant current alone (no wind, no waves: ``order`` [0]), with its
+    dozen arguments instead of thirty (numba unboxes each at every call)."""
+    read_state(qpos, qvel, dof, eta, nu)
+    current[:] = 0.0
+    for i in range(eta.shape[0]):
+        current_velocity(cstate, cparams, gradient, origin, eta[i, :2], cscratch, vel)
+        current[i, 0] = current[i, 0] + vel[0]
+        current[i, 1] = current[i, 1] + vel[1]
+
+
+def bind(qpos, qvel, dof, current, external, fields):
+    """(kernel, its arguments after ``t``) of one held-input update with the packed ``fields``
+    (:func:`held_fields`): :func:`update_current` when they hold a current alone, else :func:`update`."""
+    eta, nu, cur_on, *cur = fields[:9]
+    order = fields[9]
+    if cur_on and order[0] == 0:
+        return update_current, (qpos, qvel, dof, current, eta, nu, *cur)
+    return update, (qpos, qvel, dof, current, external, *fields)
+
+
 def _empty(*shape):
     return np.zeros(shape)
 

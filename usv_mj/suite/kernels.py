@@ -117,6 +117,15 @@ def reward_terms(qpos, qpos_index, rows, row, ctrl, ctrl_index, scale, pose_scal
 
 
 @numba.njit(cache=True)
+def observe_reward(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview, qpos_index, ctrl, ctrl_index,
+                   scale, pose_scale, x, g):
+    """:func:`observe`, then :func:`reward_terms` against ``rows[row + ahead[0]]`` (one call for
+    VesselTask.reward_and_observation): returns small_control."""
+    observe(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview)
+    return reward_terms(qpos, qpos_index, rows, row + ahead[0], ctrl, ctrl_index, scale, pose_scale, x, g)
+
+
+@numba.njit(cache=True)
 def reward_combine(x, gaussian, small_control):
     """The mean over agents of the rewards from :func:`reward_terms`' ``x``, ``small_control`` and
     its exponents' ``gaussian`` = np.exp: position * (3 + heading) / 4 * (4 + small_control) / 5,

@@ -56,11 +56,9 @@ class Waypoints(common.VesselTask):
         common.start_near_reference(physics, self, np.array([0.3, 0.3, 0.2]), np.zeros(3))
         super().initialize_episode(physics)
 
-    def get_observation(self, physics):
-        obs = super().get_observation(physics)
+    def _observe_more(self, physics, obs):
         t = physics.data.time
         k = min(bisect.bisect_right(self.times, t), len(self.times) - 1)  # np.searchsorted(side="right")
         qpos_index = physics.agent_arrays(self.agents)[0]
         obs["waypoint"] = kernels.body_errors(physics.data.qpos, qpos_index, self.points[k:k + 1], 2)[0]
         obs["time_to_waypoint"] = np.array([[max(self.times[k] - t, 0.0)]])
-        return obs
