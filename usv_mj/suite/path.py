@@ -117,7 +117,8 @@ class PathFollowing(common.VesselTask):
     def _nearest_leg(self, eta):
         """:func:`nearest_leg` of ``eta``'s position on ``self.path``, compiled."""
         path = self.path
-        return kernels.nearest_leg(path.points, path.angle, path.length, eta[0], eta[1])
+        # the position as Python floats (the same doubles): numba types a numpy scalar argument in ~1.4 us
+        return kernels.nearest_leg(path.points, path.angle, path.length, float(eta[0]), float(eta[1]))
 
     def get_reward(self, physics):
         eta, nu = physics.fleet_state(self.agents)
