@@ -21,7 +21,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.registry import CONTROLLERS
 from usv_mj.environment import analytic
 from usv_mj.formation import shape_offsets
-from usv_mj.suite import common, kernels, usv
+from usv_mj.suite import common, kernels, leader, usv
 
 _DEFAULT_TIME_LIMIT = 40.0  # s
 _CONTROL_TIMESTEP = 0.1     # s: 10 RK4 physics steps of 0.01 s
@@ -49,6 +49,7 @@ class Formation(common.VesselTask):
         self.leader_observer = common.ftdo(1, _CONTROL_TIMESTEP)
         self.leader_reference = None
         self.offsets = shape_offsets("triangle", 2, _SPACING)
+        self._leader = None  # (physics, its data, reference, leader.leader_step's arguments or None)
 
     def initialize_episode(self, physics):
         phase = self.random.uniform(-np.pi, np.pi)
@@ -66,6 +67,12 @@ class Formation(common.VesselTask):
         super().initialize_episode(physics)
 
     def before_step(self, action, physics):
+        bound = self._leader
+        if bound is None or bound[0] is not physics or bound[1] is not physics.data or bound[2] is not self.leader_reference:
+            bound = self._leader = (physics, physics.data, self.leader_reference, leader.bind(self, physics))
+        if bound[3] is not None:  # the period below in one compiled call
+            leader.leader_step(physics.data.time, *bound[3])
+            return super().before_step(action, physics)
         t = physics.data.time
         eta, nu = physics.fleet_state(["usv0"])
         delta_hat = self.leader_observer.update(t, eta, nu, physics.tau("usv0")[None])

@@ -236,6 +236,14 @@ class Physics(dm_mujoco.Physics):
         numpy's BLAS is known (:func:`usv_mj.suite.kernels.allocated_thrust`)."""
         if not kernels.BLAS_OK:
             return self.set_normalized_thrust(vessel, normalized_thrust(self, vessel, tau))
+        weights, gain, offset, gain_flat, amat, tol, wt, cand, f, ctrl_index, lo, hi = self.allocation_arrays(vessel)
+        kernels.allocated_thrust(np.asarray(tau, dtype=float), weights, gain, offset, gain_flat, amat, tol, wt, cand, f,
+                                 self.data.ctrl, ctrl_index, lo, hi)
+        return None
+
+    def allocation_arrays(self, vessel: str) -> tuple:
+        """The arguments of :func:`usv_mj.suite.kernels.allocated_thrust` after ``tau`` but for
+        ``ctrl``: the allocator's arrays, its scratch, the ctrl index and bounds (built once)."""
         key = ("allocation", vessel)
         arrays = self._agent_arrays.get(key)
         if arrays is None:
@@ -244,10 +252,7 @@ class Physics(dm_mujoco.Physics):
             arrays = self._agent_arrays[key] = (
                 c(al.weights), c(al._gain[0]), c(al._offset), c(al._gain_flat), c(al._A), float(al._tol), np.empty(3),
                 np.empty(al._gain_flat.shape[1]), np.empty(len(lo)), ctrl_index, lo, hi)
-        weights, gain, offset, gain_flat, amat, tol, wt, cand, f, ctrl_index, lo, hi = arrays
-        kernels.allocated_thrust(np.asarray(tau, dtype=float), weights, gain, offset, gain_flat, amat, tol, wt, cand, f,
-                                 self.data.ctrl, ctrl_index, lo, hi)
-        return None
+        return arrays
 
     def set_disturbance(self, harmonics) -> None:
         """Analytic disturbances d(t) per vessel (HarmonicDisturbance or None), exact per stage."""
