@@ -30,7 +30,7 @@ _REWARD_RGBA = np.array([0.2, 0.8, 0.3, 1.0])  # hull colour at reward 1 (visual
 # FT-DO gains for a 10 Hz loop: linear error polynomial s^2 + 4 s + 4 = (s + 2)^2 (the default's
 # (s + 20)^2 is unstable under forward Euler at dt = 0.1 s).
 _POSE_SCALE = np.sqrt(-2 * np.log(0.1))  # rewards.tolerance's gaussian scale for value_at_margin 0.1
-_POSE_SCALE_ARG = float(_POSE_SCALE)  # the same double for the kernels: numba types a numpy scalar argument in ~1.4 us
+POSE_SCALE_ARG = float(_POSE_SCALE)  # the same double for the kernels: numba types a numpy scalar argument in ~1.4 us
 FTDO_10HZ = {"kind": "ftdo", "alpha1": 1.0, "alpha2": 1.0, "alpha3": 4.0, "gamma1": 1.0, "gamma2": 1.0,
              "gamma3": 4.0}
 
@@ -229,7 +229,7 @@ class VesselTask(base.Task):
             self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
         x, exponent, gaussian = self._reward_scratch
         small_control = kernels.observe_reward(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview,
-                                               qpos_index, ctrl, ctrl_index, self._thrust_scale(physics), _POSE_SCALE_ARG,
+                                               qpos_index, ctrl, ctrl_index, self._thrust_scale(physics), POSE_SCALE_ARG,
                                                x, exponent)
         reward = float(kernels.reward_combine(x, np.exp(exponent, out=gaussian), small_control))
         return reward, self._observation(physics, error, nu, heading, ref_vel, preview)
@@ -251,7 +251,7 @@ class VesselTask(base.Task):
             self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
         x, exponent, gaussian = self._reward_scratch
         small_control = kernels.reward_terms(qpos, qpos_index, rows, row + index[0], ctrl, ctrl_index,
-                                             self._thrust_scale(physics), _POSE_SCALE_ARG, x, exponent)
+                                             self._thrust_scale(physics), POSE_SCALE_ARG, x, exponent)
         return float(kernels.reward_combine(x, np.exp(exponent, out=gaussian), small_control))
 
     def agent_rewards(self, physics) -> np.ndarray:

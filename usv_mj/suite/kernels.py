@@ -184,3 +184,45 @@ def nearest_leg(points, angle, length, x, y):
         if distance < best_distance or k == 0:
             best, best_distance, best_x, best_y = k, distance, x_e, y_e
     return best, best_x, best_y
+
+
+@numba.njit(cache=True)
+def path_observe(qpos, j, points, angle, length, start, centres, path_out, obstacle_out):
+    """PathFollowing's ``path`` row [y_e, wrap(pi_p - psi), distance left] into ``path_out`` (1, 3)
+    and, with ``centres`` (m, 2), the nearest centre in the body frame into ``obstacle_out``
+    (1, 2) (body_errors, then the first of the smallest np.hypot), of the vessel at qpos ``j``."""
+    x, y, psi = qpos[j], qpos[j + 1], qpos[j + 2]
+    k, x_e, y_e = nearest_leg(points, angle, length, x, y)
+    path_out[0, 0] = y_e
+    path_out[0, 1] = _wrap(angle[k] - psi)
+    path_out[0, 2] = start[start.shape[0] - 1] - start[k] - x_e
+    c, s = np.cos(psi), np.sin(psi)
+    best = np.inf
+    for p in range(centres.shape[0]):
+        d0, d1 = centres[p, 0] - x, centres[p, 1] - y
+        e0, e1 = c * d0 + s * d1, -s * d0 + c * d1
+        distance = np.hypot(e0, e1)
+        if p == 0 or distance < best:
+            best, obstacle_out[0, 0], obstacle_out[0, 1] = distance, e0, e1
+
+
+@numba.njit(cache=True)
+def _tolerance_exponent(x, upper, margin, pose_scale, two):
+    """common.gaussian_tolerance(x, upper, margin) up to its np.exp: (inside the bounds, the
+    exponent -0.5 q ** 2 with numpy's scalar power: libm's pow, ``two`` = 2.0 at run time)."""
+    if 0.0 <= x and x <= upper:
+        return True, 0.0
+    q = (0.0 - x if x < 0.0 else x - upper) / margin * pose_scale
+    return False, -0.5 * q ** two
+
+
+@numba.njit(cache=True)
+def path_reward_terms(qpos, qvel, j, points, angle, length, speed, pose_scale, two):
+    """PathFollowing.get_reward's tolerances up to their np.exp: (inside, exponent) of |y_e|
+    (bounds 0.1 m, margin 1 m) and of |u - speed| (0.05 m/s, 0.3 m/s), the vessel at qpos ``j``."""
+    psi = qpos[j + 2]
+    _, _, y_e = nearest_leg(points, angle, length, qpos[j], qpos[j + 1])
+    u = np.cos(psi) * qvel[j] + np.sin(psi) * qvel[j + 1]  # usv_mj.fastloop.read_state
+    track_in, track = _tolerance_exponent(abs(y_e), 0.1, 1.0, pose_scale, two)
+    speed_in, speed_e = _tolerance_exponent(abs(u - speed), 0.05, 0.3, pose_scale, two)
+    return track_in, track, speed_in, speed_e

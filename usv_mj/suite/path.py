@@ -103,16 +103,14 @@ class PathFollowing(common.VesselTask):
         common.start_near_reference(physics, self, np.array([0.3, 0.3, 0.2]), np.zeros(3))
         super().initialize_episode(physics)
 
-    def get_observation(self, physics):
-        obs = super().get_observation(physics)
-        eta = physics.eta("usv0")
-        k, x_e, y_e = self._nearest_leg(eta)
-        left = self.path.start[-1] - self.path.start[k] - x_e
-        obs["path"] = np.array([[y_e, common.wrap(self.path.angle[k] - eta[2]), left]])
+    def _observe_more(self, physics, obs):
+        path, j = self.path, int(physics.fleet_dof(self.agents)[0])
+        obs["path"] = row = np.empty((1, 3))
+        nearest = np.empty((1, 2))
+        kernels.path_observe(physics.data.qpos, j, path.points, path.angle, path.length, path.start, self._centres,
+                             row, nearest)
         if self.obstacles:  # the nearest centre, body_errors(eta, centre)[:2]
-            ahead = kernels.body_errors(physics.data.qpos, physics.agent_arrays(self.agents)[0], self._centres, 2)[0]
-            obs["obstacles"] = ahead[np.argmin(np.hypot(*ahead.T))][None]
-        return obs
+            obs["obstacles"] = nearest
 
     def _nearest_leg(self, eta):
         """:func:`nearest_leg` of ``eta``'s position on ``self.path``, compiled."""
@@ -121,9 +119,11 @@ class PathFollowing(common.VesselTask):
         return kernels.nearest_leg(path.points, path.angle, path.length, float(eta[0]), float(eta[1]))
 
     def get_reward(self, physics):
-        eta, nu = physics.fleet_state(self.agents)
-        _, _, y_e = self._nearest_leg(eta[0])
-        track = common.gaussian_tolerance(abs(y_e), 0.1, 1.0)
-        speed = common.gaussian_tolerance(abs(nu[0, 0] - SPEED), 0.05, 0.3)
-        touching = self.obstacles and physics.data.ncon > 0   # the hull's only contacts are obstacles
+        path, data = self.path, physics.data
+        track_in, track, speed_in, speed = kernels.path_reward_terms(
+            data.qpos, data.qvel, int(physics.fleet_dof(self.agents)[0]), path.points, path.angle, path.length, SPEED,
+            common.POSE_SCALE_ARG, 2.0)
+        track = 1.0 if track_in else float(np.exp(track))  # common.gaussian_tolerance's np.exp of a number
+        speed = 1.0 if speed_in else float(np.exp(speed))
+        touching = self.obstacles and data.ncon > 0   # the hull's only contacts are obstacles
         return 0.0 if touching else float(track * (3.0 + speed) / 4.0)
