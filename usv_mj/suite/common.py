@@ -83,6 +83,7 @@ class VesselTask(base.Task):
         self._held_call = None  # (fields, physics, data, kernel, its arguments): held.bind of them
         self._reward_scratch = None  # get_reward's x, exponents, gaussians (never returned)
         self._bound = None  # (physics, its data, the arrays a step reads: see _arrays)
+        self._estimator_call = None  # (physics, its data, estimator, kernels.estimate's arguments or None)
 
     @property
     def references(self) -> list:
@@ -157,10 +158,29 @@ class VesselTask(base.Task):
     def after_step(self, physics):
         self._control_dt = physics.data.time - self._t_before
         if self.estimator is not None:
-            eta, nu = physics.fleet_state(self.agents)
-            self.estimator.update(physics.data.time, eta, nu, self._applied_tau)
+            self._estimate(physics)
         if self.visualize_reward:
             self._show_reward(physics)
+
+    def _estimate(self, physics):
+        """``estimator.update`` at the step's end, in one compiled call for the FT-DO
+        (:func:`usv_mj.suite.kernels.estimate` on its ``kernel_spec`` state)."""
+        estimator, bound = self.estimator, self._estimator_call
+        if bound is None or bound[0] is not physics or bound[1] is not physics.data or bound[2] is not estimator:
+            spec = getattr(estimator, "kernel_spec", None)
+            spec = spec() if spec is not None else None
+            args = None
+            if spec is not None and spec[0] is kernels.ftdo_kernel:
+                data, n = physics.data, len(self.agents)
+                args = (data.qpos, data.qvel, physics.fleet_dof(self.agents), np.empty((n, 3)), np.empty((n, 3)),
+                        float(estimator.dt), *spec[1])
+            self._estimator_call = bound = (physics, physics.data, estimator, args)
+        if bound[3] is None or estimator._convert or self._applied_tau.shape != bound[3][3].shape:
+            eta, nu = physics.fleet_state(self.agents)
+            estimator.update(physics.data.time, eta, nu, self._applied_tau)
+            return
+        args = bound[3]
+        kernels.estimate(*args[:5], self._applied_tau, *args[5:])
 
     def _show_reward(self, physics):
         """Blend each agent's ``<vessel>_hull`` material from its default towards green (reward^4)."""

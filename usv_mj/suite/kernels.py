@@ -16,7 +16,9 @@ import math
 import numba
 import numpy as np
 
+from usv_mj.fastloop import read_state
 from usv_mj.fastloop_kernels import BLAS_OK, NO_TRANS, allocate, blas_dgemv
+from usv_mj.observers.ftdo import ftdo_kernel
 
 SUM_MAX = 7  # longest sum :func:`_sum` repeats bit for bit
 _TWO_PI = 2 * np.pi
@@ -226,3 +228,31 @@ def path_reward_terms(qpos, qvel, j, points, angle, length, speed, pose_scale, t
     track_in, track = _tolerance_exponent(abs(y_e), 0.1, 1.0, pose_scale, two)
     speed_in, speed_e = _tolerance_exponent(abs(u - speed), 0.05, 0.3, pose_scale, two)
     return track_in, track, speed_in, speed_e
+
+
+@numba.njit(cache=True)
+def waypoint_observe(qpos, qpos_index, t, times, points, waypoint, time_to):
+    """Waypoints' ``waypoint`` (1, 2), the next waypoint k (the first time after ``t``, else the
+    last) in the body frame (body_errors), and ``time_to_waypoint`` (1, 1), Python's
+    max(times[k] - t, 0.0), of the vessel at qpos addresses ``qpos_index``."""
+    k = times.shape[0] - 1
+    for i in range(times.shape[0]):  # bisect.bisect_right
+        if t < times[i]:
+            k = i
+            break
+    x, y, psi = qpos[qpos_index[0]], qpos[qpos_index[1]], qpos[qpos_index[2]]
+    c, s = np.cos(psi), np.sin(psi)
+    d0, d1 = points[k, 0] - x, points[k, 1] - y
+    waypoint[0, 0] = c * d0 + s * d1
+    waypoint[0, 1] = -s * d0 + c * d1
+    left = times[k] - t
+    time_to[0, 0] = 0.0 if 0.0 > left else left
+
+
+@numba.njit(cache=True)
+def estimate(qpos, qvel, dof, eta, nu, tau, dt, g, mass_inv, cs, cs_prev, phi, phi_e, phi_e_hat, z_hat, delta_hat):
+    """VesselTask.after_step's FT-DO update: the agents' state (Physics.fleet_state's reader) into
+    ``eta``, ``nu``, then the observer's own kernel on its ``kernel_spec`` state with the force
+    ``tau`` (n, 3) held over the step."""
+    read_state(qpos, qvel, dof, eta, nu)
+    ftdo_kernel(eta, nu, tau, dt, delta_hat, g, mass_inv, cs, cs_prev, phi, phi_e, phi_e_hat, z_hat, delta_hat)

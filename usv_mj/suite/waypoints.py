@@ -10,8 +10,6 @@ estimate ``disturbance``.
 """
 from __future__ import annotations
 
-import bisect
-
 import numpy as np
 from dm_control.utils import containers
 
@@ -57,8 +55,6 @@ class Waypoints(common.VesselTask):
         super().initialize_episode(physics)
 
     def _observe_more(self, physics, obs):
-        t = physics.data.time
-        k = min(bisect.bisect_right(self.times, t), len(self.times) - 1)  # np.searchsorted(side="right")
-        qpos_index = physics.agent_arrays(self.agents)[0]
-        obs["waypoint"] = kernels.body_errors(physics.data.qpos, qpos_index, self.points[k:k + 1], 2)[0]
-        obs["time_to_waypoint"] = np.array([[max(self.times[k] - t, 0.0)]])
+        obs["waypoint"], obs["time_to_waypoint"] = waypoint, time_to = np.empty((1, 2)), np.empty((1, 1))
+        kernels.waypoint_observe(physics.data.qpos, physics.agent_arrays(self.agents)[0], physics.data.time, self.times,
+                                 self.points, waypoint, time_to)
