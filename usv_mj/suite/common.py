@@ -83,6 +83,7 @@ class VesselTask(base.Task):
         self._held_call = None  # (fields, physics, data, kernel, its arguments): held.bind of them
         self._reward_scratch = None  # get_reward's x, exponents, gaussians (never returned)
         self._bound = None  # (physics, its data, the arrays a step reads: see _arrays)
+        self._shapes = None  # the base keys' shapes (_outputs)
         self._estimator_call = None  # (physics, its data, estimator, kernels.estimate's arguments or None)
 
     @property
@@ -216,15 +217,22 @@ class VesselTask(base.Task):
     def get_observation(self, physics):
         qpos, qvel, _, dof, _, _, _, _ = self._arrays(physics)
         rows, row, index = self._reference_rows(physics.data.time, self._ahead)
-        n = len(dof)
-        error, nu, heading, ref_vel = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2)), np.empty((n, 3))
-        preview = np.empty((n, len(index) - 1, 3))
+        error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
         kernels.observe(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview)
         return self._observation(physics, error, nu, heading, ref_vel, preview)
 
+    def _outputs(self, n, ahead):
+        """Fresh arrays for the base keys of ``n`` agents, ``ahead`` reference rows (the previews and now)."""
+        shapes = self._shapes
+        if shapes is None or shapes[0] != (n, ahead):
+            self._shapes = shapes = ((n, ahead), (n, 3), (n, 2), (n, ahead - 1, 3))
+        empty, three = np.empty, shapes[1]
+        return empty(three), empty(three), empty(shapes[2]), empty(three), empty(shapes[3])
+
     def _observation(self, physics, error, nu, heading, ref_vel, preview):
-        obs = collections.OrderedDict(error=error, velocity=nu, heading=heading, reference_velocity=ref_vel,
-                                      preview=preview)
+        obs = collections.OrderedDict()  # then set: ~0.4 us against ~1 us from keywords
+        obs["error"], obs["velocity"], obs["heading"] = error, nu, heading
+        obs["reference_velocity"], obs["preview"] = ref_vel, preview
         if self.estimator is not None:
             obs["disturbance"] = self.estimator.delta_hat.copy()
         self._observe_more(physics, obs)
@@ -242,9 +250,7 @@ class VesselTask(base.Task):
                 or len(ctrl_index) > kernels.SUM_MAX):
             return self.get_reward(physics), self.get_observation(physics)
         rows, row, index = self._reference_rows(physics.data.time, self._ahead)
-        n = len(dof)
-        error, nu, heading, ref_vel = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 2)), np.empty((n, 3))
-        preview = np.empty((n, len(index) - 1, 3))
+        error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
         if self._reward_scratch is None:
             self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
         x, exponent, gaussian = self._reward_scratch
