@@ -68,11 +68,11 @@ def test_compiled_leader_and_held_current_are_taken():
         env = suite.load(domain, task, task_kwargs={"random": 0})
         env.reset()
         env.step(np.zeros(3))
-        assert env.task._held_call[3] is held.update_current
+        assert env.task._held_call[3] is True  # held.update_current
     env = suite.load("station_keeping", "rough", task_kwargs={"random": 0})
     env.reset()
     env.step(np.zeros(3))
-    assert env.task._held_call[3] is held.update
+    assert env.task._held_call[3] is False  # held.update
 
 
 def test_circle_row_is_the_circle_sample():

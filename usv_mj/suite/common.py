@@ -80,7 +80,7 @@ class VesselTask(base.Task):
         self._control_dt = None
         self._held = None  # the environment as the simulation holds it (built with the physics)
         self._fields = None  # its compiled twin's arguments (usv_mj.suite.held), packed per episode
-        self._held_call = None  # (fields, physics, data, kernel, its arguments): held.bind of them
+        self._held_call = None  # (fields, physics, data, current alone, the kernel's arguments): held.bind
         self._reward_scratch = None  # get_reward's x, exponents, gaussians (never returned)
         self._bound = None  # (physics, its data, the arrays a step reads: see _arrays)
         self._shapes = None  # the base keys' shapes (_outputs)
@@ -205,7 +205,7 @@ class VesselTask(base.Task):
                 call = self._held_call = (self._fields, physics, data, *held.bind(
                     data.qpos, data.qvel, physics.fleet_dof(physics.vessels), coupling.current,
                     coupling.external_force, self._fields))
-            call[3](physics.data.time, *call[4])
+            (held.update_current if call[3] else held.update)(physics.data.time, *call[4])
             return
         eta, nu = physics.fleet_state(physics.vessels)
         if self._held is None:

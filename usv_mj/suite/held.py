@@ -68,13 +68,14 @@ def update_current(t, qpos, qvel, dof, current, eta, nu, cstate, cparams, gradie
 
 
 def bind(qpos, qvel, dof, current, external, fields):
-    """(kernel, its arguments after ``t``) of one held-input update with the packed ``fields``
-    (:func:`held_fields`): :func:`update_current` when they hold a current alone, else :func:`update`."""
+    """(current alone, the kernel's arguments after ``t``) of one held-input update with the packed
+    ``fields`` (:func:`held_fields`): for :func:`update_current` when they hold a current alone,
+    else for :func:`update` (the caller looks the kernel up in this module at each call)."""
     eta, nu, cur_on, *cur = fields[:9]
     order = fields[9]
     if cur_on and order[0] == 0:
-        return update_current, (qpos, qvel, dof, current, eta, nu, *cur)
-    return update, (qpos, qvel, dof, current, external, *fields)
+        return True, (qpos, qvel, dof, current, eta, nu, *cur)
+    return False, (qpos, qvel, dof, current, external, *fields)
 
 
 def _empty(*shape):

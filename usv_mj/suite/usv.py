@@ -256,7 +256,11 @@ class Physics(dm_mujoco.Physics):
 
     def set_disturbance(self, harmonics) -> None:
         """Analytic disturbances d(t) per vessel (HarmonicDisturbance or None), exact per stage."""
-        self.coupling.set_disturbance(list(harmonics))
+        harmonics = list(harmonics)
+        held = self.coupling.harmonics
+        if len(held) == len(harmonics) and all(h is None for h in held) and all(h is None for h in harmonics):
+            return  # none, as already packed and registered (a task's every episode: ~0.3 ms)
+        self.coupling.set_disturbance(harmonics)
         self.coupling.harmonics = list(harmonics)
 
     def set_held_inputs(self, external_force, current) -> None:
