@@ -14,10 +14,6 @@ import pytest  # noqa: E402
 from usv_mj import suite  # noqa: E402
 from usv_mj.suite import common, held, kernels, leader  # noqa: E402
 
-_FUSED = {("track", t) for t in ("td1", "td2", "circle", "lemniscate")} | {
-    ("station_keeping", "calm"), ("station_keeping", "rough"), ("formation", "triangle"), ("waypoints", "course")}
-
-
 def _equal(a, b):
     assert list(a) == list(b)
     for key in a:
@@ -32,8 +28,8 @@ def test_reward_and_observation_is_the_two_methods(domain_task, monkeypatch):
     env = suite.load(*domain_task, task_kwargs={"random": 2})
     task, physics = env.task, env.physics
     calls = []
-    fused = kernels.observe_reward
-    monkeypatch.setattr(kernels, "observe_reward", lambda *a: calls.append(1) or fused(*a))
+    for name in ("observe_reward", "path_step"):
+        monkeypatch.setattr(kernels, name, lambda *a, _f=getattr(kernels, name): calls.append(1) or _f(*a))
     rng = np.random.RandomState(2)
     time_step = env.reset()
     for k in range(40):
@@ -47,7 +43,7 @@ def test_reward_and_observation_is_the_two_methods(domain_task, monkeypatch):
         got = task.reward_and_observation(physics)
         assert got[0] == reward
         _equal(got[1], observation)
-    assert len(calls) == (80 if domain_task in _FUSED else 0)
+    assert len(calls) == 80  # every task: the base kernel, or the path's (kernels.path_step)
 
 
 def test_a_patched_method_is_what_the_environment_steps_by(monkeypatch):

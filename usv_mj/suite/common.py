@@ -229,13 +229,14 @@ class VesselTask(base.Task):
         empty, three = np.empty, shapes[1]
         return empty(three), empty(three), empty(shapes[2]), empty(three), empty(shapes[3])
 
-    def _observation(self, physics, error, nu, heading, ref_vel, preview):
+    def _observation(self, physics, error, nu, heading, ref_vel, preview, more=True):
         obs = collections.OrderedDict()  # then set: ~0.4 us against ~1 us from keywords
         obs["error"], obs["velocity"], obs["heading"] = error, nu, heading
         obs["reference_velocity"], obs["preview"] = ref_vel, preview
         if self.estimator is not None:
             obs["disturbance"] = self.estimator.delta_hat.copy()
-        self._observe_more(physics, obs)
+        if more:
+            self._observe_more(physics, obs)
         return obs
 
     def _observe_more(self, physics, obs) -> None:

@@ -256,3 +256,13 @@ def estimate(qpos, qvel, dof, eta, nu, tau, dt, g, mass_inv, cs, cs_prev, phi, p
     ``tau`` (n, 3) held over the step."""
     read_state(qpos, qvel, dof, eta, nu)
     ftdo_kernel(eta, nu, tau, dt, delta_hat, g, mass_inv, cs, cs_prev, phi, phi_e, phi_e_hat, z_hat, delta_hat)
+
+
+@numba.njit(cache=True)
+def path_step(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview, points, angle, length, start,
+              centres, path_out, obstacle_out, speed, pose_scale, two):
+    """PathFollowing.reward_and_observation in one call: :func:`observe`, :func:`path_observe`
+    and :func:`path_reward_terms` (returned) of the vessel at qpos/qvel ``dof[0]``."""
+    observe(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview)
+    path_observe(qpos, dof[0], points, angle, length, start, centres, path_out, obstacle_out)
+    return path_reward_terms(qpos, qvel, dof[0], points, angle, length, speed, pose_scale, two)

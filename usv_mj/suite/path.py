@@ -120,10 +120,36 @@ class PathFollowing(common.VesselTask):
 
     def get_reward(self, physics):
         path, data = self.path, physics.data
-        track_in, track, speed_in, speed = kernels.path_reward_terms(
+        return self._reward(physics, *kernels.path_reward_terms(
             data.qpos, data.qvel, int(physics.fleet_dof(self.agents)[0]), path.points, path.angle, path.length, SPEED,
-            common.POSE_SCALE_ARG, 2.0)
+            common.POSE_SCALE_ARG, 2.0))
+
+    def _reward(self, physics, track_in, track, speed_in, speed):
+        """The reward from :func:`usv_mj.suite.kernels.path_reward_terms`: the tolerances' np.exp."""
         track = 1.0 if track_in else float(np.exp(track))  # common.gaussian_tolerance's np.exp of a number
         speed = 1.0 if speed_in else float(np.exp(speed))
-        touching = self.obstacles and data.ncon > 0   # the hull's only contacts are obstacles
+        touching = self.obstacles and physics.data.ncon > 0   # the hull's only contacts are obstacles
         return 0.0 if touching else float(track * (3.0 + speed) / 4.0)
+
+    def reward_and_observation(self, physics):
+        """(:meth:`get_reward`, :meth:`get_observation`) of the same instant in one compiled call
+        (:func:`usv_mj.suite.kernels.path_step`) unless one of them is replaced."""
+        cls = type(self)
+        if (cls.get_reward is not _GET_REWARD or cls.get_observation is not common._GET_OBSERVATION
+                or cls._observe_more is not _OBSERVE_MORE):
+            return self.get_reward(physics), self.get_observation(physics)
+        qpos, qvel, _, dof, _, _, _, _ = self._arrays(physics)
+        rows, row, index = self._reference_rows(physics.data.time, self._ahead)
+        error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
+        path, path_row, nearest = self.path, np.empty((1, 3)), np.empty((1, 2))
+        terms = kernels.path_step(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview, path.points,
+                                  path.angle, path.length, path.start, self._centres, path_row, nearest, SPEED,
+                                  common.POSE_SCALE_ARG, 2.0)
+        obs = self._observation(physics, error, nu, heading, ref_vel, preview, more=False)
+        obs["path"] = path_row
+        if self.obstacles:
+            obs["obstacles"] = nearest
+        return self._reward(physics, *terms), obs
+
+
+_GET_REWARD, _OBSERVE_MORE = PathFollowing.get_reward, PathFollowing._observe_more  # as defined here
