@@ -28,7 +28,7 @@ def test_reward_and_observation_is_the_two_methods(domain_task, monkeypatch):
     env = suite.load(*domain_task, task_kwargs={"random": 2})
     task, physics = env.task, env.physics
     calls = []
-    for name in ("observe_reward", "path_step"):
+    for name in ("observe_reward", "path_step", "waypoint_step"):
         monkeypatch.setattr(kernels, name, lambda *a, _f=getattr(kernels, name): calls.append(1) or _f(*a))
     rng = np.random.RandomState(2)
     time_step = env.reset()
@@ -43,7 +43,7 @@ def test_reward_and_observation_is_the_two_methods(domain_task, monkeypatch):
         got = task.reward_and_observation(physics)
         assert got[0] == reward
         _equal(got[1], observation)
-    assert len(calls) == 80  # every task: the base kernel, or the path's (kernels.path_step)
+    assert len(calls) == 80  # every task: the base kernel, or its domain's (kernels.path_step, waypoint_step)
 
 
 def test_a_patched_method_is_what_the_environment_steps_by(monkeypatch):

@@ -266,3 +266,14 @@ def path_step(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, pr
     observe(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview)
     path_observe(qpos, dof[0], points, angle, length, start, centres, path_out, obstacle_out)
     return path_reward_terms(qpos, qvel, dof[0], points, angle, length, speed, pose_scale, two)
+
+
+@numba.njit(cache=True)
+def waypoint_step(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview, qpos_index, ctrl, ctrl_index,
+                  scale, pose_scale, x, g, t, times, points, waypoint, time_to):
+    """Waypoints.reward_and_observation in one call: :func:`observe_reward` (returned) and
+    :func:`waypoint_observe`."""
+    small_control = observe_reward(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview, qpos_index,
+                                   ctrl, ctrl_index, scale, pose_scale, x, g)
+    waypoint_observe(qpos, qpos_index, t, times, points, waypoint, time_to)
+    return small_control

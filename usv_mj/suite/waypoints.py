@@ -58,3 +58,30 @@ class Waypoints(common.VesselTask):
         obs["waypoint"], obs["time_to_waypoint"] = waypoint, time_to = np.empty((1, 2)), np.empty((1, 1))
         kernels.waypoint_observe(physics.data.qpos, physics.agent_arrays(self.agents)[0], physics.data.time, self.times,
                                  self.points, waypoint, time_to)
+
+    def reward_and_observation(self, physics):
+        """(:meth:`get_reward`, :meth:`get_observation`) of the same instant in one compiled call
+        (:func:`usv_mj.suite.kernels.waypoint_step`) unless one of them is replaced."""
+        cls = type(self)
+        if (cls.get_reward is not common._GET_REWARD or cls.get_observation is not common._GET_OBSERVATION
+                or cls._observe_more is not _OBSERVE_MORE or len(self._arrays(physics)[5]) > kernels.SUM_MAX):
+            return self.get_reward(physics), self.get_observation(physics)
+        qpos, qvel, ctrl, dof, qpos_index, ctrl_index, _, _ = self._arrays(physics)
+        t = physics.data.time
+        rows, row, index = self._reference_rows(t, self._ahead)
+        error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
+        if self._reward_scratch is None:
+            self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
+        x, exponent, gaussian = self._reward_scratch
+        waypoint, time_to = np.empty((1, 2)), np.empty((1, 1))
+        small_control = kernels.waypoint_step(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview,
+                                              qpos_index, ctrl, ctrl_index, self._thrust_scale(physics),
+                                              common.POSE_SCALE_ARG, x, exponent, t, self.times, self.points, waypoint,
+                                              time_to)
+        reward = float(kernels.reward_combine(x, np.exp(exponent, out=gaussian), small_control))
+        obs = self._observation(physics, error, nu, heading, ref_vel, preview, more=False)
+        obs["waypoint"], obs["time_to_waypoint"] = waypoint, time_to
+        return reward, obs
+
+
+_OBSERVE_MORE = Waypoints._observe_more  # as defined here
