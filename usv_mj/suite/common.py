@@ -5,7 +5,11 @@ Observations (an OrderedDict, leading axis over agents): ``error`` the tracking 
 [R^T (p_d - p), psi_d - psi] in the body frame (m, m, rad); ``velocity`` nu (m/s, m/s, rad/s);
 ``heading`` [sin psi, cos psi]; ``reference_velocity`` R^T eta_d'; ``preview`` the reference 1, 2
 and 3 s ahead in the body frame (3, 3); with an ``estimator``, ``disturbance`` its Delta_hat
-(units of eta''). Domains add their own keys.
+(units of eta''). Domains add their own keys (``_observe_more``).
+
+:class:`SuiteEnvironment` (what the domains build) steps by :meth:`VesselTask.reward_and_observation`:
+reward and observation of the same instant in one compiled call (tests/test_suite_step.py checks
+it against the two methods bit for bit); a class that replaces either method gets it called.
 """
 from __future__ import annotations
 
