@@ -59,7 +59,7 @@ def test_compiled_leader_and_held_current_are_taken():
     env = suite.load("formation", "triangle", task_kwargs={"random": 0})
     env.reset()
     env.step(np.zeros(6))
-    assert env.task._leader[3] is not None  # leader.leader_step's arguments: the compiled period
+    assert env.task._leader[1] is not None  # leader.leader_step's arguments: the compiled period
     for domain, task in (("station_keeping", "calm"), ("path", "los_course")):
         env = suite.load(domain, task, task_kwargs={"random": 0})
         env.reset()

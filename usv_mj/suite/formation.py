@@ -49,7 +49,7 @@ class Formation(common.VesselTask):
         self.leader_observer = common.ftdo(1, _CONTROL_TIMESTEP)
         self.leader_reference = None
         self.offsets = shape_offsets("triangle", 2, _SPACING)
-        self._leader = None  # (physics, its data, reference, leader.leader_step's arguments or None)
+        self._leader = None  # ((physics, data, reference, observer, law), leader.leader_step's arguments or None)
 
     def initialize_episode(self, physics):
         phase = self.random.uniform(-np.pi, np.pi)
@@ -67,11 +67,12 @@ class Formation(common.VesselTask):
         super().initialize_episode(physics)
 
     def before_step(self, action, physics):
+        key = (physics, physics.data, self.leader_reference, self.leader_observer, self.leader_controller)
         bound = self._leader
-        if bound is None or bound[0] is not physics or bound[1] is not physics.data or bound[2] is not self.leader_reference:
-            bound = self._leader = (physics, physics.data, self.leader_reference, leader.bind(self, physics))
-        if bound[3] is not None:  # the period below in one compiled call
-            leader.leader_step(physics.data.time, *bound[3])
+        if bound is None or any(a is not b for a, b in zip(bound[0], key)):
+            bound = self._leader = (key, leader.bind(self, physics))
+        if bound[1] is not None:  # the period below in one compiled call
+            leader.leader_step(physics.data.time, *bound[1])
             return super().before_step(action, physics)
         t = physics.data.time
         eta, nu = physics.fleet_state(["usv0"])
