@@ -5,12 +5,17 @@ Observations (an OrderedDict, leading axis over agents): ``error`` the tracking 
 [R^T (p_d - p), psi_d - psi] in the body frame (m, m, rad); ``velocity`` nu (m/s, m/s, rad/s);
 ``heading`` [sin psi, cos psi]; ``reference_velocity`` R^T eta_d'; ``preview`` the reference 1, 2
 and 3 s ahead in the body frame (3, 3); with an ``estimator``, ``disturbance`` its Delta_hat
-(units of eta''). Domains add their own keys.
+(units of eta''). Domains add their own keys (``_observe_more``).
+
+:class:`SuiteEnvironment` (what the domains build) steps by :meth:`VesselTask.reward_and_observation`:
+reward and observation of the same instant in one compiled call (tests/test_suite_step.py checks
+it against the two methods bit for bit); a class that replaces either method gets it called.
 """
 from __future__ import annotations
 
 import collections
 
+import dm_env
 import numpy as np
 from dm_control.rl import control
 from dm_control.suite import base
@@ -29,6 +34,7 @@ _REWARD_RGBA = np.array([0.2, 0.8, 0.3, 1.0])  # hull colour at reward 1 (visual
 # FT-DO gains for a 10 Hz loop: linear error polynomial s^2 + 4 s + 4 = (s + 2)^2 (the default's
 # (s + 20)^2 is unstable under forward Euler at dt = 0.1 s).
 _POSE_SCALE = np.sqrt(-2 * np.log(0.1))  # rewards.tolerance's gaussian scale for value_at_margin 0.1
+POSE_SCALE_ARG = float(_POSE_SCALE)  # the same double for the kernels: numba types a numpy scalar argument in ~1.4 us
 FTDO_10HZ = {"kind": "ftdo", "alpha1": 1.0, "alpha2": 1.0, "alpha3": 4.0, "gamma1": 1.0, "gamma2": 1.0,
              "gamma3": 4.0}
 
@@ -78,7 +84,11 @@ class VesselTask(base.Task):
         self._control_dt = None
         self._held = None  # the environment as the simulation holds it (built with the physics)
         self._fields = None  # its compiled twin's arguments (usv_mj.suite.held), packed per episode
+        self._held_call = None  # (fields, physics, data, current alone, the kernel's arguments): held.bind
         self._reward_scratch = None  # get_reward's x, exponents, gaussians (never returned)
+        self._bound = None  # (physics, its data, the arrays a step reads: see _arrays)
+        self._shapes = None  # the base keys' shapes (_outputs)
+        self._estimator_call = None  # (physics, its data, estimator, kernels.estimate's arguments or None)
 
     @property
     def references(self) -> list:
@@ -99,20 +109,35 @@ class VesselTask(base.Task):
         Read from samples on the control grid t_k = k dt, taken vectorized and extended on
         demand (a reference sample costs ~100 us; a step needs four); off the grid, sampled.
         """
-        rows, index = self._reference_rows(t, ahead)
-        return np.swapaxes(rows[index], 0, 1)
+        rows, row, index = self._reference_rows(t, ahead)
+        return np.swapaxes(rows[row + index], 0, 1)
 
     def _reference_rows(self, t, ahead):
-        """(rows (R, n_agents, 3, 3), index (len(ahead),)): rows[index] are :meth:`reference`'s in
-        the table's layout (a view of the table on the grid)."""
+        """(rows (R, n_agents, 3, 3), row, index (len(ahead),)): rows[row + index] are
+        :meth:`reference`'s in the table's layout (on the grid: the table's window itself, whose
+        rows ``ReferenceTable.rows`` would return as a view)."""
         if not self._references:  # before the first episode (observation_spec): hold the origin
             self.references = [guidance.Line(speed=0.0) for _ in self.agents]
         k = t / self.control_timestep
         step = round(k)
         if abs(k - step) > 1e-6:
-            return self._table.direct(t + np.asarray(ahead) * self.control_timestep), np.arange(len(ahead))
+            return self._table.direct(t + np.asarray(ahead) * self.control_timestep), 0, np.arange(len(ahead))
         index = self._index.get(ahead) if isinstance(ahead, tuple) else None
-        return self._table.rows(step, ahead[-1] + 1), np.asarray(ahead, np.int64) if index is None else index
+        table, count = self._table, ahead[-1] + 1
+        if step < table.k0 or step + count > table.k0 + len(table.table):  # ReferenceTable.rows's refill
+            table.fill(step, max(table.block, count))
+        return table.table, step - table.k0, np.asarray(ahead, np.int64) if index is None else index
+
+    def _arrays(self, physics):
+        """(qpos, qvel, ctrl, dof, qpos index, ctrl index, ctrl lower, upper bound) of the agents
+        on ``physics`` (dm_control's MjData keeps one array object per field), bound once per
+        physics and data."""
+        bound = self._bound
+        if bound is None or bound[0] is not physics or bound[1] is not physics.data:
+            data = physics.data
+            self._bound = bound = (physics, data, (data.qpos, data.qvel, data.ctrl, physics.fleet_dof(self.agents),
+                                                   *physics.agent_arrays(self.agents)))
+        return bound[2]
 
     def initialize_episode(self, physics):
         rng = np.random.default_rng(self.random.randint(2 ** 31))
@@ -127,9 +152,10 @@ class VesselTask(base.Task):
             self._show_reward(physics)
 
     def before_step(self, action, physics):
-        action = np.asarray(action, dtype=float).reshape(len(self.agents), 3)
-        physics.set_normalized_thrusts(self.agents, action)
-        self._hold_environment(physics, self._control_dt or 0.0)
+        _, _, ctrl, _, _, ctrl_index, lo, hi = self._arrays(physics)  # physics.set_normalized_thrusts
+        kernels.set_thrust(np.asarray(action, dtype=float).reshape(len(ctrl_index)), ctrl, ctrl_index, lo, hi)
+        if self.environment:
+            self._hold_environment(physics, self._control_dt or 0.0)
         if self.estimator is not None:  # the force the observer is told was applied over the step
             self._applied_tau = physics.applied_taus(self.agents)
         self._t_before = physics.data.time
@@ -137,10 +163,29 @@ class VesselTask(base.Task):
     def after_step(self, physics):
         self._control_dt = physics.data.time - self._t_before
         if self.estimator is not None:
-            eta, nu = physics.fleet_state(self.agents)
-            self.estimator.update(physics.data.time, eta, nu, self._applied_tau)
+            self._estimate(physics)
         if self.visualize_reward:
             self._show_reward(physics)
+
+    def _estimate(self, physics):
+        """``estimator.update`` at the step's end, in one compiled call for the FT-DO
+        (:func:`usv_mj.suite.kernels.estimate` on its ``kernel_spec`` state)."""
+        estimator, bound = self.estimator, self._estimator_call
+        if bound is None or bound[0] is not physics or bound[1] is not physics.data or bound[2] is not estimator:
+            spec = getattr(estimator, "kernel_spec", None)
+            spec = spec() if spec is not None else None
+            args = None
+            if spec is not None and spec[0] is kernels.ftdo_kernel:
+                data, n = physics.data, len(self.agents)
+                args = (data.qpos, data.qvel, physics.fleet_dof(self.agents), np.empty((n, 3)), np.empty((n, 3)),
+                        float(estimator.dt), *spec[1])
+            self._estimator_call = bound = (physics, physics.data, estimator, args)
+        if bound[3] is None or estimator._convert or self._applied_tau.shape != bound[3][3].shape:
+            eta, nu = physics.fleet_state(self.agents)
+            estimator.update(physics.data.time, eta, nu, self._applied_tau)
+            return
+        args = bound[3]
+        kernels.estimate(*args[:5], self._applied_tau, *args[5:])
 
     def _show_reward(self, physics):
         """Blend each agent's ``<vessel>_hull`` material from its default towards green (reward^4)."""
@@ -158,8 +203,13 @@ class VesselTask(base.Task):
         if not self.environment:
             return
         if self._fields is not None:
-            held.update(physics.data.time, physics.data.qpos, physics.data.qvel, physics.fleet_dof(physics.vessels),
-                        physics.coupling.current, physics.coupling.external_force, *self._fields)
+            call = self._held_call
+            if call is None or call[0] is not self._fields or call[1] is not physics or call[2] is not physics.data:
+                data, coupling = physics.data, physics.coupling
+                call = self._held_call = (self._fields, physics, data, *held.bind(
+                    data.qpos, data.qvel, physics.fleet_dof(physics.vessels), coupling.current,
+                    coupling.external_force, self._fields))
+            (held.update_current if call[3] else held.update)(physics.data.time, *call[4])
             return
         eta, nu = physics.fleet_state(physics.vessels)
         if self._held is None:
@@ -169,34 +219,70 @@ class VesselTask(base.Task):
         self._held.update(physics.data.time, dt, eta, nu, physics.coupling)
 
     def get_observation(self, physics):
-        rows, index = self._reference_rows(physics.data.time, self._ahead)
-        n = len(self.agents)
-        obs = collections.OrderedDict(error=np.empty((n, 3)), velocity=np.empty((n, 3)), heading=np.empty((n, 2)),
-                                      reference_velocity=np.empty((n, 3)), preview=np.empty((n, len(index) - 1, 3)))
-        kernels.observe(physics.data.qpos, physics.data.qvel, physics.fleet_dof(self.agents), rows, index,
-                        *obs.values())
+        qpos, qvel, _, dof, _, _, _, _ = self._arrays(physics)
+        rows, row, index = self._reference_rows(physics.data.time, self._ahead)
+        error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
+        kernels.observe(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview)
+        return self._observation(physics, error, nu, heading, ref_vel, preview)
+
+    def _outputs(self, n, ahead):
+        """Fresh arrays for the base keys of ``n`` agents, ``ahead`` reference rows (the previews and now)."""
+        shapes = self._shapes
+        if shapes is None or shapes[0] != (n, ahead):
+            self._shapes = shapes = ((n, ahead), (n, 3), (n, 2), (n, ahead - 1, 3))
+        empty, three = np.empty, shapes[1]
+        return empty(three), empty(three), empty(shapes[2]), empty(three), empty(shapes[3])
+
+    def _observation(self, physics, error, nu, heading, ref_vel, preview, more=True):
+        obs = collections.OrderedDict()  # then set: ~0.4 us against ~1 us from keywords
+        obs["error"], obs["velocity"], obs["heading"] = error, nu, heading
+        obs["reference_velocity"], obs["preview"] = ref_vel, preview
         if self.estimator is not None:
             obs["disturbance"] = self.estimator.delta_hat.copy()
+        if more:
+            self._observe_more(physics, obs)
         return obs
+
+    def _observe_more(self, physics, obs) -> None:
+        """A domain's own observation keys, added to the base ``obs`` in place."""
+
+    def reward_and_observation(self, physics):
+        """(:meth:`get_reward`, :meth:`get_observation`) of the same instant, the base task's
+        reward and observation in one compiled call (:class:`SuiteEnvironment` steps by it)."""
+        cls = type(self)
+        qpos, qvel, ctrl, dof, qpos_index, ctrl_index, _, _ = self._arrays(physics)
+        if (cls.get_reward is not _GET_REWARD or cls.get_observation is not _GET_OBSERVATION
+                or len(ctrl_index) > kernels.SUM_MAX):
+            return self.get_reward(physics), self.get_observation(physics)
+        rows, row, index = self._reference_rows(physics.data.time, self._ahead)
+        error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
+        if self._reward_scratch is None:
+            self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
+        x, exponent, gaussian = self._reward_scratch
+        small_control = kernels.observe_reward(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview,
+                                               qpos_index, ctrl, ctrl_index, self._thrust_scale(physics), POSE_SCALE_ARG,
+                                               x, exponent)
+        reward = float(kernels.reward_combine(x, np.exp(exponent, out=gaussian), small_control))
+        return reward, self._observation(physics, error, nu, heading, ref_vel, preview)
 
     def _pose_errors(self, physics):
         """(distance (n,), |wrap(psi_d - psi)| (n,), thrust over its largest magnitude (3n,)) now."""
         qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
-        rows, index = self._reference_rows(physics.data.time, (0,))
-        d = physics.data.qpos[qpos_index].reshape(-1, 3) - rows[index[0], :, 0]
+        rows, row, index = self._reference_rows(physics.data.time, (0,))
+        d = physics.data.qpos[qpos_index].reshape(-1, 3) - rows[row + index[0], :, 0]
         distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
         return distance, np.abs(wrap(d[:, 2])), physics.data.ctrl[ctrl_index] / self._thrust_scale(physics)
 
     def get_reward(self, physics):
-        qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
+        qpos, _, ctrl, _, qpos_index, ctrl_index, _, _ = self._arrays(physics)
         if len(ctrl_index) > kernels.SUM_MAX:  # numpy sums this many thrusters pairwise
             return float(np.mean(tracking_reward(*self._pose_errors(physics))))
-        rows, index = self._reference_rows(physics.data.time, (0,))
+        rows, row, index = self._reference_rows(physics.data.time, (0,))
         if self._reward_scratch is None:
             self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
         x, exponent, gaussian = self._reward_scratch
-        small_control = kernels.reward_terms(physics.data.qpos, qpos_index, rows[index[0], :, 0], physics.data.ctrl,
-                                             ctrl_index, self._thrust_scale(physics), _POSE_SCALE, x, exponent)
+        small_control = kernels.reward_terms(qpos, qpos_index, rows, row + index[0], ctrl, ctrl_index,
+                                             self._thrust_scale(physics), POSE_SCALE_ARG, x, exponent)
         return float(kernels.reward_combine(x, np.exp(exponent, out=gaussian), small_control))
 
     def agent_rewards(self, physics) -> np.ndarray:
@@ -210,6 +296,32 @@ class VesselTask(base.Task):
         if self._scale is None:
             self._scale = np.concatenate([np.abs(physics.ctrl_range(v)).max(1) for v in self.agents])
         return self._scale
+
+
+_GET_REWARD, _GET_OBSERVATION = VesselTask.get_reward, VesselTask.get_observation  # as defined here
+
+
+class SuiteEnvironment(control.Environment):
+    """dm_control's Environment whose step takes reward and observation from the task's
+    ``reward_and_observation`` (one compiled call for a :class:`VesselTask`); the same TimeSteps."""
+
+    def step(self, action):
+        task, physics = self._task, self._physics
+        fused = getattr(task, "reward_and_observation", None)
+        if self._reset_next_step or fused is None:
+            return super().step(action)
+        task.before_step(action, physics)
+        physics.step(self._n_sub_steps)
+        task.after_step(physics)
+        reward, observation = fused(physics)
+        if self._flat_observation:
+            observation = control.flatten_observation(observation)
+        self._step_count += 1
+        discount = 1.0 if self._step_count >= self._step_limit else task.get_termination(physics)
+        if discount is not None:
+            self._reset_next_step = True
+            return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
+        return dm_env.TimeStep(dm_env.StepType.MID, reward, 1.0, observation)
 
 
 def tracking_reward(distance, heading_error, action):
@@ -240,8 +352,8 @@ def gaussian_tolerance(x: float, upper: float, margin: float) -> float:
 
 
 def environment(physics, task, *, time_limit, control_timestep, environment_kwargs=None):
-    return control.Environment(physics, task, time_limit=time_limit, control_timestep=control_timestep,
-                               **(environment_kwargs or {}))
+    return SuiteEnvironment(physics, task, time_limit=time_limit, control_timestep=control_timestep,
+                            **(environment_kwargs or {}))
 
 
 def start_near_reference(physics, task, pose_noise, speed_noise):

@@ -21,7 +21,7 @@ from usv_mj import hydrodynamics as hd
 from usv_mj.registry import CONTROLLERS
 from usv_mj.environment import analytic
 from usv_mj.formation import shape_offsets
-from usv_mj.suite import common, kernels, usv
+from usv_mj.suite import common, kernels, leader, usv
 
 _DEFAULT_TIME_LIMIT = 40.0  # s
 _CONTROL_TIMESTEP = 0.1     # s: 10 RK4 physics steps of 0.01 s
@@ -49,6 +49,7 @@ class Formation(common.VesselTask):
         self.leader_observer = common.ftdo(1, _CONTROL_TIMESTEP)
         self.leader_reference = None
         self.offsets = shape_offsets("triangle", 2, _SPACING)
+        self._leader = None  # ((physics, data, reference, observer, law), leader.leader_step's arguments or None)
 
     def initialize_episode(self, physics):
         phase = self.random.uniform(-np.pi, np.pi)
@@ -66,6 +67,13 @@ class Formation(common.VesselTask):
         super().initialize_episode(physics)
 
     def before_step(self, action, physics):
+        key = (physics, physics.data, self.leader_reference, self.leader_observer, self.leader_controller)
+        bound = self._leader
+        if bound is None or any(a is not b for a, b in zip(bound[0], key)):
+            bound = self._leader = (key, leader.bind(self, physics))
+        if bound[1] is not None:  # the period below in one compiled call
+            leader.leader_step(physics.data.time, *bound[1])
+            return super().before_step(action, physics)
         t = physics.data.time
         eta, nu = physics.fleet_state(["usv0"])
         delta_hat = self.leader_observer.update(t, eta, nu, physics.tau("usv0")[None])
@@ -73,8 +81,6 @@ class Formation(common.VesselTask):
         physics.set_allocated_thrust("usv0", tau[0])  # usv.normalized_thrust, compiled
         super().before_step(action, physics)
 
-    def get_observation(self, physics):
-        obs = super().get_observation(physics)
+    def _observe_more(self, physics, obs):
         qpos_index = physics.agent_arrays(self.agents)[0]  # body_errors(eta_i, leader) per agent
         obs["leader"] = kernels.body_errors(physics.data.qpos, qpos_index, physics.eta("usv0")[None], 3)[:, 0]
-        return obs

@@ -55,6 +55,29 @@ def update(t, qpos, qvel, dof, current, external, eta, nu, cur_on, cstate, cpara
                     external[i, a] = external[i, a] + force[a]
 
 
+@numba.njit(cache=True)
+def update_current(t, qpos, qvel, dof, current, eta, nu, cstate, cparams, gradient, origin, cscratch, vel):
+    """:func:`update` of a constant current alone (no wind, no waves: ``order`` [0]), with its
+    dozen arguments instead of thirty (numba unboxes each at every call)."""
+    read_state(qpos, qvel, dof, eta, nu)
+    current[:] = 0.0
+    for i in range(eta.shape[0]):
+        current_velocity(cstate, cparams, gradient, origin, eta[i, :2], cscratch, vel)
+        current[i, 0] = current[i, 0] + vel[0]
+        current[i, 1] = current[i, 1] + vel[1]
+
+
+def bind(qpos, qvel, dof, current, external, fields):
+    """(current alone, the kernel's arguments after ``t``) of one held-input update with the packed
+    ``fields`` (:func:`held_fields`): for :func:`update_current` when they hold a current alone,
+    else for :func:`update` (the caller looks the kernel up in this module at each call)."""
+    eta, nu, cur_on, *cur = fields[:9]
+    order = fields[9]
+    if cur_on and order[0] == 0:
+        return True, (qpos, qvel, dof, current, eta, nu, *cur)
+    return False, (qpos, qvel, dof, current, external, *fields)
+
+
 def _empty(*shape):
     return np.zeros(shape)
 

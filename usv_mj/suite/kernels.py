@@ -16,7 +16,9 @@ import math
 import numba
 import numpy as np
 
+from usv_mj.fastloop import read_state
 from usv_mj.fastloop_kernels import BLAS_OK, NO_TRANS, allocate, blas_dgemv
+from usv_mj.observers.ftdo import ftdo_kernel
 
 SUM_MAX = 7  # longest sum :func:`_sum` repeats bit for bit
 _TWO_PI = 2 * np.pi
@@ -66,11 +68,11 @@ def applied_tau(bmat, ctrl, ctrl_index, scratch):
 
 
 @numba.njit(cache=True)
-def observe(qpos, qvel, dof, rows, ahead, error, nu, heading, ref_vel, preview):
+def observe(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview):
     """VesselTask.get_observation's base keys into error (n, 3), velocity ``nu`` (n, 3), heading
     (n, 2), reference_velocity (n, 3), preview (n, len(ahead) - 1, 3) (allocated by the caller:
     numba boxes a returned array in ~1 us) of the vessels at qpos/qvel addresses ``dof``,
-    against reference rows ``rows[ahead[p]]`` (each (n, 3, 3))."""
+    against reference rows ``rows[row + ahead[p]]`` (each (n, 3, 3))."""
     for i in range(dof.shape[0]):
         j = dof[i]
         x, y, psi = qpos[j], qpos[j + 1], qpos[j + 2]
@@ -80,28 +82,29 @@ def observe(qpos, qvel, dof, rows, ahead, error, nu, heading, ref_vel, preview):
         nu[i, 2] = qvel[j + 2]
         heading[i, 0], heading[i, 1] = s, c
         for p in range(ahead.shape[0]):
-            eta_d = rows[ahead[p], i, 0]
+            eta_d = rows[row + ahead[p], i, 0]
             d0, d1, d2 = eta_d[0] - x, eta_d[1] - y, eta_d[2] - psi
             out = error[i] if p == 0 else preview[i, p - 1]
             out[0] = c * d0 + s * d1
             out[1] = -s * d0 + c * d1
             out[2] = _wrap(d2)
-        v = rows[ahead[0], i, 1]
+        v = rows[row + ahead[0], i, 1]
         ref_vel[i, 0] = c * v[0] + s * v[1]
         ref_vel[i, 1] = -s * v[0] + c * v[1]
         ref_vel[i, 2] = v[2]
 
 
 @numba.njit(cache=True)
-def reward_terms(qpos, qpos_index, ref, ctrl, ctrl_index, scale, pose_scale, x, g):
-    """The tracking reward up to its exponentials: x (2n,) = [distance, 2 |heading error|] and
-    the gaussian's exponents g (2n,) in place; returns small_control, the mean over thrusters
-    of 1 - a^2 (|a| < 1, else 0; numpy's sum of fewer than 8)."""
-    n = ref.shape[0]
+def reward_terms(qpos, qpos_index, rows, row, ctrl, ctrl_index, scale, pose_scale, x, g):
+    """The tracking reward up to its exponentials against eta_d = ``rows[row, i, 0]``: x (2n,) =
+    [distance, 2 |heading error|] and the gaussian's exponents g (2n,) in place; returns
+    small_control, the mean over thrusters of 1 - a^2 (|a| < 1, else 0; numpy's sum of fewer than 8)."""
+    n = qpos_index.shape[0] // 3
     for i in range(n):
-        d0 = qpos[qpos_index[3 * i]] - ref[i, 0]
-        d1 = qpos[qpos_index[3 * i + 1]] - ref[i, 1]
-        d2 = qpos[qpos_index[3 * i + 2]] - ref[i, 2]
+        ref = rows[row, i, 0]
+        d0 = qpos[qpos_index[3 * i]] - ref[0]
+        d1 = qpos[qpos_index[3 * i + 1]] - ref[1]
+        d2 = qpos[qpos_index[3 * i + 2]] - ref[2]
         x[i] = math.sqrt(d0 * d0 + d1 * d1)
         x[n + i] = 2.0 * abs(_wrap(d2))
     for i in range(2 * n):
@@ -113,6 +116,15 @@ def reward_terms(qpos, qpos_index, ref, ctrl, ctrl_index, scale, pose_scale, x, 
         a = ctrl[ctrl_index[j]] / scale[j]
         total += 1.0 - a * a if abs(a) < 1.0 else 0.0
     return total / k
+
+
+@numba.njit(cache=True)
+def observe_reward(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview, qpos_index, ctrl, ctrl_index,
+                   scale, pose_scale, x, g):
+    """:func:`observe`, then :func:`reward_terms` against ``rows[row + ahead[0]]`` (one call for
+    VesselTask.reward_and_observation): returns small_control."""
+    observe(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview)
+    return reward_terms(qpos, qpos_index, rows, row + ahead[0], ctrl, ctrl_index, scale, pose_scale, x, g)
 
 
 @numba.njit(cache=True)
@@ -174,3 +186,94 @@ def nearest_leg(points, angle, length, x, y):
         if distance < best_distance or k == 0:
             best, best_distance, best_x, best_y = k, distance, x_e, y_e
     return best, best_x, best_y
+
+
+@numba.njit(cache=True)
+def path_observe(qpos, j, points, angle, length, start, centres, path_out, obstacle_out):
+    """PathFollowing's ``path`` row [y_e, wrap(pi_p - psi), distance left] into ``path_out`` (1, 3)
+    and, with ``centres`` (m, 2), the nearest centre in the body frame into ``obstacle_out``
+    (1, 2) (body_errors, then the first of the smallest np.hypot), of the vessel at qpos ``j``."""
+    x, y, psi = qpos[j], qpos[j + 1], qpos[j + 2]
+    k, x_e, y_e = nearest_leg(points, angle, length, x, y)
+    path_out[0, 0] = y_e
+    path_out[0, 1] = _wrap(angle[k] - psi)
+    path_out[0, 2] = start[start.shape[0] - 1] - start[k] - x_e
+    c, s = np.cos(psi), np.sin(psi)
+    best = np.inf
+    for p in range(centres.shape[0]):
+        d0, d1 = centres[p, 0] - x, centres[p, 1] - y
+        e0, e1 = c * d0 + s * d1, -s * d0 + c * d1
+        distance = np.hypot(e0, e1)
+        if p == 0 or distance < best:
+            best, obstacle_out[0, 0], obstacle_out[0, 1] = distance, e0, e1
+
+
+@numba.njit(cache=True)
+def _tolerance_exponent(x, upper, margin, pose_scale, two):
+    """common.gaussian_tolerance(x, upper, margin) up to its np.exp: (inside the bounds, the
+    exponent -0.5 q ** 2 with numpy's scalar power: libm's pow, ``two`` = 2.0 at run time)."""
+    if 0.0 <= x and x <= upper:
+        return True, 0.0
+    q = (0.0 - x if x < 0.0 else x - upper) / margin * pose_scale
+    return False, -0.5 * q ** two
+
+
+@numba.njit(cache=True)
+def path_reward_terms(qpos, qvel, j, points, angle, length, speed, pose_scale, two):
+    """PathFollowing.get_reward's tolerances up to their np.exp: (inside, exponent) of |y_e|
+    (bounds 0.1 m, margin 1 m) and of |u - speed| (0.05 m/s, 0.3 m/s), the vessel at qpos ``j``."""
+    psi = qpos[j + 2]
+    _, _, y_e = nearest_leg(points, angle, length, qpos[j], qpos[j + 1])
+    u = np.cos(psi) * qvel[j] + np.sin(psi) * qvel[j + 1]  # usv_mj.fastloop.read_state
+    track_in, track = _tolerance_exponent(abs(y_e), 0.1, 1.0, pose_scale, two)
+    speed_in, speed_e = _tolerance_exponent(abs(u - speed), 0.05, 0.3, pose_scale, two)
+    return track_in, track, speed_in, speed_e
+
+
+@numba.njit(cache=True)
+def waypoint_observe(qpos, qpos_index, t, times, points, waypoint, time_to):
+    """Waypoints' ``waypoint`` (1, 2), the next waypoint k (the first time after ``t``, else the
+    last) in the body frame (body_errors), and ``time_to_waypoint`` (1, 1), Python's
+    max(times[k] - t, 0.0), of the vessel at qpos addresses ``qpos_index``."""
+    k = times.shape[0] - 1
+    for i in range(times.shape[0]):  # bisect.bisect_right
+        if t < times[i]:
+            k = i
+            break
+    x, y, psi = qpos[qpos_index[0]], qpos[qpos_index[1]], qpos[qpos_index[2]]
+    c, s = np.cos(psi), np.sin(psi)
+    d0, d1 = points[k, 0] - x, points[k, 1] - y
+    waypoint[0, 0] = c * d0 + s * d1
+    waypoint[0, 1] = -s * d0 + c * d1
+    left = times[k] - t
+    time_to[0, 0] = 0.0 if 0.0 > left else left
+
+
+@numba.njit(cache=True)
+def estimate(qpos, qvel, dof, eta, nu, tau, dt, g, mass_inv, cs, cs_prev, phi, phi_e, phi_e_hat, z_hat, delta_hat):
+    """VesselTask.after_step's FT-DO update: the agents' state (Physics.fleet_state's reader) into
+    ``eta``, ``nu``, then the observer's own kernel on its ``kernel_spec`` state with the force
+    ``tau`` (n, 3) held over the step."""
+    read_state(qpos, qvel, dof, eta, nu)
+    ftdo_kernel(eta, nu, tau, dt, delta_hat, g, mass_inv, cs, cs_prev, phi, phi_e, phi_e_hat, z_hat, delta_hat)
+
+
+@numba.njit(cache=True)
+def path_step(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview, points, angle, length, start,
+              centres, path_out, obstacle_out, speed, pose_scale, two):
+    """PathFollowing.reward_and_observation in one call: :func:`observe`, :func:`path_observe`
+    and :func:`path_reward_terms` (returned) of the vessel at qpos/qvel ``dof[0]``."""
+    observe(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview)
+    path_observe(qpos, dof[0], points, angle, length, start, centres, path_out, obstacle_out)
+    return path_reward_terms(qpos, qvel, dof[0], points, angle, length, speed, pose_scale, two)
+
+
+@numba.njit(cache=True)
+def waypoint_step(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview, qpos_index, ctrl, ctrl_index,
+                  scale, pose_scale, x, g, t, times, points, waypoint, time_to):
+    """Waypoints.reward_and_observation in one call: :func:`observe_reward` (returned) and
+    :func:`waypoint_observe`."""
+    small_control = observe_reward(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel, preview, qpos_index,
+                                   ctrl, ctrl_index, scale, pose_scale, x, g)
+    waypoint_observe(qpos, qpos_index, t, times, points, waypoint, time_to)
+    return small_control
