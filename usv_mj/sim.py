@@ -233,7 +233,7 @@ class Simulation:
         stopped = None
         compiled = self._compiled_block()
         try:
-            records = Records(self, CAPACITY) if hasattr(compiled, "call") else None
+            records = getattr(compiled, "records_type", Records)(self, CAPACITY) if hasattr(compiled, "call") else None  # otter6: 6-DOF loops bring Records6
             if records is not None and records.carried:  # the compiled block writes the records too
                 run_records(self, compiled, records, n_control, history, recorder, progress, duration,
                             CAPACITY - 1 if records_per_call is None else records_per_call)
