@@ -5,7 +5,6 @@ import pytest
 from mcap.reader import make_reader
 
 from usv_mj import run as usv_run
-from usv_mj.fastloop_plan import plant_loop
 from usv_mj.fastloop_plan6 import PlantLoop6
 from usv_mj.scenario import load, parse
 from usv_mj.sim import Simulation
@@ -106,6 +105,6 @@ def test_the_otters_log_is_the_python_loops_message_for_message(tmp_path):
 @pytest.mark.parametrize("name", ["otter_waves", "mixed_fleet", "otter_ilos_current"])
 def test_what_the_compiled_6dof_loop_does_not_cover_stays_in_python(name):
     sim = Simulation(load(name))
-    assert plant_loop(sim) is None
+    assert sim._compiled_block() is None
     sim.run(0.2)
     assert not hasattr(sim, "plant_periods")

@@ -39,9 +39,6 @@ def _empty(*shape):
 def plant_loop(sim) -> "PlantLoop | None":
     """The compiled plant loop for ``sim``, or None if it does not cover the simulation."""
     from usv_mj.fastloop_kernels import BLAS_OK  # noqa: PLC0415
-    if BLAS_OK and sim.allow_compiled and not sim.plant.planar_only:  # otter6: 6-DOF fleets (fastloop_plan6.py)
-        from usv_mj.fastloop_plan6 import plant_loop6  # noqa: PLC0415
-        return plant_loop6(sim)
     if (not BLAS_OK or not sim.allow_compiled
             or not sim.plant.planar_only or (len(sim.groups) > 1 and sim._needs_truth)):
         return None

@@ -1,8 +1,8 @@
 """When and how a fleet of 6-DOF vessels runs its control periods in
 :func:`usv_mj.fastloop_plant6.otter_block`.
 
-:func:`plant_loop6` (entered from :func:`usv_mj.fastloop_plan.plant_loop` for a fleet that is not
-planar-only) returns a :class:`PlantLoop6` if the compiled loop covers the simulation, else None
+:func:`plant_loop6` (``Simulation._compiled_block``'s choice for a fleet that is not planar-only,
+where :func:`usv_mj.fastloop_plan.plant_loop` is for planar ones) returns a :class:`PlantLoop6` if the compiled loop covers the simulation, else None
 (the Python loop runs, the reference). It covers a fleet of 6-DOF vessels only (no planar hull:
 ``mixed_fleet`` stays in Python), in one group, observer ``none``, no sensors, no generalized
 forces, precomputable references, and either Fossen's heading autopilot on ``propellers``
@@ -36,6 +36,8 @@ _OFF = types.SimpleNamespace(on=False)  # no observed references (PlantLoop.step
 
 def plant_loop6(sim) -> "PlantLoop6 | None":
     """The compiled loop of a 6-DOF fleet, or None if it does not cover ``sim``."""
+    if not sim.allow_compiled:
+        return None
     try:
         return PlantLoop6(sim)
     except _NotCovered:

@@ -273,7 +273,8 @@ class Simulation:
     def _compiled_block(self):
         """The compiled plant loop (usv_mj/fastloop_plan.py), else the kernels for the compiled inner
         loop of usv_mj/fastloop.py, or None if neither applies."""
-        loop = plant_loop(self)
+        from usv_mj.fastloop_plan6 import plant_loop6  # noqa: PLC0415 (otter6: 6-DOF fleets; lazy, off the CLI's start)
+        loop = plant_loop(self) if self.plant.planar_only else plant_loop6(self)  # otter6
         if loop is not None:
             return loop
         if (not self.allow_compiled or len(self.groups) != 1 or not self.plant.planar_only or self.thrusters
