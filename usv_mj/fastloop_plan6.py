@@ -25,6 +25,8 @@ from usv_mj.actuation import PropellerAllocation
 from usv_mj.controllers.heading_autopilot import HeadingAutopilotController
 from usv_mj.compose import _NoObserver
 from usv_mj.controllers.open_loop import PropellerOpenLoop
+from usv_mj.environment.waves import Waves
+from usv_mj.environment.waves6 import Waves6
 from usv_mj.fastloop import _OFF_NCON, _OFF_TIME
 from usv_mj.fastloop_plan import PlantLoop, _need, _NotCovered
 from usv_mj.fastloop_records import Records
@@ -77,10 +79,14 @@ class PlantLoop6(PlantLoop):
         self.sim = sim
         self.mode = self._mode(sim)
         self.ves = self._vessels(sim)
-        _need(not sim.environment.forces)
-        self.cur, wnd, wav = self._fields(sim, sim.control_dt)
-        self.fld = (bool(sim.environment.currents), np.zeros((n, 2)), np.zeros((n, 3)), self.cur, wnd, wav,
-                    plant.coupling6.current)
+        env = sim.environment
+        _need(all(type(m) is Waves for m, _ in env.forces) and len(env.forces) <= 1)
+        currents_only = types.SimpleNamespace(environment=types.SimpleNamespace(currents=env.currents, forces=[]),
+                                              rng=sim.rng)
+        self.cur, wnd, wav = self._fields(currents_only, sim.control_dt)  # the planar loop's current packing
+        self.sea = self._sea(sim)
+        self.fld = (bool(env.currents or env.forces), np.zeros((n, 2)), np.zeros((n, 3)), self.cur, wnd, wav,
+                    plant.coupling6.current, self.sea)
         self.per_period = 2 * self.cur[6]
         self.work = np.zeros((5, n, 3))
         self.gui = _OFF
@@ -118,6 +124,32 @@ class PlantLoop6(PlantLoop):
         return (np.ascontiguousarray(c6.qadr, dtype=_I), np.ascontiguousarray(c6.dadr, dtype=_I),
                 np.ascontiguousarray(c6.aadr, dtype=_I), vact, prop, alloc, z((n, 6)), z((n, 6)), binv,
                 z(2), z(2), z(9), z(9), z(3), z(3), np.ascontiguousarray(sim.actuator_ids, dtype=_I), z((n, 3)))
+
+    def _sea(self, sim) -> tuple:
+        """sea6's ``sea``: the one sea's 6-DOF strip wrench (Plant._seas6: Waves6 of the vessels' strips),
+        its components packed per vessel row (refreshed by :meth:`_pack_sea` before every block)."""
+        plant = sim.plant
+        ext = plant.coupling6.external_force
+        if not sim.environment.forces:
+            return False, np.zeros(0, _I), np.zeros((0, 9, 1)), np.zeros((0, 4, 1)), np.zeros(6), ext
+        model, index = sim.environment.forces[0]
+        rows = np.asarray(index, dtype=_I)
+        try:
+            w6 = Waves6(model, [plant.strips[k] for k in rows])
+        except TypeError:  # a vessel without strips
+            raise _NotCovered from None
+        elem = [np.asarray(e, dtype=float) for e in w6.elements]
+        _need(len({e.shape for e in elem}) == 1)
+        self._w6 = w6
+        return True, rows, np.zeros((len(rows),) + w6.packed()[0].shape), np.ascontiguousarray(np.stack(elem)), \
+            np.zeros(6), ext
+
+    def _pack_sea(self) -> None:
+        """The sea's components as Waves6.packed has them now (it rebuilds them when the sea's arrays change)."""
+        if self.sea[0]:
+            packed = self.sea[2]
+            for m, comp in enumerate(self._w6.packed()):
+                packed[m] = comp
 
     @staticmethod
     def _allocation(drive) -> PropellerAllocation:
@@ -160,6 +192,7 @@ class PlantLoop6(PlantLoop):
         from usv_mj.fastloop_plant6 import otter_block  # noqa: PLC0415
         sim = self.sim
         self._pull()
+        self._pack_sea()
         self.table = sim.reference_table.table  # the records' eta_d, eta_d_dot rows index it
         try:
             return otter_block(self.addrs, self.mj, periods, substeps, skip, sim.control_dt, self.ves, self._law(),

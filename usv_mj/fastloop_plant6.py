@@ -153,13 +153,76 @@ def control6(t, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, tau, 
     for i in range(qadr.shape[0]):
         wrench(ctrl[vact[i, 0]], ctrl[vact[i, 1]], prop[i], held[i])
     accumulate_tv(tv, held, tau, False)
-    on, current, external, cur, wnd, wav, current6 = fld
-    if on:  # Plant.update_environment: the fleet's world current, then NED [V_c, beta_c]
+    on, current, external, cur, wnd, wav, current6 = fld[:7]
+    if on:  # Plant.update_environment: the fleet's world current, then NED [V_c, beta_c], then the sea
         x0 = fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0)
         for i in range(qadr.shape[0]):
             current6[i, 0] = np.hypot(current[i, 0], current[i, 1])
             current6[i, 1] = np.arctan2(-current[i, 1], current[i, 0])
+        sea6(t, ves[6], fld[7])
     return x0
+
+
+@numba.njit(cache=True)
+def sea6(t, e6, sea):
+    """Plant._waves6 for one sea: ``sea`` = (on, its vessel rows, packed components (rows, C.ROWS, K),
+    packed rectangles (rows, E.ROWS, R), the wrench scratch (6,), Coupling6.external_force)."""
+    on, rows, comp, elem, out, ext = sea
+    if not on:
+        return
+    ext[:] = 0.0
+    for m in range(rows.shape[0]):
+        i = rows[m]
+        wave_wrench(t, e6[i, 0] * 1.0, e6[i, 1] * -1.0, e6[i, 5] * -1.0, comp[m], elem[m], out)  # world -> NED
+        for a in range(6):
+            ext[i, a] += out[a]
+
+
+@numba.njit(cache=True)
+def _sinc_j1(u):
+    """usv_mj/environment/waves6.py _sinc_j1, the same code."""
+    if abs(u) < 1e-2:
+        u2 = u * u
+        return 1.0 - u2 * (1.0 / 6.0 - u2 / 120.0), u * (1.0 / 3.0 - u2 * (1.0 / 30.0 - u2 / 840.0))
+    s = math.sin(u)
+    return s / u, (s - u * math.cos(u)) / (u * u)
+
+
+@numba.njit(cache=True)
+def wave_wrench(t, x, y, psi, comp, elem, out):
+    """usv_mj/environment/waves6.py wrench_kernel (what Waves6.force6 calls compiled), the same code
+    line for line (rows: C.OMEGA, K, COS_THETA, SIN_THETA, PHASE, RHO_G_A, E0, E1, E2; E.X, Y, HALF_LENGTH, BEAM)."""
+    cp, sp = math.cos(psi), math.sin(psi)
+    for i in range(6):
+        out[i] = 0.0
+    for j in range(comp.shape[1]):
+        ct, st, k = comp[2, j], comp[3, j], comp[1, j]
+        cb, sb = ct * cp - st * sp, -(st * cp + ct * sp)     # beta = -theta - psi
+        kx, ky = k * cb, k * sb
+        chi0 = comp[0, j] * t - k * (x * ct - y * st) + comp[4, j]
+        zr = zi = xr = xi = yr = yi = 0.0
+        for e in range(elem.shape[1]):
+            xe, ye, h, b = elem[0, e], elem[1, e], elem[2, e], elem[3, e]
+            sx, jx = _sinc_j1(kx * h)
+            sy, jy = _sinc_j1(ky * 0.5 * b)
+            chi = chi0 - kx * xe - ky * ye
+            ce, se = math.cos(chi), math.sin(chi)
+            area = 2.0 * h * b * sx * sy
+            qx = 2.0 * h * h * jx * b * sy
+            qy = 2.0 * h * sx * 0.5 * b * b * jy
+            zr += ce * area
+            zi += se * area
+            xr += ce * xe * area + se * qx
+            xi += se * xe * area - ce * qx
+            yr += ce * ye * area + se * qy
+            yi += se * ye * area - ce * qy
+        c, e0, e1, e2 = comp[5, j], comp[6, j], comp[7, j], comp[8, j]
+        out[0] -= e1 * c * cb * zi
+        out[1] -= e1 * c * sb * zi
+        out[2] -= e0 * c * zr
+        out[3] += c * (-e0 * yr + e2 * sb * zi)
+        out[4] += c * (e0 * xr - e2 * cb * zi)
+        out[5] += e1 * c * (cb * yi - sb * xi)
 
 
 @numba.njit(cache=True)
