@@ -59,7 +59,8 @@ def _pair(scenario, duration=None, **run):
 
 
 @pytest.mark.parametrize("name, duration", [("otter_step", 21.0), ("otter_heading_autopilot", 3.0),
-                                            ("otter_current", 3.0), ("otter_waves", 3.0)])
+                                            ("otter_current", 3.0), ("otter_waves", 3.0),
+                                            ("otter_ilos_current", 6.0)])
 def test_otter_scenarios_run_compiled_bit_for_bit(name, duration):
     fast, slow, a, b = _pair(load(name), duration)
     assert isinstance(fast._compiled_block(), PlantLoop6)
@@ -67,7 +68,9 @@ def test_otter_scenarios_run_compiled_bit_for_bit(name, duration):
     assert fast.plant_records == len(a.arrays["t"]) - 2  # all but the first and the last instant
     assert not hasattr(slow, "plant_records")
     assert a.arrays["eta6"].shape == (len(a.arrays["t"]), 1, 6)
-    assert ("psi_d" in a.arrays) == (name != "otter_step")
+    assert ("psi_d" in a.arrays) == (name != "otter_step")  # the autopilots' internals
+    if name == "otter_ilos_current":  # the guidance's internals, written by the block
+        assert np.ptp(a.arrays["cross_track"]) > 0.1 and "u_d" in a.arrays
     if name == "otter_waves":  # the sea's wrench reached the hull: it heaves and rolls
         assert np.ptp(a.arrays["eta6"][:, 0, 2]) > 0.05 and np.abs(fast.plant.coupling6.external_force).max() > 0
 
@@ -104,7 +107,7 @@ def test_the_otters_log_is_the_python_loops_message_for_message(tmp_path):
     assert fast == slow and any("/otter0/state" in t for t, _, _ in fast)
 
 
-@pytest.mark.parametrize("name", ["mixed_fleet", "otter_ilos_current"])
+@pytest.mark.parametrize("name", ["mixed_fleet"])
 def test_what_the_compiled_6dof_loop_does_not_cover_stays_in_python(name):
     sim = Simulation(load(name))
     assert sim._compiled_block() is None

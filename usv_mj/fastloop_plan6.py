@@ -5,10 +5,11 @@
 where :func:`usv_mj.fastloop_plan.plant_loop` is for planar ones) returns a :class:`PlantLoop6` if the compiled loop covers the simulation, else None
 (the Python loop runs, the reference). It covers a fleet of 6-DOF vessels only (no planar hull:
 ``mixed_fleet`` stays in Python), in one group, observer ``none``, no sensors, no generalized
-forces, precomputable references, and either Fossen's heading autopilot on ``propellers``
-actuators (any ``astern``) or an open-loop shaft-speed schedule on two propellers; at most one
-current (as usv_mj/fastloop_plan.py covers it: varying or not, its gradient for one vessel or
-zero) and no other field (waves and wind on 6-DOF hulls stay in Python).
+forces; references precomputed or observed (LOS/ILOS/ALOS guidance, as usv_mj/fastloop_guidance.py
+covers them); laws: Fossen's heading autopilot or the ``autopilot`` law on ``propellers`` actuators
+(any ``astern``), or an open-loop shaft-speed schedule on two propellers; at most one current (as
+usv_mj/fastloop_plan.py covers it: varying or not, its gradient for one vessel or zero) and at
+most one sea (its 6-DOF strip wrench, usv_mj/environment/waves6.py); no wind.
 
 :class:`PlantLoop6` has :class:`usv_mj.fastloop_plan.PlantLoop`'s Python side (``call``, ``draw``,
 ``used``, ``step_control``, ``run``), so ``Simulation.run`` and
@@ -22,6 +23,7 @@ import types
 import numpy as np
 
 from usv_mj.actuation import PropellerAllocation
+from usv_mj.controllers.autopilot import HeadingAutopilot as Autopilot
 from usv_mj.controllers.heading_autopilot import HeadingAutopilotController
 from usv_mj.compose import _NoObserver
 from usv_mj.controllers.open_loop import PropellerOpenLoop
@@ -33,7 +35,9 @@ from usv_mj.fastloop_records import Records
 from usv_mj.observers.none import NoObserver
 
 _I = np.int64
-_OFF = types.SimpleNamespace(on=False)  # no observed references (PlantLoop.step_control reads gui.on)
+# The "autopilot" law's state types (controllers/autopilot.py kernel_spec), for the laws that do not run it.
+_CTL = (np.zeros(14), np.zeros((1, 21)), np.zeros((1, 7)), np.zeros((1, 3, 3)), np.zeros((1, 6)), np.zeros((1, 5)),
+        np.zeros((1, 1, 3)), np.zeros((1, 1)), np.zeros((3, 1)), np.zeros((3, 1)), np.zeros((4, 1)), np.zeros(1))
 
 
 def plant_loop6(sim) -> "PlantLoop6 | None":
@@ -73,8 +77,8 @@ class PlantLoop6(PlantLoop):
         from usv_mj.fastloop_kernels import BLAS_OK  # noqa: PLC0415
         plant, n = sim.plant, sim.n
         _need(BLAS_OK and plant.planar.size == 0 and np.array_equal(plant.six, np.arange(n)))
-        _need(len(sim.groups) == 1 and not sim._has_sensors and not sim._observed_refs and not sim._needs_truth
-              and not len(sim.generalized) and sim.generalized_limits is None and sim.reference_table.precomputable)
+        _need(len(sim.groups) == 1 and not sim._has_sensors and not sim._needs_truth
+              and not len(sim.generalized) and sim.generalized_limits is None)
         _need(type(sim.groups[0].observer) in (NoObserver, _NoObserver) and sim.actuator_ids.shape[1] == 2)
         self.sim = sim
         self.mode = self._mode(sim)
@@ -89,7 +93,8 @@ class PlantLoop6(PlantLoop):
                     plant.coupling6.current, self.sea)
         self.per_period = 2 * self.cur[6]
         self.work = np.zeros((5, n, 3))
-        self.gui = _OFF
+        self.gui = self._guidance(sim)  # observed references: LOS/ILOS/ALOS guidance (usv_mj/fastloop_guidance.py)
+        _need(sim.reference_table.precomputable or self.gui.on)
         self.state = np.zeros((n, 4))  # the autopilots' z, psi_d, r_d, a_d
         d = sim.data
         self.mj = (d.qpos, d.qvel, d.ctrl, d.qacc, d.act, d._address + _OFF_TIME, d._address + _OFF_NCON)
@@ -98,11 +103,12 @@ class PlantLoop6(PlantLoop):
 
     @staticmethod
     def _mode(sim) -> int:
-        """0: the heading autopilot on every vessel's propellers; 1: a shaft-speed schedule."""
+        """0: Fossen's heading autopilot, 2: the "autopilot" law, both on every vessel's propellers;
+        1: a shaft-speed schedule."""
         c = sim.groups[0].controller
-        if type(c) is HeadingAutopilotController:
+        if type(c) in (HeadingAutopilotController, Autopilot):
             _need([i for i, _, _ in sim.thrusters] == list(range(sim.n)))
-            return 0
+            return 0 if type(c) is HeadingAutopilotController else 2
         _need(type(c) is PropellerOpenLoop and not sim.thrusters and c.schedule.speeds.shape[1] == 2)
         return 1
 
@@ -163,12 +169,15 @@ class PlantLoop6(PlantLoop):
         """otter_block's ``law``: mode, times, values (rows, k), gains, state, internals psi_d, r_d."""
         c, n = self.sim.groups[0].controller, self.sim.n
         if self.mode == 1:
-            return 1, c.schedule.times, c.schedule.speeds, np.zeros(9), self.state, np.zeros(n), np.zeros(n)
+            return 1, c.schedule.times, c.schedule.speeds, np.zeros(9), self.state, np.zeros(n), np.zeros(n), 0.0, _CTL
+        if self.mode == 2:
+            return 2, np.zeros(1), np.zeros((1, 1)), np.zeros(9), self.state, np.zeros(n), np.zeros(n), float(c.dt), \
+                c.kernel_spec()[1]
         law, s = c.laws[0], c.spec
         gains = np.array([s.tau_X, law.Kp, law.Kd, law.Ki, law.dt, s.w_d ** 3, (2 * s.zeta_d + 1) * s.w_d ** 2,
                           (2 * s.zeta_d + 1) * s.w_d, law.r_max], dtype=float)
         return (0, np.ascontiguousarray(c.times, dtype=float), np.ascontiguousarray(c.psi_refs[:, None], dtype=float),
-                gains, self.state, c.internals["psi_d"], c.internals["r_d"])
+                gains, self.state, c.internals["psi_d"], c.internals["r_d"], 0.0, _CTL)
 
     # --- the Python objects' state <-> the packed arrays -------------------------------------
     def _pull(self) -> None:
@@ -193,10 +202,14 @@ class PlantLoop6(PlantLoop):
         sim = self.sim
         self._pull()
         self._pack_sea()
-        self.table = sim.reference_table.table  # the records' eta_d, eta_d_dot rows index it
-        try:
-            return otter_block(self.addrs, self.mj, periods, substeps, skip, sim.control_dt, self.ves, self._law(),
-                               sim.groups[0].observer.delta_hat, self.work, sim.delta_hat, sim.tau, sim._held,
-                               sim.tv, self.fld, self.table, row, xi, self._no_logs if logs is None else logs)
-        finally:
-            self._push()
+        table = sim.reference_table.table
+        if self.gui.on:  # the guidance's table of the block's clock instants, its rows for the observed references
+            table, row = self.gui.before(periods, skip >= 1, substeps)
+        self.table = table  # the records' eta_d, eta_d_dot rows index it
+        got = otter_block(self.addrs, self.mj, periods, substeps, skip, self.ves, self._law(),
+                          sim.groups[0].observer.delta_hat, self.work, sim.delta_hat, sim.tau, sim._held,
+                          sim.tv, self.fld, table, row, self.gui.args, xi, self._no_logs if logs is None else logs)
+        if self.gui.on:
+            self.gui.after()
+        self._push()
+        return got

@@ -31,6 +31,8 @@ from usv_mj.coupling import _f64
 from usv_mj.coupling6 import world_states
 from usv_mj.fastloop import _i32, accumulate_tv
 from usv_mj.fastloop_kernels import _MUJOCO, NO_TRANS, blas_ddot, blas_dgemv, clip, mj_forward, mj_step
+from usv_mj.controllers.autopilot_kernel import autopilot_step
+from usv_mj.fastloop_guidance import guide
 from usv_mj.fastloop_plant import fields
 
 llvm.add_symbol("usv_mj_mju_quat2mat", ctypes.cast(_MUJOCO.mju_quat2Mat, ctypes.c_void_p).value)
@@ -129,8 +131,13 @@ def planar_state(qpos, qvel, ves, eta, nu):
 
 
 @numba.njit(cache=True)
-def control6(t, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, xi, x0):
-    """Simulation.step_control without the physics for a 6-DOF fleet; returns the next normal's index."""
+def control6(t, j, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, xi, x0, table,
+             row0, gui):
+    """Simulation.step_control without the physics for a 6-DOF fleet (period ``j`` of a block: its
+    reference row ``table[row0 + j]``, the observed ones written by fastloop_guidance.guide); returns
+    the next normal's index. ``law`` = (mode, times, values, gains, state, internals psi_d, r_d, dt,
+    the "autopilot" law's state): mode 0 Fossen's heading autopilot, 1 a shaft-speed schedule, 2
+    the "autopilot" law (controllers/autopilot_kernel.py) on the propellers."""
     qadr, aadr, vact, prop, alloc, binv, x2, u2 = ves[0], ves[2], ves[3], ves[4], ves[5], ves[8], ves[9], ves[10]
     eta, nu = work[0], work[1]
     planar_state(qpos, qvel, ves, eta, nu)
@@ -138,11 +145,15 @@ def control6(t, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, tau, 
     work[3][:] = nu
     for i in range(qadr.shape[0]):
         wrench(act[aadr[i, 0]], act[aadr[i, 1]], prop[i], work[4][i])
+    guide(t, j, work[2], work[3], work[4], delta_hat, table, row0, gui)  # observed references' rows
     delta_hat[:] = obs_hat  # observer "none"
-    mode, times, values, gains, state, int_psi, int_r = law
+    mode, times, values, gains, state, int_psi, int_r, dt, ctl = law
     row = row_at(times, t)
-    if mode == 0:
-        autopilot(eta, nu, values[row, 0], gains, state, int_psi, int_r, tau)
+    if mode != 1:
+        if mode == 0:
+            autopilot(eta, nu, values[row, 0], gains, state, int_psi, int_r, tau)
+        else:
+            autopilot_step(work[2], work[3], table[row0 + j], delta_hat, dt, tau, *ctl)
         for i in range(qadr.shape[0]):  # the vessels' propellers drive (compose._thrusters)
             allocate2(tau[i], binv.ctypes.data + 32 * i, alloc[i], x2, u2, ctrl, vact[i])
     else:  # commands = "actuators": the schedule's speeds, tau the wrench they hold (Simulation._command)
@@ -293,12 +304,12 @@ def record6(r, t, row, rec, six, work, qpos, qvel, qacc, act, ctrl, ves, tau, de
 
 
 @numba.njit(cache=True, nogil=True)
-def otter_block(addrs, mj, periods, substeps, skip, dt, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld,
-                ref_table, ref_row, xi, logs):
+def otter_block(addrs, mj, periods, substeps, skip, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld,
+                ref_table, ref_row, gui, xi, logs):
     """Up to ``periods`` control periods of a 6-DOF fleet; (periods completed, why it stopped,
     records written), as :func:`usv_mj.fastloop_plant.plant_block` (``skip``, ``logs``, why 0-4).
     ``addrs`` = (MjModel, MjData addresses); ``mj`` = (qpos, qvel, ctrl, qacc, act, address of
-    time, of ncon); ``logs`` = plant_block's and the records' eta6, nu6 (capacity, 2, n, 6)."""
+    time, of ncon); ``gui`` fastloop_guidance's; ``logs`` = plant_block's and the records' eta6, nu6 (capacity, 2, n, 6)."""
     qpos, qvel, ctrl, qacc, act, time_addr, ncon_addr = mj
     clock, ncon = _f64(time_addr, 1), _i32(ncon_addr, 1)
     phase, every, warn, limit, rec, six = logs
@@ -306,7 +317,8 @@ def otter_block(addrs, mj, periods, substeps, skip, dt, ves, law, obs_hat, work,
     for j in range(periods):
         t = clock[0]
         if j > 0 or skip == 0:
-            x0 = control6(t, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, xi, x0)
+            x0 = control6(t, j, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, xi,
+                          x0, ref_table, ref_row, gui)
         if (phase + j) % every == 0 and (j > 0 or skip < 2):
             if bad_state6(qpos, qvel, ves, _i32(warn, 5), limit):
                 return j, 2, r
