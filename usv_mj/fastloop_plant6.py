@@ -51,14 +51,14 @@ def quat2mat(typingctx, res, quat):
     return types.void(types.intp, types.intp), codegen
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def sat(x, lo, hi):
     """Python's min(max(x, lo), hi) (each keeps its first operand unless the other is strictly beyond)."""
     y = lo if lo > x else x
     return hi if hi < y else y
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def wrench(n0, n1, prop, out):
     """PropellerAllocation.wrench of shaft speeds (n0, n1); ``prop`` = k_pos, k_neg, l1, l2, n_min, n_max."""
     a, b = sat(n0, prop[4], prop[5]), sat(n1, prop[4], prop[5])
@@ -67,7 +67,7 @@ def wrench(n0, n1, prop, out):
     out[0], out[1], out[2] = t1 + t2, 0.0, prop[2] * t1 + prop[3] * t2
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def allocate2(tau, binv_addr, alloc, x2, u2, ctrl, ids):
     """PropellerAllocation.allocate of one vessel's tau into ctrl[ids]; ``alloc`` = n_min, n_max,
     k_pos / k_neg, astern k_neg?; u = B^-1 [X, -N] is numpy's matmul (dgemv)."""
@@ -82,7 +82,7 @@ def allocate2(tau, binv_addr, alloc, x2, u2, ctrl, ids):
         ctrl[ids[a]] = clip(n, alloc[0], alloc[1])
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def row_at(times, t):
     """usv_mj/controllers/propeller_schedule.py row_at: the last row whose time is <= t (+ tolerance)."""
     x, count = t + _TOLERANCE, 0
@@ -92,12 +92,12 @@ def row_at(times, t):
     return max(count - 1, 0)
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def ssa(angle):
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def autopilot(eta, nu, psi_ref, gains, state, int_psi, int_r, tau):
     """HeadingAutopilotController.compute (HeadingAutopilot.moment per vessel); ``gains`` = tau_X,
     Kp, Kd, Ki, h, w_d^3, (2 zeta_d + 1) w_d^2, (2 zeta_d + 1) w_d, r_max; ``state`` (n, 4) = z,
@@ -120,7 +120,7 @@ def autopilot(eta, nu, psi_ref, gains, state, int_psi, int_r, tau):
         int_psi[i], int_r[i] = -psi_d, -r_d
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def planar_state(qpos, qvel, ves, eta, nu):
     """Plant.state of a 6-DOF fleet: eta = eta6[:, (0, 1, 5)], nu = nu6[:, (0, 1, 5)] (world z up / FLU)."""
     qadr, dadr, e6, v6 = ves[0], ves[1], ves[6], ves[7]
@@ -130,7 +130,7 @@ def planar_state(qpos, qvel, ves, eta, nu):
         nu[i, 0], nu[i, 1], nu[i, 2] = v6[i, 0], v6[i, 1], v6[i, 5]
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def control6(t, j, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, xi, x0, table,
              row0, gui):
     """Simulation.step_control without the physics for a 6-DOF fleet (period ``j`` of a block: its
@@ -174,7 +174,7 @@ def control6(t, j, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, ta
     return x0
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def sea6(t, e6, sea):
     """Plant._waves6 for one sea: ``sea`` = (on, its vessel rows, packed components (rows, C.ROWS, K),
     packed rectangles (rows, E.ROWS, R), the wrench scratch (6,), Coupling6.external_force)."""
@@ -189,7 +189,7 @@ def sea6(t, e6, sea):
             ext[i, a] += out[a]
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def _sinc_j1(u):
     """usv_mj/environment/waves6.py _sinc_j1, the same code."""
     if abs(u) < 1e-2:
@@ -199,7 +199,7 @@ def _sinc_j1(u):
     return s / u, (s - u * math.cos(u)) / (u * u)
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def wave_wrench(t, x, y, psi, comp, elem, out):
     """usv_mj/environment/waves6.py wrench_kernel (what Waves6.force6 calls compiled), the same code
     line for line (rows: C.OMEGA, K, COS_THETA, SIN_THETA, PHASE, RHO_G_A, E0, E1, E2; E.X, Y, HALF_LENGTH, BEAM)."""
@@ -236,7 +236,7 @@ def wave_wrench(t, x, y, psi, comp, elem, out):
         out[5] += e1 * c * (cb * yi - sb * xi)
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def bad_state6(qpos, qvel, ves, warn, limit):
     """Simulation._check_state's test: MuJoCo's bad-state warnings, or a free joint's qpos (7) or
     qvel (6) non-finite or beyond ``limit`` (Plant.exploded)."""
@@ -254,7 +254,7 @@ def bad_state6(qpos, qvel, ves, warn, limit):
     return False
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def delta6(qpos, qacc, ves, mass_inv, tau, out, model_addr, data_addr):
     """Plant.lumped_disturbance of 6-DOF rows (after mj_forward): world acceleration of the origin,
     world z angular acceleration, minus R(yaw) M^-1 tau (numpy's matmuls: dgemv, ddot)."""
@@ -273,7 +273,7 @@ def delta6(qpos, qacc, ves, mass_inv, tau, out, model_addr, data_addr):
         out[i, 0], out[i, 1], out[i, 2] = qacc[da] - r3[0], qacc[da + 1] - r3[1], wz - r3[2]
 
 
-@numba.njit(cache=True)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def record6(r, t, row, rec, six, work, qpos, qvel, qacc, act, ctrl, ves, tau, delta_hat, ref, addrs):
     """Simulation.log_record of a 6-DOF fleet into row ``r`` of the records (Records6); returns 3
     for a speed above max_speed, 4 for a non-finite core field, else 0 (as fastloop_plant.record_row)."""
@@ -303,7 +303,7 @@ def record6(r, t, row, rec, six, work, qpos, qvel, qacc, act, ctrl, ves, tau, de
     return 3 if speeding else 0 if finite else 4
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(nogil=True)  # disk-cached as a generated module: fastloop_plan6.cached_block
 def otter_block(addrs, mj, periods, substeps, skip, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld,
                 ref_table, ref_row, gui, xi, logs):
     """Up to ``periods`` control periods of a 6-DOF fleet; (periods completed, why it stopped,
