@@ -113,3 +113,17 @@ def test_what_the_compiled_6dof_loop_does_not_cover_stays_in_python(name):
     assert sim._compiled_block() is None
     sim.run(0.2)
     assert not hasattr(sim, "plant_periods")
+
+
+def test_a_fleet_of_otters_in_waves_and_current_runs_compiled_bit_for_bit():
+    """Three hulls in one group: the sea's rows, the current and the allocation per vessel."""
+    text = _OTTER.format(astern="k_pos", log_rate=25.0, disturbance="").replace('\n[[vessels]]', '', 1)
+    vessel = text[text.index('name = "otter0"'):]
+    scenario = parse(text.split('name = "otter0"')[0] + "[[vessels]]\n" + "\n[[vessels]]\n".join(
+        vessel.replace("otter0", f"otter{i}").replace("eta0 = [1.0,", f"eta0 = [{8.0 * i},")
+        + 'disturbance = [{ kind = "current", speed = 0.3, direction_deg = 45.0 }, '
+          '{ kind = "waves", spectrum = "jonswap", hs = 1.0, tp = 6.0, direction_deg = 30.0, n_frequencies = 20, '
+          'n_directions = 1, sampling = "equal_spacing" }]\n' for i in range(3)))
+    fast, slow, a, b = _pair(scenario, 2.0)
+    assert isinstance(fast._compiled_block(), PlantLoop6) and fast.n == 3
+    _same_run(fast, slow, a, b)
