@@ -108,7 +108,7 @@ class PlantLoop6(PlantLoop):
 
     records_type = Records6  # Simulation.run builds the run's records with it
 
-    def __init__(self, sim):  # noqa: PLR0915 (PlantLoop's planar packing is not run)
+    def __init__(self, sim):
         from usv_mj.fastloop_kernels import BLAS_OK  # noqa: PLC0415
         plant, n = sim.plant, sim.n
         _need(BLAS_OK and plant.planar.size == 0 and np.array_equal(plant.six, np.arange(n)))
