@@ -233,7 +233,7 @@ class Simulation:
         stopped = None
         compiled = self._compiled_block()
         try:
-            records = Records(self, capacity(self)) if hasattr(compiled, "call") else None
+            records = getattr(compiled, "records_type", Records)(self, capacity(self)) if hasattr(compiled, "call") else None  # otter6: 6-DOF loops bring Records6
             if records is not None and records.carried:  # the compiled block writes the records too
                 run_records(self, compiled, records, n_control, history, recorder, progress, duration,
                             records_per_call)
@@ -273,7 +273,8 @@ class Simulation:
     def _compiled_block(self):
         """The compiled plant loop (usv_mj/fastloop_plan.py), else the kernels for the compiled inner
         loop of usv_mj/fastloop.py, or None if neither applies."""
-        loop = plant_loop(self)
+        from usv_mj.fastloop_plan6 import plant_loop6  # noqa: PLC0415 (otter6: 6-DOF fleets; lazy, off the CLI's start)
+        loop = plant_loop(self) if self.plant.planar_only else plant_loop6(self)  # otter6
         if loop is not None:
             return loop
         if (not self.allow_compiled or len(self.groups) != 1 or not self.plant.planar_only or self.thrusters
