@@ -42,19 +42,23 @@ _LOCK = threading.Lock()
 
 
 def _discover_act() -> int:
-    """Offset of the pointer ``mjData.act``, found as coupling.py finds the others (two models)."""
-    found = None
-    for n in (1, 3):
-        acts = "".join(f"<general joint='j' dyntype='filter' dynprm='1'/>" for _ in range(n))
-        model = mujoco.MjModel.from_xml_string(
-            f"<mujoco><worldbody><body><joint name='j'/><geom size='.1'/></body></worldbody><actuator>{acts}</actuator></mujoco>")
-        for _ in range(2):
-            data = mujoco.MjData(model)
-            hits = c3._candidates(data._address, np.array(data.act.ctypes.data, np.int64).tobytes(), 1 << 20)
+    """Offset of the pointer ``mjData.act``, found as coupling.py finds the others (two models),
+    reading the struct no further than needed: from the known pointers' end (``act`` lies between
+    ``qvel`` and ``ctrl``), then in 8 kB steps, as coupling.py's search does (a read of 1 MB past
+    the struct's address could reach an unmapped page)."""
+    models = [mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><joint name='j'/><geom size='.1'/></body></worldbody><actuator>"
+        + "<general joint='j' dyntype='filter' dynprm='1'/>" * n + "</actuator></mujoco>") for n in (1, 3)]
+    datas = [mujoco.MjData(m) for m in models for _ in range(2)]
+    start = max(c3._OFFSETS.values()) + 8
+    for limit in [start] + list(range(start + 8192, 1 << 22, 8192)):
+        found = None
+        for data in datas:
+            hits = c3._candidates(data._address, np.array(data.act.ctypes.data, np.int64).tobytes(), limit)
             found = hits if found is None else found & hits
-    if not found:
-        raise RuntimeError("cannot locate mjData.act on this MuJoCo build")
-    return max(found)
+        if found:
+            return max(found)
+    raise RuntimeError("cannot locate mjData.act on this MuJoCo build")
 
 
 _OFF_ACT = _discover_act()
