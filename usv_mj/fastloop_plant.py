@@ -145,7 +145,7 @@ def record_row(r, t, row, rec, work, held, tau, delta_hat, ctrl, ctrl_index, ref
     the state, tau, the true Delta (mj_forward), the estimates, ctrl, the laws' internals (copied
     from their addresses). Returns 3 for a speed above max_speed, 4 for a non-finite core field
     (what the envelope and the run's FiniteRecords stop on), else 0."""
-    times, rows, core, rctrl, addr, length, offset, rint, mass_inv, max_speed = rec
+    times, rows, core, rctrl, mass_inv = rec[0], rec[1], rec[2], rec[3], rec[8]
     times[r], rows[r] = t, row
     core[r, 0], core[r, 1], core[r, 2], core[r, 3] = work[0], work[1], held, tau
     mj_forward(model_addr, data_addr)
@@ -156,6 +156,15 @@ def record_row(r, t, row, rec, work, held, tau, delta_hat, ctrl, ctrl_index, ref
         for a in range(ctrl_index.shape[1]):
             rctrl[r, i, a] = ctrl[ctrl_index[i, a]]
             finite = finite and np.isfinite(rctrl[r, i, a])
+    return record_tail(r, rec, work, ref, finite)
+
+
+@numba.njit  # compiled into the blocks (fastloop_cache, fastloop_plan6)
+def record_tail(r, rec, work, ref, finite):
+    """The end of a record (:func:`record_row`, fastloop_plant6.record6): the internals copied
+    from their addresses, then the checks: 3 for a speed above max_speed, 4 for a non-finite core
+    field or reference (``finite``: so far), else 0."""
+    core, addr, length, offset, rint, max_speed = rec[2], rec[4], rec[5], rec[6], rec[7], rec[9]
     for q in range(addr.shape[0]):
         rint[r, offset[q]:offset[q] + length[q]] = _f64(addr[q], length[q])
     speeding = False

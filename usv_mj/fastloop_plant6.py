@@ -34,7 +34,7 @@ from usv_mj.fastloop_borrow import borrowed
 from usv_mj.fastloop_kernels import _MUJOCO, NO_TRANS, blas_ddot, blas_dgemv, clip, mj_forward, mj_step
 from usv_mj.controllers.autopilot_kernel import autopilot_step
 from usv_mj.fastloop_guidance import guide
-from usv_mj.fastloop_plant import fields
+from usv_mj.fastloop_plant import fields, record_tail
 
 llvm.add_symbol("usv_mj_mju_quat2mat", ctypes.cast(_MUJOCO.mju_quat2Mat, ctypes.c_void_p).value)
 _PTR = ir.IntType(8).as_pointer()
@@ -278,7 +278,7 @@ def delta6(qpos, qacc, ves, mass_inv, tau, out, model_addr, data_addr):
 def record6(r, t, row, rec, six, work, qpos, qvel, qacc, act, ctrl, ves, tau, delta_hat, ref, addrs):
     """Simulation.log_record of a 6-DOF fleet into row ``r`` of the records (Records6); returns 3
     for a speed above max_speed, 4 for a non-finite core field, else 0 (as fastloop_plant.record_row)."""
-    times, rows, core, rctrl, addr, length, offset, rint, mass_inv, max_speed = rec
+    times, rows, core, rctrl, mass_inv = rec[0], rec[1], rec[2], rec[3], rec[8]
     qadr, aadr, prop, ctrl_index, tau_rec = ves[0], ves[2], ves[4], ves[15], ves[16]
     times[r], rows[r] = t, row
     for i in range(qadr.shape[0]):
@@ -292,16 +292,7 @@ def record6(r, t, row, rec, six, work, qpos, qvel, qacc, act, ctrl, ves, tau, de
             rctrl[r, i, a] = ctrl[ctrl_index[i, a]] if ctrl_index[i, a] >= 0 else 0.0
             finite = finite and np.isfinite(rctrl[r, i, a])
     world_states(qpos, qvel, qadr, ves[1], six[r, 0], six[r, 1])
-    for q in range(addr.shape[0]):
-        rint[r, offset[q]:offset[q] + length[q]] = _f64(addr[q], length[q])
-    speeding = False
-    for i in range(core.shape[2]):
-        speeding = speeding or np.hypot(work[1, i, 0], work[1, i, 1]) > max_speed
-        for a in range(3):
-            finite = finite and np.isfinite(ref[i, 0, a]) and np.isfinite(ref[i, 1, a])
-            for f in range(6):
-                finite = finite and np.isfinite(core[r, f, i, a])
-    return 3 if speeding else 0 if finite else 4
+    return record_tail(r, rec, work, ref, finite)
 
 
 @numba.njit(nogil=True)  # disk-cached as a generated module: fastloop_plan6.cached_block
