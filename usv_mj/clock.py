@@ -22,13 +22,17 @@ import mujoco
 import numba
 from numba import types
 
+from usv_mj.numba_start import blas_check_by_file
+
 ENV = "USV_MJ_MUJOCO_TIMERS"
 
 
-@numba.cfunc(types.float64(), cache=True)
 def _zero_clock():
     return 0.0
 
+
+with blas_check_by_file():  # the first numba load of an import of usv_mj.coupling: numba starts here
+    _zero_clock = numba.cfunc(types.float64(), cache=True)(_zero_clock)
 
 _CLOCK = _zero_clock.ctypes  # the one object handed to MuJoCo (timers_on compares with it)
 _decided = False

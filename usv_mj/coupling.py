@@ -289,7 +289,7 @@ def _passive_callback(model_addr, data_addr):
         return
 
 
-with blas_check_by_file():  # coldstart: numba starts here (its first load) without importing scipy.linalg
+with blas_check_by_file():  # coldstart: without importing scipy.linalg (numba starts in usv_mj.clock, imported above)
     _passive_callback = numba.cfunc(types.void(types.intp, types.intp), cache=True)(_passive_callback)
 
 
