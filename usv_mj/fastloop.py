@@ -21,15 +21,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from usv_mj.coupling import _OFFSETS, _f64, _i64, _as_pointer
+from usv_mj.coupling import _OFFSETS, _f64, _i64
+from usv_mj.fastloop_contacts import _i32, contacts_changed
 from usv_mj.fastloop_kernels import mj_step as _mj_step
 _OFF_QPOS, _OFF_QVEL, _OFF_CTRL, _OFF_TIME, _OFF_NCON = (
     _OFFSETS[k] for k in ("qpos", "qvel", "ctrl", "time", "ncon"))
-
-
-@numba.njit(inline="always")
-def _i32(address, length):
-    return numba.carray(_as_pointer(address), (length,), dtype=np.int32)
 
 
 @numba.njit(cache=True)
@@ -84,13 +80,14 @@ def control_block(model_addr, data_addr, periods, substeps, step_first, dt, dof,
 @numba.njit
 def control_loop(model_addr, data_addr, periods, substeps, step_first, dt, dof, bmat, ctrl_index,
                  ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
-                 eta, nu, tau_applied, delta_hat, tau, held, tv):
+                 eta, nu, tau_applied, delta_hat, tau, held, tv, con):
     """Run up to ``periods`` control periods; return how many completed.
 
     A period is: [control step] then ``substeps`` mj_step calls. With ``step_first`` the first
     period's control step was already done by the caller (at a log instant) and is skipped.
     ``ref_table[ref_row + j]`` is the reference of period j. Stops early, after the physics of a
-    period, if MuJoCo reports contacts (the caller records them, then calls again). ``held`` (n, 3)
+    period, if the touching pairs changed (usv_mj/fastloop_contacts.py on ``con``; the caller records
+    them, then calls again). ``held`` (n, 3)
     is scratch for B ctrl; ``tv`` accumulates the total variation (:func:`accumulate_tv`).
     """
     ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
@@ -113,6 +110,6 @@ def control_loop(model_addr, data_addr, periods, substeps, step_first, dt, dof, 
             accumulate_tv(tv, held, tau, False)
         for _ in range(substeps):
             _mj_step(model_addr, data_addr)
-        if ncon[0] > 0:
+        if (ncon[0] > 0 or con[3][0] > 0) and contacts_changed(con, ncon[0]):
             return j + 1
     return periods

@@ -88,7 +88,7 @@ def _specialize(loop, pairs, grouped):
         return None
     funcs = [(o.py_func, c.py_func) for o, c in pairs]
     modules = {loop.py_func.__module__, "usv_mj.fastloop", "usv_mj.fastloop_kernels", "usv_mj.fastloop_plant",
-               "usv_mj.coupling", "usv_mj.fastloop_guidance", "usv_mj.fastloop_borrow"} | {f.__module__ for pair in funcs for f in pair}
+               "usv_mj.coupling", "usv_mj.fastloop_guidance", "usv_mj.fastloop_borrow", "usv_mj.fastloop_contacts"} | {f.__module__ for pair in funcs for f in pair}
     try:
         body = _source(loop)
     except (OSError, TypeError, ValueError):  # no source to read (e.g. edited under a running process)

@@ -269,7 +269,8 @@ class PlantLoop:
                           sim.coupling.dof, sim.bmat, self.ctrl_index, table, row, *self._laws,
                           self.work, sim.delta_hat, sim.tau, sim._held, sim.tv, sim.coupling.current,
                           sim.coupling.external_force, self.gen, self.thr, self.sen, self.cur, self.wnd, self.wav,
-                          self.orc, self.gui.args, xi, self._no_logs if logs is None else logs)
+                          self.orc, self.gui.args, sim.contacts.block_args(sim.data), xi,
+                          self._no_logs if logs is None else logs)
         if self.gui.on:
             self.gui.after()
         self._push()
@@ -308,10 +309,10 @@ class PlantLoop:
         while done < periods:
             first = int(done == 0)
             rewind, xi = self.draw(periods - done - first)
-            got, _, _ = self.call(periods - done, sim.substeps, first, k + done - sim.reference_table.k0, xi)
+            got, why, _ = self.call(periods - done, sim.substeps, first, k + done - sim.reference_table.k0, xi)
             self.used(rewind, periods - done - first, got - first)  # ended on a contact: keep only the draws used
             done += got
-            if sim.data.ncon:
+            if why == 1:  # the touching pairs changed
                 sim.contacts.update(sim.data, recorder)
         sim.plant_periods = getattr(sim, "plant_periods", 0) + periods  # what ran here (tests check the path)
 

@@ -43,7 +43,8 @@ _CTL = (np.zeros(14), np.zeros((1, 21)), np.zeros((1, 7)), np.zeros((1, 3, 3)), 
 
 _MODULES = ("usv_mj.fastloop_plant6", "usv_mj.fastloop_kernels", "usv_mj.fastloop_plant", "usv_mj.fastloop",
             "usv_mj.fastloop_guidance", "usv_mj.coupling", "usv_mj.coupling6", "usv_mj.otter_model",
-            "usv_mj.controllers.autopilot_kernel", "usv_mj.controllers.common", "usv_mj.fastloop_borrow")
+            "usv_mj.controllers.autopilot_kernel", "usv_mj.controllers.common", "usv_mj.fastloop_borrow",
+            "usv_mj.fastloop_contacts")
 _CACHED: list = []
 
 
@@ -243,7 +244,8 @@ class PlantLoop6(PlantLoop):
         self.table = table  # the records' eta_d, eta_d_dot rows index it
         got = otter_block(self.addrs, self.mj, periods, substeps, skip, self.ves, self._law(),
                           sim.groups[0].observer.delta_hat, self.work, sim.delta_hat, sim.tau, sim._held,
-                          sim.tv, self.fld, table, row, self.gui.args, xi, self._no_logs if logs is None else logs)
+                          sim.tv, self.fld, table, row, self.gui.args, sim.contacts.block_args(sim.data), xi,
+                          self._no_logs if logs is None else logs)
         if self.gui.on:
             self.gui.after()
         self._push()

@@ -18,6 +18,7 @@ from usv_mj.coupling import _f64, _i64
 from usv_mj.fastloop import _OFF_CTRL, _OFF_NCON, _OFF_QPOS, _OFF_QVEL, _OFF_TIME, _i32, accumulate_tv, applied_tau, read_state
 from usv_mj.coupling import _OFFSETS
 from usv_mj.fastloop_borrow import borrowed
+from usv_mj.fastloop_contacts import contacts_changed
 from usv_mj.fastloop_guidance import guide
 from usv_mj.fastloop_kernels import (allocate, clip, current_step, current_velocity, lumped_disturbance, mj_forward,
                                      mj_step, propeller_step, sensor_measure, wave_force, wind_gust, wind_load)
@@ -180,7 +181,7 @@ def record_tail(r, rec, work, ref, finite):
 @numba.njit(nogil=True)  # the writer thread encodes the log while a block runs
 def plant_block(model_addr, data_addr, periods, substeps, skip, dt, dof, bmat, ctrl_index,
                 ref_table, ref_row, obs_kernel, obs_state, ctl_kernel, ctl_state,
-                work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav, orc, gui, xi, logs):
+                work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav, orc, gui, con, xi, logs):
     """Up to ``periods`` control periods with the plant; return (periods completed, why it
     stopped, records written). ``skip`` 1: the first period's control step is done, 2: its
     record too. ``work`` (5, n, 3) scratch: true eta, nu, measured eta, nu, applied tau; ``orc`` =
@@ -190,12 +191,13 @@ def plant_block(model_addr, data_addr, periods, substeps, skip, dt, dof, bmat, c
     the first period modulo ``every``, ``every``, warning counters, numeric limit, records): at
     every ``every``-th period the block records (:func:`record_row`), stopping first on a bad
     state (why 2, that period's control done) and after the record on a speed above max_speed
-    or a non-finite record (3, 4). Why 1: a contact, after its period's physics; 0: all done."""
+    or a non-finite record (3, 4). Why 1: the touching pairs changed (``con``,
+    usv_mj/fastloop_contacts.py), after its period's physics; 0: all done."""
     # Without reference counts (usv_mj/fastloop_borrow.py): the caller holds every array meanwhile.
     obs_state, ctl_state = borrowed((obs_state, ctl_state))
     (dof, bmat, ctrl_index, ref_table, work, delta_hat, tau, held, tv, current, external, gen, thr, sen, cur, wnd, wav,
-     orc, gui, xi, logs) = borrowed((dof, bmat, ctrl_index, ref_table, work, delta_hat, tau, held, tv, current,
-                                     external, gen, thr, sen, cur, wnd, wav, orc, gui, xi, logs))
+     orc, gui, con, xi, logs) = borrowed((dof, bmat, ctrl_index, ref_table, work, delta_hat, tau, held, tv, current,
+                                          external, gen, thr, sen, cur, wnd, wav, orc, gui, con, xi, logs))
     ptrs = _i64(data_addr, _OFF_TIME // 8 + 4096)
     big = 1 << 30
     qpos, qvel, ctrl = _f64(ptrs[_OFF_QPOS // 8], big), _f64(ptrs[_OFF_QVEL // 8], big), _f64(ptrs[_OFF_CTRL // 8], big)
@@ -232,6 +234,6 @@ def plant_block(model_addr, data_addr, periods, substeps, skip, dt, dof, bmat, c
                 return j, why, r
         for _ in range(substeps):
             mj_step(model_addr, data_addr)
-        if ncon[0] > 0:
+        if (ncon[0] > 0 or con[3][0] > 0) and contacts_changed(con, ncon[0]):
             return j + 1, 1, r
     return periods, 0, r

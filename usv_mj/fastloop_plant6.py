@@ -31,6 +31,7 @@ from usv_mj.coupling import _f64
 from usv_mj.coupling6 import world_states
 from usv_mj.fastloop import _i32, accumulate_tv
 from usv_mj.fastloop_borrow import borrowed
+from usv_mj.fastloop_contacts import contacts_changed
 from usv_mj.fastloop_kernels import _MUJOCO, NO_TRANS, blas_ddot, blas_dgemv, clip, mj_forward, mj_step
 from usv_mj.controllers.autopilot_kernel import autopilot_step
 from usv_mj.fastloop_guidance import guide
@@ -297,14 +298,14 @@ def record6(r, t, row, rec, six, work, qpos, qvel, qacc, act, ctrl, ves, tau, de
 
 @numba.njit(nogil=True)  # disk-cached as a generated module: fastloop_plan6.cached_block
 def otter_block(addrs, mj, periods, substeps, skip, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld,
-                ref_table, ref_row, gui, xi, logs):
+                ref_table, ref_row, gui, con, xi, logs):
     """Up to ``periods`` control periods of a 6-DOF fleet; (periods completed, why it stopped,
     records written), as :func:`usv_mj.fastloop_plant.plant_block` (``skip``, ``logs``, why 0-4).
     ``addrs`` = (MjModel, MjData addresses); ``mj`` = (qpos, qvel, ctrl, qacc, act, address of
     time, of ncon); ``gui`` fastloop_guidance's; ``logs`` = plant_block's and the records' eta6, nu6 (capacity, 2, n, 6)."""
     # Without reference counts (usv_mj/fastloop_borrow.py): the caller holds every array meanwhile.
-    (mj, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, ref_table, gui, xi, logs) = borrowed(
-        (mj, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, ref_table, gui, xi, logs))
+    (mj, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, ref_table, gui, con, xi, logs) = borrowed(
+        (mj, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, ref_table, gui, con, xi, logs))
     qpos, qvel, ctrl, qacc, act, time_addr, ncon_addr = mj
     clock, ncon = _f64(time_addr, 1), _i32(ncon_addr, 1)
     phase, every, warn, limit, rec, six = logs
@@ -324,6 +325,6 @@ def otter_block(addrs, mj, periods, substeps, skip, ves, law, obs_hat, work, del
                 return j, why, r
         for _ in range(substeps):
             mj_step(addrs[0], addrs[1])
-        if ncon[0] > 0:
+        if (ncon[0] > 0 or con[3][0] > 0) and contacts_changed(con, ncon[0]):
             return j + 1, 1, r
     return periods, 0, r

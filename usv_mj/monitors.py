@@ -22,23 +22,69 @@ class SimulationStopped(RuntimeError):
 
 
 class ContactMonitor:
-    """Counts contact events: a pair of bodies that starts touching (time, bodies, impact speed)."""
+    """Counts contact events: a pair of bodies that starts touching (time, bodies, impact speed)
+    after being apart for more than :attr:`REBOUND` seconds. Hulls that grind or bounce against
+    each other make MuJoCo's contact flicker at millisecond intervals (the saturated formation's
+    impact at 2.0 s touches and releases 90 times in the next 0.3 s); those are one event, the
+    first touch's.
+
+    :meth:`update` must see every instant at which the set of touching pairs changes, releases
+    included: the loops call it after a period whose physics left a contact or while
+    :attr:`touching`; the compiled blocks return for it only when the set changed
+    (:func:`usv_mj.fastloop_contacts.contacts_changed` on :meth:`block_args`)."""
+
+    CAPACITY = 64  # touching pairs the compiled check holds (beyond: every contact returns to Python)
+    REBOUND = 0.5  # [s] a pair apart for at most this long that touches again: the same event
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
         self.events: list[dict] = []
         self._touching: set[tuple[int, int]] = set()
+        self._released: dict[tuple[int, int], float] = {}  # pair -> when it was last seen apart
+        self._codes, self._count = np.zeros(self.CAPACITY, np.int64), np.zeros(1, np.int64)
+        self._where = np.array([0, 0, 0, model.nbody], np.int64)
+        self._args = (self._where, np.ascontiguousarray(model.geom_bodyid, np.int32), self._codes, self._count,
+                      np.zeros(self.CAPACITY, np.int64))
+        self._data = None
+
+    @property
+    def touching(self) -> bool:
+        """Whether some pair of bodies touched at the last :meth:`update`."""
+        return bool(self._touching)
 
     def update(self, data: mujoco.MjData, recorder=None) -> None:
         now = set()
-        for c in data.contact[:data.ncon] if data.ncon else []:
-            pair = tuple(sorted((int(self.model.geom_bodyid[c.geom1]), int(self.model.geom_bodyid[c.geom2]))))
-            if pair in now:
-                continue
-            now.add(pair)
-            if pair not in self._touching:
-                self._record(data, pair, np.asarray(c.frame[:3]), recorder)
+        if data.ncon:
+            contacts = data.contact
+            self._bind(data, contacts)
+            for c in contacts[:data.ncon]:
+                pair = tuple(sorted((int(self.model.geom_bodyid[c.geom1]), int(self.model.geom_bodyid[c.geom2]))))
+                if pair in now:
+                    continue
+                now.add(pair)
+                if pair not in self._touching and data.time - self._released.get(pair, -np.inf) > self.REBOUND:
+                    self._record(data, pair, np.asarray(c.frame[:3]), recorder)
+        for pair in self._touching - now:
+            self._released[pair] = float(data.time)
         self._touching = now
+        codes = sorted(a * self.model.nbody + b for a, b in now)
+        self._count[0] = len(codes) if len(codes) <= self.CAPACITY else self.CAPACITY + 1
+        self._codes[:min(len(codes), self.CAPACITY)] = codes[:self.CAPACITY]
+
+    def _bind(self, data, contacts) -> None:
+        """Where ``data``'s contacts are (read while it holds one: an empty list has no address)."""
+        if self._data is not data:
+            self._data = data
+            self._where[:3] = contacts.geom1.ctypes.data, contacts.geom2.ctypes.data, contacts.geom1.strides[0]
+
+    def block_args(self, data: mujoco.MjData) -> tuple:
+        """The compiled blocks' ``con`` for ``data`` (usv_mj/fastloop_contacts.py)."""
+        if self._data is not data:
+            self._data = None
+            self._where[:3] = 0
+            if data.ncon:
+                self._bind(data, data.contact)
+        return self._args
 
     def _record(self, data, pair, normal, recorder) -> None:
         vel = np.zeros((2, 6))

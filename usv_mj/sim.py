@@ -267,7 +267,7 @@ class Simulation:
                 self._run_compiled(compiled, k_done + k, periods, recorder)
                 continue
             mujoco.mj_step(m, d, nstep=periods * self.substeps)
-            if d.ncon:
+            if d.ncon or self.contacts.touching:
                 self.contacts.update(d, recorder)
 
     def _compiled_block(self):
@@ -304,8 +304,8 @@ class Simulation:
                                   done == 0, self.control_dt, self.coupling.dof, self.bmat, self._ctrl_index,
                                   self.reference_table.table, k + done - self.reference_table.k0, obs_kernel, obs_state,
                                   ctl_kernel, ctl_state, eta, nu, tau_applied, self.delta_hat, self.tau,
-                                  self._held, self.tv)
-            if self.data.ncon:
+                                  self._held, self.tv, self.contacts.block_args(self.data))
+            if self.data.ncon or self.contacts.touching:
                 self.contacts.update(self.data, recorder)
 
     _BAD = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
