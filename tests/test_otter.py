@@ -182,12 +182,12 @@ def test_bad_otter_vessel_is_refused_naming_the_key(tmp_path):
         vessels.load(folder)
 
 
-def test_a_scenario_naming_the_otter_loads_with_its_propellers_and_refuses_wind_in_one_line(tmp_path):
+def test_a_scenario_naming_the_otter_loads_with_its_propellers_and_refuses_analytic_loads_in_one_line(tmp_path):
     from usv_mj import scenario
     path = tmp_path / "otter.toml"
     path.write_text('[simulation]\nduration = 1.0\n\n[[vessels]]\nname = "usv0"\nmodel = "otter"\n')
     assert scenario.load(path).vessels[0].actuators.kind == "propellers"
-    path.write_text(path.read_text() + 'disturbance = { kind = "wind", speed = 5.0 }\n')
-    with pytest.raises(scenario.ScenarioError, match=r"vessels\[0\]\.disturbance\.kind = 'wind': expected one of "
-                                                     r"none, current, waves on a otter_6dof vessel"):
+    path.write_text(path.read_text() + 'disturbance = { kind = "paper_leader" }\n')
+    with pytest.raises(scenario.ScenarioError, match=r"vessels\[0\]\.disturbance\.kind = 'paper_leader': expected "
+                                                     r"one of none, current, waves, wind on a otter_6dof vessel"):
         scenario.load(path)

@@ -1,5 +1,5 @@
 """A sea on a 6-DOF hull in a scenario: the same components the planar hulls and the rendered
-surface use (``Waves.elevation``, world frame z up) move the Otter (``Plant._waves6`` routes
+surface use (``Waves.elevation``, world frame z up) move the Otter (``Plant._forces6`` routes
 ``Waves6.force6`` into ``Coupling6.external_force``), at the hull's own position.
 
 A long regular wave (omega = 0.785 rad/s, far below the Otter's heave resonance ~9 rad/s) makes

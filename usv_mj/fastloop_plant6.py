@@ -178,7 +178,7 @@ def control6(t, j, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, ta
 
 @numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def sea6(t, e6, sea):
-    """Plant._waves6 for one sea: ``sea`` = (on, its vessel rows, packed components (rows, C.ROWS, K),
+    """Plant._forces6 for one sea: ``sea`` = (on, its vessel rows, packed components (rows, C.ROWS, K),
     packed rectangles (rows, E.ROWS, R), the wrench scratch (6,), Coupling6.external_force)."""
     on, rows, comp, elem, out, ext = sea
     if not on:

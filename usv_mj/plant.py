@@ -58,6 +58,7 @@ class Plant:
     strips: list = None         # per 6-DOF vessel (in ``six`` order): its wave strips (StripHull) or None
     fleet_fields: object = None # fleet-wide current and force of Environment.update (mixed fleets)
     seas6: list = None          # (Waves6, coupling6 rows) of each sea on 6-DOF vessels (first period)
+    wind6: bool = False         # a wind acts on 6-DOF vessels (first period)
 
     @property
     def n(self) -> int:
@@ -201,6 +202,7 @@ class Plant:
             return
         if self.fleet_fields is None:  # built on the first period: the run's environment is fixed
             self.fleet_fields, self.seas6 = _FleetFields(self.n), self._seas6(environment)
+            self.wind6 = self._wind6(environment)
         fleet = self.fleet_fields
         environment.update(t, dt, eta, nu, fleet)
         if self.coupling is not None:
@@ -209,8 +211,15 @@ class Plant:
         vc = fleet.current[self.six]   # world (z up) -> NED [V_c, beta_c]
         self.coupling6.current[:, 0] = np.hypot(vc[:, 0], vc[:, 1])
         self.coupling6.current[:, 1] = np.arctan2(-vc[:, 1], vc[:, 0])
-        if self.seas6:
-            self._waves6(t)
+        if self.seas6 or self.wind6:
+            self._forces6(t, fleet.external_force[self.six])
+
+    def _wind6(self, environment) -> bool:
+        """Whether a wind acts on a 6-DOF vessel."""
+        from usv_mj.environment.wind import Wind  # noqa: PLC0415
+        six = set(self.six.tolist())
+        return any(isinstance(model, Wind) and six & set(np.asarray(index).tolist())
+                   for model, index in environment.forces)
 
     def _seas6(self, environment) -> list:
         """(Waves6, rows of coupling6) of every sea acting on 6-DOF vessels."""
@@ -224,14 +233,22 @@ class Plant:
                 out.append((Waves6(model, [self.strips[k] for k in rows]), rows))
         return out
 
-    def _waves6(self, t: float) -> None:
-        """Each sea's 6-DOF strip wrench (:class:`usv_mj.environment.waves6.Waves6`) on its 6-DOF
-        vessels, into ``coupling6.external_force`` (in place: the callback holds its address); the
-        sea's box rows for those vessels carry no planar load (``BoxHull.planar_loads``). The sea's
-        components are in the world frame (z up) the planar hulls and the rendered surface use;
-        Waves6 takes NED poses and maps them to that frame itself (y_world = -y_NED, theta_NED = -theta)."""
+    def _forces6(self, t: float, planar) -> None:
+        """The 6-DOF vessels' external wrench (FRD, about the CO), into ``coupling6.external_force``
+        (in place: the callback holds its address): each sea's strip wrench
+        (:class:`usv_mj.environment.waves6.Waves6`) plus the wind's planar load. ``planar`` (m, 3)
+        are those vessels' rows of what ``Environment.update`` wrote: body FLU [X, Y, N] of the wind
+        (Fossen 2021 Sec. 10.1.2 on the vessel's [wind] areas: surge, sway and yaw, no heel or trim
+        moment), mirrored to FRD [X, -Y, 0, 0, 0, -N]; the sea's box rows carry no planar load for
+        them (``BoxHull.planar_loads``). The sea's components are in the world frame (z up) the
+        planar hulls and the rendered surface use; Waves6 takes NED poses and maps them to that
+        frame itself (y_world = -y_NED, theta_NED = -theta)."""
         ext = self.coupling6.external_force
         ext[:] = 0.0
+        if self.wind6:
+            ext[:, 0], ext[:, 1], ext[:, 5] = planar[:, 0], -planar[:, 1], -planar[:, 2]
+        if not self.seas6:
+            return
         e6, v6 = self._state6()
         e6, v6 = e6 * _TO_NED, v6 * _TO_NED
         for sea, rows in self.seas6:

@@ -8,7 +8,7 @@ from usv_mj.specs import SpecError
 
 __all__ = ["check_dynamics"]
 
-_SIX_DOF_DISTURBANCES = ("none", "current", "waves")  # wind: no wind loads on a 6-DOF hull yet
+_SIX_DOF_DISTURBANCES = ("none", "current", "waves", "wind")  # wind: with the vessel file's [wind]
 
 
 def check_dynamics(where, definition, actuators, controller, observer, disturbance) -> None:
@@ -37,4 +37,8 @@ def check_dynamics(where, definition, actuators, controller, observer, disturban
         if d.kind not in _SIX_DOF_DISTURBANCES:
             key = f"{where}.disturbance" + (f"[{j}]" if len(disturbance) > 1 else "") + ".kind"
             raise SpecError(key, d.kind, f"expected one of {', '.join(_SIX_DOF_DISTURBANCES)} on a {dyn} vessel "
-                            "(wind and analytic disturbances act on planar hulls only, for now)")
+                            "(analytic disturbances act on planar hulls only, for now)")
+        if d.kind == "wind" and definition.wind is None:
+            key = f"{where}.disturbance" + (f"[{j}]" if len(disturbance) > 1 else "") + ".kind"
+            raise SpecError(key, d.kind, f"expected no wind on vessel {definition.name!r}: its vessel file "
+                            f"({definition.folder}) has no [wind] section (areas A_F, A_L, L_oa)")

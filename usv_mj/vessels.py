@@ -117,7 +117,7 @@ class VesselDefinition:
     hull: hd.HullParams | om.OtterModel     # planar_3dof: HullParams; otter_6dof: the built 6-DOF model
     geometry: Geometry
     thrusters: dict[str, ThrusterLayout]     # otter_6dof: {} (its propellers are part of the model)
-    wind: WindLoadParams | None              # otter_6dof: None (not modelled yet)
+    wind: WindLoadParams | None              # None: no [wind] (wind refused at load); 6-DOF: loads in the plane
     waves: BoxHull | StripHull | None       # otter_6dof: the strip waterplane of its wave loads
     generalized_actuators: tuple[str, ...]
     envelope: Envelope = Envelope()
@@ -247,15 +247,20 @@ def _generated(header: _Header, table: dict, hull, thrusters, source: str):
 def _otter_definition(folder: Path, header: _Header, table: dict) -> VesselDefinition:
     """A 6-DOF Otter-type vessel: [hull] is :class:`usv_mj.otter_model.OtterParams`, plus [geometry]."""
     for key in table:
-        if key not in ("hull", "geometry", "waves") and key not in _Header.__dataclass_fields__:
-            raise SpecError.missing(key, "unknown section; an otter_6dof vessel has [hull], [geometry], [waves]")
+        if key not in ("hull", "geometry", "waves", "wind") and key not in _Header.__dataclass_fields__:
+            raise SpecError.missing(key, "unknown section; an otter_6dof vessel has [hull], [geometry], [waves], [wind]")
     hull = om.build(parse(om.OtterParams, _section(table, "hull", ""), "hull"))
     waves = strip_hull(parse(_StripWaves, _section(table, "waves", ""), "waves"), hull) if "waves" in table else None
     return VesselDefinition(
         name=header.name, description=header.description, folder=folder, mjcf=folder / header.mjcf,
         scene=folder / header.scene, dynamics=header.dynamics, hull=hull,
-        geometry=parse(Geometry, _section(table, "geometry", ""), "geometry"), thrusters={}, wind=None,
+        geometry=parse(Geometry, _section(table, "geometry", ""), "geometry"), thrusters={}, wind=_wind(table),
         waves=waves, generalized_actuators=())
+
+
+def _wind(table: dict) -> WindLoadParams | None:
+    """A 6-DOF vessel's optional [wind] (without it, a wind disturbance is refused at load)."""
+    return parse(WindLoadParams, _section(table, "wind", ""), "wind") if "wind" in table else None
 
 
 @spec
@@ -284,8 +289,9 @@ def _fossen6_definition(folder: Path, header: _Header, table: dict, generated: b
     """``dynamics = "fossen_6dof"``: [hull] :class:`usv_mj.fossen6.Fossen6Hull`, [propellers]
     :class:`usv_mj.fossen6.TwinPropellers` and [geometry]; it runs as an ``otter_6dof`` vessel."""
     for key in table:
-        if key not in ("hull", "propellers", "geometry") and key not in _Header.__dataclass_fields__:
-            raise SpecError.missing(key, "unknown section; a fossen_6dof vessel has [hull], [propellers] and [geometry]")
+        if key not in ("hull", "propellers", "geometry", "wind") and key not in _Header.__dataclass_fields__:
+            raise SpecError.missing(key, "unknown section; a fossen_6dof vessel has [hull], [propellers], [geometry] "
+                                         "and [wind]")
     shape = parse(vessel_mjcf.HullShape, _section(table, "geometry", ""), "geometry")
     props = parse(fossen6.TwinPropellers, _section(table, "propellers", ""), "propellers")
     for key, value, half in (("x", props.x, shape.length / 2), ("y", list(props.y), shape.beam / 2)):
@@ -305,7 +311,7 @@ def _fossen6_definition(folder: Path, header: _Header, table: dict, generated: b
     geometry = Geometry(length=shape.length, beam=shape.beam, height=shape.height, collision=shape.collision)
     return VesselDefinition(
         name=header.name, description=header.description, folder=folder, mjcf=mjcf, scene=scene,
-        dynamics=FORMS[header.dynamics], hull=hull, geometry=geometry, thrusters={}, wind=None, waves=None,
+        dynamics=FORMS[header.dynamics], hull=hull, geometry=geometry, thrusters={}, wind=_wind(table), waves=None,
         generalized_actuators=())
 
 
