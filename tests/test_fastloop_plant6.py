@@ -127,3 +127,23 @@ def test_a_fleet_of_otters_in_waves_and_current_runs_compiled_bit_for_bit():
     fast, slow, a, b = _pair(scenario, 2.0)
     assert isinstance(fast._compiled_block(), PlantLoop6) and fast.n == 3
     _same_run(fast, slow, a, b)
+
+
+_WINDS = [
+    'disturbance = { kind = "wind", speed = 7.0, direction_deg = 200.0, gusts = "harris", n_harmonics = 40 }',
+    'disturbance = { kind = "wind", speed = 5.0, direction_deg = 80.0, gusts = "gauss_markov", time_constant = 2.0 }',
+    'disturbance = [{ kind = "waves", spectrum = "jonswap", hs = 0.6, tp = 4.0, direction_deg = 30.0, n_frequencies = 20, '
+    'n_directions = 1, sampling = "equal_spacing" }, { kind = "wind", speed = 9.0, direction_deg = -30.0, '
+    'gusts = "norsok", n_harmonics = 30 }, ' + _VARYING.split("= ", 1)[1] + ']',
+]
+
+
+@pytest.mark.parametrize("disturbance", _WINDS, ids=["harris", "gauss_markov", "waves_wind_current"])
+def test_the_otter_in_wind_runs_compiled_bit_for_bit(disturbance):
+    """The wind's planar load mirrored to FRD (Plant._forces6) in the block, with gusts of each kind
+    (the Gauss-Markov one draws from the scenario's stream), alone or with a sea and a varying current."""
+    fast, slow, a, b = _pair(_variant("k_neg", 25.0, disturbance), 4.0)
+    assert isinstance(fast._compiled_block(), PlantLoop6) and fast.plant_periods > 0
+    _same_run(fast, slow, a, b)
+    np.testing.assert_array_equal(fast.plant.coupling6.external_force, slow.plant.coupling6.external_force)
+    assert np.abs(fast.plant.coupling6.external_force[0, [0, 1, 5]]).min() > 0  # the wind reached the hull

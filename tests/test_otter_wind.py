@@ -80,10 +80,11 @@ def test_a_wind_from_astern_adds_the_surge_speed_its_load_over_the_linear_dampin
     assert u1 - u0 == pytest.approx(x_wind / x_u, rel=1e-2)
 
 
-def test_the_otter_in_wind_runs_the_python_loop():
-    """The compiled 6-DOF block covers current and waves, not wind (usv_mj/fastloop_plan6.py)."""
+def test_the_otter_in_wind_runs_compiled():
+    """The compiled 6-DOF block covers the wind (bit for bit: tests/test_fastloop_plant6.py)."""
+    from usv_mj.fastloop_plan6 import PlantLoop6
     sim = Simulation(sc.parse(_otter(_GUSTY, 1.0)))
-    assert sim._compiled_block() is None
+    assert isinstance(sim._compiled_block(), PlantLoop6)
 
 
 def test_wind_on_a_6dof_vessel_without_wind_areas_is_refused_naming_the_key(tmp_path):

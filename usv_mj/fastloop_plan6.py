@@ -9,7 +9,8 @@ forces; references precomputed or observed (LOS/ILOS/ALOS guidance, as usv_mj/fa
 covers them); laws: Fossen's heading autopilot or the ``autopilot`` law on ``propellers`` actuators
 (any ``astern``), or an open-loop shaft-speed schedule on two propellers; at most one current (as
 usv_mj/fastloop_plan.py covers it: varying or not, its gradient for one vessel or zero) and at
-most one sea (its 6-DOF strip wrench, usv_mj/environment/waves6.py); no wind.
+most one sea (its 6-DOF strip wrench, usv_mj/environment/waves6.py) and at most one wind (the
+planar loop's wind load, mirrored to FRD, as Plant._forces6).
 
 :class:`PlantLoop6` has :class:`usv_mj.fastloop_plan.PlantLoop`'s Python side (``call``, ``draw``,
 ``used``, ``step_control``, ``run``), so ``Simulation.run`` and
@@ -29,6 +30,7 @@ from usv_mj.controllers.heading_autopilot import HeadingAutopilotController
 from usv_mj.compose import _NoObserver
 from usv_mj.controllers.open_loop import PropellerOpenLoop
 from usv_mj.environment.waves import Waves
+from usv_mj.environment.wind import Wind
 from usv_mj.environment.waves6 import Waves6
 from usv_mj.fastloop import _OFF_NCON, _OFF_TIME
 from usv_mj.fastloop_plan import PlantLoop, _need, _NotCovered
@@ -120,14 +122,16 @@ class PlantLoop6(PlantLoop):
         self.mode = self._mode(sim)
         self.ves = self._vessels(sim)
         env = sim.environment
-        _need(all(type(m) is Waves for m, _ in env.forces) and len(env.forces) <= 1)
-        currents_only = types.SimpleNamespace(environment=types.SimpleNamespace(currents=env.currents, forces=[]),
-                                              rng=sim.rng)
-        self.cur, wnd, wav = self._fields(currents_only, sim.control_dt)  # the planar loop's current packing
+        winds = [(m, i) for m, i in env.forces if type(m) is Wind]
+        _need(len(winds) <= 1 and sum(type(m) is Waves for m, _ in env.forces) <= 1
+              and all(type(m) in (Wind, Waves) for m, _ in env.forces))
+        planar = types.SimpleNamespace(environment=types.SimpleNamespace(currents=env.currents, forces=winds),
+                                       rng=sim.rng)
+        self.cur, self.wnd, wav = self._fields(planar, sim.control_dt)  # the planar loop's current and wind packing
         self.sea = self._sea(sim)
-        self.fld = (bool(env.currents or env.forces), np.zeros((n, 2)), np.zeros((n, 3)), self.cur, wnd, wav,
-                    plant.coupling6.current, self.sea)
-        self.per_period = 2 * self.cur[6]
+        self.fld = (bool(env.currents or env.forces), np.zeros((n, 2)), np.zeros((n, 3)), self.cur, self.wnd, wav,
+                    plant.coupling6.current, self.sea, bool(winds))
+        self.per_period = 2 * self.cur[6] + (self.wnd[2] == 2)
         self.work = np.zeros((5, n, 3))
         self.gui = self._guidance(sim)  # observed references: LOS/ILOS/ALOS guidance (usv_mj/fastloop_guidance.py)
         _need(sim.reference_table.precomputable or self.gui.on)
@@ -172,9 +176,10 @@ class PlantLoop6(PlantLoop):
         its components packed per vessel row (refreshed by :meth:`_pack_sea` before every block)."""
         plant = sim.plant
         ext = plant.coupling6.external_force
-        if not sim.environment.forces:
+        seas = [(m, i) for m, i in sim.environment.forces if type(m) is Waves]
+        if not seas:
             return False, np.zeros(0, _I), np.zeros((0, 9, 1)), np.zeros((0, 4, 1)), np.zeros(6), ext
-        model, index = sim.environment.forces[0]
+        model, index = seas[0]
         rows = np.asarray(index, dtype=_I)
         try:
             w6 = Waves6(model, [plant.strips[k] for k in rows])
@@ -223,6 +228,8 @@ class PlantLoop6(PlantLoop):
         if self.cur[0]:
             model = self.sim.environment.currents[0][0]
             self.cur[2][:] = model._dv, model._db
+        if len(self.wnd[1]):
+            self.wnd[6][0] = self._wind_model()._gm
 
     def _push(self) -> None:
         if self.mode == 0:
@@ -231,6 +238,8 @@ class PlantLoop6(PlantLoop):
         if self.cur[0]:
             model = self.sim.environment.currents[0][0]
             model._dv, model._db = float(self.cur[2][0]), float(self.cur[2][1])
+        if len(self.wnd[1]):
+            self._wind_model()._gm = float(self.wnd[6][0])
 
     def call(self, periods: int, substeps: int, skip: int, row: int, xi, logs=None) -> tuple[int, int, int]:
         """otter_block over ``periods`` (as PlantLoop.call); returns (periods completed, why, records)."""
