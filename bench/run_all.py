@@ -8,6 +8,9 @@ Prints, all measured side by side in this one process (best of ``--repeats``, in
     same model and data with the hydrodynamic callback installed (``bare``); full / bare,
     logged / bare, what logging adds, and ``control``: the run's control steps alone in the
     compiled plant block (no physics), against bare -- what the laws, actuation and fields cost;
+  * the same three at each scenario's own duration (``--logging-cap``, 120 s; 100 hulls: a tenth),
+    where the recorder's fixed costs (scene, schemas, the last block, the summary) weigh as in a
+    real run;
   * every suite task, zero action: environment steps/s against bare ``physics.step`` of its
     substeps (``bench/bench_suite.py``, process CPU time);
   * batches: the machine's own two-process ceiling (``bench/bench_sweep.py``) beside K copies of
@@ -94,8 +97,8 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path, scenario=No
 
 
 def logging_row(name: str, cap: float, repeats: int, tmp: Path) -> dict | None:
-    """``full`` and ``logged`` of ``name`` at its own duration (at most ``cap`` simulated seconds,
-    ``cap / 10`` for 100 hulls and more), best of ``repeats``, interleaved, one reset subtracted."""
+    """``full``, ``logged`` and ``bare`` of ``name`` at its own duration (at most ``cap`` simulated
+    seconds, ``cap / 10`` for 100 hulls and more), best of ``repeats``, interleaved, one reset subtracted."""
     try:
         base = load(name)
     except ScenarioError:
@@ -106,13 +109,15 @@ def logging_row(name: str, cap: float, repeats: int, tmp: Path) -> dict | None:
     sim.run(min(sim_s, 0.1))
     sim.reset()
     usv_run.record(sim, tmp / "warmup.mcap", {"bench": True})
-    best = {"full": np.inf, "logged": np.inf}
+    steps = int(round(sim_s / sim.timestep))
+    best = {"full": np.inf, "logged": np.inf, "bare": np.inf}
     for _ in range(repeats):
         best["full"] = min(best["full"], _wall(lambda: (sim.reset(), sim.run())))
         best["logged"] = min(best["logged"], _wall(lambda: (sim.reset(), usv_run.record(sim, tmp / f"{name}.mcap",
                                                                                        {"bench": True}))))
+        best["bare"] = min(best["bare"], _wall(lambda: (sim.reset(), mujoco.mj_step(sim.model, sim.data, nstep=steps))))
     reset = min(_wall(sim.reset) for _ in range(repeats))
-    return {"name": name, "n": n, "seconds": sim_s, "full": best["full"] - reset, "logged": best["logged"] - reset}
+    return {"name": name, "n": n, "seconds": sim_s, **{k: v - reset for k, v in best.items()}}
 
 
 def logging_table(cap: float, repeats: int, names) -> list[dict]:
@@ -124,10 +129,11 @@ def logging_table(cap: float, repeats: int, names) -> list[dict]:
                 rows.append(row)
     print(f"\nlogging at each scenario's own duration (at most {cap:g} s simulated, {cap / 10:g} s for 100 hulls;"
           f" best of {repeats})")
-    print(f"{'scenario':38s} {'hulls':>5} {'sim s':>6} {'full s':>7} {'logged s':>8} {'logging adds':>12}")
+    print(f"{'scenario':38s} {'hulls':>5} {'sim s':>6} {'full s':>7} {'logged s':>8} {'bare s':>7} {'logging adds':>12}"
+          f" {'full/bare':>9} {'logged/bare':>11}")
     for r in rows:
-        print(f"{r['name']:38s} {r['n']:5d} {r['seconds']:6.1f} {r['full']:7.3f} {r['logged']:8.3f} "
-              f"{r['logged'] / r['full'] - 1:+12.1%}")
+        print(f"{r['name']:38s} {r['n']:5d} {r['seconds']:6.1f} {r['full']:7.3f} {r['logged']:8.3f} {r['bare']:7.3f} "
+              f"{r['logged'] / r['full'] - 1:+12.1%} {r['full'] / r['bare']:9.2f} {r['logged'] / r['bare']:11.2f}")
     return rows
 
 
@@ -236,14 +242,19 @@ def verdict(ok: bool) -> str:
     return "met" if ok else "NOT MET"
 
 
+def _limit(name: str) -> float | None:
+    realistic = any(s in name for s in REALISTIC)
+    return TARGETS["closed"] if name in CLOSED_LOOP else TARGETS["realistic"] if realistic else None
+
+
 def targets(rows, suite_rows, batch, start, long_rows=()) -> None:
     print("\ntargets (issue 17)")
-    for r in rows:
-        realistic = any(s in r["name"] for s in REALISTIC)
-        limit = TARGETS["closed"] if r["name"] in CLOSED_LOOP else TARGETS["realistic"] if realistic else None
-        if limit is not None:
-            ratio = r["logged"] / r["bare"]
-            print(f"  {r['name']}: logged/bare {ratio:.2f} <= {limit}: {verdict(ratio <= limit)}")
+    for label, table in ((f"{rows[0]['seconds']:g} s runs" if rows else "", rows), ("at its own duration", long_rows)):
+        for r in table:
+            limit = _limit(r["name"])
+            if limit is not None:
+                ratio = r["logged"] / r["bare"]
+                print(f"  {r['name']} ({label}): logged/bare {ratio:.2f} <= {limit}: {verdict(ratio <= limit)}")
     if rows:
         worst = max(rows, key=lambda r: r["logged"] / r["full"])
         added = worst["logged"] / worst["full"] - 1
@@ -298,7 +309,7 @@ def main(argv=None) -> None:
     parser.add_argument("--suite-steps", type=int, default=1000)
     parser.add_argument("--batch", type=int, default=16, help="K copies in the batch")
     parser.add_argument("--scenarios", nargs="*", default=None)
-    parser.add_argument("--logging-cap", type=float, default=20.0,
+    parser.add_argument("--logging-cap", type=float, default=120.0,
                         help="the own-duration logging table: at most this many simulated seconds (100 hulls: /10)")
     parser.add_argument("--skip", nargs="*", default=(), choices=("scenarios", "logging", "otter", "suite", "batch", "start"))
     args = parser.parse_args(argv)
