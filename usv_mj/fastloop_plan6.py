@@ -46,7 +46,7 @@ _CTL = (np.zeros(14), np.zeros((1, 21)), np.zeros((1, 7)), np.zeros((1, 3, 3)), 
 _MODULES = ("usv_mj.fastloop_plant6", "usv_mj.fastloop_kernels", "usv_mj.fastloop_plant", "usv_mj.fastloop",
             "usv_mj.fastloop_guidance", "usv_mj.coupling", "usv_mj.coupling6", "usv_mj.otter_model",
             "usv_mj.controllers.autopilot_kernel", "usv_mj.controllers.common", "usv_mj.fastloop_borrow",
-            "usv_mj.fastloop_contacts")
+            "usv_mj.fastloop_contacts", "usv_mj.environment.waves6")
 _CACHED: list = []
 
 

@@ -29,6 +29,7 @@ from numba.extending import intrinsic
 
 from usv_mj.coupling import _f64
 from usv_mj.coupling6 import world_states
+from usv_mj.environment import waves6 as _waves6
 from usv_mj.fastloop import _i32, accumulate_tv
 from usv_mj.fastloop_borrow import borrowed
 from usv_mj.fastloop_contacts import contacts_changed
@@ -197,51 +198,11 @@ def sea6(t, e6, sea, external, wind):
             ext[i, a] += out[a]
 
 
-@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
-def _sinc_j1(u):
-    """usv_mj/environment/waves6.py _sinc_j1, the same code."""
-    if abs(u) < 1e-2:
-        u2 = u * u
-        return 1.0 - u2 * (1.0 / 6.0 - u2 / 120.0), u * (1.0 / 3.0 - u2 * (1.0 / 30.0 - u2 / 840.0))
-    s = math.sin(u)
-    return s / u, (s - u * math.cos(u)) / (u * u)
-
-
-@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
-def wave_wrench(t, x, y, psi, comp, elem, out):
-    """usv_mj/environment/waves6.py wrench_kernel (what Waves6.force6 calls compiled), the same code
-    line for line (rows: C.OMEGA, K, COS_THETA, SIN_THETA, PHASE, RHO_G_A, E0, E1, E2; E.X, Y, HALF_LENGTH, BEAM)."""
-    cp, sp = math.cos(psi), math.sin(psi)
-    for i in range(6):
-        out[i] = 0.0
-    for j in range(comp.shape[1]):
-        ct, st, k = comp[2, j], comp[3, j], comp[1, j]
-        cb, sb = ct * cp - st * sp, -(st * cp + ct * sp)     # beta = -theta - psi
-        kx, ky = k * cb, k * sb
-        chi0 = comp[0, j] * t - k * (x * ct - y * st) + comp[4, j]
-        zr = zi = xr = xi = yr = yi = 0.0
-        for e in range(elem.shape[1]):
-            xe, ye, h, b = elem[0, e], elem[1, e], elem[2, e], elem[3, e]
-            sx, jx = _sinc_j1(kx * h)
-            sy, jy = _sinc_j1(ky * 0.5 * b)
-            chi = chi0 - kx * xe - ky * ye
-            ce, se = math.cos(chi), math.sin(chi)
-            area = 2.0 * h * b * sx * sy
-            qx = 2.0 * h * h * jx * b * sy
-            qy = 2.0 * h * sx * 0.5 * b * b * jy
-            zr += ce * area
-            zi += se * area
-            xr += ce * xe * area + se * qx
-            xi += se * xe * area - ce * qx
-            yr += ce * ye * area + se * qy
-            yi += se * ye * area - ce * qy
-        c, e0, e1, e2 = comp[5, j], comp[6, j], comp[7, j], comp[8, j]
-        out[0] -= e1 * c * cb * zi
-        out[1] -= e1 * c * sb * zi
-        out[2] -= e0 * c * zr
-        out[3] += c * (-e0 * yr + e2 * sb * zi)
-        out[4] += c * (e0 * xr - e2 * cb * zi)
-        out[5] += e1 * c * (cb * yi - sb * xi)
+# usv_mj/environment/waves6.py's wrench_kernel (what Waves6.force6 calls compiled), the same code object
+# compiled into the block with its _sinc_j1 (the block is cached there: fastloop_plan6.cached_block).
+_sinc_j1 = numba.njit(_waves6._sinc_j1)
+wave_wrench = numba.njit(type(_waves6.wrench_kernel)(_waves6.wrench_kernel.__code__,
+                                                      {**vars(_waves6), "_sinc_j1": _sinc_j1}, "wave_wrench"))
 
 
 @numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
