@@ -130,7 +130,7 @@ class PlantLoop6(PlantLoop):
         self.cur, self.wnd, wav = self._fields(planar, sim.control_dt)  # the planar loop's current and wind packing
         self.sea = self._sea(sim)
         self.fld = (bool(env.currents or env.forces), np.zeros((n, 2)), np.zeros((n, 3)), self.cur, self.wnd, wav,
-                    plant.coupling6.current, self.sea, bool(winds))
+                    plant.coupling6.current, self.sea, bool(winds), np.ascontiguousarray(plant.wind_heights))
         self.per_period = 2 * self.cur[6] + (self.wnd[2] == 2)
         self.work = np.zeros((5, n, 3))
         self.gui = self._guidance(sim)  # observed references: LOS/ILOS/ALOS guidance (usv_mj/fastloop_guidance.py)

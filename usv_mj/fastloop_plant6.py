@@ -173,15 +173,16 @@ def control6(t, j, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, ta
         for i in range(qadr.shape[0]):
             current6[i, 0] = np.hypot(current[i, 0], current[i, 1])
             current6[i, 1] = np.arctan2(-current[i, 1], current[i, 0])
-        sea6(t, ves[6], fld[7], external, fld[8])
+        sea6(t, ves[6], fld[7], external, fld[8], fld[9])
     return x0
 
 
 @numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
-def sea6(t, e6, sea, external, wind):
+def sea6(t, e6, sea, external, wind, heights):
     """Plant._forces6 for one sea and, if ``wind``, the planar wind load ``external`` (n, 3) body FLU
-    mirrored to FRD: ``sea`` = (on, its vessel rows, packed components (rows, C.ROWS, K), packed
-    rectangles (rows, E.ROWS, R), the wrench scratch (6,), Coupling6.external_force)."""
+    mirrored to FRD at the heights (n, 2) [H_F, H_L]: ``sea`` = (on, its vessel rows, packed
+    components (rows, C.ROWS, K), packed rectangles (rows, E.ROWS, R), the wrench scratch (6,),
+    Coupling6.external_force)."""
     on, rows, comp, elem, out, ext = sea
     if not (on or wind):
         return
@@ -189,6 +190,7 @@ def sea6(t, e6, sea, external, wind):
     if wind:
         for i in range(ext.shape[0]):
             ext[i, 0], ext[i, 1], ext[i, 5] = external[i, 0], -external[i, 1], -external[i, 2]
+            ext[i, 3], ext[i, 4] = heights[i, 1] * -external[i, 1], -heights[i, 0] * external[i, 0]
     if not on:
         return
     for m in range(rows.shape[0]):

@@ -59,6 +59,7 @@ class Plant:
     fleet_fields: object = None # fleet-wide current and force of Environment.update (mixed fleets)
     seas6: list = None          # (Waves6, coupling6 rows) of each sea on 6-DOF vessels (first period)
     wind6: bool = False         # a wind acts on 6-DOF vessels (first period)
+    wind_heights: np.ndarray = None  # per 6-DOF vessel: [H_F, H_L] of its [wind] [m] (the loads' lever arms)
 
     @property
     def n(self) -> int:
@@ -238,15 +239,18 @@ class Plant:
         (in place: the callback holds its address): each sea's strip wrench
         (:class:`usv_mj.environment.waves6.Waves6`) plus the wind's planar load. ``planar`` (m, 3)
         are those vessels' rows of what ``Environment.update`` wrote: body FLU [X, Y, N] of the wind
-        (Fossen 2021 Sec. 10.1.2 on the vessel's [wind] areas: surge, sway and yaw, no heel or trim
-        moment), mirrored to FRD [X, -Y, 0, 0, 0, -N]; the sea's box rows carry no planar load for
+        (Fossen 2021 Sec. 10.1.2 on the vessel's [wind] areas), mirrored to FRD, the surge and sway
+        loads acting at the heights H_F, H_L of [wind] above the CO (r x F with r = (0, 0, -H)):
+        [X, -Y, 0, H_L (-Y), -H_F X, -N]; the sea's box rows carry no planar load for
         them (``BoxHull.planar_loads``). The sea's components are in the world frame (z up) the
         planar hulls and the rendered surface use; Waves6 takes NED poses and maps them to that
         frame itself (y_world = -y_NED, theta_NED = -theta)."""
         ext = self.coupling6.external_force
         ext[:] = 0.0
         if self.wind6:
+            h = self.wind_heights
             ext[:, 0], ext[:, 1], ext[:, 5] = planar[:, 0], -planar[:, 1], -planar[:, 2]
+            ext[:, 3], ext[:, 4] = h[:, 1] * -planar[:, 1], -h[:, 0] * planar[:, 0]
         if not self.seas6:
             return
         e6, v6 = self._state6()
@@ -297,6 +301,8 @@ def build_plant(scenario, generalized: np.ndarray) -> Plant:
     plant = Plant(model, mujoco.MjData(model), coupling, [v.name for v in vessels], hulls, actuators,
                   planar=planar, six=six)
     plant.strips = [scenario.vessels[i].definition.waves for i in six]
+    winds = [scenario.vessels[i].definition.wind for i in six]
+    plant.wind_heights = np.array([[w.H_F, w.H_L] if w is not None else [0.0, 0.0] for w in winds]).reshape(-1, 2)
     _fleet_arrays(plant)
     if generalized.size and not np.allclose(plant.bmat[generalized][..., :3], np.eye(3)):
         raise ValueError("generalized-force actuators do not map to [X, Y, N] one to one")

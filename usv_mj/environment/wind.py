@@ -62,6 +62,10 @@ class WindLoadParams:
     c_y: float = field(0.80, ge=0, doc="sway wind coefficient (Fossen: small craft 0.70-0.95)")
     c_n: float = field(0.10, ge=0, doc="yaw wind coefficient (Fossen: small craft 0.05-0.20)")
     rho_air: float = field(1.225, unit="kg/m^3", ge=0, doc="air density")
+    H_F: float = field(0.0, unit="m", ge=0, doc="6-DOF: height of A_F's centroid above the coordinate origin, where "
+                                                 "the surge load acts (its trim moment; 0: none)")
+    H_L: float = field(0.0, unit="m", ge=0, doc="6-DOF: height of A_L's centroid above the coordinate origin, where "
+                                                 "the sway load acts (its heel moment; 0: none)")
     source: str = field("", doc="where the numbers come from")
 
 
