@@ -12,10 +12,10 @@ from usv_mj.recording.files import replacing
 
 
 def cmd_run(args) -> int:
-    from usv_mj.cli import startup
-    startup.import_mujoco(renders=args.video)
+    from usv_mj.cli.startup import import_mujoco, imports_done
+    import_mujoco(renders=args.video)
     from usv_mj import rendering, run
-    startup.imports_done()
+    imports_done()
     check_live_options(args)
     scenario = load(args.scenario, args.duration, args.seed)
     video = video_settings(args, scenario) if args.video else None
