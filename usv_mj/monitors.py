@@ -24,9 +24,9 @@ class SimulationStopped(RuntimeError):
 class ContactMonitor:
     """Counts contact events: a pair of bodies that starts touching (time, bodies, impact speed)
     after being apart for more than :attr:`REBOUND` seconds. Hulls that grind or bounce against
-    each other make MuJoCo's contact flicker at millisecond intervals (the saturated formation's
-    impact at 2.0 s touches and releases 90 times in the next 0.3 s); those are one event, the
-    first touch's.
+    each other make MuJoCo's contact flicker at millisecond intervals (after the impact of
+    ``paper_fig13_15_formation_saturated_antiwindup`` at 2.009 s its pair touched again 92 times in
+    20 s, 39 of them in the next 0.26 s); those are one event, the first touch's.
 
     :meth:`update` must see every instant at which the set of touching pairs changes, releases
     included: the loops call it after a period whose physics left a contact or while
