@@ -74,10 +74,7 @@ def _pivot(matrix: np.ndarray, diagonal: tuple[str, str, str], coupling: str) ->
 
 def _check_passive(v: dict, where: str) -> None:
     """nu^T D(nu) nu > 0 on hydrodynamics.validate's grid; blame the nonlinear term that removes most power."""
-    levels = np.array([0.0, 0.01, 0.03, 0.06, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0])
-    grid = [np.unique(np.concatenate([-levels, levels])) * lim / levels[-1] for lim in hd.PASSIVITY_ENVELOPE]
-    nu = np.stack(np.meshgrid(*grid, indexing="ij"), axis=-1).reshape(-1, 3)
-    nu = nu[np.linalg.norm(nu, axis=-1) > 0]
+    nu = hd.passivity_grid()
     u, w, r = nu[:, 0], nu[:, 1], nu[:, 2]
     # power removed by each nonlinear term: -coefficient * (its entry of D's factor) * (its pair of nu)
     terms = {"X_uu": np.abs(u) * u * u, "X_uuu": u ** 4, "Y_vv": np.abs(w) * w * w, "Y_rv": np.abs(r) * w * w,

@@ -240,6 +240,20 @@ _MIN_MASS = 1e-6     # [kg] MuJoCo refuses bodies lighter than its mjMINVAL; no 
 _MIN_INERTIA = 1e-9  # [kg m^2] the same floor for the yaw inertia about the CG
 
 
+# Dense near zero (linear damping dominates there) and out to the envelope.
+_LEVELS = np.array([0.0, 0.01, 0.03, 0.06, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0])
+
+
+def passivity_grid() -> np.ndarray:
+    """The velocities (m, 3) the passivity check tries: on each axis the levels and their negatives
+    scaled to PASSIVITY_ENVELOPE (sorted, one zero: what ``np.unique`` of both gives, zero's sign
+    included), every combination but nu = 0; hull_check's blame of a term uses the same grid."""
+    axis = np.concatenate([-_LEVELS[:0:-1], _LEVELS])
+    grid = [axis * lim / _LEVELS[-1] for lim in PASSIVITY_ENVELOPE]
+    nu = np.stack(np.meshgrid(*grid, indexing="ij"), axis=-1).reshape(-1, 3)
+    return nu[np.linalg.norm(nu, axis=-1) > 0]
+
+
 def validate(params: HullParams) -> None:
     """Refuse a hull without a physical rigid body, whose M is not SPD, or whose damping is not
     passive in the envelope."""
@@ -260,11 +274,7 @@ def validate(params: HullParams) -> None:
         raise ParameterError(f"hull parameter I_z = {params.I_z!r}: expected a yaw inertia about the origin above "
                              f"m x_g^2 = {params.m * params.x_g ** 2:.6g} kg m^2 (the inertia about the CG must be "
                              f">= {_MIN_INERTIA:g} kg m^2)")
-    # Dense near zero (linear damping dominates there) and out to the envelope.
-    levels = np.array([0.0, 0.01, 0.03, 0.06, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0])
-    grid = [np.unique(np.concatenate([-levels, levels])) * lim / levels[-1] for lim in PASSIVITY_ENVELOPE]
-    nu = np.stack(np.meshgrid(*grid, indexing="ij"), axis=-1).reshape(-1, 3)
-    nu = nu[np.linalg.norm(nu, axis=-1) > 0]
+    nu = passivity_grid()
     power = np.einsum("ni,nij,nj->n", nu, damping(params, nu), nu)
     if power.min() <= 0:
         worst = nu[np.argmin(power)]
