@@ -83,6 +83,8 @@ def test_a_wind_from_astern_adds_the_surge_speed_its_load_over_the_linear_dampin
     u1, x_wind = _surge(8.0, at_co)
     assert u0 == pytest.approx(0.083, abs=0.001)
     assert x_wind > 5.0
+    print(f"surge gain of an 8 m/s wind from astern: {u1 - u0:.5f} m/s, X_wind / -X_u {x_wind / x_u:.5f} m/s "
+          f"({(u1 - u0) / (x_wind / x_u) - 1:+.2%})")
     assert u1 - u0 == pytest.approx(x_wind / x_u, rel=1e-2)
 
 
@@ -142,4 +144,6 @@ def test_a_beam_wind_heels_the_otter_by_its_moment_over_the_roll_restoring(tmp_p
     phi0, k0 = _heel(0.0, tmp_path)
     phi1, k1 = _heel(0.5, tmp_path)
     assert k0 == 0.0 and k1 < -1.0  # the wind pushes to port (FRD y < 0): heel to port, K < 0
+    print(f"heel of an 8 m/s beam wind, sway load 0.5 m up: {phi1 - phi0:.7f} rad, K / (G44 + z_p m_p g) "
+          f"{k1 / g44:.7f} rad ({(phi1 - phi0) / (k1 / g44) - 1:+.3%})")
     assert phi1 - phi0 == pytest.approx(k1 / g44, rel=2e-3), (phi1 - phi0, k1 / g44)
