@@ -15,23 +15,18 @@ import argparse
 import os
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from runs import full_and_logged, wall  # noqa: E402
 from usv_mj import monitors, run as usv_run  # noqa: E402
 from usv_mj.scenario import load  # noqa: E402
 from usv_mj.sim import Simulation  # noqa: E402
 
 NAMES = ("head_on", "paper_fig13_15_formation_saturated", "paper_fig13_15_formation_saturated_antiwindup")
-
-
-def _wall(fn) -> float:
-    start = time.perf_counter()
-    fn()
-    return time.perf_counter() - start
 
 
 def main(argv=None) -> None:
@@ -56,11 +51,8 @@ def main(argv=None) -> None:
             monitor_calls, events = calls[0], len(sim.contacts.events)
             sim.reset()
             usv_run.record(sim, Path(tmp) / "warmup.mcap", {"bench": True})
-            full = logged = float("inf")
-            for _ in range(args.repeats):
-                full = min(full, _wall(lambda: (sim.reset(), sim.run())))
-                logged = min(logged, _wall(lambda: (sim.reset(), usv_run.record(sim, Path(tmp) / "a.mcap",
-                                                                                 {"bench": True}))))
+            runs = full_and_logged(sim, Path(tmp) / "a.mcap")
+            full, logged = (min(wall(fn) for _ in range(args.repeats)) for fn in runs)
             print(f"{name:46s} {args.seconds:6.1f} {monitor_calls:13d} {events:6d} {full:7.3f} {logged:8.3f} "
                   f"{logged / full - 1:+12.1%}")
 

@@ -28,8 +28,9 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from usv_mj import run as usv_run  # noqa: E402
+from runs import full_and_logged  # noqa: E402
 from usv_mj.fastloop_plan import PlantLoop  # noqa: E402
 from usv_mj.recording import blocks, mcap_writer, pending  # noqa: E402
 from usv_mj.recording import sea as sea_log  # noqa: E402
@@ -97,13 +98,7 @@ def measure(name: str, seconds: float, repeats: int, tmp: Path, probe: Probe) ->
     sim_s = seconds if len(base.vessels) < 50 else seconds / 10
     sim = Simulation(base.with_simulation(duration=sim_s))
 
-    def full():
-        sim.reset()
-        sim.run()
-
-    def logged():
-        sim.reset()
-        usv_run.record(sim, tmp / f"{name}.mcap", {"bench": True})
+    full, logged = full_and_logged(sim, tmp / f"{name}.mcap")
     logged()  # the encoder's numba cache, the writer thread
     full()
     best = {"full": [float("inf")] * 9, "logged": [float("inf")] * 9}

@@ -24,9 +24,11 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import importlib  # noqa: E402
 
+from runs import full_and_logged  # noqa: E402
 from usv_mj import run as usv_run  # noqa: E402
 from usv_mj.recording import mcap_writer, recorder  # noqa: E402
 from usv_mj.scenario import load  # noqa: E402
@@ -82,14 +84,7 @@ def profile(name: str, seconds: float, repeats: int, reference: bool, tmp: Path)
         recorder.Recorder.__init__ = functools.partialmethod(init, bulk=False)
     extra = "" if blocks is not None else " (a tree without the bulk encoder)"
 
-    def full():
-        sim.reset()
-        sim.run()
-
-    def logged():
-        sim.reset()
-        usv_run.record(sim, tmp / f"{name}.mcap", {"bench": True})
-
+    full, logged = full_and_logged(sim, tmp / f"{name}.mcap")
     logged()  # compiles / loads the encoder
     best = {k: [float("inf")] * 3 for k in ("full", "logged")}
     for _ in range(repeats):

@@ -40,6 +40,7 @@ import numpy as np  # noqa: E402
 from mujoco import rollout  # noqa: E402
 
 import bench_startup  # noqa: E402
+from runs import full_and_logged, wall  # noqa: E402
 import bench_suite  # noqa: E402
 from bench_sweep import machine_ceiling  # noqa: E402
 from usv_mj import run as usv_run  # noqa: E402
@@ -51,12 +52,6 @@ REALISTIC = ("realistic", "storm")  # names containing these: full/bare <= 1.3
 ISSUE15 = {"otter": 1.3, "waves6": 1.5}  # logged autopilot / bare; waves / flat water
 TARGETS = {"closed": 1.15, "realistic": 1.3, "logging": 0.05, "suite": 1.3, "batch": 0.9,
            "help": 0.3, "run1s": 1.0}
-
-
-def _wall(fn) -> float:
-    start = time.perf_counter()
-    fn()
-    return time.perf_counter() - start
 
 
 def scenario_row(name: str, seconds: float, repeats: int, tmp: Path, scenario=None) -> dict | None:
@@ -74,13 +69,7 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path, scenario=No
     usv_run.record(sim, tmp / "warmup.mcap", {"bench": True})  # the bulk encoder's numba cache
     best = {"full": np.inf, "logged": np.inf, "bare": np.inf}
 
-    def full():
-        sim.reset()
-        sim.run()
-
-    def logged():
-        sim.reset()
-        usv_run.record(sim, tmp / f"{name}.mcap", {"bench": True})
+    full, logged = full_and_logged(sim, tmp / f"{name}.mcap")
 
     def bare():
         sim.reset()
@@ -88,8 +77,8 @@ def scenario_row(name: str, seconds: float, repeats: int, tmp: Path, scenario=No
 
     for _ in range(repeats):
         for key, fn in (("full", full), ("logged", logged), ("bare", bare)):
-            best[key] = min(best[key], _wall(fn))
-    reset = min(_wall(sim.reset) for _ in range(repeats))  # each of the three includes one: not the run's
+            best[key] = min(best[key], wall(fn))
+    reset = min(wall(sim.reset) for _ in range(repeats))  # each of the three includes one: not the run's
     for key in ("full", "logged", "bare"):
         best[key] -= reset
     best["control"] = control_only(sim, repeats)
@@ -109,14 +98,14 @@ def logging_row(name: str, cap: float, repeats: int, tmp: Path) -> dict | None:
     sim.run(min(sim_s, 0.1))
     sim.reset()
     usv_run.record(sim, tmp / "warmup.mcap", {"bench": True})
+    full, logged = full_and_logged(sim, tmp / f"{name}.mcap")
     steps = int(round(sim_s / sim.timestep))
     best = {"full": np.inf, "logged": np.inf, "bare": np.inf}
     for _ in range(repeats):
-        best["full"] = min(best["full"], _wall(lambda: (sim.reset(), sim.run())))
-        best["logged"] = min(best["logged"], _wall(lambda: (sim.reset(), usv_run.record(sim, tmp / f"{name}.mcap",
-                                                                                       {"bench": True}))))
-        best["bare"] = min(best["bare"], _wall(lambda: (sim.reset(), mujoco.mj_step(sim.model, sim.data, nstep=steps))))
-    reset = min(_wall(sim.reset) for _ in range(repeats))
+        best["full"] = min(best["full"], wall(full))
+        best["logged"] = min(best["logged"], wall(logged))
+        best["bare"] = min(best["bare"], wall(lambda: (sim.reset(), mujoco.mj_step(sim.model, sim.data, nstep=steps))))
+    reset = min(wall(sim.reset) for _ in range(repeats))
     return {"name": name, "n": n, "seconds": sim_s, **{k: v - reset for k, v in best.items()}}
 
 
@@ -150,7 +139,7 @@ def control_only(sim, repeats: int) -> float:
         sim.reset()
         sim.reference_table.fill(0, periods + 1)
         rewind, xi = loop.draw(periods)
-        best = min(best, _wall(lambda: loop.call(periods, 0, 0, 0, xi)))
+        best = min(best, wall(lambda: loop.call(periods, 0, 0, 0, xi)))
     sim.reset()
     return best
 
@@ -206,7 +195,7 @@ def batch_scaling(k: int, steps: int, repeats: int) -> dict:
     ctrl = np.tile(sim.data.ctrl, (k, steps, 1))
     one, two = [mujoco.MjData(model)], [mujoco.MjData(model) for _ in range(2)]
     out = np.zeros((k, steps, state0.shape[1]))
-    run = lambda datas: _wall(lambda: rollout.rollout(model, datas, state0, ctrl, state=out))  # noqa: E731
+    run = lambda datas: wall(lambda: rollout.rollout(model, datas, state0, ctrl, state=out))  # noqa: E731
     run(two)
     r1 = min(run(one) for _ in range(repeats))
     ref = out.copy()
@@ -233,7 +222,7 @@ def vector_scaling(k: int, steps: int, repeats: int) -> float:
         envs.reset(seed=0)
         zero = np.zeros(envs.action_space.shape, np.float32)
         envs.step(zero)
-        walls[threads] = min(_wall(lambda: [envs.step(zero) for _ in range(steps)]) for _ in range(repeats))
+        walls[threads] = min(wall(lambda: [envs.step(zero) for _ in range(steps)]) for _ in range(repeats))
         envs.close()
     return walls[1] / walls[2] / 2
 
