@@ -34,11 +34,10 @@ def check_dynamics(where, definition, actuators, controller, observer, disturban
         raise SpecError(f"{where}.observer.kind", observer.kind, f"expected 'none' on a {dyn} vessel (the observers "
                         "need a planar hull's parameters)")
     for j, d in enumerate(disturbance):
+        key = f"{where}.disturbance" + (f"[{j}]" if len(disturbance) > 1 else "") + ".kind"
         if d.kind not in _SIX_DOF_DISTURBANCES:
-            key = f"{where}.disturbance" + (f"[{j}]" if len(disturbance) > 1 else "") + ".kind"
             raise SpecError(key, d.kind, f"expected one of {', '.join(_SIX_DOF_DISTURBANCES)} on a {dyn} vessel "
                             "(analytic disturbances act on planar hulls only, for now)")
         if d.kind == "wind" and definition.wind is None:
-            key = f"{where}.disturbance" + (f"[{j}]" if len(disturbance) > 1 else "") + ".kind"
             raise SpecError(key, d.kind, f"expected no wind on vessel {definition.name!r}: its vessel file "
                             f"({definition.folder}) has no [wind] section (areas A_F, A_L, L_oa)")
