@@ -30,7 +30,8 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 _MUJOCO = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
-_SYMBOLS = [("usv_mj_mj_step", _MUJOCO, "mj_step"), ("usv_mj_mj_forward", _MUJOCO, "mj_forward")]
+_SYMBOLS = [("usv_mj_mj_step", _MUJOCO, "mj_step"), ("usv_mj_mj_forward", _MUJOCO, "mj_forward"),
+            ("usv_mj_mj_step1", _MUJOCO, "mj_step1"), ("usv_mj_mj_step2", _MUJOCO, "mj_step2")]
 # numpy's own OpenBLAS (the pip wheel's numpy.libs); another numpy build (another BLAS, other bits):
 # BLAS_OK is False and the plant loop is not used (usv_mj/fastloop_plan.py), the Python loop runs.
 _BLAS_FILES = sorted((Path(np.__file__).parent.parent / "numpy.libs").glob("libscipy_openblas64_*.so"))
@@ -73,26 +74,24 @@ def blas_dgemv(typingctx, trans, m, n, a, lda, x, y):
     return types.void(types.int64, types.int64, types.int64, types.intp, types.int64, types.intp, types.intp), codegen
 
 
-@intrinsic
-def mj_step(typingctx, model, data):
-    """MuJoCo's mj_step(m, d) on the addresses of an MjModel and an MjData."""
-    def codegen(context, builder, signature, args):
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [_PTR, _PTR]),
-                                            "usv_mj_mj_step")
-        builder.call(fn, [builder.inttoptr(args[0], _PTR), builder.inttoptr(args[1], _PTR)])
-        return context.get_dummy_value()
-    return types.void(types.intp, types.intp), codegen
+def _model_data_call(name: str, doc: str):
+    """An intrinsic calling MuJoCo's ``void name(const mjModel*, mjData*)`` on two addresses."""
+    symbol = f"usv_mj_{name}"
+    def call(typingctx, model, data):
+        def codegen(context, builder, signature, args):
+            fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [_PTR, _PTR]), symbol)
+            builder.call(fn, [builder.inttoptr(args[0], _PTR), builder.inttoptr(args[1], _PTR)])
+            return context.get_dummy_value()
+        return types.void(types.intp, types.intp), codegen
+    call.__name__ = call.__qualname__ = name
+    call.__doc__ = doc
+    return intrinsic(call)
 
 
-@intrinsic
-def mj_forward(typingctx, model, data):
-    """MuJoCo's mj_forward(m, d) on the addresses of an MjModel and an MjData."""
-    def codegen(context, builder, signature, args):
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [_PTR, _PTR]),
-                                            "usv_mj_mj_forward")
-        builder.call(fn, [builder.inttoptr(args[0], _PTR), builder.inttoptr(args[1], _PTR)])
-        return context.get_dummy_value()
-    return types.void(types.intp, types.intp), codegen
+mj_step = _model_data_call("mj_step", "MuJoCo's mj_step(m, d) on the addresses of an MjModel and an MjData.")
+mj_forward = _model_data_call("mj_forward", "MuJoCo's mj_forward(m, d) on the addresses of an MjModel and an MjData.")
+mj_step1 = _model_data_call("mj_step1", "MuJoCo's mj_step1(m, d) (the step up to the actuator forces).")
+mj_step2 = _model_data_call("mj_step2", "MuJoCo's mj_step2(m, d) (the rest of an Euler step after mj_step1).")
 
 
 @numba.njit(cache=True)

@@ -303,17 +303,26 @@ _GET_REWARD, _GET_OBSERVATION = VesselTask.get_reward, VesselTask.get_observatio
 
 class SuiteEnvironment(control.Environment):
     """dm_control's Environment whose step takes reward and observation from the task's
-    ``reward_and_observation`` (one compiled call for a :class:`VesselTask`); the same TimeSteps."""
+    ``reward_and_observation`` (one compiled call for a :class:`VesselTask`); the same TimeSteps.
 
-    def step(self, action):
-        task, physics = self._task, self._physics
-        fused = getattr(task, "reward_and_observation", None)
-        if self._reset_next_step or fused is None:
+    A step is :meth:`begin_step`, ``physics.step(n_sub_steps)``, :meth:`end_step`, so that a
+    batch (:mod:`usv_mj.suite.vector`) can step the physics of many environments in one call.
+    """
+
+    def begin_step(self, action):
+        """The step up to the physics: None if :meth:`end_step` is to follow the physics; the
+        TimeStep if the step was taken whole (the reset after a last step, or a task without
+        ``reward_and_observation``: dm_control's own step)."""
+        if self._reset_next_step or getattr(self._task, "reward_and_observation", None) is None:
             return super().step(action)
-        task.before_step(action, physics)
-        physics.step(self._n_sub_steps)
+        self._task.before_step(action, self._physics)
+        return None
+
+    def end_step(self):
+        """The step after ``physics.step(n_sub_steps)``: the task's after_step, reward and observation."""
+        task, physics = self._task, self._physics
         task.after_step(physics)
-        reward, observation = fused(physics)
+        reward, observation = task.reward_and_observation(physics)
         if self._flat_observation:
             observation = control.flatten_observation(observation)
         self._step_count += 1
@@ -322,6 +331,13 @@ class SuiteEnvironment(control.Environment):
             self._reset_next_step = True
             return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, observation)
         return dm_env.TimeStep(dm_env.StepType.MID, reward, 1.0, observation)
+
+    def step(self, action):
+        time_step = self.begin_step(action)
+        if time_step is not None:
+            return time_step
+        self._physics.step(self._n_sub_steps)
+        return self.end_step()
 
 
 def tracking_reward(distance, heading_error, action):

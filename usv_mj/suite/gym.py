@@ -102,7 +102,10 @@ class SuiteEnv(gymnasium.Env):
         return self._flatten(time_step.observation), {}
 
     def step(self, action):
-        time_step = self._env.step(np.asarray(action, dtype=np.float64))
+        return self.end_step(self._env.step(np.asarray(action, dtype=np.float64)))
+
+    def end_step(self, time_step):
+        """Gymnasium's step tuple of a dm_control TimeStep (rendering it in "human" mode)."""
         terminated = bool(time_step.last() and time_step.discount == 0.0)
         truncated = bool(time_step.last() and not terminated)
         if self.render_mode == "human":

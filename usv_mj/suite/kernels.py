@@ -17,10 +17,14 @@ import numba
 import numpy as np
 
 from usv_mj.fastloop import read_state
-from usv_mj.fastloop_kernels import BLAS_OK, NO_TRANS, allocate, blas_dgemv
+from usv_mj.fastloop_contacts import _i32
+from usv_mj.fastloop_kernels import BLAS_OK, NO_TRANS, allocate, blas_dgemv, mj_step, mj_step1, mj_step2
 from usv_mj.observers.ftdo import ftdo_kernel
 
 SUM_MAX = 7  # longest sum :func:`_sum` repeats bit for bit
+# The three paths of dm_control 1.0.52's Physics.step: not legacy_step (mj_step nstep times); legacy
+# with RK4 (mj_step nstep times, then mj_step1); legacy otherwise (mj_step2, mj_step nstep - 1 times, mj_step1).
+PLAIN, LEGACY_RK4, LEGACY = 0, 1, 2
 _TWO_PI = 2 * np.pi
 
 
@@ -277,3 +281,49 @@ def waypoint_step(qpos, qvel, dof, rows, row, ahead, error, nu, heading, ref_vel
                                    ctrl, ctrl_index, scale, pose_scale, x, g)
     waypoint_observe(qpos, qpos_index, t, times, points, waypoint, time_to)
     return small_control
+
+
+@numba.njit(inline="always")
+def _steps(model, data, nstep, path):
+    """dm_control's Physics.step without its invalid-state check: the same MuJoCo calls, in order."""
+    count = nstep
+    if path == LEGACY:
+        mj_step2(model, data)
+        count = nstep - 1
+    for _ in range(count):
+        mj_step(model, data)
+    if path != PLAIN:
+        mj_step1(model, data)
+
+
+@numba.njit(cache=True, nogil=True)
+def physics_step(model, data, nstep, path, number, before) -> bool:
+    """``Physics.step(nstep)`` of dm_control 1.0.52 on an MjModel's and an MjData's addresses,
+    in one call without the GIL: ``before`` (its ``_warnings_before``) takes the warning counts
+    ``number`` (``data.warning.number``), the model is stepped by ``path`` (:data:`PLAIN`,
+    :data:`LEGACY_RK4`, :data:`LEGACY`), and the result is whether a count rose (dm_control's
+    invalid-state check, whose error the caller raises)."""
+    for w in range(number.shape[0]):
+        before[w] = number[w]
+    _steps(model, data, nstep, path)
+    rose = False
+    for w in range(number.shape[0]):
+        rose |= number[w] > before[w]
+    return rose
+
+
+@numba.njit(cache=True, nogil=True)
+def physics_steps(models, datas, nsteps, paths, numbers, stride, before, rose):
+    """:func:`physics_step` of K physics in turn, in one call without the GIL: ``models``,
+    ``datas``, ``nsteps``, ``paths``, ``numbers`` (the address of each ``data.warning.number``, whose
+    consecutive counts are ``stride`` int32 apart) (K,); ``before`` (K, warnings) and ``rose``
+    (K,) are written."""
+    n = before.shape[1]
+    for k in range(models.shape[0]):
+        number = _i32(numbers[k], (n - 1) * stride + 1)
+        for w in range(n):
+            before[k, w] = number[w * stride]
+        _steps(models[k], datas[k], nsteps[k], paths[k])
+        rose[k] = False
+        for w in range(n):
+            rose[k] |= number[w * stride] > before[k, w]

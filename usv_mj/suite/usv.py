@@ -18,8 +18,10 @@ import weakref
 
 import mujoco
 import numpy as np
+from absl import logging
 from dm_control import mujoco as dm_mujoco
-from dm_control.mujoco import wrapper
+from dm_control.mujoco import engine, wrapper
+from dm_control.rl import control
 
 from usv_mj import hydrodynamics as hd
 from usv_mj import scene, vessels
@@ -68,6 +70,9 @@ def vessel_names(model: mujoco.MjModel) -> list[str]:
             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{model.body(b).name}_x") >= 0]
 
 
+_RK4 = mujoco.mjtIntegrator.mjINT_RK4.value
+
+
 class Physics(dm_mujoco.Physics):
     """dm_control Physics of a USV fleet with the hydrodynamic coupling attached.
 
@@ -108,6 +113,32 @@ class Physics(dm_mujoco.Physics):
         self._allocators = {}
         self._fleet_dof = {}
         self._agent_arrays = {}
+        self.addresses = (model._address, data.ptr._address)  # what step's compiled call steps
+
+    def step(self, nstep: int = 1) -> None:
+        """dm_control's ``Physics.step(nstep)`` in one compiled call without the GIL
+        (:func:`usv_mj.suite.kernels.physics_step`): the same MuJoCo calls in the same order
+        (``legacy_step``: mj_step1 after the steps, mj_step2 first unless RK4), the same
+        invalid-state check and error; ~1 us of Python instead of ~10 (its context manager, the
+        wrappers' attribute chain). Threads stepping other physics run meanwhile."""
+        if kernels.physics_step(*self.addresses, nstep, self.step_path(), self._warnings, self._warnings_before):
+            self.invalid_state()
+
+    def step_path(self) -> int:
+        """The path of :func:`usv_mj.suite.kernels.physics_step` that :meth:`step` takes now."""
+        if not self.legacy_step:
+            return kernels.PLAIN
+        return kernels.LEGACY_RK4 if self.model.ptr.opt.integrator == _RK4 else kernels.LEGACY
+
+    def invalid_state(self) -> None:
+        """dm_control's invalid-state error for the counts that rose over the last step: raised
+        (``PhysicsError``), or logged inside ``suppress_physics_errors``."""
+        np.greater(self._warnings, self._warnings_before, out=self._new_warnings)
+        names = np.compress(self._new_warnings, list(mujoco.mjtWarning.__members__))
+        message = engine._INVALID_PHYSICS_STATE.format(warning_names=", ".join(names))  # noqa: SLF001 - dm_control's text
+        if self._warnings_cause_exception:
+            raise control.PhysicsError(message)
+        logging.warn(message)
 
     def copy(self, share_model=False):
         cls = type(self)
