@@ -114,6 +114,8 @@ class Physics(dm_mujoco.Physics):
         self._fleet_dof = {}
         self._agent_arrays = {}
         self.addresses = (model._address, data.ptr._address)  # what step's compiled call steps
+        # dm_control's warning counts (data.warning.number: int32, a stride apart), for kernels.physics_steps
+        self.warnings_address = (self._warnings.ctypes.data, self._warnings.strides[0] // self._warnings.itemsize)
 
     def step(self, nstep: int = 1) -> None:
         """dm_control's ``Physics.step(nstep)`` in one compiled call without the GIL

@@ -90,9 +90,9 @@ class ThreadedVectorEnv(VectorEnv):
             return
         envs = [self.envs[i].dm_env for i in pending]
         physics = [env.physics for env in envs]
-        table = np.array([(*p.addresses, env._n_sub_steps, p.step_path(), p._warnings.ctypes.data)  # noqa: SLF001
+        table = np.array([(*p.addresses, env._n_sub_steps, p.step_path(), p.warnings_address[0])  # noqa: SLF001
                           for env, p in zip(envs, physics)], dtype=np.int64)
-        stride = physics[0]._warnings.strides[0] // physics[0]._warnings.itemsize  # noqa: SLF001
+        stride = physics[0].warnings_address[1]
         before, rose = self._before[:len(pending)], self._rose[:len(pending)]
         edges = np.linspace(0, len(pending), min(self.threads, len(pending)) + 1).astype(int)
 
