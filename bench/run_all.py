@@ -213,18 +213,35 @@ def batch_scaling(k: int, steps: int, repeats: int) -> dict:
     return {"k": k, "rollout": r1 / r2 / 2, "threads": t1 / t2 / 2, "ceiling": ceiling, "identical": identical}
 
 
-def vector_scaling(k: int, steps: int, repeats: int) -> float:
-    """Efficiency of 2 threads (1.0 = twice one thread) for K copies of track.td1 in the vector env."""
+def vector_scaling(k: int, steps: int, repeats: int) -> dict:
+    """K copies of track.td1 in the vector env, 1 thread against 2, timed alternately: the two-thread
+    efficiency (1.0 = twice one thread), each one's microseconds per copy and step, and of those
+    the physics phase's (``ThreadedVectorEnv._physics``, timed by a wrapper: the rest is the
+    copies' Python, under the GIL)."""
     from usv_mj.suite.vector import ThreadedVectorEnv  # noqa: PLC0415
-    walls = {}
-    for threads in (1, 2):
-        envs = ThreadedVectorEnv("track", "td1", k, threads=threads)
-        envs.reset(seed=0)
-        zero = np.zeros(envs.action_space.shape, np.float32)
-        envs.step(zero)
-        walls[threads] = min(wall(lambda: [envs.step(zero) for _ in range(steps)]) for _ in range(repeats))
-        envs.close()
-    return walls[1] / walls[2] / 2
+    envs = {threads: ThreadedVectorEnv("track", "td1", k, threads=threads) for threads in (1, 2)}
+    spent = {1: 0.0, 2: 0.0}
+    for threads, env in envs.items():
+        def timed(pending, _physics=env._physics, _threads=threads):  # noqa: SLF001
+            start = time.perf_counter()
+            _physics(pending)
+            spent[_threads] += time.perf_counter() - start
+        env._physics = timed  # noqa: SLF001
+    zero = np.zeros(envs[1].action_space.shape, np.float32)
+    best = {1: (np.inf, 0.0), 2: (np.inf, 0.0)}
+    for _ in range(repeats):
+        for threads, env in envs.items():
+            env.reset(seed=0)
+            env.step(zero)
+            spent[threads] = 0.0
+            took = wall(lambda: [env.step(zero) for _ in range(steps)])
+            if took < best[threads][0]:
+                best[threads] = (took, spent[threads])
+    for env in envs.values():
+        env.close()
+    per = {threads: b[0] / steps / k * 1e6 for threads, b in best.items()}
+    physics = {threads: b[1] / steps / k * 1e6 for threads, b in best.items()}
+    return {"efficiency": best[1][0] / best[2][0] / 2, "us": per, "physics_us": physics}
 
 
 def verdict(ok: bool) -> str:
@@ -328,9 +345,12 @@ def main(argv=None) -> None:
         print(f"\nbatch of {batch['k']} hulls x 2000 steps, efficiency of 2 threads (1.0 = twice one thread): "
               f"mujoco.rollout {batch['rollout']:.2f} (bit-identical to 1 thread: {batch['identical']}), "
               f"two mj_step threads {batch['threads']:.2f}; two CPU-bound processes {batch['ceiling']:.2f}")
-        batch["vector"] = vector_scaling(8, 100, args.repeats)
+        vector = vector_scaling(8, 100, args.repeats)
+        batch["vector"] = vector["efficiency"]
         print(f"suite vector env (usv_mj.suite.vector), 8 copies of track.td1, 2 threads: efficiency "
-              f"{batch['vector']:.2f}")
+              f"{vector['efficiency']:.2f} ({vector['us'][1]:.1f} us per copy and step on 1 thread, "
+              f"{vector['us'][2]:.1f} on 2; of which the physics phase {vector['physics_us'][1]:.1f} and "
+              f"{vector['physics_us'][2]:.1f})")
     start = None if "start" in args.skip else bench_startup.measure(args.repeats)
     if start:
         print(f"\nstart: usv-mj --help {start['help']:.2f} s, 1 s usv-mj run open_loop_turn {start['run']:.2f} s "

@@ -114,6 +114,7 @@ class Physics(dm_mujoco.Physics):
         self._fleet_dof = {}
         self._agent_arrays = {}
         self.addresses = (model._address, data.ptr._address)  # what step's compiled call steps
+        self._mj_model = model  # step_path reads its integrator at each step (~0.3 us; physics.model.ptr: ~1 us)
         # dm_control's warning counts (data.warning.number: int32, a stride apart), for kernels.physics_steps
         self.warnings_address = (self._warnings.ctypes.data, self._warnings.strides[0] // self._warnings.itemsize)
 
@@ -130,7 +131,7 @@ class Physics(dm_mujoco.Physics):
         """The path of :func:`usv_mj.suite.kernels.physics_step` that :meth:`step` takes now."""
         if not self.legacy_step:
             return kernels.PLAIN
-        return kernels.LEGACY_RK4 if self.model.ptr.opt.integrator == _RK4 else kernels.LEGACY
+        return kernels.LEGACY_RK4 if self._mj_model.opt.integrator == _RK4 else kernels.LEGACY
 
     def invalid_state(self) -> None:
         """dm_control's invalid-state error for the counts that rose over the last step: raised

@@ -54,6 +54,7 @@ class ThreadedVectorEnv(VectorEnv):
         warnings = self.envs[0].dm_env.physics._warnings  # noqa: SLF001 - dm_control's warning counts
         self._before = np.empty((num_envs, len(warnings)), warnings.dtype)
         self._rose = np.zeros(num_envs, dtype=bool)
+        self._bound = None  # _bind's tables for the copies last pending
 
     def reset(self, *, seed=None, options=None):
         seeds = [None] * self.num_envs if seed is None else (
@@ -88,25 +89,34 @@ class ThreadedVectorEnv(VectorEnv):
         """``physics.step(n_sub_steps)`` of the ``pending`` copies, in ``threads`` compiled calls."""
         if not pending:
             return
-        envs = [self.envs[i].dm_env for i in pending]
-        physics = [env.physics for env in envs]
-        table = np.array([(*p.addresses, env._n_sub_steps, p.step_path(), p.warnings_address[0])  # noqa: SLF001
-                          for env, p in zip(envs, physics)], dtype=np.int64)
-        stride = physics[0].warnings_address[1]
-        before, rose = self._before[:len(pending)], self._rose[:len(pending)]
-        edges = np.linspace(0, len(pending), min(self.threads, len(pending)) + 1).astype(int)
-
-        def share(a, b):
-            kernels.physics_steps(table[a:b, 0], table[a:b, 1], table[a:b, 2], table[a:b, 3], table[a:b, 4],
-                                  stride, before[a:b], rose[a:b])
-
-        others = [self._pool.submit(share, a, b) for a, b in zip(edges[1:-1], edges[2:])]
-        share(edges[0], edges[1])
+        physics, table, shares = self._bind(tuple(pending))
+        table[:, 3] = [p.step_path() for p in physics]  # the integrator can be changed between steps
+        others = [self._pool.submit(kernels.physics_steps, *share) for share in shares[1:]]
+        kernels.physics_steps(*shares[0])
         for future in others:
             future.result()
-        for k in np.flatnonzero(rose):
-            physics[k]._warnings_before[:] = before[k]  # noqa: SLF001
+        for k in np.flatnonzero(self._rose[:len(pending)]):  # rows in the order of pending
+            physics[k]._warnings_before[:] = self._before[k]  # noqa: SLF001
             physics[k].invalid_state()
+
+    def _bind(self, pending: tuple):
+        """(physics, the (models, datas, nsteps, paths, warning counts) table, each thread's
+        arguments of :func:`usv_mj.suite.kernels.physics_steps`) of the ``pending`` copies, kept
+        while the same copies are pending and none of their physics was reloaded."""
+        bound = self._bound
+        if bound is not None and bound[0] == pending and all(p.addresses is a for p, a in zip(*bound[1:3])):
+            return bound[1], bound[3], bound[4]
+        envs = [self.envs[i].dm_env for i in pending]
+        physics = [env.physics for env in envs]
+        table = np.array([(*p.addresses, env._n_sub_steps, 0, p.warnings_address[0])  # noqa: SLF001
+                          for env, p in zip(envs, physics)], dtype=np.int64)
+        n, t = len(pending), min(self.threads, len(pending))
+        edges = [k * n // t for k in range(t + 1)]
+        stride = physics[0].warnings_address[1]
+        shares = [(*(table[a:b, c] for c in range(5)), stride, self._before[a:b], self._rose[a:b])
+                  for a, b in zip(edges[:-1], edges[1:])]
+        self._bound = (pending, physics, [p.addresses for p in physics], table, shares)
+        return physics, table, shares
 
     def close_extras(self, **kwargs):
         if self._pool is not None:
