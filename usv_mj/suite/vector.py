@@ -18,7 +18,8 @@ Python after it (observation, reward), in turn. Two handovers between threads pe
 per copy (a handover costs tens of microseconds on a virtual machine). If a copy's physics
 becomes invalid (dm_control's ``PhysicsError``), the error is raised after every copy's physics
 of that step was taken (``SyncVectorEnv`` raises before stepping the copies after it).
-``bench/run_all.py`` measures the gain.
+``bench/run_all.py`` measures 1 against 2 threads and the physics phase of each (on the README's
+shared 2-vCPU machine two threads were slower than one: its Benchmarks section).
 """
 from __future__ import annotations
 
