@@ -31,11 +31,18 @@ from gymnasium import spaces
 
 from usv_mj import suite
 from usv_mj.rendering import backend
+import usv_mj.suite.kernels as kernels
 
 __all__ = ["SuiteEnv", "env_id", "register_all", "observation_bounds"]
 
 _BIG = float(np.finfo(np.float32).max)  # "no physical bound": finite, so check_env accepts the Box
 _ANGLE_LAST = ("error", "preview", "leader")  # keys whose last column is a wrapped angle [rad]
+
+
+def _flatten_numpy(values) -> np.ndarray:
+    """The observation values raveled as float64, clipped to float32's largest, as float32."""
+    flat = np.concatenate([np.asarray(v, dtype=np.float64).ravel() for v in values])
+    return np.clip(flat, -_BIG, _BIG).astype(np.float32)
 
 
 def env_id(domain_name: str, task_name: str) -> str:
@@ -77,6 +84,7 @@ class SuiteEnv(gymnasium.Env):
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self._env.control_timestep())}
         low, high = observation_bounds(self._env.observation_spec())
         self.observation_space = spaces.Box(low, high, low.shape, np.float32)
+        self._size = low.shape[0]
         action = self._env.action_spec()
         self.action_space = spaces.Box(action.minimum.astype(np.float32) * np.ones(action.shape, np.float32),
                                        action.maximum.astype(np.float32) * np.ones(action.shape, np.float32),
@@ -89,8 +97,13 @@ class SuiteEnv(gymnasium.Env):
         return self._env
 
     def _flatten(self, observation) -> np.ndarray:
-        flat = np.concatenate([np.asarray(v, dtype=np.float64).ravel() for v in observation.values()])
-        return np.clip(flat, -_BIG, _BIG).astype(np.float32)
+        """The observation as one float32 vector: every value as float64, raveled in key order,
+        clipped to float32's largest; one compiled call when the values are arrays of at least
+        one dimension (every task's are: ~2 us against ~8 us hot, ~17 us inside a step)."""
+        values = tuple(observation.values())
+        if all(type(v) is np.ndarray and v.ndim for v in values):
+            return kernels.flatten_f32(values, self._size)
+        return _flatten_numpy(values)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)

@@ -15,6 +15,7 @@ import math
 
 import numba
 import numpy as np
+from numba import literal_unroll
 
 from usv_mj.fastloop import read_state
 from usv_mj.fastloop_contacts import _i32
@@ -327,3 +328,32 @@ def physics_steps(models, datas, nsteps, paths, numbers, stride, before, rose):
         rose[k] = False
         for w in range(n):
             rose[k] |= number[w * stride] > before[k, w]
+
+
+_F32_MAX = float(np.finfo(np.float32).max)
+
+
+@numba.njit(cache=True)
+def flatten_f32(arrays, size):
+    """The gym adapter's observation: the ``arrays`` (a tuple, in key order) raveled into one
+    float32 vector of ``size``, each value taken as a float64, clipped to +-float32's largest and
+    rounded to float32: ``np.clip(np.concatenate([np.asarray(a, np.float64).ravel() ...]),
+    -max, max).astype(np.float32)`` value for value (NaN stays NaN; tests/test_suite_physics_step.py)."""
+    total = 0
+    for a in literal_unroll(arrays):
+        total += a.size
+    if total != size:
+        raise ValueError("the observation's values do not fill the observation space")
+    out = np.empty(size, np.float32)
+    i = 0
+    for a in literal_unroll(arrays):
+        flat = a.ravel()
+        for j in range(flat.size):
+            x = np.float64(flat[j])
+            if x > _F32_MAX:
+                x = _F32_MAX
+            elif x < -_F32_MAX:
+                x = -_F32_MAX
+            out[i] = x
+            i += 1
+    return out
