@@ -22,7 +22,7 @@ from mcap.writer import CompressionType, Writer
 
 from usv_mj import recording
 from usv_mj.recording import Recorder
-from usv_mj.recording.mcap_writer import FastWriter
+from usv_mj.recording.mcap_writer import ZSTD_LEVEL, FastWriter
 
 _REPO = Path(__file__).resolve().parents[1]
 _VESSELS = ["usv0", "usv1", "usv2"]
@@ -265,10 +265,33 @@ def _write_sequence(writer) -> None:
 def test_fast_writer_is_byte_identical_to_the_mcap_library(tmp_path):
     import io
     ours, theirs = io.BytesIO(), io.BytesIO()
-    _write_sequence(FastWriter(ours, chunk_size=4096))
+    _write_sequence(FastWriter(ours, chunk_size=4096, zstd_level=3))  # the library's zstandard level
     _write_sequence(Writer(theirs, chunk_size=4096, compression=CompressionType.ZSTD))
     assert len(ours.getvalue()) > 20_000  # several chunks
     assert ours.getvalue() == theirs.getvalue()
+
+
+def test_the_default_zstd_level_writes_the_same_records():
+    """FastWriter's own level (1) changes only the chunks' compressed bytes: the library's reader
+    gets the same schemas, channels, messages, attachments and statistics as from level 3."""
+    import io
+    files = {}
+    for level in (ZSTD_LEVEL, 3):
+        files[level] = io.BytesIO()
+        _write_sequence(FastWriter(files[level], chunk_size=4096, zstd_level=level))
+    assert ZSTD_LEVEL == 1 and files[1].getvalue() != files[3].getvalue()
+
+    def content(stream):
+        stream.seek(0)
+        reader = make_reader(stream)
+        messages = [(s.name, c.topic, c.metadata, m.log_time, m.publish_time, m.sequence, m.data)
+                    for s, c, m in reader.iter_messages()]
+        attachments = [(a.name, a.media_type, a.data) for a in reader.iter_attachments()]
+        stats = reader.get_summary().statistics
+        return messages, attachments, (stats.message_count, stats.chunk_count, stats.channel_message_counts)
+
+    assert content(files[1]) == content(files[3])
+    assert len(content(files[1])[0]) > 1000
 
 
 # -- crash safety ---------------------------------------------------------------------------------

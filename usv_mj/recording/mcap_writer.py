@@ -18,6 +18,8 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
                           Header, Metadata, MetadataIndex, Schema, Statistics, SummaryOffset)
 from mcap.writer import MCAP0_MAGIC
 
+ZSTD_LEVEL = 1  # the chunks' zstd level (FastWriter)
+
 from usv_mj.recording.files import open_new
 
 _OP_MESSAGE = int(Opcode.MESSAGE)
@@ -62,18 +64,21 @@ class FastWriter:
     bookkeeping); a run logs 2n + 1 messages per step, so this one appends one packed header
     and the payload to the open chunk instead. Everything else is written with the library's
     own record classes, in the library's order: the output is byte-identical to
-    ``mcap.Writer(stream, chunk_size=..., compression=ZSTD)`` given the same calls
-    (``tests/test_recording.py`` checks it), so readers see a file the library could have made.
+    ``mcap.Writer(stream, chunk_size=..., compression=ZSTD)`` given the same calls and
+    ``zstd_level=3`` (the library's zstandard level; ``tests/test_recording.py`` checks it), so
+    readers see a file the library could have made. The default ``zstd_level`` is 1: on the
+    bundled scenarios' logs it compresses their chunks in half of level 3's time and to 2-8 %
+    fewer bytes (``python bench/bench_compression.py``); a chunk of any level is read alike.
     """
 
-    def __init__(self, stream, chunk_size: int):
+    def __init__(self, stream, chunk_size: int, zstd_level: int = ZSTD_LEVEL):
         self._stream = stream
         self._chunk_size = chunk_size
         self._rb = RecordBuilder()
         self._chunk = bytearray()
         self._chunk_index: dict[int, list[int]] = {}  # channel -> [log_time, offset, ...]
         self._chunk_bulk: list[tuple] = []  # add_encoded's (channels, log times, offsets) of the open chunk
-        self._zstd = zstandard.ZstdCompressor()
+        self._zstd = zstandard.ZstdCompressor(level=zstd_level)
         self._chunk_messages = 0
         self._chunk_start = self._chunk_end = 0
         self._schemas: dict[int, bytes] = {}  # id -> the serialized record

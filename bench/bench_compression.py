@@ -1,0 +1,72 @@
+"""The MCAP chunks' zstd level: compression time and size on the bundled scenarios' own logs.
+
+    python bench/bench_compression.py [scenario ...] [--seconds 5] [--repeats 5]
+
+Each scenario (default: paper_fig10_12_tsm, paper_fig13_15_formation, fleet_grid100, otter_waves)
+is logged for ``--seconds`` through ``usv_mj.run.record`` into a temp dir; its chunks are read back
+uncompressed and compressed again at zstd levels 3 (the ``mcap`` library's), 1 (the recorder's,
+``usv_mj.recording.mcap_writer.ZSTD_LEVEL``) and -1, best of ``--repeats``: the time for all of
+them, nanoseconds per uncompressed byte and the compression ratio. The writer thread compresses
+every chunk of a run, so its time per log record follows the first column.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import zstandard  # noqa: E402
+from mcap.records import Chunk  # noqa: E402
+from mcap.stream_reader import StreamReader  # noqa: E402
+
+from usv_mj.recording.mcap_writer import ZSTD_LEVEL  # noqa: E402
+from usv_mj.run import record  # noqa: E402
+from usv_mj.scenario import load  # noqa: E402
+from usv_mj.sim import Simulation  # noqa: E402
+
+DEFAULT = ("paper_fig10_12_tsm", "paper_fig13_15_formation", "fleet_grid100", "otter_waves")
+LEVELS = (3, ZSTD_LEVEL, -1)
+
+
+def chunks_of(path: Path) -> list[bytes]:
+    out = []
+    with open(path, "rb") as f:
+        for r in StreamReader(f, skip_magic=False, emit_chunks=True).records:
+            if isinstance(r, Chunk):
+                out.append(zstandard.ZstdDecompressor().decompress(r.data, max_output_size=r.uncompressed_size))
+    return out
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenarios", nargs="*", default=DEFAULT)
+    parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args(argv)
+    print(f"zstandard {zstandard.__version__}; best of {args.repeats}; the recorder's level: {ZSTD_LEVEL}")
+    print(f"{'scenario':28s} {'chunks':>6s} {'raw bytes':>10s} " + " ".join(
+        f"{'level ' + str(level) + ': ms':>12s} {'ns/B':>5s} {'ratio':>5s}" for level in LEVELS))
+    for name in args.scenarios:
+        scenario = load(name)
+        with tempfile.TemporaryDirectory() as tmp:
+            sim = Simulation(scenario.with_simulation(duration=args.seconds))
+            record(sim, Path(tmp) / "run.mcap", {})
+            chunks = chunks_of(Path(tmp) / "run.mcap")
+        raw = sum(len(c) for c in chunks)
+        cells = []
+        for level in LEVELS:
+            compressor, best, size = zstandard.ZstdCompressor(level=level), float("inf"), 0
+            for _ in range(args.repeats):
+                start = time.perf_counter()
+                size = sum(len(compressor.compress(c)) for c in chunks)
+                best = min(best, time.perf_counter() - start)
+            cells.append(f"{best * 1e3:12.2f} {best / raw * 1e9:5.2f} {raw / size:5.2f}")
+        print(f"{name:28s} {len(chunks):6d} {raw:10d} " + " ".join(cells))
+
+
+if __name__ == "__main__":
+    main()
