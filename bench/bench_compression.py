@@ -6,8 +6,10 @@ Each scenario (default: paper_fig10_12_tsm, paper_fig13_15_formation, fleet_grid
 is logged for ``--seconds`` through ``usv_mj.run.record`` into a temp dir; its chunks are read back
 uncompressed and compressed again at zstd levels 3 (the ``mcap`` library's), 1 (the recorder's,
 ``usv_mj.recording.mcap_writer.ZSTD_LEVEL``) and -1, best of ``--repeats``: the time for all of
-them, nanoseconds per uncompressed byte and the compression ratio. The writer thread compresses
-every chunk of a run, so its time per log record follows the first column.
+them, nanoseconds per uncompressed byte and the compression ratio. Then, per scenario, the
+recorder itself (``Recorder(background=False)``: encoding, compression and writes on the calling
+thread) writes the run's own records at level 3 and at the recorder's level alternately, best of
+``--repeats``: its process CPU time per record and the file's size.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ import zstandard  # noqa: E402
 from mcap.records import Chunk  # noqa: E402
 from mcap.stream_reader import StreamReader  # noqa: E402
 
+from usv_mj.recording import Recorder, mcap_writer  # noqa: E402
 from usv_mj.recording.mcap_writer import ZSTD_LEVEL  # noqa: E402
 from usv_mj.run import record  # noqa: E402
 from usv_mj.scenario import load  # noqa: E402
@@ -50,6 +53,7 @@ def main(argv=None) -> None:
     print(f"zstandard {zstandard.__version__}; best of {args.repeats}; the recorder's level: {ZSTD_LEVEL}")
     print(f"{'scenario':28s} {'chunks':>6s} {'raw bytes':>10s} " + " ".join(
         f"{'level ' + str(level) + ': ms':>12s} {'ns/B':>5s} {'ratio':>5s}" for level in LEVELS))
+    rows = []
     for name in args.scenarios:
         scenario = load(name)
         with tempfile.TemporaryDirectory() as tmp:
@@ -66,6 +70,32 @@ def main(argv=None) -> None:
                 best = min(best, time.perf_counter() - start)
             cells.append(f"{best * 1e3:12.2f} {best / raw * 1e9:5.2f} {raw / size:5.2f}")
         print(f"{name:28s} {len(chunks):6d} {raw:10d} " + " ".join(cells))
+        rows.append(recorder_cost(name, sim, args.repeats))
+    print(f"\nthe recorder without its thread, the runs' own records (process CPU per record, file size):")
+    for name, cost in rows:
+        print(f"{name:28s} " + "   ".join(f"level {level}: {us:6.2f} us {size / 1e6:6.2f} MB" for level, (us, size) in cost.items()))
+
+
+def recorder_cost(name: str, sim: Simulation, repeats: int):
+    """(name, {level: (us of process CPU per record, bytes)}) of the recorder writing ``sim``'s run."""
+    arrays = sim.run().arrays
+    t, fields = arrays["t"], {k: v for k, v in arrays.items() if k != "t"}
+    defaults = mcap_writer.FastWriter.__init__.__defaults__
+    best = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(repeats):
+            for level in (3, ZSTD_LEVEL):
+                mcap_writer.FastWriter.__init__.__defaults__ = (level,)
+                path = Path(tmp) / f"{k}_{level}.mcap"
+                start = time.process_time()
+                rec = Recorder(path, vessels=sim.names, background=False)
+                for s in range(0, len(t), 49):
+                    rec.write_block(t[s:s + 49], {key: v[s:s + 49] for key, v in fields.items()})
+                rec.close()
+                us = (time.process_time() - start) / len(t) * 1e6
+                best[level] = min(best.get(level, (float("inf"), 0)), (us, path.stat().st_size))
+    mcap_writer.FastWriter.__init__.__defaults__ = defaults
+    return name, best
 
 
 if __name__ == "__main__":
