@@ -16,6 +16,7 @@ from gymnasium.utils.env_checker import check_env
 
 from usv_mj import suite
 from usv_mj.suite import gym as suite_gym
+from usv_mj.suite import kernels as suite_kernels
 
 _ROOT = Path(__file__).resolve().parents[1]
 _HEADLESS = """
@@ -127,3 +128,23 @@ def test_a_bare_id_without_an_import_is_gymnasiums_plain_error():
     result = subprocess.run([sys.executable, "-c", code], env=_clean_env(), capture_output=True, text=True,
                             timeout=300, check=False)
     assert result.returncode == 0 and result.stdout.strip() == "NamespaceNotFound", result.stderr[-2000:]
+
+
+@pytest.mark.parametrize("domain_task", suite.ALL_TASKS, ids=lambda t: ".".join(t))
+def test_compiled_flatten_is_the_numpy_flatten(domain_task):
+    """The gym adapter's observation vector (kernels.flatten_f32) against the numpy formulation
+    it replaced, byte for byte, on every task and on values at float32's edges."""
+    env = suite_gym.SuiteEnv(*domain_task)
+    env.reset(seed=3)
+    observation = env.dm_env.step(np.full(env.action_space.shape, 0.2)).observation
+    values = tuple(observation.values())
+    assert env._flatten(observation).tobytes() == suite_gym._flatten_numpy(values).tobytes()
+    edges = np.array([1e300, -np.inf, np.inf, np.nan, 3.4028235e38 * (1 + 1e-9), -3.4028235e38 * (1 + 1e-7),
+                      -0.0, 1e-46, -1e-46, 1.0 + 2.0 ** -30, 16777217.0, -16777219.0]).reshape(3, 4)
+    others = (np.array([16777217, -3], np.int64), np.array([1.5, np.nan, 3e38], np.float32), np.array([True, False]))
+    spoiled = (*values, edges, *others)
+    size = env._size + edges.size + 7
+    assert suite_kernels.flatten_f32(spoiled, size).tobytes() == suite_gym._flatten_numpy(spoiled).tobytes()
+    with pytest.raises(ValueError, match="do not fill"):
+        suite_kernels.flatten_f32(spoiled, size + 1)
+    env.close()

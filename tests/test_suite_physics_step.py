@@ -103,24 +103,3 @@ def test_physics_step_releases_the_gil():
     """numba's nogil: the kernel is compiled without holding the GIL (what lets the vector env's threads overlap)."""
     assert kernels.physics_step.targetoptions.get("nogil") and kernels.physics_steps.targetoptions.get("nogil")
     assert usv.Physics.step is not engine.Physics.step
-
-
-@pytest.mark.parametrize("domain_task", suite.ALL_TASKS, ids=lambda t: ".".join(t))
-def test_compiled_flatten_is_the_numpy_flatten(domain_task):
-    """The gym adapter's observation vector (kernels.flatten_f32) against the numpy formulation
-    it replaced, byte for byte, on every task and on values at float32's edges."""
-    from usv_mj.suite.gym import SuiteEnv, _flatten_numpy
-    env = SuiteEnv(*domain_task)
-    env.reset(seed=3)
-    observation = env.dm_env.step(np.full(env.action_space.shape, 0.2)).observation
-    values = tuple(observation.values())
-    assert env._flatten(observation).tobytes() == _flatten_numpy(values).tobytes()
-    edges = np.array([1e300, -np.inf, np.inf, np.nan, 3.4028235e38 * (1 + 1e-9), -3.4028235e38 * (1 + 1e-7),
-                      -0.0, 1e-46, -1e-46, 1.0 + 2.0 ** -30, 16777217.0, -16777219.0]).reshape(3, 4)
-    others = (np.array([16777217, -3], np.int64), np.array([1.5, np.nan, 3e38], np.float32), np.array([True, False]))
-    spoiled = (*values, edges, *others)
-    size = env._size + edges.size + 7
-    assert kernels.flatten_f32(spoiled, size).tobytes() == _flatten_numpy(spoiled).tobytes()
-    with pytest.raises(ValueError, match="do not fill"):
-        kernels.flatten_f32(spoiled, size + 1)
-    env.close()

@@ -338,7 +338,7 @@ def flatten_f32(arrays, size):
     """The gym adapter's observation: the ``arrays`` (a tuple, in key order) raveled into one
     float32 vector of ``size``, each value taken as a float64, clipped to +-float32's largest and
     rounded to float32: ``np.clip(np.concatenate([np.asarray(a, np.float64).ravel() ...]),
-    -max, max).astype(np.float32)`` value for value (NaN stays NaN; tests/test_suite_physics_step.py)."""
+    -max, max).astype(np.float32)`` value for value (NaN stays NaN; tests/test_rl_adapters.py)."""
     total = 0
     for a in literal_unroll(arrays):
         total += a.size
