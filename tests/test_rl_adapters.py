@@ -133,18 +133,23 @@ def test_a_bare_id_without_an_import_is_gymnasiums_plain_error():
 @pytest.mark.parametrize("domain_task", suite.ALL_TASKS, ids=lambda t: ".".join(t))
 def test_compiled_flatten_is_the_numpy_flatten(domain_task):
     """The gym adapter's observation vector (kernels.flatten_f32) against the numpy formulation
-    it replaced, byte for byte, on every task and on values at float32's edges."""
+    it replaced, byte for byte, on every task."""
     env = suite_gym.SuiteEnv(*domain_task)
     env.reset(seed=3)
     observation = env.dm_env.step(np.full(env.action_space.shape, 0.2)).observation
     values = tuple(observation.values())
     assert env._flatten(observation).tobytes() == suite_gym._flatten_numpy(values).tobytes()
+    env.close()
+
+
+def test_compiled_flatten_at_float32s_edges():
+    """Overflow, infinities, NaN, -0.0, subnormals and ties, and int64, float32 and bool arrays:
+    the same bytes as the numpy formulation; a size that the values do not fill is refused."""
     edges = np.array([1e300, -np.inf, np.inf, np.nan, 3.4028235e38 * (1 + 1e-9), -3.4028235e38 * (1 + 1e-7),
                       -0.0, 1e-46, -1e-46, 1.0 + 2.0 ** -30, 16777217.0, -16777219.0]).reshape(3, 4)
-    others = (np.array([16777217, -3], np.int64), np.array([1.5, np.nan, 3e38], np.float32), np.array([True, False]))
-    spoiled = (*values, edges, *others)
-    size = env._size + edges.size + 7
-    assert suite_kernels.flatten_f32(spoiled, size).tobytes() == suite_gym._flatten_numpy(spoiled).tobytes()
+    values = (np.linspace(-2.0, 3.0, 6).reshape(2, 3), edges, np.array([16777217, -3], np.int64),
+              np.array([1.5, np.nan, 3e38], np.float32), np.array([True, False]))
+    size = sum(v.size for v in values)
+    assert suite_kernels.flatten_f32(values, size).tobytes() == suite_gym._flatten_numpy(values).tobytes()
     with pytest.raises(ValueError, match="do not fill"):
-        suite_kernels.flatten_f32(spoiled, size + 1)
-    env.close()
+        suite_kernels.flatten_f32(values, size + 1)
