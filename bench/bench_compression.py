@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -25,8 +28,9 @@ import zstandard  # noqa: E402
 from mcap.records import Chunk  # noqa: E402
 from mcap.stream_reader import StreamReader  # noqa: E402
 
-from usv_mj.recording import Recorder, mcap_writer  # noqa: E402
+from usv_mj.recording import mcap_writer  # noqa: E402
 from usv_mj.recording.mcap_writer import ZSTD_LEVEL  # noqa: E402
+from runs import write_records  # noqa: E402
 from usv_mj.run import record  # noqa: E402
 from usv_mj.scenario import load  # noqa: E402
 from usv_mj.sim import Simulation  # noqa: E402
@@ -79,22 +83,20 @@ def main(argv=None) -> None:
 def recorder_cost(name: str, sim: Simulation, repeats: int):
     """(name, {level: (us of process CPU per record, bytes)}) of the recorder writing ``sim``'s run."""
     arrays = sim.run().arrays
-    t, fields = arrays["t"], {k: v for k, v in arrays.items() if k != "t"}
-    defaults = mcap_writer.FastWriter.__init__.__defaults__
+    defaults = mcap_writer.FastWriter.__init__.__defaults__  # the level the Recorder's writer gets
     best = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for k in range(repeats):
-            for level in (3, ZSTD_LEVEL):
-                mcap_writer.FastWriter.__init__.__defaults__ = (level,)
-                path = Path(tmp) / f"{k}_{level}.mcap"
-                start = time.process_time()
-                rec = Recorder(path, vessels=sim.names, background=False)
-                for s in range(0, len(t), 49):
-                    rec.write_block(t[s:s + 49], {key: v[s:s + 49] for key, v in fields.items()})
-                rec.close()
-                us = (time.process_time() - start) / len(t) * 1e6
-                best[level] = min(best.get(level, (float("inf"), 0)), (us, path.stat().st_size))
-    mcap_writer.FastWriter.__init__.__defaults__ = defaults
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for k in range(repeats):
+                for level in (3, ZSTD_LEVEL):
+                    mcap_writer.FastWriter.__init__.__defaults__ = (level,)
+                    path = Path(tmp) / f"{k}_{level}.mcap"
+                    start = time.process_time()
+                    write_records(path, sim.names, arrays)
+                    us = (time.process_time() - start) / len(arrays["t"]) * 1e6
+                    best[level] = min(best.get(level, (float("inf"), 0)), (us, path.stat().st_size))
+    finally:
+        mcap_writer.FastWriter.__init__.__defaults__ = defaults
     return name, best
 
 

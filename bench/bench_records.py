@@ -20,11 +20,12 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import mujoco  # noqa: E402
 
 from usv_mj.fastloop_plan import PlantLoop  # noqa: E402
-from usv_mj.recording.recorder import Recorder  # noqa: E402
+from runs import write_records  # noqa: E402
 from usv_mj.scenario import load  # noqa: E402
 from usv_mj.sim import Simulation  # noqa: E402
 
@@ -53,15 +54,12 @@ def main(argv=None) -> None:
 
     sim.reset()
     arrays = sim.run().arrays
-    t, fields = arrays["t"], {k: v for k, v in arrays.items() if k != "t"}
+    t = arrays["t"]
     tmp = Path(tempfile.mkdtemp())
 
     def write(i=[0]):  # noqa: B006 (a counter for fresh file names)
         i[0] += 1
-        rec = Recorder(tmp / f"r{i[0]}.mcap", vessels=sim.names, background=False)
-        for s in range(0, len(t), 49):
-            rec.write_block(t[s:s + 49], {k: v[s:s + 49] for k, v in fields.items()})
-        rec.close()
+        write_records(tmp / f"r{i[0]}.mcap", sim.names, arrays)
     write()
     encode = _best(write, args.repeats) / len(t)
     period = step * sim.log_every * sim.substeps

@@ -99,7 +99,7 @@ class SuiteEnv(gymnasium.Env):
     def _flatten(self, observation) -> np.ndarray:
         """The observation as one float32 vector: every value as float64, raveled in key order,
         clipped to float32's largest; one compiled call when the values are arrays of at least
-        one dimension (every task's are: ~2 us against ~8 us hot, ~17 us inside a step)."""
+        one dimension (every task's are; ``python bench/bench_gym.py`` times the step both ways)."""
         values = tuple(observation.values())
         if all(type(v) is np.ndarray and v.ndim for v in values):
             return kernels.flatten_f32(values, self._size)

@@ -297,13 +297,10 @@ def _steps(model, data, nstep, path):
         mj_step1(model, data)
 
 
-@numba.njit(cache=True, nogil=True)
-def physics_step(model, data, nstep, path, number, before) -> bool:
-    """``Physics.step(nstep)`` of dm_control 1.0.52 on an MjModel's and an MjData's addresses,
-    in one call without the GIL: ``before`` (its ``_warnings_before``) takes the warning counts
-    ``number`` (``data.warning.number``), the model is stepped by ``path`` (:data:`PLAIN`,
-    :data:`LEGACY_RK4`, :data:`LEGACY`), and the result is whether a count rose (dm_control's
-    invalid-state check, whose error the caller raises)."""
+@numba.njit(inline="always")
+def _checked_steps(model, data, nstep, path, number, before) -> bool:
+    """:func:`_steps` between dm_control's invalid-state check: ``before`` takes the warning counts
+    ``number``; the result is whether a count rose."""
     for w in range(number.shape[0]):
         before[w] = number[w]
     _steps(model, data, nstep, path)
@@ -314,6 +311,16 @@ def physics_step(model, data, nstep, path, number, before) -> bool:
 
 
 @numba.njit(cache=True, nogil=True)
+def physics_step(model, data, nstep, path, number, before) -> bool:
+    """``Physics.step(nstep)`` of dm_control 1.0.52 on an MjModel's and an MjData's addresses,
+    in one call without the GIL: ``before`` (its ``_warnings_before``) takes the warning counts
+    ``number`` (``data.warning.number``), the model is stepped by ``path`` (:data:`PLAIN`,
+    :data:`LEGACY_RK4`, :data:`LEGACY`), and the result is whether a count rose (dm_control's
+    invalid-state check, whose error the caller raises)."""
+    return _checked_steps(model, data, nstep, path, number, before)
+
+
+@numba.njit(cache=True, nogil=True)
 def physics_steps(models, datas, nsteps, paths, numbers, stride, before, rose):
     """:func:`physics_step` of K physics in turn, in one call without the GIL: ``models``,
     ``datas``, ``nsteps``, ``paths``, ``numbers`` (the address of each ``data.warning.number``, whose
@@ -321,13 +328,8 @@ def physics_steps(models, datas, nsteps, paths, numbers, stride, before, rose):
     (K,) are written."""
     n = before.shape[1]
     for k in range(models.shape[0]):
-        number = _i32(numbers[k], (n - 1) * stride + 1)
-        for w in range(n):
-            before[k, w] = number[w * stride]
-        _steps(models[k], datas[k], nsteps[k], paths[k])
-        rose[k] = False
-        for w in range(n):
-            rose[k] |= number[w * stride] > before[k, w]
+        number = _i32(numbers[k], (n - 1) * stride + 1)[::stride]
+        rose[k] = _checked_steps(models[k], datas[k], nsteps[k], paths[k], number, before[k])
 
 
 _F32_MAX = float(np.finfo(np.float32).max)

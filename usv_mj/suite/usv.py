@@ -122,8 +122,9 @@ class Physics(dm_mujoco.Physics):
         """dm_control's ``Physics.step(nstep)`` in one compiled call without the GIL
         (:func:`usv_mj.suite.kernels.physics_step`): the same MuJoCo calls in the same order
         (``legacy_step``: mj_step1 after the steps, mj_step2 first unless RK4), the same
-        invalid-state check and error; ~1 us of Python instead of ~10 (its context manager, the
-        wrappers' attribute chain). Threads stepping other physics run meanwhile."""
+        invalid-state check and error, without dm_control's context manager and wrapper attribute
+        chain (``bench/bench_suite.py``'s raw over step/physics columns: physics.step(10) against
+        mj_step(10) alone). Threads stepping other physics run meanwhile."""
         if kernels.physics_step(*self.addresses, nstep, self.step_path(), self._warnings, self._warnings_before):
             self.invalid_state()
 

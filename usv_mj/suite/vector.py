@@ -15,7 +15,7 @@ physics of all copies (``n_sub_steps`` mj_step calls with the compiled hydrodyna
 into ``threads`` contiguous shares, each share one compiled call without the GIL
 (:func:`usv_mj.suite.kernels.physics_steps`), the first on the calling thread; then each copy's
 Python after it (observation, reward), in turn. Two handovers between threads per step, not two
-per copy (a handover costs tens of microseconds on a virtual machine). If a copy's physics
+per copy (each is a thread wake-up). If a copy's physics
 becomes invalid (dm_control's ``PhysicsError``), the error is raised after every copy's physics
 of that step was taken (``SyncVectorEnv`` raises before stepping the copies after it).
 ``bench/run_all.py`` measures 1 against 2 threads and the physics phase of each (on the README's
