@@ -19,7 +19,7 @@ LAYERS = [
     ("vessels", ("vessels", "hull_check", "vessel_mjcf")),
     ("guidance and laws", ("guidance", "los", "formation", "observers", "controllers", "reference_table")),
     ("scenario", ("scenario", "scenario_checks")),
-    ("engine", ("numba_start", "layout_cache", "clock", "scene", "hull_actuators", "coupling", "coupling6", "fastloop", "fastloop_kernels", "fastloop_guidance", "fastloop_plant",
+    ("engine", ("numba_start", "layout_cache", "clock", "mujoco_messages", "scene", "hull_actuators", "coupling", "coupling6", "fastloop", "fastloop_kernels", "fastloop_guidance", "fastloop_plant",
                 "fastloop_plan", "fastloop_records", "fastloop_cache", "fastloop_borrow", "fastloop_contacts", "fastloop_plant6", "fastloop_plan6", "plant", "monitors", "compose", "sim")),
     ("outputs", ("recording", "rendering", "metrics", "formation_metrics", "analysis", "figures", "plotting")),
     ("experiments", ("run", "compare", "sweep", "sweep_report", "reproduction", "trials", "trials_report", "heading_step",

@@ -34,7 +34,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from usv_mj import clock
+from usv_mj import clock, mujoco_messages
 from usv_mj import hydrodynamics as hd, layout_cache  # coldstart: layout_cache
 from usv_mj.numba_start import blas_check_by_file  # coldstart: see the cfunc below
 from usv_mj.hull_actuators import configuration_matrices, no_transmission
@@ -306,6 +306,7 @@ def _install() -> None:
         raise RuntimeError("another mjcb_passive callback is installed; usv_mj needs that slot")
     mujoco.set_mjcb_passive(_passive_callback.ctypes)
     clock.install()  # MuJoCo's stage timers off (~25 % of a bare step): usv_mj/clock.py
+    mujoco_messages.install()  # MuJoCo's warnings to logging, its fatal errors in compiled code handled
     _installed = True
 
 

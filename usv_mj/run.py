@@ -6,12 +6,13 @@ a scenario that cannot be built) and the CLI maps them to messages and exit code
 """
 from __future__ import annotations
 
+import functools
 import json
 import time
 from pathlib import Path
 from typing import Callable
 
-from usv_mj import metrics, recording
+from usv_mj import metrics, mujoco_messages, recording
 from usv_mj.compose import Overrides
 from usv_mj.guidance import reference_tracks
 from usv_mj.recording import sea
@@ -69,7 +70,8 @@ def record(sim: Simulation, path: Path, metadata: dict, *, progress=None, live=N
     vessel's definition, reference tracks, obstacles), and to ``live`` too if given."""
     scenario = sim.scenario
     with recording.Recorder(path, vessels=sim.names, scenario_text=scenario.text, partial=True,
-                            scenario_name=Path(scenario.path).name, metadata=metadata) as log:
+                            scenario_name=Path(scenario.path).name, metadata=metadata) as log, \
+            mujoco_messages.on_fatal(functools.partial(_finish_on_fatal, log)):
         rec = log if live is None else _tee(log, live)
         hulls = {v.name: hull_dimensions(v) for v in scenario.vessels}
         rec.write_scene(0.0, hulls=hulls,
@@ -93,6 +95,13 @@ def record(sim: Simulation, path: Path, metadata: dict, *, progress=None, live=N
         else:
             rec.set_end("completed")
         return result
+
+
+def _finish_on_fatal(log, message: str) -> None:
+    """A MuJoCo fatal error in compiled code ends the process (usv_mj/mujoco_messages.py): the
+    log is finished first, its end record saying so."""
+    log.set_end("failed", reason=f"FatalError: {message}")  # as the Python loop's mujoco.FatalError reads
+    log.close()
 
 
 def _tee(log, live):

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from usv_mj.cli.common import EXIT_DIVERGED, EXIT_USAGE, Interrupted, UsageError, os_error_line
+from usv_mj.cli.common import EXIT_DIVERGED, EXIT_MUJOCO, EXIT_USAGE, Interrupted, UsageError, os_error_line
 
 __all__ = ["main", "UsageError", "EXIT_USAGE", "EXIT_DIVERGED"]
 
@@ -103,6 +103,17 @@ def _dispatch(args) -> int:
         return _error(os_error_line(exc), EXIT_USAGE)
     except MemoryError:
         return _error("out of memory (the scenario or log is too large for this machine)", EXIT_USAGE)
+    except Exception as exc:
+        if not _is_mujoco_fatal(exc):
+            raise
+        return _error(f"MuJoCo: {exc}", EXIT_MUJOCO)
+
+
+def _is_mujoco_fatal(exc: BaseException) -> bool:
+    """Whether ``exc`` is MuJoCo's fatal error (``mujoco.FatalError``: e.g. its arena overflowed in a
+    step through the bindings; in compiled code usv_mj/mujoco_messages.py ends the run the same way)."""
+    mujoco = sys.modules.get("mujoco")
+    return mujoco is not None and isinstance(exc, mujoco.FatalError)
 
 
 def _is_log_error(exc: BaseException) -> bool:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
+EXIT_MUJOCO = 1  # a MuJoCo fatal error (usv_mj.mujoco_messages.EXIT_FATAL, MuJoCo's own exit code)
 
 
 class UsageError(Exception):
