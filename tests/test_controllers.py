@@ -7,6 +7,7 @@ from hypothesis import given, settings, strategies as st
 from closed_loop import fleet, simulate
 from usv_mj.controllers import FTFISMGains, sig
 from kinds import make_controller
+from usv_mj.controllers.common import tracking_errors
 from usv_mj.controllers.ftfism import mu
 from usv_mj.environment.analytic import paper_leader
 from usv_mj.guidance import Circle, PaperTD1, PaperTD2
@@ -52,7 +53,9 @@ def test_ftfism_gives_the_reaching_law_eq33(v):
     tau = ctrl.compute(0.0, eta, nu, ref, delta)
     s = ctrl.internals["s"]
     rot = rotation(eta[:, 2])
-    e1 = eta - ref[:, 0]
+    # the law's own x_e1 (yaw error wrapped, as the controller has it: a -3e-17 rad error wraps to 0,
+    # and sig^theta1 with theta1 < 1 turns that rounding into ~4e-5 of mu)
+    e1, _, _ = tracking_errors(eta, nu, ref, wrap_heading=ctrl.wrap_heading)
     e2 = np.einsum("nij,nj->ni", rot, nu) - ref[:, 1]
     np.testing.assert_allclose(s, e2 + g.k_s * integral, atol=_ATOL_IDENTITY)
     mus = mu(e1, g.a1, g.a2, g.a3, g.theta1, g.theta2) + mu(e2, g.b1, g.b2, g.b3, g.theta3, g.theta4)
