@@ -48,3 +48,27 @@ def test_mixed_fleet_each_hull_moves_as_alone():
     np.testing.assert_allclose(np.r_[eta, nu], np.r_[eta1, nu1], rtol=0, atol=_ATOL)
     assert eta[0] > 5.0 and abs(eta[5]) > 0.1 and d1.qpos[0] > 0.5   # both actually moved and the Otter turned
     del planar, six, c1
+
+
+def test_exploded_names_the_first_vessel_beyond_the_limit_in_a_mixed_fleet():
+    """Plant.exploded checks every vessel's coordinates at once and names the first bad one:
+    planar rows (3 qpos, 3 qvel) and free-joint rows (7 qpos, 6 qvel) alike, non-finite or beyond."""
+    from usv_mj.monitors import NUMERIC_LIMIT
+    from usv_mj.scenario import load
+    from usv_mj.sim import Simulation
+    sim = Simulation(load("mixed_fleet"))
+    plant, d = sim.plant, sim.data
+    assert plant.exploded(NUMERIC_LIMIT) is None
+    otter = sim.names.index("otter1")
+    k = list(plant.six).index(otter)
+    d.qvel[plant.coupling6.dadr[k] + 5] = np.nan
+    i, q, v = plant.exploded(NUMERIC_LIMIT)
+    assert i == otter and np.isnan(v[5]) and len(q) == 7 and len(v) == 6
+    planar = sim.names.index("cs1")
+    d.qpos[plant.coupling.dof[list(plant.planar).index(planar)] + 1] = 2 * NUMERIC_LIMIT
+    i, q, v = plant.exploded(NUMERIC_LIMIT)
+    assert i == planar < otter and q[1] == 2 * NUMERIC_LIMIT and len(q) == len(v) == 3
+    d.qpos[plant.coupling6.qadr[list(plant.six).index(sim.names.index("otter0"))] + 3] = -np.inf  # a quaternion entry
+    assert plant.exploded(NUMERIC_LIMIT)[0] == planar  # cs1 (index 1) before otter0 (index 2)
+    sim.reset()
+    assert plant.exploded(NUMERIC_LIMIT) is None

@@ -183,6 +183,9 @@ class Plant:
         """(vessel, q, q') of the first vessel with a coordinate or velocity non-finite or beyond
         ``limit``, or None."""
         d = self.data
+        q_at, v_at = self._checked()  # every vessel's coordinates at once: the per-vessel rows only if one fails
+        if (np.abs(d.qpos[q_at]) < limit).all() and (np.abs(d.qvel[v_at]) < limit).all():
+            return None
         rows = []
         if self.planar.size:
             qidx = self.coupling.dof[:, None] + np.arange(3)
@@ -195,6 +198,20 @@ class Plant:
             if not ((np.abs(q) < limit).all() and (np.abs(v) < limit).all()):
                 rows.append((int(i), q, v))
         return min(rows, key=lambda row: row[0]) if rows else None
+
+    def _checked(self) -> tuple[np.ndarray, np.ndarray]:
+        """The qpos and qvel addresses :meth:`exploded` checks (planar: 3 each; 6-DOF: 7 and 6)."""
+        at = self.__dict__.get("_checked_at")
+        if at is None:
+            q, v = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+            if self.planar.size:
+                q.append((self.coupling.dof[:, None] + np.arange(3)).ravel())
+                v.append(q[-1])
+            if self.six.size:
+                q.append((np.asarray(self.coupling6.qadr)[:, None] + np.arange(7)).ravel())
+                v.append((np.asarray(self.coupling6.dadr)[:, None] + np.arange(6)).ravel())
+            at = self._checked_at = (np.concatenate(q).astype(np.int64), np.concatenate(v).astype(np.int64))
+        return at
 
     def update_environment(self, environment, t: float, dt: float, eta, nu) -> None:
         """Refresh current and held forces (``Environment.update``) into both couplings."""

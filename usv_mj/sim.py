@@ -314,7 +314,8 @@ class Simulation:
         """Raise SimulationDiverged on MuJoCo's bad-state warnings (it resets such a state and
         carries on; the warning's dof names the vessel) or a non-finite or exploded q, q'."""
         d = self.data
-        bad = [w for w in self._BAD if d.warning.number[int(w)]]
+        number = d.warning.number  # one array of the counts (each .number builds one)
+        bad = [w for w in self._BAD if number[int(w)]]
         if bad:
             dof = int(d.warning[int(bad[0])].lastinfo)
             owner = self.plant.vessel_of_dof(dof)
