@@ -13,6 +13,8 @@ from usv_mj.scenario import load, parse, resolve
 from usv_mj.sensors import SensorParams, Sensors
 from usv_mj.sim import Simulation
 
+ROOT = resolve("head_on").parents[1]
+
 
 def _layout():
     from usv_mj.vessels import get
@@ -92,7 +94,7 @@ def test_wind_and_wave_kernels_are_their_numpy_twins():
     wind = next(m for m, _ in env.forces if type(m).__name__ == "Wind")
     sea = next(m for m, _ in env.forces if type(m).__name__ == "Waves")
     order, members, mode, omega, phase, amplitude, gm, wparams, coef, scratch = plan.wnd
-    vmembers, comp, fkk, drift, hull, flags, vscratch, force = plan.wav
+    vmembers, comp, fkk, drift, hull, flags, vscratch, force, *_ = plan.wav
     rng = np.random.default_rng(4)
     out = np.zeros(3)
     for _ in range(300):
@@ -164,6 +166,74 @@ def test_field_variants_with_random_streams_are_bit_identical(kind, line):
                                   "station_keeping_storm", "station_keeping_storm_antiwindup"])
 def test_realistic_scenarios_are_bit_identical(name):
     _assert_same(load(name), 3.0)
+
+
+def test_the_grouped_wave_kernel_is_numpys_matrix_product():
+    """Waves.force of several vessels with one hull forms (m, K) @ (K,) products (BLAS dgemv, whose
+    bits differ from m dot products): fastloop_kernels.wave_forces repeats them."""
+    from usv_mj.fastloop_plan import PlantLoop
+    sim = _realistic_sim("station_keeping_storm")
+    sea = next(m for m, _ in sim.environment.forces if type(m).__name__ == "Waves")
+    vmembers, comp, fkk, drift, hull, flags, vscratch, force, *_ = PlantLoop(sim).wav
+    rng = np.random.default_rng(6)
+    differ = 0
+    for m in (2, 3, 5, 8):
+        mats, y, out = np.zeros((5, m, comp.shape[1])), np.zeros(m), np.zeros((m, 3))
+        for _ in range(40):
+            t, eta = rng.uniform(0, 500), rng.normal(size=(m, 3)) * [20, 20, 4]
+            fk.wave_forces(t, eta, np.arange(m), comp, fkk[0], drift[0], hull[0], flags, mats, y, out)
+            np.testing.assert_array_equal(out, 0.0 + sea.force(t, eta))
+            rows = np.array([0.0 + sea.force(t, eta[r:r + 1])[0] for r in range(m)])
+            differ += not np.array_equal(out, rows)
+    assert differ == 160  # every time: the matrix product's bits are not the m dot products' (wave_force per vessel)
+
+
+_FLEET_IN_WAVES = """
+name = "fleet_in_waves"
+[simulation]
+duration = 4.0
+timestep = 0.001
+log_rate = 50.0
+control_rate = 100.0
+{vessels}
+"""
+_SEA = ('disturbance = [{{ kind = "waves", spectrum = "jonswap", hs = 0.02, tp = 0.9, direction_deg = 170 }}, '
+        '{{ kind = "wind", speed = 3.0, direction_deg = 185, gusts = "harris" }}]')
+
+
+def _fleet_in_waves(models):
+    vessels = []
+    for i, model in enumerate(models):
+        vessels.append(f"""[[vessels]]
+name = "usv{i}"
+{f'model = "{model}"' if model else ""}
+eta0 = [{4.0 * i}, {(-1) ** i * 1.5}, 0.3]
+reference = {{ kind = "circle", radius = 6.0, speed = 0.2, center = [{4.0 * i}, -6.0] }}
+observer = {{ kind = "ftdo" }}
+controller = {{ kind = "ftfism" }}
+{_SEA.format()}
+""")
+    return parse(_FLEET_IN_WAVES.format(vessels="\n".join(vessels)), str(resolve("head_on")))
+
+
+@pytest.mark.parametrize("hulls", [1, 2])
+def test_a_fleet_in_waves_is_bit_identical(hulls, tmp_path):
+    """One sea and one wind on three vessels: one hull (one (3, K) product per load) or two
+    (the two CyberShip II as a pair; the harbour USV, in fresh water as one sea needs, alone: a
+    dot product)."""
+    import shutil
+    models = (None, None, None)
+    if hulls == 2:
+        folder = tmp_path / "harbour_usv"
+        shutil.copytree(ROOT / "examples" / "vessels" / "harbour_usv", folder)
+        toml = folder / "vessel.toml"
+        text = toml.read_text()
+        assert "rho = 1025.0" in text
+        toml.write_text(text.replace("rho = 1025.0", "rho = 1000.0", 1))
+        models = (None, str(folder), None)
+    fast, _ = _assert_same(_fleet_in_waves(models), 2.0)
+    groups = np.diff(fast._compiled_block().wav[9])
+    assert sorted(groups.tolist()) == ([3] if hulls == 1 else [1, 2])
 
 
 def test_a_contact_mid_block_keeps_the_random_stream():

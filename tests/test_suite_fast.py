@@ -215,6 +215,18 @@ def test_held_inputs_run_compiled(domain_task):
     assert np.any(held[0] != 0.0) and (domain_task[1] != "rough" or np.all(held[1] != 0.0))
 
 
+def test_held_waves_stay_compiled_for_one_vessel_only():
+    """held.update's waves are one dot product per vessel: numpy's (n, K) @ (K,) for n >= 2 vessels
+    is another product (BLAS dgemv), so a sea on several vessels takes Environment.update instead."""
+    from usv_mj.suite import held
+    env = suite.load("station_keeping", "rough", task_kwargs={"random": 1})
+    env.reset()
+    models = env.task.environment
+    assert held.held_fields(models, 1) is not None and held.held_fields(models, 2) is None
+    without_sea = [m for m in models if type(m).__name__ != "Waves"]
+    assert held.held_fields(without_sea, 2) is not None
+
+
 def test_scalar_tolerance_and_leg_kernels_bit_for_bit():
     """gaussian_tolerance is rewards.tolerance of a number (numpy float64 or float; numpy's scalar
     power differs from x * x in the last bit at some x), the compiled nearest_leg and body_errors

@@ -308,3 +308,57 @@ def wave_force(t, eta, comp, fk, drift, hull, flags, scratch, out):
             b[q] = sb[q] * abs(sb[q])
         out[0] = out[0] + blas_ddot(K, a.ctypes.data, drift.ctypes.data) * hull[1]
         out[1] = out[1] + blas_ddot(K, b.ctypes.data, drift.ctypes.data) * hull[0]
+
+
+@numba.njit(cache=True)
+def _gemv_rows(m, K, mat, x, y):
+    """y[:m] = mat[:m] @ x as numpy forms an (m, K) @ (K,) product of m >= 2 rows (BLAS dgemv)."""
+    blas_dgemv(NO_TRANS, m, K, mat.ctypes.data, K, x.ctypes.data, y.ctypes.data)
+
+
+@numba.njit(cache=True)
+def wave_forces(t, eta, rows, comp, fk, drift, hull, flags, mats, y, out):
+    """Waves.force of m >= 2 vessels with one hull (``eta[rows]``) into ``out[:m]``: the group's
+    (m, K) @ (K,) products through BLAS dgemv, as numpy forms them (one vessel: :func:`wave_force`,
+    a dot product). ``mats`` (5, >= m, K) scratch (cos and sin of the relative headings, the three
+    products' rows), ``y`` (>= m,); the other arguments as :func:`wave_force`'s."""
+    m, K = rows.shape[0], comp.shape[1]
+    cb, sb, a, b, c = mats[0], mats[1], mats[2], mats[3], mats[4]
+    for r in range(m):
+        cpsi, spsi = np.cos(eta[rows[r], 2]), np.sin(eta[rows[r], 2])
+        for q in range(K):
+            cb[r, q] = comp[2, q] * cpsi + comp[3, q] * spsi
+            sb[r, q] = comp[3, q] * cpsi - comp[2, q] * spsi
+        out[r, 0] = out[r, 1] = out[r, 2] = 0.0
+    if flags[0]:
+        for r in range(m):
+            x, yy = eta[rows[r], 0], eta[rows[r], 1]
+            for q in range(K):
+                phase = comp[0, q] * t - x * comp[4, q] - yy * comp[5, q] + comp[6, q]
+                sin_c, cos_c = np.sin(phase), np.cos(phase)
+                s_l, j_l = _sinc_j(comp[1, q] * cb[r, q] * (0.5 * hull[0]))
+                s_b, j_b = _sinc_j(comp[1, q] * sb[r, q] * (0.5 * hull[1]))
+                area = hull[2] * s_l * s_b * sin_c
+                a[r, q] = cb[r, q] * area
+                b[r, q] = sb[r, q] * area
+                c[r, q] = cos_c * (hull[3] * sb[r, q] * s_b * j_l - hull[4] * cb[r, q] * s_l * j_b)
+        _gemv_rows(m, K, a, fk[0], y)  # -(cb area) @ fk[0]: the negated product, exactly
+        for r in range(m):
+            out[r, 0] = 0.0 + -y[r]
+        _gemv_rows(m, K, b, fk[1], y)
+        for r in range(m):
+            out[r, 1] = 0.0 + -y[r]
+        _gemv_rows(m, K, c, fk[2], y)
+        for r in range(m):
+            out[r, 2] = 0.0 + y[r]
+    if flags[1]:
+        for r in range(m):
+            for q in range(K):
+                a[r, q] = cb[r, q] * abs(cb[r, q])
+                b[r, q] = sb[r, q] * abs(sb[r, q])
+        _gemv_rows(m, K, a, drift, y)
+        for r in range(m):
+            out[r, 0] = out[r, 0] + y[r] * hull[1]
+        _gemv_rows(m, K, b, drift, y)
+        for r in range(m):
+            out[r, 1] = out[r, 1] + y[r] * hull[0]

@@ -8,8 +8,9 @@ a truth-fed observer, with one group, gets the true Delta
 through mj_forward as in the Python loop) and None otherwise. It
 covers generalized forces with or without limits, thrusters (every thruster vessel with the same
 number k of them), navigation sensors without ``wrap_heading``, at most one current (varying or
-not; its gradient evaluated for one vessel, or zero), one wind (any gust model) and one sea (on one
-vessel). Anything else stays in the Python loop, the reference.
+not; its gradient evaluated for one vessel, or zero), one wind (any gust model) and one sea (on any
+vessels; a group of vessels with one hull takes numpy's matrix products, usv_mj/fastloop_kernels.py
+wave_forces). Anything else stays in the Python loop, the reference.
 
 Random numbers: the Python loop draws, per control period, 10 standard normals per sensor vessel
 (in vessel order), then 2 for a varying current, then 1 for a Gauss-Markov gust, all from the one
@@ -182,16 +183,24 @@ class PlantLoop:
 
     @staticmethod
     def _waves(seas, order):
+        """fields' ``wav``: the sea's vessels, components (7, K), per hull group its pressure (3, K),
+        drift (K,) and box [L, B, L B, B L^2 / 2, L B^2 / 2] terms, flags, scratch, then the groups'
+        vessels (in Waves' per-hull order) and their offsets, and the groups' scratch (a group of
+        several vessels takes numpy's (m, K) @ (K,) products: fastloop_kernels.wave_forces)."""
         if not seas:
             return (np.zeros(0, _I), _empty(7, 1), _empty(0, 3, 1), _empty(0, 1), _empty(0, 5), np.zeros(2, np.bool_),
-                    _empty(5, 1), _empty(3))
+                    _empty(5, 1), _empty(3), np.zeros(0, _I), np.zeros(1, _I), _empty(5, 1, 1), _empty(1), _empty(1, 3))
         sea, index = seas[0]
-        _need(type(sea) is Waves and len(index) == 1)
-        h = sea.hulls[0]
+        _need(type(sea) is Waves and all(h.planar_loads for h in sea.hulls))
+        index = np.asarray(index, _I)
+        groups = [np.arange(len(index))] if sea._hull_rows[0] is None else [np.asarray(r, _I) for r in sea._hull_rows]
         comp = np.array([sea.omega, sea.k, sea._cos, sea._sin, sea._kx, sea._ky, sea.phase])
-        hull = np.array([[h.L, h.B, h.L * h.B, 0.5 * h.B * h.L ** 2, 0.5 * h.L * h.B ** 2]])
-        return (np.asarray(index, _I), comp, np.ascontiguousarray(sea._fk[0])[None], sea._drift[0][None].copy(), hull,
-                np.array([sea.first_order, sea.drift]), _empty(5, comp.shape[1]), _empty(3))
+        hull = np.array([[h.L, h.B, h.L * h.B, 0.5 * h.B * h.L ** 2, 0.5 * h.L * h.B ** 2] for h in sea.hulls])
+        most, k = max(len(g) for g in groups), comp.shape[1]
+        return (index, comp, np.ascontiguousarray(np.stack(sea._fk)), np.ascontiguousarray(np.stack(sea._drift)), hull,
+                np.array([sea.first_order, sea.drift]), _empty(5, k), _empty(3),
+                np.ascontiguousarray(index[np.concatenate(groups)]), np.cumsum([0] + [len(g) for g in groups]).astype(_I),
+                _empty(5, most, k), _empty(most), _empty(most, 3))
 
     # --- the Python objects' state <-> the packed arrays -------------------------------------
     def _pull(self) -> None:

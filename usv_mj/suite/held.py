@@ -135,6 +135,8 @@ def held_fields(models, n: int):
     winds, seas = [m for m in forces if isinstance(m, Wind)], [m for m in forces if isinstance(m, Waves)]
     if len(currents) > 1 or len(winds) > 1 or len(seas) > 1 or len(winds) + len(seas) != len(forces):
         return None
+    if seas and n > 1:  # numpy's (n, K) @ (K,) products are not update's n dot products (fastloop_kernels.wave_forces)
+        return None
     parts = (_current(currents), _wind(winds), _waves(seas))
     if any(p is None for p in parts):
         return None
