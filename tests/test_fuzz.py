@@ -24,7 +24,9 @@ N_MUTANTS = 320
 # Small, fast scenarios (the fleets of 25 and 100 vessels cost seconds to build each).
 BASES = ["open_loop_turn", "paper_fig03_06_observer", "paper_fig07_09_backstepping", "paper_fig10_12_tsm",
          "station_keeping_storm", "head_on", "harbour_obstacles", "paper_fig13_15_formation"]
-HANG_S = 30
+# A hang detector, not a speed test: a mutant whose laws form a new pair of groups compiles its plant
+# block first (the open-loop + FTFISM pair of mutant 49: ~31 s on this machine with a fresh cache).
+HANG_S = 120
 HOSTILE = ["abc", "", -1, 0, -1.0, 0.0, 1e300, -1e300, math.nan, math.inf, -math.inf, True, False, [], {},
            [1.0], [1.0, 2.0], {"x": 1}, datetime.date(2020, 1, 1), 10 ** 12, 1e-12, [[1.0]], "nobody"]
 
