@@ -12,6 +12,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from usv_mj import mujoco_messages
@@ -136,6 +137,9 @@ def test_a_mujoco_fatal_error_ends_the_run_with_one_line_and_a_finished_log(tmp_
     end = read_metadata(log, END_NAME)
     assert end["status"] == "failed" and "FatalError: mj_stackAlloc: out of memory" in end["reason"], end
     t = read(log)["usv0"]["t"]
-    assert 10.0 < t[-1] < 19.0 and abs(t[-1] - float(end["last_logged_time"])) < 1e-9  # the bows meet at ~18.7 s
+    # the Python loop logs every instant up to the failing step (18.74 s: the bows meet at ~18.7 s);
+    # the compiled loop's log gets the failing call's records but its last (it may be the failing one)
+    assert t[-1] == pytest.approx(18.74 if loop == "python" else 18.72, abs=1e-9)
+    assert abs(t[-1] - float(end["last_logged_time"])) < 1e-9 and np.all(np.diff(t) > 0)
     assert not (tmp_path / "out" / "metrics.json").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]  # no MUJOCO_LOG.TXT

@@ -13,11 +13,13 @@ block's records go to the envelope, the history and the recorder at once
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import mujoco
 import numpy as np
 
+from usv_mj import mujoco_messages
 from usv_mj.monitors import NUMERIC_LIMIT
 
 CAPACITY = 400  # log instants per compiled call (4 s at 100 Hz): the per-call Python, amortized (50: +10 % run time)
@@ -150,7 +152,22 @@ def run_records(sim, loop, records: Records, n_control: int, history, recorder, 
     instant in Python (it starts the total variation), then calls of ``per_call`` log periods
     into ``records`` (``Records(sim, capacity(sim))``, :attr:`Records.carried`)
     (at most its capacity - 1, the default, and :data:`HULL_STEPS` hull-steps), each ending early on
-    a reference window's end, a contact or a check, as the Python loop would."""
+    a reference window's end, a contact or a check, as the Python loop would. A MuJoCo fatal error
+    inside a call (usv_mj/mujoco_messages.py) first hands the call's complete records to ``recorder``."""
+    with mujoco_messages.on_fatal(functools.partial(_rescue, records, loop, recorder)):
+        _run_records(sim, loop, records, n_control, history, recorder, progress, duration, per_call)
+
+
+def _rescue(records: Records, loop, recorder, message: str) -> None:
+    """The records of the call MuJoCo failed in, for the log: the rows written (their times were
+    NaN before the call), less the last, which may be the one whose true Delta (``mj_forward``) failed."""
+    m = int(np.count_nonzero(~np.isnan(records.times))) - 1
+    if m > 0 and recorder is not None:
+        write_block(recorder, *records.block(m, loop.table))
+
+
+def _run_records(sim, loop, records: Records, n_control: int, history, recorder, progress, duration: float,
+                 per_call: int | None) -> None:
     table, every, dt = sim.reference_table, sim.log_every, sim.control_dt
     most = records.capacity - 1 if per_call is None else min(per_call, records.capacity - 1)
     window = every * max(1, 2000 // every, most)  # reference rows sampled at once: a call's worth
@@ -170,6 +187,7 @@ def run_records(sim, loop, records: Records, n_control: int, history, recorder, 
         if table.precomputable:  # else the observed references' own window (usv_mj/fastloop_guidance.py)
             periods = min(periods, table.k0 + len(table.table) - k_done - k)
         records.bind()
+        records.times[:] = np.nan  # the rows this call writes (_rescue)
         first = int(skip >= 1)
         rewind, xi = loop.draw(periods - first)
         done, why, m = loop.call(periods, sim.substeps, skip, k_done + k - table.k0, xi,
