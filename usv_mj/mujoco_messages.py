@@ -15,9 +15,10 @@ installs its hydrodynamic callback (:func:`install`, from usv_mj/coupling.py):
   warning handler that is already set (the user's own) is kept.
 * a fatal error (``mju_error``, e.g. an arena overflow ``mj_stackAlloc: out of memory``) raised
   inside compiled code -- where the bindings cannot turn it into ``mujoco.FatalError``, and the
-  caller's frames cannot be unwound -- runs the clean-ups registered with :func:`on_fatal`
-  (``usv_mj.run.record`` finishes the run's log there: status ``failed``, MuJoCo's message as the
-  reason), prints one line on stderr and ends the process with exit code 1 (MuJoCo's own),
+  caller's frames cannot be unwound -- runs the clean-ups registered with :func:`on_fatal`, the
+  innermost first (usv_mj/fastloop_records.py hands the failing call's complete records to the log,
+  then ``usv_mj.run.record`` finishes it: status ``failed``, ``FatalError: <MuJoCo's message>`` as
+  the reason), prints one line on stderr and ends the process with exit code 1 (MuJoCo's own),
   instead of MuJoCo's terminal message and log file. Through the bindings, errors still raise
   ``mujoco.FatalError`` (they install their own handler around each call). An error handler that
   is already set is kept.
