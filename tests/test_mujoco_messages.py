@@ -44,6 +44,8 @@ def test_a_diverging_run_prints_one_report_and_leaves_no_mujoco_log(tmp_path):
     assert "MuJoCo reported mjWARN_BADQACC" in proc.stdout
     assert MUJOCO_TEXT not in proc.stdout + proc.stderr and "WARNING" not in proc.stderr, proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "s.toml"]
+    kept = json.loads((tmp_path / "out" / "metrics.json").read_text())["mujoco_warnings"]
+    assert kept and all(MUJOCO_TEXT in w and "The simulation is unstable" in w for w in kept), kept  # not lost
 
 
 _WARNINGS = """
