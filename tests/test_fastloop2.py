@@ -94,7 +94,8 @@ def test_wind_and_wave_kernels_are_their_numpy_twins():
     wind = next(m for m, _ in env.forces if type(m).__name__ == "Wind")
     sea = next(m for m, _ in env.forces if type(m).__name__ == "Waves")
     order, members, mode, omega, phase, amplitude, gm, wparams, coef, scratch = plan.wnd
-    vmembers, comp, fkk, drift, hull, flags, vscratch, force, *_ = plan.wav
+    vmembers, comp, fkk, drift, hull, flags, force, *_ = plan.wav
+    vscratch = np.zeros((5, comp.shape[1]))
     rng = np.random.default_rng(4)
     out = np.zeros(3)
     for _ in range(300):
@@ -174,7 +175,7 @@ def test_the_grouped_wave_kernel_is_numpys_matrix_product():
     from usv_mj.fastloop_plan import PlantLoop
     sim = _realistic_sim("station_keeping_storm")
     sea = next(m for m, _ in sim.environment.forces if type(m).__name__ == "Waves")
-    vmembers, comp, fkk, drift, hull, flags, vscratch, force, *_ = PlantLoop(sim).wav
+    vmembers, comp, fkk, drift, hull, flags, force, *_ = PlantLoop(sim).wav
     rng = np.random.default_rng(6)
     differ = 0
     for m in (2, 3, 5, 8):
@@ -232,7 +233,7 @@ def test_a_fleet_in_waves_is_bit_identical(hulls, tmp_path):
         toml.write_text(text.replace("rho = 1025.0", "rho = 1000.0", 1))
         models = (None, str(folder), None)
     fast, _ = _assert_same(_fleet_in_waves(models), 2.0)
-    groups = np.diff(fast._compiled_block().wav[9])
+    groups = np.diff(fast._compiled_block().wav[8])
     assert sorted(groups.tolist()) == ([3] if hulls == 1 else [1, 2])
 
 

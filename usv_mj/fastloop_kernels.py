@@ -279,49 +279,30 @@ def _sinc_j(u):
 def wave_force(t, eta, comp, fk, drift, hull, flags, scratch, out):
     """Waves.force for one vessel into ``out`` (3,). ``comp`` (7, K): omega, k, cos theta, sin theta,
     k_x, k_y, phase; ``fk`` (3, K), ``drift`` (K,) the hull's pressure and drift terms; ``hull``
-    [L, B, L B, B L^2 / 2, L B^2 / 2]; ``flags`` [first order, drift]; ``scratch`` (5, K)."""
-    K = comp.shape[1]
-    cpsi, spsi = np.cos(eta[2]), np.sin(eta[2])
-    cb, sb = scratch[0], scratch[1]
-    for q in range(K):
-        cb[q] = comp[2, q] * cpsi + comp[3, q] * spsi
-        sb[q] = comp[3, q] * cpsi - comp[2, q] * spsi
-    out[0] = out[1] = out[2] = 0.0
-    if flags[0]:
-        a, b, c = scratch[2], scratch[3], scratch[4]
-        for q in range(K):
-            phase = comp[0, q] * t - eta[0] * comp[4, q] - eta[1] * comp[5, q] + comp[6, q]
-            sin_c, cos_c = np.sin(phase), np.cos(phase)
-            s_l, j_l = _sinc_j(comp[1, q] * cb[q] * (0.5 * hull[0]))
-            s_b, j_b = _sinc_j(comp[1, q] * sb[q] * (0.5 * hull[1]))
-            area = hull[2] * s_l * s_b * sin_c
-            a[q] = cb[q] * area
-            b[q] = sb[q] * area
-            c[q] = cos_c * (hull[3] * sb[q] * s_b * j_l - hull[4] * cb[q] * s_l * j_b)
-        out[0] = 0.0 + -blas_ddot(K, a.ctypes.data, fk[0].ctypes.data)
-        out[1] = 0.0 + -blas_ddot(K, b.ctypes.data, fk[1].ctypes.data)
-        out[2] = 0.0 + blas_ddot(K, c.ctypes.data, fk[2].ctypes.data)
-    if flags[1]:
-        a, b = scratch[2], scratch[3]
-        for q in range(K):
-            a[q] = cb[q] * abs(cb[q])
-            b[q] = sb[q] * abs(sb[q])
-        out[0] = out[0] + blas_ddot(K, a.ctypes.data, drift.ctypes.data) * hull[1]
-        out[1] = out[1] + blas_ddot(K, b.ctypes.data, drift.ctypes.data) * hull[0]
+    [L, B, L B, B L^2 / 2, L B^2 / 2]; ``flags`` [first order, drift]; ``scratch`` (5, K):
+    :func:`wave_forces` of one vessel."""
+    wave_forces(t, eta.reshape(1, 3), np.zeros(1, np.int64), comp, fk, drift, hull, flags,
+                scratch.reshape(5, 1, comp.shape[1]), np.empty(1), out.reshape(1, 3))
 
 
 @numba.njit(cache=True)
-def _gemv_rows(m, K, mat, x, y):
-    """y[:m] = mat[:m] @ x as numpy forms an (m, K) @ (K,) product of m >= 2 rows (BLAS dgemv)."""
-    blas_dgemv(NO_TRANS, m, K, mat.ctypes.data, K, x.ctypes.data, y.ctypes.data)
+def _products(m, K, mat, x, y):
+    """y[:m] = mat[:m] @ x as numpy forms an (m, K) @ (K,) product: a dot product for one row,
+    BLAS dgemv for more (whose bits differ from m dot products)."""
+    if m == 1:
+        y[0] = blas_ddot(K, mat.ctypes.data, x.ctypes.data)
+    else:
+        blas_dgemv(NO_TRANS, m, K, mat.ctypes.data, K, x.ctypes.data, y.ctypes.data)
 
 
 @numba.njit(cache=True)
 def wave_forces(t, eta, rows, comp, fk, drift, hull, flags, mats, y, out):
-    """Waves.force of m >= 2 vessels with one hull (``eta[rows]``) into ``out[:m]``: the group's
-    (m, K) @ (K,) products through BLAS dgemv, as numpy forms them (one vessel: :func:`wave_force`,
-    a dot product). ``mats`` (5, >= m, K) scratch (cos and sin of the relative headings, the three
-    products' rows), ``y`` (>= m,); the other arguments as :func:`wave_force`'s."""
+    """Waves.force of m vessels with one hull (``eta[rows]``) into ``out[:m]`` (m, 3), the group's
+    (m, K) @ (K,) products as numpy forms them (:func:`_products`). ``comp`` (7, K): omega, k, cos
+    theta, sin theta, k_x, k_y, phase; ``fk`` (3, K), ``drift`` (K,) the hull's pressure and drift
+    terms; ``hull`` [L, B, L B, B L^2 / 2, L B^2 / 2]; ``flags`` [first order, drift]; ``mats``
+    (5, >= m, K) scratch (cos and sin of the relative headings, the three products' rows), ``y``
+    (>= m,)."""
     m, K = rows.shape[0], comp.shape[1]
     cb, sb, a, b, c = mats[0], mats[1], mats[2], mats[3], mats[4]
     for r in range(m):
@@ -329,7 +310,7 @@ def wave_forces(t, eta, rows, comp, fk, drift, hull, flags, mats, y, out):
         for q in range(K):
             cb[r, q] = comp[2, q] * cpsi + comp[3, q] * spsi
             sb[r, q] = comp[3, q] * cpsi - comp[2, q] * spsi
-        out[r, 0] = out[r, 1] = out[r, 2] = 0.0
+        out[r, 0] = out[r, 1] = out[r, 2] = 0.0  # Waves._force: out = zeros, += the first order, += the drift
     if flags[0]:
         for r in range(m):
             x, yy = eta[rows[r], 0], eta[rows[r], 1]
@@ -342,23 +323,16 @@ def wave_forces(t, eta, rows, comp, fk, drift, hull, flags, mats, y, out):
                 a[r, q] = cb[r, q] * area
                 b[r, q] = sb[r, q] * area
                 c[r, q] = cos_c * (hull[3] * sb[r, q] * s_b * j_l - hull[4] * cb[r, q] * s_l * j_b)
-        _gemv_rows(m, K, a, fk[0], y)  # -(cb area) @ fk[0]: the negated product, exactly
-        for r in range(m):
-            out[r, 0] = 0.0 + -y[r]
-        _gemv_rows(m, K, b, fk[1], y)
-        for r in range(m):
-            out[r, 1] = 0.0 + -y[r]
-        _gemv_rows(m, K, c, fk[2], y)
-        for r in range(m):
-            out[r, 2] = 0.0 + y[r]
+        for col in range(3):  # -(cb area) @ fk[0], -(sb area) @ fk[1]: the negated products, exactly
+            _products(m, K, a if col == 0 else (b if col == 1 else c), fk[col], y)
+            for r in range(m):
+                out[r, col] = 0.0 + (y[r] if col == 2 else -y[r])
     if flags[1]:
         for r in range(m):
             for q in range(K):
                 a[r, q] = cb[r, q] * abs(cb[r, q])
                 b[r, q] = sb[r, q] * abs(sb[r, q])
-        _gemv_rows(m, K, a, drift, y)
-        for r in range(m):
-            out[r, 0] = out[r, 0] + y[r] * hull[1]
-        _gemv_rows(m, K, b, drift, y)
-        for r in range(m):
-            out[r, 1] = out[r, 1] + y[r] * hull[0]
+        for col in range(2):
+            _products(m, K, a if col == 0 else b, drift, y)
+            for r in range(m):
+                out[r, col] = out[r, col] + y[r] * (hull[1] if col == 0 else hull[0])

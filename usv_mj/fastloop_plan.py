@@ -184,12 +184,12 @@ class PlantLoop:
     @staticmethod
     def _waves(seas, order):
         """fields' ``wav``: the sea's vessels, components (7, K), per hull group its pressure (3, K),
-        drift (K,) and box [L, B, L B, B L^2 / 2, L B^2 / 2] terms, flags, scratch, then the groups'
-        vessels (in Waves' per-hull order) and their offsets, and the groups' scratch (a group of
-        several vessels takes numpy's (m, K) @ (K,) products: fastloop_kernels.wave_forces)."""
+        drift (K,) and box [L, B, L B, B L^2 / 2, L B^2 / 2] terms, flags, the loads' scratch (3,),
+        then the groups' vessels (in Waves' per-hull order) and their offsets, and the groups' scratch
+        (fastloop_kernels.wave_forces: numpy's (m, K) @ (K,) products)."""
         if not seas:
             return (np.zeros(0, _I), _empty(7, 1), _empty(0, 3, 1), _empty(0, 1), _empty(0, 5), np.zeros(2, np.bool_),
-                    _empty(5, 1), _empty(3), np.zeros(0, _I), np.zeros(1, _I), _empty(5, 1, 1), _empty(1), _empty(1, 3))
+                    _empty(3), np.zeros(0, _I), np.zeros(1, _I), _empty(5, 1, 1), _empty(1), _empty(1, 3))
         sea, index = seas[0]
         _need(type(sea) is Waves and all(h.planar_loads for h in sea.hulls))
         index = np.asarray(index, _I)
@@ -198,7 +198,7 @@ class PlantLoop:
         hull = np.array([[h.L, h.B, h.L * h.B, 0.5 * h.B * h.L ** 2, 0.5 * h.L * h.B ** 2] for h in sea.hulls])
         most, k = max(len(g) for g in groups), comp.shape[1]
         return (index, comp, np.ascontiguousarray(np.stack(sea._fk)), np.ascontiguousarray(np.stack(sea._drift)), hull,
-                np.array([sea.first_order, sea.drift]), _empty(5, k), _empty(3),
+                np.array([sea.first_order, sea.drift]), _empty(3),
                 np.ascontiguousarray(index[np.concatenate(groups)]), np.cumsum([0] + [len(g) for g in groups]).astype(_I),
                 _empty(5, most, k), _empty(most), _empty(most, 3))
 

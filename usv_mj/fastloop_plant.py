@@ -21,7 +21,7 @@ from usv_mj.fastloop_borrow import borrowed
 from usv_mj.fastloop_contacts import contacts_changed
 from usv_mj.fastloop_guidance import guide
 from usv_mj.fastloop_kernels import (allocate, clip, current_step, current_velocity, lumped_disturbance, mj_forward,
-                                     mj_step, propeller_step, sensor_measure, wave_force, wave_forces, wind_gust, wind_load)
+                                     mj_step, propeller_step, sensor_measure, wave_forces, wind_gust, wind_load)
 
 _OFF_QACC = _OFFSETS["qacc"]
 
@@ -99,7 +99,7 @@ def fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0):
             current[i, 0] = current[i, 0] + vel[0]
             current[i, 1] = current[i, 1] + vel[1]
     order, wmembers, mode, omega, phase, amplitude, gm, wparams, coef, wscratch = wnd
-    vmembers, comp, fk, drift, hull, flags, vscratch, force, gves, gstart, mats, gy, gout = wav
+    vmembers, comp, fk, drift, hull, flags, force, gves, gstart, mats, gy, gout = wav
     if order[0] == 0:
         return x0
     external[:] = 0.0
@@ -118,12 +118,6 @@ def fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0):
         elif order[slot] == 2:  # Waves.force per hull group g: the vessels gves[gstart[g]:gstart[g + 1]]
             for g in range(gstart.shape[0] - 1):
                 rows = gves[gstart[g]:gstart[g + 1]]
-                if rows.shape[0] == 1:
-                    i = rows[0]
-                    wave_force(t, eta[i], comp, fk[g], drift[g], hull[g], flags, vscratch, force)
-                    for a in range(3):
-                        external[i, a] = external[i, a] + force[a]
-                    continue
                 wave_forces(t, eta, rows, comp, fk[g], drift[g], hull[g], flags, mats, gy, gout)
                 for r in range(rows.shape[0]):
                     for a in range(3):
