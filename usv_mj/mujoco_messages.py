@@ -11,8 +11,9 @@ installs its hydrodynamic callback (:func:`install`, from usv_mj/coupling.py):
 
 * warnings go to the logger ``usv_mj.mujoco`` (level WARNING), through MuJoCo's user warning
   handler (``mujoco.set_mju_user_warning``); the logger has a ``NullHandler``, so they are
-  silent unless the application configures ``logging`` (e.g. ``logging.basicConfig()``). A
-  warning handler that is already set (the user's own) is kept.
+  silent unless the application configures ``logging`` (e.g. ``logging.basicConfig()``);
+  :func:`kept_warnings` collects a run's first ones (``usv_mj.run.simulate``: its ``metrics.json``).
+  A warning handler that is already set (the user's own) is kept.
 * a fatal error (``mju_error``, e.g. an arena overflow ``mj_stackAlloc: out of memory``) raised
   inside compiled code -- where the bindings cannot turn it into ``mujoco.FatalError``, and the
   caller's frames cannot be unwound -- runs the clean-ups registered with :func:`on_fatal`, the
@@ -93,3 +94,25 @@ def on_fatal(clean_up):
         yield
     finally:
         _HOOKS.pop(token, None)
+
+
+class _Kept(logging.Handler):
+    def __init__(self, into: list, limit: int):
+        super().__init__(logging.WARNING)
+        self.into, self.limit = into, limit
+
+    def emit(self, record) -> None:
+        if len(self.into) < self.limit:
+            self.into.append(record.getMessage())
+
+
+@contextlib.contextmanager
+def kept_warnings(limit: int = 20):
+    """The list of the first ``limit`` MuJoCo warnings logged meanwhile (their text)."""
+    kept: list[str] = []
+    handler = _Kept(kept, limit)
+    LOGGER.addHandler(handler)
+    try:
+        yield kept
+    finally:
+        LOGGER.removeHandler(handler)

@@ -15,6 +15,7 @@ thrust wrench of the shaft speeds (MJCF filter states), [T1 + T2, 0, N] in the p
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import mujoco
@@ -183,7 +184,7 @@ class Plant:
         """(vessel, q, q') of the first vessel with a coordinate or velocity non-finite or beyond
         ``limit``, or None."""
         d = self.data
-        q_at, v_at = self._checked()  # every vessel's coordinates at once: the per-vessel rows only if one fails
+        q_at, v_at = self._checked  # every vessel's coordinates at once: the per-vessel rows only if one fails
         if (np.abs(d.qpos[q_at]) < limit).all() and (np.abs(d.qvel[v_at]) < limit).all():
             return None
         rows = []
@@ -199,19 +200,17 @@ class Plant:
                 rows.append((int(i), q, v))
         return min(rows, key=lambda row: row[0]) if rows else None
 
+    @functools.cached_property
     def _checked(self) -> tuple[np.ndarray, np.ndarray]:
         """The qpos and qvel addresses :meth:`exploded` checks (planar: 3 each; 6-DOF: 7 and 6)."""
-        at = self.__dict__.get("_checked_at")
-        if at is None:
-            q, v = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
-            if self.planar.size:
-                q.append((self.coupling.dof[:, None] + np.arange(3)).ravel())
-                v.append(q[-1])
-            if self.six.size:
-                q.append((np.asarray(self.coupling6.qadr)[:, None] + np.arange(7)).ravel())
-                v.append((np.asarray(self.coupling6.dadr)[:, None] + np.arange(6)).ravel())
-            at = self._checked_at = (np.concatenate(q).astype(np.int64), np.concatenate(v).astype(np.int64))
-        return at
+        q, v = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+        if self.planar.size:
+            q.append((self.coupling.dof[:, None] + np.arange(3)).ravel())
+            v.append(q[-1])
+        if self.six.size:
+            q.append((np.asarray(self.coupling6.qadr)[:, None] + np.arange(7)).ravel())
+            v.append((np.asarray(self.coupling6.dadr)[:, None] + np.arange(6)).ravel())
+        return np.concatenate(q).astype(np.int64), np.concatenate(v).astype(np.int64)
 
     def update_environment(self, environment, t: float, dt: float, eta, nu) -> None:
         """Refresh current and held forces (``Environment.update``) into both couplings."""

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import functools
 import json
-import logging
 import time
 from pathlib import Path
 from typing import Callable
@@ -41,7 +40,7 @@ def simulate(scenario: Scenario, out_dir: Path, *, overrides: Overrides | None =
     meta = {"seed": sim.seed, "scenario": scenario.path, "command": command, "timestep": sc.timestep,
             "control_rate": sc.control_hz}
     started = time.perf_counter()
-    with _MuJoCoWarnings() as warned:  # what MuJoCo printed on the terminal before: metrics.json keeps it
+    with mujoco_messages.kept_warnings() as warned:  # what MuJoCo printed on the terminal before
         result = record(sim, out_dir / "run.mcap", meta, progress=progress, live=live)
     wall = time.perf_counter() - started
     if len(result.arrays.get("t", ())):
@@ -52,35 +51,14 @@ def simulate(scenario: Scenario, out_dir: Path, *, overrides: Overrides | None =
                   "duration": 0.0, "settle_after": sc.settle_after, "vessels": {}}
     if result.diverged is not None:
         report["divergence"] = divergence(result)
-    if warned.messages:
-        report["mujoco_warnings"] = warned.messages
+    if warned:
+        report["mujoco_warnings"] = warned
     report["wall_time"] = wall
     t = result.arrays.get("t", ())
     report["real_time_factor"] = float(t[-1] / wall) if len(t) and wall > 0 else None
     text = json.dumps(metrics.rounded(report), indent=2, allow_nan=False, default=float) + "\n"
     write_atomic(out_dir / "metrics.json", text.encode())
     return result, report
-
-
-class _MuJoCoWarnings(logging.Handler):
-    """The first :data:`MAX_WARNINGS` of MuJoCo's warnings during a run (usv_mj/mujoco_messages.py)."""
-
-    MAX_WARNINGS = 20
-
-    def __init__(self):
-        super().__init__(logging.WARNING)
-        self.messages: list[str] = []
-
-    def emit(self, record) -> None:
-        if len(self.messages) < self.MAX_WARNINGS:
-            self.messages.append(record.getMessage())
-
-    def __enter__(self) -> "_MuJoCoWarnings":
-        mujoco_messages.LOGGER.addHandler(self)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        mujoco_messages.LOGGER.removeHandler(self)
 
 
 def divergence(result: RunResult) -> dict:
