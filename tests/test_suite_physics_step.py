@@ -103,3 +103,18 @@ def test_physics_step_releases_the_gil():
     """numba's nogil: the kernel is compiled without holding the GIL (what lets the vector env's threads overlap)."""
     assert kernels.physics_step.targetoptions.get("nogil") and kernels.physics_steps.targetoptions.get("nogil")
     assert usv.Physics.step is not engine.Physics.step
+
+
+def test_step_path_follows_the_integrator_set_between_steps():
+    """step_path reads the integrator from the model's memory (usv.integrator_view) at every step,
+    as dm_control reads ``model.opt.integrator``: a change between steps takes the other path."""
+    physics = _pair()[0]
+    view = usv.integrator_view(physics.model.ptr)
+    assert view is not None and int(view[0]) == physics.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    for integrator, path in ((mujoco.mjtIntegrator.mjINT_EULER, kernels.LEGACY),
+                             (mujoco.mjtIntegrator.mjINT_IMPLICIT, kernels.LEGACY),
+                             (mujoco.mjtIntegrator.mjINT_RK4, kernels.LEGACY_RK4)):
+        physics.model.opt.integrator = integrator
+        assert int(view[0]) == integrator and physics.step_path() == path
+        physics.step(1)
+    assert physics.time() == physics.data.time > 0.0

@@ -39,7 +39,7 @@ class LawPolicy:
 
     def __call__(self, time_step) -> np.ndarray:
         physics, task = self.env.physics, self.env.task
-        t = physics.data.time
+        t = physics.time()
         eta, nu = physics.fleet_state(task.agents)
         ref = task.reference(t)[:, 0]
         if time_step.first():
@@ -75,7 +75,7 @@ class LOSAutopilotPolicy:
         from usv_mj.los import LOSGuidance  # noqa: PLC0415
         from usv_mj.suite.path import SPEED  # noqa: PLC0415
         physics, task = self.env.physics, self.env.task
-        t = physics.data.time
+        t = physics.time()
         eta, nu = physics.fleet_state(task.agents)
         if time_step.first():
             self.guidance = LOSGuidance(task.path, lookahead=2.0, speed=SPEED, method="ilos", gain=0.05,

@@ -158,10 +158,10 @@ class VesselTask(base.Task):
             self._hold_environment(physics, self._control_dt or 0.0)
         if self.estimator is not None:  # the force the observer is told was applied over the step
             self._applied_tau = physics.applied_taus(self.agents)
-        self._t_before = physics.data.time
+        self._t_before = physics.time()
 
     def after_step(self, physics):
-        self._control_dt = physics.data.time - self._t_before
+        self._control_dt = physics.time() - self._t_before
         if self.estimator is not None:
             self._estimate(physics)
         if self.visualize_reward:
@@ -182,7 +182,7 @@ class VesselTask(base.Task):
             self._estimator_call = bound = (physics, physics.data, estimator, args)
         if bound[3] is None or estimator._convert or self._applied_tau.shape != bound[3][3].shape:
             eta, nu = physics.fleet_state(self.agents)
-            estimator.update(physics.data.time, eta, nu, self._applied_tau)
+            estimator.update(physics.time(), eta, nu, self._applied_tau)
             return
         args = bound[3]
         kernels.estimate(*args[:5], self._applied_tau, *args[5:])
@@ -209,18 +209,18 @@ class VesselTask(base.Task):
                 call = self._held_call = (self._fields, physics, data, *held.bind(
                     data.qpos, data.qvel, physics.fleet_dof(physics.vessels), coupling.current,
                     coupling.external_force, self._fields))
-            (held.update_current if call[3] else held.update)(physics.data.time, *call[4])
+            (held.update_current if call[3] else held.update)(physics.time(), *call[4])
             return
         eta, nu = physics.fleet_state(physics.vessels)
         if self._held is None:
             every = np.arange(len(eta))
             self._held = Environment(harmonic=[], currents=[(m, every) for m in self.environment if m.effect == "current"],
                                      forces=[(m, every) for m in self.environment if m.effect == "force"])
-        self._held.update(physics.data.time, dt, eta, nu, physics.coupling)
+        self._held.update(physics.time(), dt, eta, nu, physics.coupling)
 
     def get_observation(self, physics):
         qpos, qvel, _, dof, _, _, _, _ = self._arrays(physics)
-        rows, row, index = self._reference_rows(physics.data.time, self._ahead)
+        rows, row, index = self._reference_rows(physics.time(), self._ahead)
         error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
         kernels.observe(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview)
         return self._observation(physics, error, nu, heading, ref_vel, preview)
@@ -254,7 +254,7 @@ class VesselTask(base.Task):
         if (cls.get_reward is not _GET_REWARD or cls.get_observation is not _GET_OBSERVATION
                 or len(ctrl_index) > kernels.SUM_MAX):
             return self.get_reward(physics), self.get_observation(physics)
-        rows, row, index = self._reference_rows(physics.data.time, self._ahead)
+        rows, row, index = self._reference_rows(physics.time(), self._ahead)
         error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
         if self._reward_scratch is None:
             self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
@@ -268,7 +268,7 @@ class VesselTask(base.Task):
     def _pose_errors(self, physics):
         """(distance (n,), |wrap(psi_d - psi)| (n,), thrust over its largest magnitude (3n,)) now."""
         qpos_index, ctrl_index, _, _ = physics.agent_arrays(self.agents)
-        rows, row, index = self._reference_rows(physics.data.time, (0,))
+        rows, row, index = self._reference_rows(physics.time(), (0,))
         d = physics.data.qpos[qpos_index].reshape(-1, 3) - rows[row + index[0], :, 0]
         distance = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
         return distance, np.abs(wrap(d[:, 2])), physics.data.ctrl[ctrl_index] / self._thrust_scale(physics)
@@ -277,7 +277,7 @@ class VesselTask(base.Task):
         qpos, _, ctrl, _, qpos_index, ctrl_index, _, _ = self._arrays(physics)
         if len(ctrl_index) > kernels.SUM_MAX:  # numpy sums this many thrusters pairwise
             return float(np.mean(tracking_reward(*self._pose_errors(physics))))
-        rows, row, index = self._reference_rows(physics.data.time, (0,))
+        rows, row, index = self._reference_rows(physics.time(), (0,))
         if self._reward_scratch is None:
             self._reward_scratch = tuple(np.empty(2 * len(self.agents)) for _ in range(3))
         x, exponent, gaussian = self._reward_scratch

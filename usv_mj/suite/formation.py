@@ -72,9 +72,9 @@ class Formation(common.VesselTask):
         if bound is None or any(a is not b for a, b in zip(bound[0], key)):
             bound = self._leader = (key, leader.bind(self, physics))
         if bound[1] is not None:  # the period below in one compiled call
-            leader.leader_step(physics.data.time, *bound[1])
+            leader.leader_step(physics.time(), *bound[1])
             return super().before_step(action, physics)
-        t = physics.data.time
+        t = physics.time()
         eta, nu = physics.fleet_state(["usv0"])
         delta_hat = self.leader_observer.update(t, eta, nu, physics.tau("usv0")[None])
         tau = self.leader_controller.compute(t, eta, nu, self.leader_reference.sample(t)[None], delta_hat)

@@ -139,7 +139,7 @@ class PathFollowing(common.VesselTask):
                 or cls._observe_more is not _OBSERVE_MORE):
             return self.get_reward(physics), self.get_observation(physics)
         qpos, qvel, _, dof, _, _, _, _ = self._arrays(physics)
-        rows, row, index = self._reference_rows(physics.data.time, self._ahead)
+        rows, row, index = self._reference_rows(physics.time(), self._ahead)
         error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
         path, path_row, nearest = self.path, np.empty((1, 3)), np.empty((1, 2))
         terms = kernels.path_step(qpos, qvel, dof, rows, row, index, error, nu, heading, ref_vel, preview, path.points,

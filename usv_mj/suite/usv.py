@@ -13,6 +13,7 @@ a |f_min| for a < 0 (f_min, f_max the actuator's ctrlrange [N]): a = 0 is zero t
 """
 from __future__ import annotations
 
+import ctypes
 import types
 import weakref
 
@@ -73,6 +74,25 @@ def vessel_names(model: mujoco.MjModel) -> list[str]:
 _RK4 = mujoco.mjtIntegrator.mjINT_RK4.value
 
 
+def integrator_view(model: mujoco.MjModel) -> np.ndarray | None:
+    """``model.opt.integrator`` as a one-element int32 view of the model's own memory (reading
+    ``model.opt`` builds a wrapper, ~0.3 us), or None if the field is not where mjOption's layout
+    puts it: the int after ``o_friction[5]``, the last float array. The address is checked by
+    writing each integrator through the bindings and reading it back (then restored)."""
+    opt = model.opt
+    friction = opt.o_friction
+    view = np.frombuffer((ctypes.c_int32 * 1).from_address(friction.ctypes.data + friction.nbytes), np.int32)
+    kept = opt.integrator
+    try:
+        found = True
+        for value in mujoco.mjtIntegrator.__members__.values():
+            opt.integrator = value
+            found &= int(view[0]) == int(value)
+    finally:
+        opt.integrator = kept
+    return view if found and int(view[0]) == kept else None
+
+
 class Physics(dm_mujoco.Physics):
     """dm_control Physics of a USV fleet with the hydrodynamic coupling attached.
 
@@ -115,6 +135,8 @@ class Physics(dm_mujoco.Physics):
         self._agent_arrays = {}
         self.addresses = (model._address, data.ptr._address)  # what step's compiled call steps
         self._mj_model = model  # step_path reads its integrator at each step (~0.3 us; physics.model.ptr: ~1 us)
+        self._integrator = integrator_view(model)  # ... from its memory when it can (~0.1 us)
+        self._mj_data = data.ptr  # time() reads it (~0.1 us; physics.data.time: ~0.3 us)
         # dm_control's warning counts (data.warning.number: int32, a stride apart), for kernels.physics_steps
         self.warnings_address = (self._warnings.ctypes.data, self._warnings.strides[0] // self._warnings.itemsize)
 
@@ -129,10 +151,17 @@ class Physics(dm_mujoco.Physics):
             self.invalid_state()
 
     def step_path(self) -> int:
-        """The path of :func:`usv_mj.suite.kernels.physics_step` that :meth:`step` takes now."""
+        """The path of :func:`usv_mj.suite.kernels.physics_step` that :meth:`step` takes now (the
+        integrator is read at every step, as dm_control reads it: it may be changed between steps)."""
         if not self.legacy_step:
             return kernels.PLAIN
-        return kernels.LEGACY_RK4 if self._mj_model.opt.integrator == _RK4 else kernels.LEGACY
+        view = self._integrator
+        integrator = self._mj_model.opt.integrator if view is None else view[0]
+        return kernels.LEGACY_RK4 if integrator == _RK4 else kernels.LEGACY
+
+    def time(self) -> float:
+        """dm_control's ``Physics.time()``, the episode time [s], read from the MjData itself."""
+        return self._mj_data.time
 
     def invalid_state(self) -> None:
         """dm_control's invalid-state error for the counts that rose over the last step: raised

@@ -56,7 +56,7 @@ class Waypoints(common.VesselTask):
 
     def _observe_more(self, physics, obs):
         obs["waypoint"], obs["time_to_waypoint"] = waypoint, time_to = np.empty((1, 2)), np.empty((1, 1))
-        kernels.waypoint_observe(physics.data.qpos, physics.agent_arrays(self.agents)[0], physics.data.time, self.times,
+        kernels.waypoint_observe(physics.data.qpos, physics.agent_arrays(self.agents)[0], physics.time(), self.times,
                                  self.points, waypoint, time_to)
 
     def reward_and_observation(self, physics):
@@ -67,7 +67,7 @@ class Waypoints(common.VesselTask):
                 or cls._observe_more is not _OBSERVE_MORE or len(self._arrays(physics)[5]) > kernels.SUM_MAX):
             return self.get_reward(physics), self.get_observation(physics)
         qpos, qvel, ctrl, dof, qpos_index, ctrl_index, _, _ = self._arrays(physics)
-        t = physics.data.time
+        t = physics.time()
         rows, row, index = self._reference_rows(t, self._ahead)
         error, nu, heading, ref_vel, preview = self._outputs(len(dof), len(index))
         if self._reward_scratch is None:
