@@ -8,6 +8,13 @@ held wind and wave forces (usv_mj/environment/), through the numba twins of
 usv_mj/fastloop_kernels.py. :class:`PlantLoop` (usv_mj/fastloop_plan.py) packs the Python objects'
 state into arrays before a block and writes it back after, and draws the block's random numbers
 beforehand in the Python loop's order.
+
+The per-period helpers that take the packed tuples (:func:`measure`, :func:`actuate`,
+:func:`fields`, the records', fastloop_guidance.guide) are inlined into the block
+(``inline="always"``): numba passes every array of a call as its 7-11 machine words, so a call
+with the packed tuples copied ~2 kB of arguments, and one open-loop period with no sensors, fields
+or observed references cost ~1.0 us of calls that did nothing (``bench/run_all.py``'s
+``control/bare``: 0.19 of a bare step), ~0.15 us inlined.
 """
 from __future__ import annotations
 
@@ -26,7 +33,7 @@ from usv_mj.fastloop_kernels import (allocate, clip, current_step, current_veloc
 _OFF_QACC = _OFFSETS["qacc"]
 
 
-@numba.njit  # compiled into the block (cached there: fastloop_cache)
+@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
 def gather_group(group, eta, nu, tau_applied, ref):
     """A group's rows of eta, nu, tau_applied and ref into its scratch (``group`` as
     usv_mj/fastloop_plan.py's ``_groups`` builds it: index, eta, nu, tau, ref, Delta_hat, tau out, ...)."""
@@ -39,13 +46,13 @@ def gather_group(group, eta, nu, tau_applied, ref):
         ref_g[r] = ref[i]
 
 
-@numba.njit  # compiled into the block (cached there: fastloop_cache)
+@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
 def scatter_rows(index, rows, out):
     for r in range(index.shape[0]):
         out[index[r]] = rows[r]
 
 
-@numba.njit  # compiled into the block (cached there: fastloop_cache)
+@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
 def measure(t, eta_true, nu_true, eta, nu, sen, xi, x0):
     """Simulation.measure: vessels with a sensor get their measurement, the others the truth."""
     vessel, times, samples, clock, bias, white, walk, latency, cap, out = sen
@@ -61,7 +68,7 @@ def measure(t, eta_true, nu_true, eta, nu, sen, xi, x0):
     return x0 + 10 * vessel.shape[0]
 
 
-@numba.njit  # compiled into the block (cached there: fastloop_cache)
+@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
 def actuate(ctrl, ctrl_index, tau, gen, thr):
     """The actuator commands of one control period: clipped generalized forces, thrusters' thrust."""
     gvessel, limits, has_limits = gen
@@ -85,7 +92,7 @@ def actuate(ctrl, ctrl_index, tau, gen, thr):
             ctrl[ctrl_index[i, a]] = thrust[a]
 
 
-@numba.njit  # compiled into the block (cached there: fastloop_cache)
+@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
 def fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0):
     """Environment.update: the current, then the wind and the waves (in ``wnd[0]``'s order)."""
     on, members, state, params, gradient, origin, varying, scratch, vel = cur
@@ -125,7 +132,7 @@ def fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0):
     return x0
 
 
-@numba.njit  # compiled into the block (cached there: fastloop_cache)
+@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
 def bad_state(qpos, qvel, dof, warn, limit):
     """Simulation._check_state's test: MuJoCo's bad-qpos/qvel/qacc warnings (``warn``: the
     warning counters from mjWARN_BADQPOS's, int32 at a stride of 2), or a planar coordinate or
@@ -140,7 +147,7 @@ def bad_state(qpos, qvel, dof, warn, limit):
     return False
 
 
-@numba.njit  # compiled into the block (cached there: fastloop_cache)
+@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
 def record_row(r, t, row, rec, work, held, tau, delta_hat, ctrl, ctrl_index, ref, qacc, qpos, dof, model_addr,
                data_addr):
     """Simulation.log_record into row ``r`` of the records ``rec`` (usv_mj/fastloop_records.py):
@@ -161,7 +168,7 @@ def record_row(r, t, row, rec, work, held, tau, delta_hat, ctrl, ctrl_index, ref
     return record_tail(r, rec, work, ref, finite)
 
 
-@numba.njit  # compiled into the blocks (fastloop_cache, fastloop_plan6)
+@numba.njit(inline="always")  # compiled into the blocks (fastloop_cache, fastloop_plan6)
 def record_tail(r, rec, work, ref, finite):
     """The end of a record (:func:`record_row`, fastloop_plant6.record6): the internals copied
     from their addresses, then the checks: 3 for a speed above max_speed, 4 for a non-finite core
