@@ -185,7 +185,7 @@ def spow(x, p):
     return v if x > 0 else -v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def check_controller_shapes(eta, nu, ref, delta_hat, tau_out):
     n = tau_out.shape[0]
     if (eta.shape[0] != n or nu.shape[0] != n or ref.shape[0] != n or delta_hat.shape[0] != n

@@ -147,7 +147,7 @@ def _pow_terms(e, c1, c2, c3, p_low, p_high):
     return v if e > 0 else -v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _ftfism_kernel(eta, nu, ref, delta_hat, integral, s_out, mass, g, dt, wrap, tau):
     """Compiled :meth:`FTFISM.compute_numpy`: per vessel and axis, no allocation."""
     k_s, r = g[0], g[14]

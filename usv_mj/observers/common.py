@@ -123,7 +123,7 @@ class Observer:
         return rotate(mean[0], mean[1], body)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def check_observer_shapes(eta, nu, tau, delta_hat_out, delta_hat):
     n = delta_hat.shape[0]
     if (eta.shape[0] != n or nu.shape[0] != n or tau.shape[0] != n or delta_hat_out.shape[0] != n
@@ -131,7 +131,7 @@ def check_observer_shapes(eta, nu, tau, delta_hat_out, delta_hat):
         raise ValueError("observer kernel: expected eta, nu, tau_applied, delta_hat_out (n, 3)")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def measure_row(eta, nu, tau, mass_inv, cs, cs_prev, i):
     """Vessel i of :meth:`Observer._x2` and :meth:`Observer._input_acceleration`: stores
     cos/sin psi, returns x2 = R nu (3 floats) and R_mean M^-1 tau (3 floats)."""
