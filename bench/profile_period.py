@@ -73,7 +73,9 @@ def _actuate(n, data_addr, ctrl_index, tau, gen, thr):
     ctrl_index, tau, gen, thr = borrowed((ctrl_index, tau, gen, thr))
     ctrl = _state(data_addr)[2]
     for _ in range(n):
-        fp.actuate(ctrl, ctrl_index, tau, gen, thr)
+        fp.actuate(ctrl, ctrl_index, tau, gen)
+        if thr[0].shape[0] > 0:
+            fp.allocate_thrusters(ctrl, ctrl_index, tau, thr)
 
 
 @numba.njit

@@ -145,7 +145,7 @@ def formation_rows(t, st, sc, frame, offsets, out):
         out[j, 2, 1] = out[j, 2, 1] + (r_dot * ro0 - (r * r) * ro1)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def guide(t, j, eta, nu, tau_applied, delta_hat, table, row, gui):
     """Every observed reference's observe(t, ...) and sample(t), for the block's period ``j``,
     into ``table[row + j]`` (``gui`` as :meth:`Guidance.args` packs it; off: nothing)."""

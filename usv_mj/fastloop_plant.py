@@ -9,12 +9,13 @@ usv_mj/fastloop_kernels.py. :class:`PlantLoop` (usv_mj/fastloop_plan.py) packs t
 state into arrays before a block and writes it back after, and draws the block's random numbers
 beforehand in the Python loop's order.
 
-The per-period helpers that take the packed tuples (:func:`measure`, :func:`actuate`,
-:func:`fields`, the records', fastloop_guidance.guide) are inlined into the block
-(``inline="always"``): numba passes every array of a call as its 7-11 machine words, so a call
-with the packed tuples copied ~2 kB of arguments, and one open-loop period with no sensors, fields
-or observed references cost ~1.0 us of calls that did nothing (``bench/run_all.py``'s
-``control/bare``: 0.19 of a bare step), ~0.15 us inlined.
+A call from the block passes every array of its arguments' tuples by value, 7-11 machine words
+each, so the block does not call what a scenario does not have (sensors, thrusters, fields,
+observed references: ~1.0 us of an open-loop period's ~1.15 us went to such calls;
+``python bench/profile_period.py``), and the record's calls, taken every tenth period or so, are
+inlined (``inline="always"``): as calls their arguments stayed live across every period. The
+rest stay calls, compiled once per process and shared by every block variant (inlining them all
+made each variant's first compile ~1.5x longer).
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from usv_mj.fastloop_kernels import (allocate, clip, current_step, current_veloc
 _OFF_QACC = _OFFSETS["qacc"]
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
 def gather_group(group, eta, nu, tau_applied, ref):
     """A group's rows of eta, nu, tau_applied and ref into its scratch (``group`` as
     usv_mj/fastloop_plan.py's ``_groups`` builds it: index, eta, nu, tau, ref, Delta_hat, tau out, ...)."""
@@ -46,13 +47,13 @@ def gather_group(group, eta, nu, tau_applied, ref):
         ref_g[r] = ref[i]
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
 def scatter_rows(index, rows, out):
     for r in range(index.shape[0]):
         out[index[r]] = rows[r]
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
 def measure(t, eta_true, nu_true, eta, nu, sen, xi, x0):
     """Simulation.measure: vessels with a sensor get their measurement, the others the truth."""
     vessel, times, samples, clock, bias, white, walk, latency, cap, out = sen
@@ -69,14 +70,38 @@ def measure(t, eta_true, nu_true, eta, nu, sen, xi, x0):
 
 
 @numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
-def actuate(ctrl, ctrl_index, tau, gen, thr):
-    """The actuator commands of one control period: clipped generalized forces, thrusters' thrust."""
+def measured(sensed, t, eta_true, nu_true, eta, nu, sen, xi, x0):
+    """:func:`measure` if there are sensors (``sensed``), else the truth, without the call."""
+    if sensed:
+        return measure(t, eta_true, nu_true, eta, nu, sen, xi, x0)
+    eta[:] = eta_true
+    nu[:] = nu_true
+    return x0
+
+
+@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
+def actuated(thrusters, ctrl, ctrl_index, tau, gen, thr):
+    """:func:`actuate`, then :func:`allocate_thrusters` if there are thrusters (``thrusters``)."""
+    actuate(ctrl, ctrl_index, tau, gen)
+    if thrusters:
+        allocate_thrusters(ctrl, ctrl_index, tau, thr)
+
+
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
+def actuate(ctrl, ctrl_index, tau, gen):
+    """The actuator commands of one control period's generalized-force vessels: tau, clipped to
+    their limits (then the thrusters': :func:`allocate_thrusters`)."""
     gvessel, limits, has_limits = gen
     for g in range(gvessel.shape[0]):
         i = gvessel[g]
         for a in range(3):
             value = clip(tau[i, a], -limits[g, a], limits[g, a]) if has_limits else tau[i, a]
             ctrl[ctrl_index[i, a]] = value
+
+
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
+def allocate_thrusters(ctrl, ctrl_index, tau, thr):
+    """The thruster vessels' commands of one control period: allocation, then propeller dynamics."""
     (tvessel, weights, gain, offset, gain_flat, amat, f_min, f_max, tol, k_forward, k_reverse, n_max, decay,
      rate_dt, dynamics, shaft, wt, cand, f_cmd, thrust) = thr
     for q in range(tvessel.shape[0]):
@@ -92,7 +117,7 @@ def actuate(ctrl, ctrl_index, tau, gen, thr):
             ctrl[ctrl_index[i, a]] = thrust[a]
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
+@numba.njit  # compiled into the block (cached there: fastloop_cache)
 def fields(t, eta, nu, current, external, cur, wnd, wav, xi, x0):
     """Environment.update: the current, then the wind and the waves (in ``wnd[0]``'s order)."""
     on, members, state, params, gradient, origin, varying, scratch, vel = cur
@@ -168,7 +193,7 @@ def record_row(r, t, row, rec, work, held, tau, delta_hat, ctrl, ctrl_index, ref
     return record_tail(r, rec, work, ref, finite)
 
 
-@numba.njit(inline="always")  # compiled into the blocks (fastloop_cache, fastloop_plan6)
+@numba.njit  # compiled into the blocks (fastloop_cache, fastloop_plan6)
 def record_tail(r, rec, work, ref, finite):
     """The end of a record (:func:`record_row`, fastloop_plant6.record6): the internals copied
     from their addresses, then the checks: 3 for a speed above max_speed, 4 for a non-finite core
@@ -212,26 +237,28 @@ def plant_block(model_addr, data_addr, periods, substeps, skip, dt, dof, bmat, c
     qacc = _f64(ptrs[_OFF_QACC // 8], big)
     oracle, mass_inv, truth = orc
     phase, every, warn, limit, rec = logs
-    clock = _f64(data_addr + _OFF_TIME, 1)
-    ncon = _i32(data_addr + _OFF_NCON, 1)
+    clock, ncon = _f64(data_addr + _OFF_TIME, 1), _i32(data_addr + _OFF_NCON, 1)
     eta_true, nu_true, eta, nu, tau_applied = work[0], work[1], work[2], work[3], work[4]
+    # What the scenario has (a call that would do nothing is not made: see the module docstring).
+    sensed, thrusters, fielded, guided = sen[0].shape[0] > 0, thr[0].shape[0] > 0, cur[0] or wnd[0][0] != 0, gui[0]
     x0, r = 0, 0
     for j in range(periods):
         t = clock[0]
         if j > 0 or skip == 0:
             read_state(qpos, qvel, dof, eta_true, nu_true)
-            x0 = measure(t, eta_true, nu_true, eta, nu, sen, xi, x0)
+            x0 = measured(sensed, t, eta_true, nu_true, eta, nu, sen, xi, x0)
             applied_tau(bmat, ctrl, ctrl_index, tau_applied)
-            guide(t, j, eta, nu, tau_applied, delta_hat, ref_table, ref_row, gui)  # observed references' rows
+            if guided:
+                guide(t, j, eta, nu, tau_applied, delta_hat, ref_table, ref_row, gui)  # observed references' rows
             if oracle:  # Simulation.lumped_disturbance, then set_truth
                 mj_forward(model_addr, data_addr)
                 lumped_disturbance(qacc, qpos, dof, mass_inv, tau_applied, truth)
             obs_kernel(eta, nu, tau_applied, dt, delta_hat, *obs_state)
             ctl_kernel(eta, nu, ref_table[ref_row + j], delta_hat, dt, tau, *ctl_state)
-            actuate(ctrl, ctrl_index, tau, gen, thr)
+            actuated(thrusters, ctrl, ctrl_index, tau, gen, thr)
             applied_tau(bmat, ctrl, ctrl_index, held)
             accumulate_tv(tv, held, tau, False)
-            x0 = fields(t, eta_true, nu_true, current, external, cur, wnd, wav, xi, x0)
+            x0 = fields(t, eta_true, nu_true, current, external, cur, wnd, wav, xi, x0) if fielded else x0
         if (phase + j) % every == 0 and (j > 0 or skip < 2):
             if bad_state(qpos, qvel, dof, _i32(warn, 5), limit):
                 return j, 2, r

@@ -12,8 +12,7 @@ usv_mj/controllers/propeller_schedule.py), the propeller allocation
 :class:`usv_mj.fastloop_plan6.Records6`. Every operation repeats its Python twin's: scalar Python
 arithmetic as scalar code, numpy's ``@`` as the same OpenBLAS call numpy makes
 (usv_mj/fastloop_kernels.py), MuJoCo's ``mju_quat2Mat`` called itself; so the results are the
-same bits (tests/test_fastloop_plant6.py). usv_mj/fastloop_plan6.py packs the arrays. The
-per-period helpers are inlined into the block, as fastloop_plant's are (why: its docstring).
+same bits (tests/test_fastloop_plant6.py). usv_mj/fastloop_plan6.py packs the arrays.
 """
 from __future__ import annotations
 
@@ -124,7 +123,7 @@ def autopilot(eta, nu, psi_ref, gains, state, int_psi, int_r, tau):
         int_psi[i], int_r[i] = -psi_d, -r_d
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_plan6.cached_block)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def planar_state(qpos, qvel, ves, eta, nu):
     """Plant.state of a 6-DOF fleet: eta = eta6[:, (0, 1, 5)], nu = nu6[:, (0, 1, 5)] (world z up / FLU)."""
     qadr, dadr, e6, v6 = ves[0], ves[1], ves[6], ves[7]
@@ -134,7 +133,7 @@ def planar_state(qpos, qvel, ves, eta, nu):
         nu[i, 0], nu[i, 1], nu[i, 2] = v6[i, 0], v6[i, 1], v6[i, 5]
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_plan6.cached_block)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def control6(t, j, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, tau, held, tv, fld, xi, x0, table,
              row0, gui):
     """Simulation.step_control without the physics for a 6-DOF fleet (period ``j`` of a block: its
@@ -178,7 +177,7 @@ def control6(t, j, qpos, qvel, ctrl, act, ves, law, obs_hat, work, delta_hat, ta
     return x0
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_plan6.cached_block)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def sea6(t, e6, sea, external, wind, heights):
     """Plant._forces6 for one sea and, if ``wind``, the planar wind load ``external`` (n, 3) body FLU
     mirrored to FRD at the heights (n, 2) [H_F, H_L]: ``sea`` = (on, its vessel rows, packed
@@ -208,7 +207,7 @@ wave_wrench = numba.njit(type(_waves6.wrench_kernel)(_waves6.wrench_kernel.__cod
                                                       {**vars(_waves6), "_sinc_j1": _sinc_j1}, "wave_wrench"))
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_plan6.cached_block)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def bad_state6(qpos, qvel, ves, warn, limit):
     """Simulation._check_state's test: MuJoCo's bad-state warnings, or a free joint's qpos (7) or
     qvel (6) non-finite or beyond ``limit`` (Plant.exploded)."""
@@ -226,7 +225,7 @@ def bad_state6(qpos, qvel, ves, warn, limit):
     return False
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_plan6.cached_block)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def delta6(qpos, qacc, ves, mass_inv, tau, out, model_addr, data_addr):
     """Plant.lumped_disturbance of 6-DOF rows (after mj_forward): world acceleration of the origin,
     world z angular acceleration, minus R(yaw) M^-1 tau (numpy's matmuls: dgemv, ddot)."""
@@ -245,7 +244,7 @@ def delta6(qpos, qacc, ves, mass_inv, tau, out, model_addr, data_addr):
         out[i, 0], out[i, 1], out[i, 2] = qacc[da] - r3[0], qacc[da + 1] - r3[1], wz - r3[2]
 
 
-@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_plan6.cached_block)
+@numba.njit  # compiled into the block (cached there: fastloop_plan6.cached_block)
 def record6(r, t, row, rec, six, work, qpos, qvel, qacc, act, ctrl, ves, tau, delta_hat, ref, addrs):
     """Simulation.log_record of a 6-DOF fleet into row ``r`` of the records (Records6); returns 3
     for a speed above max_speed, 4 for a non-finite core field, else 0 (as fastloop_plant.record_row)."""
