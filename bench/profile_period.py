@@ -9,8 +9,9 @@ calls with those arguments, borrowed as the block borrows them: the state read, 
 B ctrl, the observer and controller kernels, the actuation, the fields (current, wind, waves),
 the observed references; then the whole block over as many control periods without physics (the
 state stays put: ``run_all.py``'s ``control``), and a bare RK4 ``mj_step``. Prints ns per call
-and, per millisecond of simulated time, against the bare steps of that millisecond. The parts
-are timed out of the block's context (hot caches), so they do not add up to it exactly.
+and, per millisecond of simulated time, against the bare steps of that millisecond. Parts the
+block does not call for the scenario (no sensors, fields or observed references) are marked. The
+parts are timed out of the block's context (hot caches), so they do not add up to it exactly.
 """
 from __future__ import annotations
 
@@ -134,12 +135,16 @@ def profile(name: str, calls: int) -> None:
     loop._block = block
     (_, data_addr, _, _, _, dt, dof, bmat, ctrl_index, ref_table, ref_row, *laws, work, delta_hat, tau, held, _,
      current, external, gen, thr, sen, cur, wnd, wav, _, gui, _, xi, _) = captured["args"]
+    # what the block calls (plant_block skips the calls a scenario has nothing for); None: not called
+    sensed, fielded, guided = len(sen[0]) > 0, bool(cur[0]) or wnd[0][0] != 0, bool(gui[0])
     rows = [("state read", _timed(_read, data_addr, dof, work, calls=calls)),
-            ("measure", _timed(_measure, work, sen, xi, calls=calls)),
+            ("measure", _timed(_measure, work, sen, xi, calls=calls) if sensed else None),
             ("B ctrl (x2)", 2 * _timed(_applied, data_addr, bmat, ctrl_index, held, calls=calls)),
             ("actuate", _timed(_actuate, data_addr, ctrl_index, tau, gen, thr, calls=calls)),
-            ("fields", _timed(_fields, work, current, external, cur, wnd, wav, xi, calls=calls // 10 or 1)),
-            ("observed references", _timed(_guide, work, delta_hat, ref_table, ref_row, gui, calls=calls))]
+            ("fields", _timed(_fields, work, current, external, cur, wnd, wav, xi, calls=calls // 10 or 1)
+             if fielded else None),
+            ("observed references", _timed(_guide, work, delta_hat, ref_table, ref_row, gui, calls=calls)
+             if guided else None)]
     specs = [(g.observer.kernel_spec(), g.controller.kernel_spec()) for g in sim.groups]
     if len(specs) == 1:
         (obs_kernel, obs_state), (ctl_kernel, ctl_state) = specs[0]
@@ -167,7 +172,10 @@ def profile(name: str, calls: int) -> None:
     print(f"\n{name}: {sim.n} hull(s), control every {sim.control_dt * 1e3:g} ms, bare mj_step {bare:.0f} ns")
     print(f"  {'part':24s} {'ns a call':>10s} {'/ bare, per ms':>15s}")
     for label, ns in rows + [("whole period, no physics", whole)]:
-        print(f"  {label:24s} {ns:10.1f} {ns * per_ms / (bare * steps_per_ms):15.3f}")
+        if ns is None:
+            print(f"  {label:24s} {'not called':>10s}")
+        else:
+            print(f"  {label:24s} {ns:10.1f} {ns * per_ms / (bare * steps_per_ms):15.3f}")
 
 
 def main(argv=None) -> None:
