@@ -15,7 +15,7 @@ observed references: ~1.0 us of an open-loop period's ~1.15 us went to such call
 ``python bench/profile_period.py``), and the record's calls, taken every tenth period or so, are
 inlined (``inline="always"``): as calls their arguments stayed live across every period. The
 rest stay calls, compiled once per process and shared by every block variant (inlining them all
-made each variant's first compile ~1.5x longer).
+made each variant's first compile 1.6-1.75x longer: the block-compiling tests' durations).
 """
 from __future__ import annotations
 
