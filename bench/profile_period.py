@@ -136,7 +136,7 @@ def profile(name: str, calls: int) -> None:
     (_, data_addr, _, _, _, dt, dof, bmat, ctrl_index, ref_table, ref_row, *laws, work, delta_hat, tau, held, _,
      current, external, gen, thr, sen, cur, wnd, wav, _, gui, _, xi, _) = captured["args"]
     # what the block calls (plant_block skips the calls a scenario has nothing for); None: not called
-    sensed, fielded, guided = len(sen[0]) > 0, bool(cur[0]) or wnd[0][0] != 0, bool(gui[0])
+    sensed, _, fielded, guided = fp.called(sen, thr, cur, wnd, gui)
     rows = [("state read", _timed(_read, data_addr, dof, work, calls=calls)),
             ("measure", _timed(_measure, work, sen, xi, calls=calls) if sensed else None),
             ("B ctrl (x2)", 2 * _timed(_applied, data_addr, bmat, ctrl_index, held, calls=calls)),

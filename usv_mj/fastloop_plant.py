@@ -70,6 +70,13 @@ def measure(t, eta_true, nu_true, eta, nu, sen, xi, x0):
 
 
 @numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
+def called(sen, thr, cur, wnd, gui):
+    """(sensors, thrusters, fields, observed references): which of those calls :func:`plant_block`
+    makes for a scenario (a call that would do nothing is not made: the module docstring)."""
+    return sen[0].shape[0] > 0, thr[0].shape[0] > 0, cur[0] or wnd[0][0] != 0, gui[0]
+
+
+@numba.njit(inline="always")  # compiled into the block (cached there: fastloop_cache)
 def measured(sensed, t, eta_true, nu_true, eta, nu, sen, xi, x0):
     """:func:`measure` if there are sensors (``sensed``), else the truth, without the call."""
     if sensed:
@@ -239,8 +246,7 @@ def plant_block(model_addr, data_addr, periods, substeps, skip, dt, dof, bmat, c
     phase, every, warn, limit, rec = logs
     clock, ncon = _f64(data_addr + _OFF_TIME, 1), _i32(data_addr + _OFF_NCON, 1)
     eta_true, nu_true, eta, nu, tau_applied = work[0], work[1], work[2], work[3], work[4]
-    # What the scenario has (a call that would do nothing is not made: see the module docstring).
-    sensed, thrusters, fielded, guided = sen[0].shape[0] > 0, thr[0].shape[0] > 0, cur[0] or wnd[0][0] != 0, gui[0]
+    sensed, thrusters, fielded, guided = called(sen, thr, cur, wnd, gui)
     x0, r = 0, 0
     for j in range(periods):
         t = clock[0]
